@@ -1,0 +1,10 @@
+//! The relnav.v1 protobuf messages and gRPC services, generated at build time.
+//!
+//! Only this crate knows protobuf: the coordinator and the worker runtime convert
+//! to and from their own types at their edges.
+#![allow(missing_docs, clippy::all)]
+
+/// Package `relnav.v1`.
+pub mod v1 {
+    tonic::include_proto!("relnav.v1");
+}

@@ -1,0 +1,240 @@
+//! The context a running job sees: seeded randomness, a compute pool, and
+//! sinks for metrics, artifacts and progress, plus the cancel flag.
+//!
+//! The worker runtime implements the sinks over gRPC; [`JobContext::local`] keeps
+//! everything in memory for tests, benchmarks and command-line tools.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::JobError;
+
+/// Receives metric points as a job produces them. Implementations buffer and must
+/// not block for long: the job calls this from its compute loop.
+pub trait MetricSink: Send + Sync {
+    /// Records `value` of metric `name` at `step` (an epoch, an update, an episode).
+    fn record(&self, step: u64, name: &str, value: f64);
+}
+
+/// Keeps named artifacts of a run (checkpoints, trajectories, plots).
+pub trait ArtifactStore: Send + Sync {
+    /// Stores `bytes` under `name`, replacing an earlier artifact of that name.
+    fn put(&self, name: &str, bytes: &[u8]) -> Result<(), JobError>;
+    /// The bytes of an artifact stored earlier by this run (also in an earlier
+    /// attempt, so a resumed run finds its checkpoint), if any.
+    fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError>;
+}
+
+/// A shared flag that asks a running job to stop.
+#[derive(Debug, Clone, Default)]
+pub struct CancelFlag(Arc<AtomicBool>);
+
+impl CancelFlag {
+    /// Asks the job to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Release);
+    }
+
+    /// Whether stopping was asked for.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Acquire)
+    }
+}
+
+/// A run's progress as a fraction in [0, 1], shared with whoever reports it.
+#[derive(Debug, Clone, Default)]
+pub struct Progress(Arc<AtomicU64>);
+
+impl Progress {
+    /// Sets progress to `done / total` (clamped to [0, 1]; `total == 0` means 0).
+    pub fn set(&self, done: u64, total: u64) {
+        let fraction = if total == 0 { 0.0 } else { (done as f64 / total as f64).clamp(0.0, 1.0) };
+        self.0.store(fraction.to_bits(), Ordering::Relaxed);
+    }
+
+    /// The current fraction.
+    pub fn fraction(&self) -> f64 {
+        f64::from_bits(self.0.load(Ordering::Relaxed))
+    }
+}
+
+/// Everything a job may use while it runs.
+pub struct JobContext {
+    seed: u64,
+    attempt: u32,
+    pool: Arc<rayon::ThreadPool>,
+    metrics: Arc<dyn MetricSink>,
+    artifacts: Arc<dyn ArtifactStore>,
+    cancel: CancelFlag,
+    progress: Progress,
+    data_dir: Option<PathBuf>,
+    cache_dir: PathBuf,
+}
+
+/// The parts of a [`JobContext`] the worker runtime provides.
+pub struct ContextParts {
+    /// The run's seed.
+    pub seed: u64,
+    /// The attempt number, starting at 1.
+    pub attempt: u32,
+    /// The compute pool (the worker's `--threads`).
+    pub pool: Arc<rayon::ThreadPool>,
+    /// Where metric points go.
+    pub metrics: Arc<dyn MetricSink>,
+    /// Where artifacts go.
+    pub artifacts: Arc<dyn ArtifactStore>,
+    /// The cancel flag.
+    pub cancel: CancelFlag,
+    /// The progress cell.
+    pub progress: Progress,
+    /// The root of the real benchmark datasets, when the worker has one.
+    pub data_dir: Option<PathBuf>,
+    /// A directory for regenerable files (synthetic datasets), keyed by config hash.
+    pub cache_dir: PathBuf,
+}
+
+impl JobContext {
+    /// Builds a context from the runtime's parts.
+    pub fn new(parts: ContextParts) -> Self {
+        let ContextParts { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir } =
+            parts;
+        Self { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir }
+    }
+
+    /// A context that keeps metrics and artifacts in memory, with a one-thread pool
+    /// and a cache directory under the system's temporary directory.
+    pub fn local(seed: u64) -> Self {
+        Self::local_with_threads(seed, 1)
+    }
+
+    /// [`JobContext::local`] with a pool of `threads` threads.
+    ///
+    /// # Panics
+    /// If the thread pool cannot be built (the OS refuses threads).
+    pub fn local_with_threads(seed: u64, threads: usize) -> Self {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .build()
+            .expect("the OS provides threads for a local pool");
+        Self::new(ContextParts {
+            seed,
+            attempt: 1,
+            pool: Arc::new(pool),
+            metrics: Arc::new(MemoryMetrics::default()),
+            artifacts: Arc::new(MemoryArtifacts::default()),
+            cancel: CancelFlag::default(),
+            progress: Progress::default(),
+            data_dir: std::env::var_os("RELNAV_DATA").map(PathBuf::from),
+            cache_dir: std::env::temp_dir().join("relnav-cache"),
+        })
+    }
+
+    /// The run's seed, as recorded with the run.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The attempt number of this execution, starting at 1.
+    pub fn attempt(&self) -> u32 {
+        self.attempt
+    }
+
+    /// A generator for one independent stream of the run's randomness. The same
+    /// seed and `stream` always give the same sequence.
+    pub fn rng(&self, stream: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(stream);
+        rng
+    }
+
+    /// The compute pool: run parallel work with `ctx.pool().install(..)`.
+    pub fn pool(&self) -> &rayon::ThreadPool {
+        &self.pool
+    }
+
+    /// Records one metric point.
+    pub fn metric(&self, step: u64, name: &str, value: f64) {
+        self.metrics.record(step, name, value);
+    }
+
+    /// Stores an artifact.
+    pub fn put_artifact(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
+        self.artifacts.put(name, bytes)
+    }
+
+    /// Reads an artifact this run stored before, if any.
+    pub fn get_artifact(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
+        self.artifacts.get(name)
+    }
+
+    /// Sets progress to `done / total`.
+    pub fn set_progress(&self, done: u64, total: u64) {
+        self.progress.set(done, total);
+    }
+
+    /// The cancel flag's state.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancel.is_cancelled()
+    }
+
+    /// `Err(JobError::Cancelled)` once cancelling was asked for.
+    pub fn check_cancelled(&self) -> Result<(), JobError> {
+        match self.cancel.is_cancelled() {
+            true => Err(JobError::Cancelled),
+            false => Ok(()),
+        }
+    }
+
+    /// The cancel flag itself, for handing to helper threads.
+    pub fn cancel_flag(&self) -> &CancelFlag {
+        &self.cancel
+    }
+
+    /// The root of the real datasets, or an input error saying how to give one.
+    pub fn data_dir(&self) -> Result<&Path, JobError> {
+        self.data_dir
+            .as_deref()
+            .ok_or_else(|| JobError::Input("no data directory: start the worker with --data DIR".into()))
+    }
+
+    /// The cache directory for regenerable files.
+    pub fn cache_dir(&self) -> &Path {
+        &self.cache_dir
+    }
+}
+
+/// Metric points kept in memory, in arrival order.
+#[derive(Debug, Default)]
+pub struct MemoryMetrics(Mutex<Vec<(u64, String, f64)>>);
+
+impl MemoryMetrics {
+    /// A copy of every point recorded so far.
+    pub fn points(&self) -> Vec<(u64, String, f64)> {
+        self.0.lock().expect("metric lock is never poisoned").clone()
+    }
+}
+
+impl MetricSink for MemoryMetrics {
+    fn record(&self, step: u64, name: &str, value: f64) {
+        self.0.lock().expect("metric lock is never poisoned").push((step, name.to_owned(), value));
+    }
+}
+
+/// Artifacts kept in memory.
+#[derive(Debug, Default)]
+pub struct MemoryArtifacts(Mutex<std::collections::BTreeMap<String, Vec<u8>>>);
+
+impl ArtifactStore for MemoryArtifacts {
+    fn put(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
+        self.0.lock().expect("artifact lock is never poisoned").insert(name.to_owned(), bytes.to_vec());
+        Ok(())
+    }
+
+    fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
+        Ok(self.0.lock().expect("artifact lock is never poisoned").get(name).cloned())
+    }
+}

@@ -1,0 +1,175 @@
+//! The registry of job kinds, and the type-erased view the queue works with.
+//!
+//! Preparing a config deserializes it into the kind's typed config (unknown fields
+//! are errors), runs the kind's checks and re-serializes it with every default
+//! filled in and keys sorted: that canonical text is what runs are deduplicated on.
+
+use std::collections::BTreeMap;
+use std::marker::PhantomData;
+use std::sync::Arc;
+
+use serde_json::Value;
+
+use super::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, testing};
+
+/// A config accepted by its kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prepared {
+    /// The config with every default filled in.
+    pub canonical: Value,
+    /// `canonical` as compact JSON with sorted keys: the deduplication key.
+    pub canonical_text: String,
+    /// What a run of it needs.
+    pub requires: Requires,
+}
+
+/// A job kind seen without its types, as the coordinator and the worker use it.
+pub trait ErasedKind: Send + Sync {
+    /// The registry name.
+    fn name(&self) -> &'static str;
+    /// One line for listings.
+    fn description(&self) -> &'static str;
+    /// Validates `config` and returns its canonical form.
+    fn prepare(&self, config: &Value) -> Result<Prepared, ConfigError>;
+    /// Runs a config that [`ErasedKind::prepare`] accepted.
+    fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError>;
+}
+
+struct Typed<K>(PhantomData<fn() -> K>);
+
+impl<K: JobKind> Typed<K> {
+    fn parse(config: &Value) -> Result<K::Config, ConfigError> {
+        serde_path_to_error::deserialize(config).map_err(|err| {
+            let path = err.path().to_string();
+            let message = err.into_inner().to_string();
+            match path.as_str() {
+                "." | "" => ConfigError::whole(message),
+                _ => ConfigError::field(path, message),
+            }
+        })
+    }
+}
+
+impl<K: JobKind> ErasedKind for Typed<K> {
+    fn name(&self) -> &'static str {
+        K::NAME
+    }
+
+    fn description(&self) -> &'static str {
+        K::DESCRIPTION
+    }
+
+    fn prepare(&self, config: &Value) -> Result<Prepared, ConfigError> {
+        let typed = Self::parse(config)?;
+        K::validate(&typed)?;
+        let requires = K::requires(&typed);
+        let canonical = serde_json::to_value(&typed)
+            .map_err(|err| ConfigError::whole(format!("config does not serialize: {err}")))?;
+        let canonical_text = canonical_text(&canonical);
+        Ok(Prepared { canonical, canonical_text, requires })
+    }
+
+    fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let typed = Self::parse(canonical).map_err(|err| JobError::Input(err.to_string()))?;
+        K::run(typed, ctx)
+    }
+}
+
+/// Compact JSON with object keys sorted at every level, whatever order the
+/// `Value` holds them in.
+pub fn canonical_text(value: &Value) -> String {
+    fn sorted(value: &Value) -> Value {
+        match value {
+            Value::Object(map) => {
+                let ordered: BTreeMap<&String, Value> = map.iter().map(|(k, v)| (k, sorted(v))).collect();
+                let mut out = serde_json::Map::new();
+                for (key, value) in ordered {
+                    out.insert(key.clone(), value);
+                }
+                Value::Object(out)
+            }
+            Value::Array(items) => Value::Array(items.iter().map(sorted).collect()),
+            other => other.clone(),
+        }
+    }
+    sorted(value).to_string()
+}
+
+/// The job kinds a process knows, by name.
+#[derive(Clone, Default)]
+pub struct Registry {
+    kinds: BTreeMap<&'static str, Arc<dyn ErasedKind>>,
+}
+
+impl Registry {
+    /// The kinds offered to users.
+    pub fn standard() -> Self {
+        Self::default()
+    }
+
+    /// The standard kinds plus the test-only ones of [`testing`].
+    pub fn with_test_kinds() -> Self {
+        let mut registry = Self::standard();
+        registry.register::<testing::SleepKind>();
+        registry
+    }
+
+    /// Adds a kind, replacing one of the same name.
+    pub fn register<K: JobKind>(&mut self) {
+        self.kinds.insert(K::NAME, Arc::new(Typed::<K>(PhantomData)));
+    }
+
+    /// The kind called `name`.
+    pub fn get(&self, name: &str) -> Option<&dyn ErasedKind> {
+        self.kinds.get(name).map(|kind| kind.as_ref())
+    }
+
+    /// Every kind, in name order.
+    pub fn kinds(&self) -> impl Iterator<Item = &dyn ErasedKind> {
+        self.kinds.values().map(|kind| kind.as_ref())
+    }
+
+    /// Every kind's name, in order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.kinds.keys().copied().collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    fn check_err(config: Value, field: Option<&str>, needle: &str) {
+        let registry = Registry::with_test_kinds();
+        let err = registry.get("test.sleep").unwrap().prepare(&config).unwrap_err();
+        assert_eq!(err.field.as_deref(), field, "{err}");
+        assert!(err.message.contains(needle), "{err}");
+    }
+
+    #[test]
+    fn unknown_fields_are_named() {
+        check_err(json!({ "valu": 1.0 }), None, "unknown field `valu`");
+    }
+
+    #[test]
+    fn wrong_types_name_the_field() {
+        check_err(json!({ "sleep_ms": "soon" }), Some("sleep_ms"), "invalid type");
+    }
+
+    #[test]
+    fn canonical_form_fills_defaults_and_sorts_keys() {
+        let registry = Registry::with_test_kinds();
+        let kind = registry.get("test.sleep").unwrap();
+        let a = kind.prepare(&json!({ "value": 2.0, "sleep_ms": 0 })).unwrap();
+        let b = kind.prepare(&json!({ "sleep_ms": 0, "value": 2.0 })).unwrap();
+        assert_eq!(a.canonical_text, b.canonical_text);
+        assert!(a.canonical_text.starts_with("{\"artifact_bytes\":0,"), "{}", a.canonical_text);
+    }
+
+    #[test]
+    fn standard_registry_offers_no_test_kind() {
+        assert!(Registry::standard().names().iter().all(|name| !name.starts_with("test.")));
+    }
+}

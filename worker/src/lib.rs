@@ -1,0 +1,22 @@
+//! relnav's compute library: everything a worker runs, and nothing of the queue.
+//!
+//! A *job kind* ([`job::JobKind`]) pairs a typed, validated config with a run
+//! function. The [`job::Registry`] is shared by the coordinator, which validates
+//! every config of a sweep before storing it, and by the worker runtime, which
+//! executes claimed runs through it. The simulator (the paper's Section V and
+//! VI-A) and the relational trajectory predictor (Section IV) are registered here
+//! as kinds as they land. This crate knows no HTTP, gRPC or SQL.
+//!
+//! ```
+//! use relnav_worker::job::{JobContext, Registry};
+//! let registry = Registry::with_test_kinds();
+//! let kind = registry.get("test.sleep").expect("test kind is registered");
+//! let prepared = kind.prepare(&serde_json::json!({ "value": 2.0 })).unwrap();
+//! let ctx = JobContext::local(7);
+//! let output = kind.run(&prepared.canonical, &ctx).unwrap();
+//! assert_eq!(output.metrics["value"], 2.0);
+//! ```
+#![deny(missing_docs)]
+
+/// Job kinds, their registry, and the context a running job sees.
+pub mod job;
