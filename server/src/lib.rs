@@ -1,0 +1,35 @@
+//! relnav's coordinator and worker runtime: a leased SQLite run queue behind a
+//! REST API (sweeps, runs, result tables) and a gRPC service for workers.
+//!
+//! A sweep submitted over REST ([`http`]) is expanded and validated against the
+//! job-kind registry ([`sweep`]), stored as runs ([`queue`]), leased to workers
+//! over gRPC ([`grpc`]), executed by [`runtime`] through `relnav-worker`, and
+//! summarised into the paper's tables ([`table`]). Only this crate knows HTTP,
+//! gRPC and SQL.
+#![deny(missing_docs)]
+
+/// Bearer-token checks shared by REST and gRPC.
+pub mod auth;
+/// The REST client behind the `submit`, `status` and `table` subcommands.
+pub mod client;
+/// Starting and stopping a coordinator.
+pub mod coordinator;
+/// The SQLite database.
+pub mod db;
+/// The gRPC service workers talk to.
+pub mod grpc;
+/// The REST API.
+pub mod http;
+/// The leased run queue.
+pub mod queue;
+/// The worker runtime: claims runs and executes them.
+pub mod runtime;
+/// Sweep specs and their expansion.
+pub mod sweep;
+/// Result tables.
+pub mod table;
+/// Timestamps.
+pub mod time;
+
+/// The git commit this binary was built from.
+pub const CODE_VERSION: &str = env!("RELNAV_CODE_VERSION");

@@ -1,1 +1,348 @@
-fn main() {}
+//! `relnav`: the one user-facing binary: coordinator, worker, sweep submission,
+//! status, result tables, the quickstart and the benchmarks.
+//!
+//! Thin over the `relnav_server` and `relnav_worker` libraries.
+
+mod bench;
+mod quickstart;
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use clap::{Args, Parser, Subcommand};
+use relnav_server::auth::Auth;
+use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
+use relnav_server::coordinator::{self, CoordinatorConfig};
+use relnav_server::queue::QueueSettings;
+use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_worker::job::Registry;
+use tokio::sync::watch;
+
+#[derive(Parser)]
+#[command(name = "relnav", version = relnav_server::CODE_VERSION, about = "relnav: relational reasoning for social robot navigation, as an experiment server")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs the coordinator: REST API, gRPC for workers, SQLite queue.
+    Server(ServerArgs),
+    /// Runs a worker that claims runs from a coordinator.
+    Worker(WorkerArgs),
+    /// Submits the sweeps of a YAML file (one per document).
+    Submit(SubmitArgs),
+    /// Shows sweeps, or one sweep's runs by status.
+    Status(StatusArgs),
+    /// Prints a sweep's result table.
+    Table(TableArgs),
+    /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
+    Quickstart(quickstart::QuickstartArgs),
+    /// Runs a benchmark; the last line printed is a JSON object of figures.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Args)]
+struct TokenArg {
+    /// Bearer token for every REST and gRPC call.
+    #[arg(long, env = "RELNAV_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+}
+
+#[derive(Args)]
+struct ServerArgs {
+    /// The SQLite database file.
+    #[arg(long, default_value = "relnav.db")]
+    db: PathBuf,
+    /// The REST address.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: SocketAddr,
+    /// The gRPC address workers connect to.
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    grpc_listen: SocketAddr,
+    #[command(flatten)]
+    token: TokenArg,
+    /// Seconds a lease lasts without a heartbeat.
+    #[arg(long, default_value_t = 60.0)]
+    lease_secs: f64,
+    /// Seconds between a worker's heartbeats.
+    #[arg(long, default_value_t = 20.0)]
+    heartbeat_secs: f64,
+    /// Delay before the first retry of a failed run, in milliseconds; doubles per attempt.
+    #[arg(long, default_value_t = 5000)]
+    backoff_base_ms: u64,
+    /// The longest retry delay, in seconds.
+    #[arg(long, default_value_t = 600)]
+    backoff_cap_secs: u64,
+    /// The most runs one sweep may expand to.
+    #[arg(long, default_value_t = 10_000)]
+    max_runs_per_sweep: usize,
+    /// The largest REST request body, in bytes.
+    #[arg(long, default_value_t = 4 << 20)]
+    max_body_bytes: usize,
+    /// The largest gRPC message, in bytes.
+    #[arg(long, default_value_t = 16 << 20)]
+    max_grpc_message_bytes: usize,
+    /// Accept the test-only job kinds (for relnav's own tests).
+    #[arg(long, hide = true)]
+    test_kinds: bool,
+}
+
+#[derive(Args)]
+struct WorkerArgs {
+    /// The coordinator's gRPC URL.
+    #[arg(long, default_value = "http://127.0.0.1:50051")]
+    coordinator: String,
+    /// Compute threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Root of the real datasets (ETH-UCY, SDD, NBA).
+    #[arg(long, env = "RELNAV_DATA")]
+    data: Option<PathBuf>,
+    /// Cache for regenerable files (synthetic datasets).
+    #[arg(long, default_value = ".relnav/cache")]
+    cache: PathBuf,
+    #[command(flatten)]
+    token: TokenArg,
+    /// Seconds a stopping worker lets its current run finish before giving it back.
+    #[arg(long, default_value_t = 30)]
+    grace_secs: u64,
+    /// The largest gRPC message, in bytes.
+    #[arg(long, default_value_t = 16 << 20)]
+    max_grpc_message_bytes: usize,
+    /// Run the test-only job kinds (for relnav's own tests).
+    #[arg(long, hide = true)]
+    test_kinds: bool,
+}
+
+#[derive(Args)]
+struct ServerUrl {
+    /// The coordinator's REST URL.
+    #[arg(long, default_value = "http://127.0.0.1:8080")]
+    server: String,
+    #[command(flatten)]
+    token: TokenArg,
+}
+
+#[derive(Args)]
+struct SubmitArgs {
+    /// A YAML (or JSON) file of sweeps, one per document.
+    file: PathBuf,
+    #[command(flatten)]
+    server: ServerUrl,
+}
+
+#[derive(Args)]
+struct StatusArgs {
+    /// A sweep id; without it, every sweep is listed.
+    sweep: Option<i64>,
+    #[command(flatten)]
+    server: ServerUrl,
+}
+
+#[derive(Args)]
+struct TableArgs {
+    /// The sweep id.
+    sweep: i64,
+    /// Comma-separated config paths labelling the rows.
+    #[arg(long)]
+    rows: Option<String>,
+    /// A config path whose values become columns.
+    #[arg(long)]
+    cols: Option<String>,
+    /// Comma-separated metric names.
+    #[arg(long)]
+    metric: String,
+    /// md, csv, tex or json.
+    #[arg(long, default_value = "md")]
+    format: String,
+    /// Decimals shown.
+    #[arg(long, default_value_t = 3)]
+    digits: usize,
+    #[command(flatten)]
+    server: ServerUrl,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("RELNAV_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_log_filter(&cli.command))),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(runtime) => runtime,
+        Err(err) => {
+            eprintln!("relnav: cannot start the async runtime: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(dispatch(cli.command)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("relnav: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn default_log_filter(command: &Command) -> &'static str {
+    match command {
+        Command::Server(_) | Command::Worker(_) => "info",
+        _ => "warn",
+    }
+}
+
+async fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Server(args) => server(args).await,
+        Command::Worker(args) => worker(args).await,
+        Command::Submit(args) => submit(args).await,
+        Command::Status(args) => status(args).await,
+        Command::Table(args) => table(args).await,
+        Command::Quickstart(args) => quickstart::run(args).await,
+        Command::Bench(args) => bench::run(args).await,
+    }
+}
+
+fn registry(test_kinds: bool) -> Registry {
+    match test_kinds {
+        true => Registry::with_test_kinds(),
+        false => Registry::standard(),
+    }
+}
+
+fn seconds(field: &str, value: f64) -> anyhow::Result<Duration> {
+    Duration::try_from_secs_f64(value)
+        .map_err(|_| anyhow::anyhow!("--{field}: {value} is not a positive number of seconds"))
+}
+
+async fn server(args: ServerArgs) -> anyhow::Result<()> {
+    let mut queue = QueueSettings::standard(relnav_server::CODE_VERSION);
+    queue.lease = seconds("lease-secs", args.lease_secs)?;
+    queue.heartbeat_interval = seconds("heartbeat-secs", args.heartbeat_secs)?;
+    anyhow::ensure!(queue.heartbeat_interval < queue.lease, "--heartbeat-secs must be below --lease-secs");
+    queue.backoff_base = Duration::from_millis(args.backoff_base_ms);
+    queue.backoff_cap = Duration::from_secs(args.backoff_cap_secs);
+    queue.max_runs_per_sweep = args.max_runs_per_sweep;
+    let config = CoordinatorConfig {
+        db_path: args.db,
+        rest_addr: args.listen,
+        grpc_addr: args.grpc_listen,
+        auth: Auth::new(args.token.token).context("--token")?,
+        queue,
+        registry: registry(args.test_kinds),
+        max_body_bytes: args.max_body_bytes,
+        max_grpc_message_bytes: args.max_grpc_message_bytes,
+        reap_interval: Duration::from_millis(500),
+    };
+    let running = coordinator::start(config).await?;
+    // One machine-readable line, so scripts and tests can find ports bound as 0.
+    println!("relnav server listening rest={} grpc={}", running.rest_addr, running.grpc_addr);
+    tokio::select! {
+        result = running.wait() => result,
+        () = terminated() => {
+            tracing::info!("stopping");
+            Ok(())
+        }
+    }
+}
+
+async fn worker(args: WorkerArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(0 < args.threads, "--threads must be at least 1");
+    let config = WorkerConfig {
+        coordinator: args.coordinator,
+        threads: args.threads,
+        data_dir: args.data,
+        cache_dir: args.cache,
+        auth: Auth::new(args.token.token).context("--token")?,
+        registry: registry(args.test_kinds),
+        claim_wait: Duration::from_secs(10),
+        grace: Duration::from_secs(args.grace_secs),
+        max_message_bytes: args.max_grpc_message_bytes,
+    };
+    let (stop, stopped) = watch::channel(false);
+    tokio::spawn(async move {
+        terminated().await;
+        tracing::info!("stopping: no new claims");
+        let _ = stop.send(true);
+    });
+    let stats = run_worker(config, stopped).await?;
+    tracing::info!(completed = stats.completed, failed = stats.failed, dropped = stats.dropped, "worker stopped");
+    Ok(())
+}
+
+/// Resolves on SIGTERM or Ctrl-C.
+async fn terminated() {
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(term) => term,
+            Err(_) => return std::future::pending().await,
+        };
+        tokio::select! {
+            _ = term.recv() => {}
+            _ = tokio::signal::ctrl_c() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = tokio::signal::ctrl_c().await;
+}
+
+fn client(server: ServerUrl) -> anyhow::Result<ApiClient> {
+    Ok(ApiClient::new(&server.server, Auth::new(server.token.token).context("--token")?))
+}
+
+async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let documents = sweep_documents(&text).with_context(|| format!("{}", args.file.display()))?;
+    anyhow::ensure!(!documents.is_empty(), "{}: no sweep in the file", args.file.display());
+    let client = client(args.server)?;
+    for document in documents {
+        let reply = client.submit(&document).await?;
+        println!("{}", serde_json::to_string(&reply)?);
+    }
+    Ok(())
+}
+
+async fn status(args: StatusArgs) -> anyhow::Result<()> {
+    let client = client(args.server)?;
+    let sweeps = match args.sweep {
+        Some(id) => vec![client.sweep(id).await?],
+        None => client.sweeps().await?.as_array().cloned().unwrap_or_default(),
+    };
+    println!("{:>5}  {:<28} {:<16} {:>6}  counts", "sweep", "name", "kind", "runs");
+    for sweep in sweeps {
+        let counts = sweep["counts"]
+            .as_object()
+            .map(|counts| counts.iter().map(|(status, n)| format!("{status}={n}")).collect::<Vec<_>>().join(" "))
+            .unwrap_or_default();
+        println!(
+            "{:>5}  {:<28} {:<16} {:>6}  {counts}",
+            sweep["id"],
+            sweep["name"].as_str().unwrap_or(""),
+            sweep["kind"].as_str().unwrap_or(""),
+            sweep["total"]
+        );
+    }
+    Ok(())
+}
+
+async fn table(args: TableArgs) -> anyhow::Result<()> {
+    let request = TableRequest {
+        rows: args.rows,
+        cols: args.cols,
+        metric: args.metric,
+        format: Some(args.format),
+        digits: Some(args.digits),
+    };
+    let text = client(args.server)?.table(args.sweep, &request).await?;
+    print!("{text}");
+    Ok(())
+}

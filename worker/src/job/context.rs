@@ -100,8 +100,7 @@ pub struct ContextParts {
 impl JobContext {
     /// Builds a context from the runtime's parts.
     pub fn new(parts: ContextParts) -> Self {
-        let ContextParts { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir } =
-            parts;
+        let ContextParts { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir } = parts;
         Self { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir }
     }
 

@@ -43,7 +43,11 @@ impl<K: JobKind> Typed<K> {
             let path = err.path().to_string();
             let message = err.into_inner().to_string();
             match path.as_str() {
-                "." | "" => ConfigError::whole(message),
+                // serde_path_to_error names the unknown field in the path, except at the root.
+                "." | "" => match message.strip_prefix("unknown field `").and_then(|rest| rest.split('`').next()) {
+                    Some(field) => ConfigError::field(field, message.clone()),
+                    None => ConfigError::whole(message),
+                },
                 _ => ConfigError::field(path, message),
             }
         })
@@ -150,7 +154,7 @@ mod tests {
 
     #[test]
     fn unknown_fields_are_named() {
-        check_err(json!({ "valu": 1.0 }), None, "unknown field `valu`");
+        check_err(json!({ "valu": 1.0 }), Some("valu"), "unknown field `valu`");
     }
 
     #[test]

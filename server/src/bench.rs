@@ -1,0 +1,201 @@
+//! `relnav bench NAME`: benchmarks that print readable lines and, last, one JSON
+//! object of figures. Run them on a release build: `cargo run --release -- bench queue`.
+//!
+//! `queue`: claim + heartbeat + complete cycles per second with 8 concurrent gRPC
+//! workers on loopback. `table`: `GET table` latency on a database of 10,000 runs
+//! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use relnav_proto::v1::{ClaimRequest, CompleteRequest, HeartbeatRequest, RegisterRequest, RunToken};
+use relnav_server::auth::Auth;
+use relnav_server::coordinator::{self, CoordinatorConfig, RunningCoordinator};
+use relnav_server::queue::QueueSettings;
+use relnav_server::runtime::connect;
+use relnav_server::sweep::{Format, SweepSpec};
+use relnav_worker::job::Registry;
+use serde_json::json;
+
+/// Which benchmark.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// queue or table.
+    name: String,
+    /// Concurrent workers (queue).
+    #[arg(long, default_value_t = 8)]
+    workers: usize,
+    /// Runs to cycle through (queue).
+    #[arg(long, default_value_t = 4000)]
+    runs: usize,
+    /// Table requests to time (table).
+    #[arg(long, default_value_t = 200)]
+    requests: usize,
+}
+
+/// Runs the named benchmark.
+pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
+    match args.name.as_str() {
+        "queue" => queue(&args).await,
+        "table" => table(&args).await,
+        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table"),
+    }
+}
+
+async fn start(dir: &tempfile::TempDir) -> anyhow::Result<RunningCoordinator> {
+    let loopback: SocketAddr = "127.0.0.1:0".parse().expect("a literal address");
+    coordinator::start(CoordinatorConfig {
+        db_path: dir.path().join("bench.db"),
+        rest_addr: loopback,
+        grpc_addr: loopback,
+        auth: Auth::default(),
+        queue: QueueSettings::standard(relnav_server::CODE_VERSION),
+        registry: Registry::with_test_kinds(),
+        max_body_bytes: 4 << 20,
+        max_grpc_message_bytes: 16 << 20,
+        reap_interval: Duration::from_secs(1),
+    })
+    .await
+}
+
+fn grid_spec(name: &str, values: usize, steps: usize, seeds: usize) -> anyhow::Result<SweepSpec> {
+    let spec = json!({
+        "name": name,
+        "kind": "test.sleep",
+        "grid": { "value": (0..values).collect::<Vec<_>>(), "steps": (1..=steps).collect::<Vec<_>>() },
+        "seeds": (0..seeds).collect::<Vec<_>>(),
+    });
+    SweepSpec::parse(spec.to_string().as_bytes(), Format::Json).map_err(|err| anyhow::anyhow!("{err}"))
+}
+
+async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let coordinator = start(&dir).await?;
+    let submitted = coordinator.queue().submit(&grid_spec("bench-queue", args.runs, 1, 1)?).await?;
+    println!("queue: {} runs queued, {} workers over gRPC on loopback", submitted.run_ids.len(), args.workers);
+    let url = coordinator.grpc_url();
+    let begin = Instant::now();
+    let mut tasks = Vec::new();
+    for index in 0..args.workers {
+        let client = connect(&url, &Auth::default(), 16 << 20)?;
+        tasks.push(tokio::spawn(async move {
+            let mut client = client;
+            let worker_id = client
+                .register(RegisterRequest {
+                    host: format!("bench-{index}"),
+                    cores: 2,
+                    code_version: "bench".into(),
+                    kinds: vec!["test.sleep".into()],
+                })
+                .await?
+                .into_inner()
+                .worker_id;
+            let mut cycles_ms = Vec::new();
+            loop {
+                let start = Instant::now();
+                let request = ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0 };
+                let Some(lease) = client.claim(request).await?.into_inner().lease else { break };
+                let run = RunToken { run_id: lease.run_id, lease_token: lease.lease_token };
+                client.heartbeat(HeartbeatRequest { run: Some(run.clone()), progress: 0.5 }).await?;
+                let result_json = json!({ "metrics": { "value": 1.0 } }).to_string();
+                client.complete(CompleteRequest { run: Some(run), result_json }).await?;
+                cycles_ms.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+            anyhow::Ok(cycles_ms)
+        }));
+    }
+    let mut cycles_ms = Vec::new();
+    for task in tasks {
+        cycles_ms.extend(task.await.context("a bench worker panicked")??);
+    }
+    let seconds = begin.elapsed().as_secs_f64();
+    coordinator.shutdown().await?;
+    let cycles = cycles_ms.len();
+    let per_s = cycles as f64 / seconds;
+    let (p50, p99) = percentiles(&mut cycles_ms);
+    println!("queue: {cycles} claim+heartbeat+complete cycles in {seconds:.2} s = {per_s:.0} cycles/s");
+    println!("queue: cycle latency p50 {p50:.2} ms, p99 {p99:.2} ms");
+    println!(
+        "{}",
+        json!({ "workers": args.workers, "cycles": cycles, "cycles_per_s": per_s, "cycle_p50_ms": p50, "cycle_p99_ms": p99 })
+    );
+    Ok(())
+}
+
+async fn table(args: &BenchArgs) -> anyhow::Result<()> {
+    let dir = tempfile::tempdir()?;
+    let coordinator = start(&dir).await?;
+    // 100 values x 25 step counts x 4 seeds = 10,000 runs.
+    let submitted = coordinator.queue().submit(&grid_spec("bench-table", 100, 25, 4)?).await?;
+    let pool = coordinator.queue().db().pool();
+    let setup = Instant::now();
+    sqlx::query(
+        "INSERT INTO workers (id, host, cores, code_version, kinds, registered_at, last_seen_at) \
+         VALUES ('bench', 'bench', 2, 'bench', '[]', 0, 0)",
+    )
+    .execute(pool)
+    .await?;
+    sqlx::query(
+        "INSERT INTO attempts (run_id, number, worker_id, lease_token, code_version, started_at, ended_at, outcome) \
+         SELECT id, 1, 'bench', 'bench-' || id, 'bench', 0, 1, 'succeeded' FROM runs",
+    )
+    .execute(pool)
+    .await?;
+    sqlx::query("UPDATE runs SET status = 'succeeded', attempts = 1, finished_at = 1").execute(pool).await?;
+    sqlx::query(
+        "INSERT INTO results (run_id, attempt_id, result, created_at) \
+         SELECT r.id, a.id, json_object('metrics', json_object('value', json_extract(r.config, '$.value') + r.seed * 0.1, \
+         'steps', json_extract(r.config, '$.steps'))), 1 FROM runs r JOIN attempts a ON a.run_id = r.id",
+    )
+    .execute(pool)
+    .await?;
+    sqlx::query(
+        "WITH RECURSIVE seq(x) AS (SELECT 0 UNION ALL SELECT x + 1 FROM seq WHERE x < 999999) \
+         INSERT INTO metrics (run_id, attempt, step, name, value) \
+         SELECT 1 + x % 10000, 1, x / 10000, 'loss', (x % 977) / 977.0 FROM seq",
+    )
+    .execute(pool)
+    .await?;
+    println!(
+        "table: {} runs, 1,000,000 metric points stored in {:.1} s",
+        submitted.run_ids.len(),
+        setup.elapsed().as_secs_f64()
+    );
+    let http = reqwest::Client::new();
+    let mut figures = serde_json::Map::new();
+    for (label, rows) in [("rows25", "steps"), ("rows2500", "value,steps")] {
+        let url = format!(
+            "{}/v1/sweeps/{}/table?rows={rows}&metric=value,steps&format=md",
+            coordinator.rest_url(),
+            submitted.sweep_id
+        );
+        let mut latencies = Vec::with_capacity(args.requests);
+        for _ in 0..args.requests + 5 {
+            let start = Instant::now();
+            let response = http.get(&url).send().await?.error_for_status()?;
+            let body = response.text().await?;
+            latencies.push(start.elapsed().as_secs_f64() * 1e3);
+            anyhow::ensure!(body.contains("(n=4)"), "the table lacks its cells: {}", &body[..body.len().min(200)]);
+        }
+        latencies.drain(..5);
+        let (p50, p99) = percentiles(&mut latencies);
+        println!(
+            "table: GET table with rows={rows} ({label}): p50 {p50:.2} ms, p99 {p99:.2} ms over {} requests",
+            args.requests
+        );
+        figures.insert(format!("{label}_p50_ms"), json!(p50));
+        figures.insert(format!("{label}_p99_ms"), json!(p99));
+    }
+    coordinator.shutdown().await?;
+    figures.insert("runs".into(), json!(submitted.run_ids.len()));
+    figures.insert("metric_points".into(), json!(1_000_000));
+    println!("{}", serde_json::Value::Object(figures));
+    Ok(())
+}
+
+fn percentiles(values: &mut [f64]) -> (f64, f64) {
+    values.sort_by(f64::total_cmp);
+    let at = |q: f64| values.get(((values.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    (at(0.5), at(0.99))
+}

@@ -1,0 +1,112 @@
+//! A small REST client for the coordinator, used by `relnav submit`, `status`,
+//! `table` and `quickstart`.
+//!
+//! Error replies are turned back into their `{ error, field }` message.
+
+use anyhow::{Context as _, bail};
+use serde::de::DeserializeOwned;
+use serde_json::Value;
+
+use crate::auth::Auth;
+use crate::http::ErrorBody;
+
+/// A client for one coordinator's REST API.
+#[derive(Debug, Clone)]
+pub struct ApiClient {
+    base: String,
+    http: reqwest::Client,
+    auth: Auth,
+}
+
+/// The query of a table request.
+#[derive(Debug, Clone, Default)]
+pub struct TableRequest {
+    /// Comma-separated row paths.
+    pub rows: Option<String>,
+    /// A column path.
+    pub cols: Option<String>,
+    /// Comma-separated metric names.
+    pub metric: String,
+    /// md, csv, tex or json.
+    pub format: Option<String>,
+    /// Decimals.
+    pub digits: Option<usize>,
+}
+
+impl ApiClient {
+    /// A client for the coordinator at `base` (e.g. `http://127.0.0.1:8080`).
+    pub fn new(base: &str, auth: Auth) -> Self {
+        Self { base: base.trim_end_matches('/').to_owned(), http: reqwest::Client::new(), auth }
+    }
+
+    fn request(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
+        let builder = self.http.request(method, format!("{}{path}", self.base));
+        match self.auth.header_value() {
+            Some(value) => builder.header(reqwest::header::AUTHORIZATION, value),
+            None => builder,
+        }
+    }
+
+    async fn send<T: DeserializeOwned>(&self, builder: reqwest::RequestBuilder) -> anyhow::Result<T> {
+        let text = self.send_text(builder).await?;
+        serde_json::from_str(&text).with_context(|| format!("unexpected reply: {text}"))
+    }
+
+    async fn send_text(&self, builder: reqwest::RequestBuilder) -> anyhow::Result<String> {
+        let response =
+            builder.send().await.with_context(|| format!("cannot reach the coordinator at {}", self.base))?;
+        let status = response.status();
+        let text = response.text().await.context("reading the reply")?;
+        if status.is_success() {
+            return Ok(text);
+        }
+        match serde_json::from_str::<ErrorBody>(&text) {
+            Ok(ErrorBody { error, field: Some(field) }) => bail!("{status}: {field}: {error}"),
+            Ok(ErrorBody { error, field: None }) => bail!("{status}: {error}"),
+            Err(_) => bail!("{status}: {text}"),
+        }
+    }
+
+    /// Submits one sweep given as JSON.
+    pub async fn submit(&self, spec: &Value) -> anyhow::Result<Value> {
+        self.send(self.request(reqwest::Method::POST, "/v1/sweeps").json(spec)).await
+    }
+
+    /// Every sweep with counts.
+    pub async fn sweeps(&self) -> anyhow::Result<Value> {
+        self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await
+    }
+
+    /// One sweep with counts.
+    pub async fn sweep(&self, id: i64) -> anyhow::Result<Value> {
+        self.send(self.request(reqwest::Method::GET, &format!("/v1/sweeps/{id}"))).await
+    }
+
+    /// A sweep's table, rendered by the server.
+    pub async fn table(&self, id: i64, request: &TableRequest) -> anyhow::Result<String> {
+        let mut query: Vec<(&str, String)> = vec![("metric", request.metric.clone())];
+        query.extend(request.rows.clone().map(|rows| ("rows", rows)));
+        query.extend(request.cols.clone().map(|cols| ("cols", cols)));
+        query.extend(request.format.clone().map(|format| ("format", format)));
+        query.extend(request.digits.map(|digits| ("digits", digits.to_string())));
+        self.send_text(self.request(reqwest::Method::GET, &format!("/v1/sweeps/{id}/table")).query(&query)).await
+    }
+
+    /// GETs any path under the API and returns the JSON reply.
+    pub async fn get_json(&self, path: &str) -> anyhow::Result<Value> {
+        self.send(self.request(reqwest::Method::GET, path)).await
+    }
+}
+
+/// Splits a YAML file into its documents (sweeps), as JSON values.
+pub fn sweep_documents(text: &str) -> anyhow::Result<Vec<Value>> {
+    use serde::Deserialize as _;
+    let mut documents = Vec::new();
+    for (index, document) in serde_yaml_ng::Deserializer::from_str(text).enumerate() {
+        let value = Value::deserialize(document).with_context(|| format!("document {}", index + 1))?;
+        if !value.is_null() {
+            documents.push(value);
+        }
+    }
+    Ok(documents)
+}

@@ -1,0 +1,60 @@
+//! The queue's SQL statements, one `.sql` file each, embedded at build time.
+//!
+//! Each file's own comment says what the statement does and why it is safe.
+
+/// `queries/attempt_outcome.sql`.
+pub const ATTEMPT_OUTCOME: &str = include_str!("queries/attempt_outcome.sql");
+/// `queries/cancel_queued.sql`.
+pub const CANCEL_QUEUED: &str = include_str!("queries/cancel_queued.sql");
+/// `queries/cancellable_sweep_runs.sql`.
+pub const CANCELLABLE_SWEEP_RUNS: &str = include_str!("queries/cancellable_sweep_runs.sql");
+/// `queries/claim.sql`.
+pub const CLAIM: &str = include_str!("queries/claim.sql");
+/// `queries/complete_run.sql`.
+pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
+/// `queries/end_attempt.sql`.
+pub const END_ATTEMPT: &str = include_str!("queries/end_attempt.sql");
+/// `queries/end_lease.sql`.
+pub const END_LEASE: &str = include_str!("queries/end_lease.sql");
+/// `queries/expired_leases.sql`.
+pub const EXPIRED_LEASES: &str = include_str!("queries/expired_leases.sql");
+/// `queries/fail_orphans.sql`.
+pub const FAIL_ORPHANS: &str = include_str!("queries/fail_orphans.sql");
+/// `queries/find_reusable_run.sql`.
+pub const FIND_REUSABLE_RUN: &str = include_str!("queries/find_reusable_run.sql");
+/// `queries/get_artifact.sql`.
+pub const GET_ARTIFACT: &str = include_str!("queries/get_artifact.sql");
+/// `queries/heartbeat.sql`.
+pub const HEARTBEAT: &str = include_str!("queries/heartbeat.sql");
+/// `queries/insert_attempt.sql`.
+pub const INSERT_ATTEMPT: &str = include_str!("queries/insert_attempt.sql");
+/// `queries/insert_blob.sql`.
+pub const INSERT_BLOB: &str = include_str!("queries/insert_blob.sql");
+/// `queries/insert_dep.sql`.
+pub const INSERT_DEP: &str = include_str!("queries/insert_dep.sql");
+/// `queries/insert_result.sql`.
+pub const INSERT_RESULT: &str = include_str!("queries/insert_result.sql");
+/// `queries/insert_run.sql`.
+pub const INSERT_RUN: &str = include_str!("queries/insert_run.sql");
+/// `queries/insert_sweep.sql`.
+pub const INSERT_SWEEP: &str = include_str!("queries/insert_sweep.sql");
+/// `queries/insert_sweep_run.sql`.
+pub const INSERT_SWEEP_RUN: &str = include_str!("queries/insert_sweep_run.sql");
+/// `queries/insert_worker.sql`.
+pub const INSERT_WORKER: &str = include_str!("queries/insert_worker.sql");
+/// `queries/lease_holder.sql`.
+pub const LEASE_HOLDER: &str = include_str!("queries/lease_holder.sql");
+/// `queries/mark_sweep_cancelled.sql`.
+pub const MARK_SWEEP_CANCELLED: &str = include_str!("queries/mark_sweep_cancelled.sql");
+/// `queries/request_cancel.sql`.
+pub const REQUEST_CANCEL: &str = include_str!("queries/request_cancel.sql");
+/// `queries/retry_run.sql`.
+pub const RETRY_RUN: &str = include_str!("queries/retry_run.sql");
+/// `queries/run_exists.sql`.
+pub const RUN_EXISTS: &str = include_str!("queries/run_exists.sql");
+/// `queries/sweep_run_ids.sql`.
+pub const SWEEP_RUN_IDS: &str = include_str!("queries/sweep_run_ids.sql");
+/// `queries/touch_worker.sql`.
+pub const TOUCH_WORKER: &str = include_str!("queries/touch_worker.sql");
+/// `queries/upsert_artifact.sql`.
+pub const UPSERT_ARTIFACT: &str = include_str!("queries/upsert_artifact.sql");

@@ -1,0 +1,18 @@
+-- Leases the highest-priority ready run that fits the worker: queued, past its
+-- backoff, not being cancelled, needing no more threads than offered, of a kind
+-- the worker runs, with every dependency succeeded. SQLite serialises writers,
+-- so no two claimers can take the same run.
+UPDATE runs
+SET status = 'leased', lease_token = ?1, lease_expires_at = ?2, worker_id = ?3,
+    attempts = attempts + 1, progress = 0, updated_at = ?4
+WHERE id = (
+    SELECT r.id FROM runs r
+    WHERE r.status = 'queued' AND r.not_before <= ?4 AND r.cancel_requested = 0
+      AND r.requires_cpus <= ?5
+      AND r.kind IN (SELECT value FROM json_each((SELECT kinds FROM workers WHERE id = ?3)))
+      AND NOT EXISTS (
+          SELECT 1 FROM run_deps d JOIN runs p ON p.id = d.depends_on
+          WHERE d.run_id = r.id AND p.status <> 'succeeded')
+    ORDER BY r.priority DESC, r.id
+    LIMIT 1)
+RETURNING id, kind, config, seed, attempts

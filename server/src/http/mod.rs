@@ -1,0 +1,80 @@
+//! The REST API: sweeps, runs, metrics, artifacts and result tables under `/v1`,
+//! the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
+//!
+//! Handlers stay thin: extract, call one queue function, map the error through
+//! [`ApiError`]. `app` builds the router apart from serving, so tests need no socket.
+
+mod error;
+mod openapi;
+mod runs;
+mod sweeps;
+
+pub use error::{ApiError, ErrorBody};
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, Request, State};
+use axum::http::header::AUTHORIZATION;
+use axum::middleware::{self, Next};
+use axum::response::Response;
+use axum::routing::{get, post};
+use tower_http::trace::TraceLayer;
+
+use crate::auth::Auth;
+use crate::queue::Queue;
+
+/// What every handler can reach (cheap to clone).
+#[derive(Clone)]
+pub struct AppState {
+    /// The queue.
+    pub queue: Queue,
+    /// The token check.
+    pub auth: Auth,
+}
+
+/// The REST router. `max_body_bytes` bounds every request body.
+pub fn app(state: AppState, max_body_bytes: usize) -> Router {
+    let v1 = Router::new()
+        .route("/sweeps", post(sweeps::submit).get(sweeps::list))
+        .route("/sweeps/{id}", get(sweeps::get))
+        .route("/sweeps/{id}/cancel", post(sweeps::cancel))
+        .route("/sweeps/{id}/table", get(sweeps::table))
+        .route("/runs", get(runs::list))
+        .route("/runs/{id}", get(runs::get))
+        .route("/runs/{id}/metrics", get(runs::metrics))
+        .route("/runs/{id}/retry", post(runs::retry))
+        .route("/runs/{id}/cancel", post(runs::cancel))
+        .route("/runs/{id}/artifacts/{name}", get(runs::artifact))
+        .route("/kinds", get(sweeps::kinds))
+        .route("/openapi.json", get(openapi::document));
+    Router::new()
+        .nest("/v1", v1)
+        .route("/healthz", get(healthz))
+        .fallback(|| async { ApiError::NotFound("no such route".into()) })
+        .layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .layer(DefaultBodyLimit::max(max_body_bytes))
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+async fn healthz() -> &'static str {
+    "ok"
+}
+
+async fn require_token(State(state): State<AppState>, request: Request, next: Next) -> Result<Response, ApiError> {
+    let header = request.headers().get(AUTHORIZATION).map(|value| value.as_bytes());
+    state.auth.check_header(header).map_err(|err| {
+        tracing::warn!(path = %request.uri().path(), "refused: {err}");
+        ApiError::Unauthorized(err.to_string())
+    })?;
+    Ok(next.run(request).await)
+}
+
+/// `axum::extract::Query` whose rejection is an [`ApiError`] (JSON, 400).
+#[derive(axum::extract::FromRequestParts)]
+#[from_request(via(axum::extract::Query), rejection(ApiError))]
+pub struct ApiQuery<T>(pub T);
+
+/// `axum::extract::Path` whose rejection is an [`ApiError`] (JSON, 400).
+#[derive(axum::extract::FromRequestParts)]
+#[from_request(via(axum::extract::Path), rejection(ApiError))]
+pub struct ApiPath<T>(pub T);

@@ -1,0 +1,137 @@
+//! REST handlers for sweeps: submit, list, show, cancel, and result tables.
+//!
+//! A submission is validated whole before anything is stored (see `crate::sweep`).
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::extract::rejection::BytesRejection;
+use axum::http::header::CONTENT_TYPE;
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+
+use super::{ApiError, ApiPath, ApiQuery, AppState, ErrorBody};
+use crate::queue::{Submitted, SweepView};
+use crate::sweep::{Format, SweepSpec};
+use crate::table::{self, Table, TableFormat, TableSpec};
+
+/// Submits a sweep (YAML, or JSON with `Content-Type: application/json`).
+#[utoipa::path(post, path = "/v1/sweeps", request_body(content = SweepSpec, content_type = "application/yaml"),
+    responses((status = 201, body = Submitted), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn submit(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<(StatusCode, Json<Submitted>), ApiError> {
+    let body = body?;
+    let format = match headers.get(CONTENT_TYPE).and_then(|value| value.to_str().ok()) {
+        Some(content_type) if content_type.contains("json") => Format::Json,
+        _ => Format::Yaml,
+    };
+    let spec = SweepSpec::parse(&body, format)?;
+    let submitted = state.queue.submit(&spec).await?;
+    tracing::info!(sweep = submitted.sweep_id, new = submitted.new, reused = submitted.reused, "sweep {}", spec.name);
+    Ok((StatusCode::CREATED, Json(submitted)))
+}
+
+/// Lists every sweep, newest first, with run counts per status.
+#[utoipa::path(get, path = "/v1/sweeps", responses((status = 200, body = Vec<SweepView>)))]
+pub async fn list(State(state): State<AppState>) -> Result<Json<Vec<SweepView>>, ApiError> {
+    Ok(Json(state.queue.sweeps().await?))
+}
+
+/// Shows one sweep: its spec and run counts per status.
+#[utoipa::path(get, path = "/v1/sweeps/{id}", params(("id" = i64, Path)),
+    responses((status = 200, body = SweepView), (status = 404, body = ErrorBody)))]
+pub async fn get(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<SweepView>, ApiError> {
+    Ok(Json(state.queue.sweep(id).await?))
+}
+
+/// What a cancel did.
+#[derive(Debug, Serialize, Deserialize, utoipa::ToSchema)]
+pub struct Cancelled {
+    /// Runs stopped now or told to stop.
+    pub stopped: usize,
+}
+
+/// Cancels a sweep's runs (those no other live sweep shares).
+#[utoipa::path(post, path = "/v1/sweeps/{id}/cancel", params(("id" = i64, Path)),
+    responses((status = 200, body = Cancelled), (status = 404, body = ErrorBody)))]
+pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<Cancelled>, ApiError> {
+    Ok(Json(Cancelled { stopped: state.queue.cancel_sweep(id).await? }))
+}
+
+/// The table's query parameters.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct TableQuery {
+    /// Comma-separated config paths labelling the rows.
+    #[serde(default)]
+    rows: Option<String>,
+    /// A config path whose values become column groups.
+    #[serde(default)]
+    cols: Option<String>,
+    /// Comma-separated metric names.
+    metric: String,
+    /// md (default), csv, tex or json.
+    #[serde(default)]
+    #[param(value_type = Option<String>)]
+    format: Option<TableFormat>,
+    /// Decimals shown (default 3).
+    #[serde(default)]
+    digits: Option<usize>,
+}
+
+/// A sweep's results: mean ± std over seeds per cell, with n and failures.
+#[utoipa::path(get, path = "/v1/sweeps/{id}/table", params(("id" = i64, Path), TableQuery),
+    responses((status = 200, body = Table, description = "the table in the requested format"),
+        (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn table(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+    ApiQuery(query): ApiQuery<TableQuery>,
+) -> Result<Response, ApiError> {
+    let split = |text: &str| text.split(',').map(str::trim).filter(|s| !s.is_empty()).map(str::to_owned).collect();
+    let spec = TableSpec {
+        rows: query.rows.as_deref().map(split).unwrap_or_default(),
+        cols: query.cols.filter(|cols| !cols.is_empty()),
+        metrics: split(&query.metric),
+    };
+    let digits = query.digits.unwrap_or(3);
+    if 12 < digits {
+        return Err(ApiError::BadRequest { message: "digits must be at most 12".into(), field: Some("digits".into()) });
+    }
+    let runs = state.queue.table_rows(id).await?;
+    let table = table::compute(&spec, &runs)?;
+    let format = query.format.unwrap_or(TableFormat::Md);
+    let content_type = match format {
+        TableFormat::Md => "text/markdown; charset=utf-8",
+        TableFormat::Csv => "text/csv; charset=utf-8",
+        TableFormat::Tex => "application/x-tex; charset=utf-8",
+        TableFormat::Json => "application/json",
+    };
+    Ok(([(CONTENT_TYPE, content_type)], table.render(format, digits)).into_response())
+}
+
+/// A job kind users may submit.
+#[derive(Debug, Serialize, Deserialize, utoipa::ToSchema)]
+pub struct KindView {
+    /// Its name.
+    pub name: String,
+    /// What it does.
+    pub description: String,
+}
+
+/// Lists the job kinds sweeps may use.
+#[utoipa::path(get, path = "/v1/kinds", responses((status = 200, body = Vec<KindView>)))]
+pub async fn kinds(State(state): State<AppState>) -> Json<Vec<KindView>> {
+    Json(
+        state
+            .queue
+            .registry()
+            .kinds()
+            .map(|kind| KindView { name: kind.name().to_owned(), description: kind.description().to_owned() })
+            .collect(),
+    )
+}

@@ -1,0 +1,731 @@
+//! The leased run queue: submission with deduplication, claims with fencing
+//! tokens, heartbeats, completion exactly once, failure with capped exponential
+//! backoff and dead-lettering, lease expiry, cancellation and retry.
+//!
+//! Every write is one `BEGIN IMMEDIATE` transaction. A lease token is the fencing
+//! token of one attempt: a call carrying any other token changes nothing.
+
+mod read;
+mod status;
+
+pub use read::{
+    ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, StatusCounts, SweepView,
+};
+pub use status::RunStatus;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use rand::Rng;
+use relnav_worker::job::{JobOutput, Registry};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use sqlx::Row;
+use tokio::sync::Notify;
+use tokio::time::Instant;
+
+use crate::db::{Db, WriteTx, queries};
+use crate::sweep::{Dependency, PlannedRun, SpecError, SweepSpec};
+use crate::time::now_ms;
+
+/// How the queue behaves; set from the server's flags.
+#[derive(Debug, Clone)]
+pub struct QueueSettings {
+    /// How long a lease lasts without a heartbeat.
+    pub lease: Duration,
+    /// How often workers are told to heartbeat.
+    pub heartbeat_interval: Duration,
+    /// The first retry's delay; each later retry doubles it.
+    pub backoff_base: Duration,
+    /// The longest retry delay.
+    pub backoff_cap: Duration,
+    /// The most runs one sweep may expand to.
+    pub max_runs_per_sweep: usize,
+    /// The largest artifact accepted, in bytes.
+    pub max_artifact_bytes: usize,
+    /// The git commit of this build, recorded with every run queued.
+    pub code_version: String,
+}
+
+impl QueueSettings {
+    /// The defaults the issue asks for: 60 s leases renewed every 20 s, retries
+    /// after 5 s doubling to at most 10 min, at most 10,000 runs a sweep.
+    pub fn standard(code_version: impl Into<String>) -> Self {
+        Self {
+            lease: Duration::from_secs(60),
+            heartbeat_interval: Duration::from_secs(20),
+            backoff_base: Duration::from_secs(5),
+            backoff_cap: Duration::from_secs(600),
+            max_runs_per_sweep: 10_000,
+            max_artifact_bytes: 512 << 20,
+            code_version: code_version.into(),
+        }
+    }
+}
+
+/// Why a queue call was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum QueueError {
+    /// The sweep, run, worker or artifact does not exist.
+    #[error("{0} not found")]
+    NotFound(String),
+    /// The token no longer holds the run's lease (it expired, was given back, or
+    /// the run finished): the caller must drop the run.
+    #[error("run {run_id}: the lease is no longer held by this token")]
+    StaleLease {
+        /// The run concerned.
+        run_id: i64,
+    },
+    /// The sweep spec or a call's arguments are invalid.
+    #[error(transparent)]
+    Invalid(#[from] SpecError),
+    /// The call does not fit the run's state (retrying a run that succeeded, say).
+    #[error("{0}")]
+    Conflict(String),
+    /// The database failed.
+    #[error("database: {0}")]
+    Db(#[from] sqlx::Error),
+}
+
+type Result<T, E = QueueError> = std::result::Result<T, E>;
+
+/// A lease handed to a worker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lease {
+    /// The run.
+    pub run_id: i64,
+    /// The attempt's fencing token.
+    pub token: String,
+    /// The run's kind.
+    pub kind: String,
+    /// The canonical config, JSON text.
+    pub config: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// The attempt number, from 1.
+    pub attempt: u32,
+    /// When the lease expires, in epoch milliseconds.
+    pub expires_at_ms: i64,
+}
+
+/// The reply to a sweep submission.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct Submitted {
+    /// The new sweep's id.
+    pub sweep_id: i64,
+    /// Its runs, in expansion order (a run reused twice is listed once).
+    pub run_ids: Vec<i64>,
+    /// Runs created by this sweep.
+    pub new: usize,
+    /// Existing runs this sweep reused.
+    pub reused: usize,
+}
+
+/// What a failure did to the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FailOutcome {
+    /// The run's status after the failure.
+    pub status: RunStatus,
+}
+
+/// A worker's failure report.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Failure {
+    /// The error message.
+    pub error: String,
+    /// Whether a retry may help.
+    pub retryable: bool,
+    /// Whether the job stopped because it was cancelled.
+    pub cancelled: bool,
+}
+
+/// The queue (cheap to clone).
+#[derive(Clone)]
+pub struct Queue {
+    db: Db,
+    settings: Arc<QueueSettings>,
+    registry: Arc<Registry>,
+    wakeup: Arc<Notify>,
+}
+
+impl Queue {
+    /// A queue over `db`, validating sweeps against `registry`.
+    pub fn new(db: Db, settings: QueueSettings, registry: Registry) -> Self {
+        Self { db, settings: Arc::new(settings), registry: Arc::new(registry), wakeup: Arc::new(Notify::new()) }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &QueueSettings {
+        &self.settings
+    }
+
+    /// The job kinds sweeps may use.
+    pub fn registry(&self) -> &Registry {
+        &self.registry
+    }
+
+    /// The database.
+    pub fn db(&self) -> &Db {
+        &self.db
+    }
+
+    /// Validates, expands and stores a sweep. Nothing is stored unless every run
+    /// of it is valid.
+    pub async fn submit(&self, spec: &SweepSpec) -> Result<Submitted> {
+        let planned = spec.expand(&self.registry, self.settings.max_runs_per_sweep)?;
+        let spec_json = serde_json::to_string(spec).expect("sweep specs serialize");
+        let now = now_ms();
+        let mut tx = self.db.write().await?;
+        let depends_on = resolve_dependencies(&mut tx, &spec.depends_on).await?;
+        let sweep_id: i64 = sqlx::query_scalar(queries::INSERT_SWEEP)
+            .bind(&spec.name)
+            .bind(&spec.kind)
+            .bind(&spec_json)
+            .bind(now)
+            .fetch_one(&mut *tx)
+            .await?;
+        let mut run_ids = Vec::with_capacity(planned.len());
+        let (mut new, mut reused) = (0, 0);
+        for PlannedRun { point, prepared, seed } in &planned {
+            let hash = config_hash(&spec.kind, &prepared.canonical_text);
+            let seed = i64::try_from(*seed).expect("seeds are at most 2^53");
+            let existing: Option<i64> = match spec.rerun {
+                true => None,
+                false => {
+                    sqlx::query_scalar(queries::FIND_REUSABLE_RUN)
+                        .bind(&spec.kind)
+                        .bind(&hash)
+                        .bind(seed)
+                        .fetch_optional(&mut *tx)
+                        .await?
+                }
+            };
+            let run_id = match existing {
+                Some(run_id) => run_id,
+                None => {
+                    let run_id: i64 = sqlx::query_scalar(queries::INSERT_RUN)
+                        .bind(&spec.kind)
+                        .bind(&prepared.canonical_text)
+                        .bind(&hash)
+                        .bind(seed)
+                        .bind(&self.settings.code_version)
+                        .bind(spec.priority)
+                        .bind(i64::from(spec.max_attempts))
+                        .bind(i64::from(prepared.requires.cpus))
+                        .bind(now)
+                        .fetch_one(&mut *tx)
+                        .await?;
+                    for &dependency in &depends_on {
+                        sqlx::query(queries::INSERT_DEP).bind(run_id).bind(dependency).execute(&mut *tx).await?;
+                    }
+                    run_id
+                }
+            };
+            let inserted = sqlx::query(queries::INSERT_SWEEP_RUN)
+                .bind(sweep_id)
+                .bind(run_id)
+                .bind(point.to_string())
+                .bind(existing.is_some())
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+            if inserted == 1 {
+                run_ids.push(run_id);
+                match existing {
+                    Some(_) => reused += 1,
+                    None => new += 1,
+                }
+            }
+        }
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(Submitted { sweep_id, run_ids, new, reused })
+    }
+
+    /// Registers a worker process and returns its id.
+    pub async fn register_worker(
+        &self,
+        host: &str,
+        cores: u32,
+        code_version: &str,
+        kinds: &[String],
+    ) -> Result<String> {
+        let worker_id = format!("w-{}", random_token(8));
+        let kinds = serde_json::to_string(kinds).expect("kind names serialize");
+        let mut tx = self.db.write().await?;
+        sqlx::query(queries::INSERT_WORKER)
+            .bind(&worker_id)
+            .bind(host)
+            .bind(i64::from(cores))
+            .bind(code_version)
+            .bind(kinds)
+            .bind(now_ms())
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(worker_id)
+    }
+
+    /// Leases a ready run, waiting up to `wait` for one to become ready.
+    pub async fn claim(&self, worker_id: &str, cpus: u32, wait: Duration) -> Result<Option<Lease>> {
+        let deadline = Instant::now() + wait;
+        loop {
+            let notified = self.wakeup.notified();
+            tokio::pin!(notified);
+            notified.as_mut().enable();
+            if let Some(lease) = self.try_claim(worker_id, cpus).await? {
+                return Ok(Some(lease));
+            }
+            let now = Instant::now();
+            if deadline <= now {
+                return Ok(None);
+            }
+            // Backoffs expire without a notification, so look again now and then.
+            let pause = (deadline - now).min(Duration::from_millis(250));
+            tokio::select! {
+                () = &mut notified => {}
+                () = tokio::time::sleep(pause) => {}
+            }
+        }
+    }
+
+    async fn try_claim(&self, worker_id: &str, cpus: u32) -> Result<Option<Lease>> {
+        let now = now_ms();
+        let token = random_token(16);
+        let expires_at_ms = now + duration_ms(self.settings.lease);
+        let mut tx = self.db.write().await?;
+        let touched = sqlx::query(queries::TOUCH_WORKER).bind(worker_id).bind(now).execute(&mut *tx).await?;
+        if touched.rows_affected() == 0 {
+            return Err(QueueError::NotFound(format!("worker {worker_id}")));
+        }
+        let row = sqlx::query(queries::CLAIM)
+            .bind(&token)
+            .bind(expires_at_ms)
+            .bind(worker_id)
+            .bind(now)
+            .bind(i64::from(cpus))
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(row) = row else {
+            tx.commit().await?;
+            return Ok(None);
+        };
+        let lease = Lease {
+            run_id: row.get("id"),
+            token,
+            kind: row.get("kind"),
+            config: row.get("config"),
+            seed: row.get::<i64, _>("seed") as u64,
+            attempt: row.get::<i64, _>("attempts") as u32,
+            expires_at_ms,
+        };
+        sqlx::query(queries::INSERT_ATTEMPT)
+            .bind(lease.run_id)
+            .bind(i64::from(lease.attempt))
+            .bind(worker_id)
+            .bind(&lease.token)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(Some(lease))
+    }
+
+    /// Renews a lease and stores progress; returns whether the run should stop and
+    /// the new expiry.
+    pub async fn heartbeat(&self, run_id: i64, token: &str, progress: f64) -> Result<(bool, i64)> {
+        let now = now_ms();
+        let expires_at_ms = now + duration_ms(self.settings.lease);
+        let progress = if progress.is_finite() { progress.clamp(0.0, 1.0) } else { 0.0 };
+        let mut tx = self.db.write().await?;
+        let row = sqlx::query(queries::HEARTBEAT)
+            .bind(run_id)
+            .bind(token)
+            .bind(expires_at_ms)
+            .bind(progress)
+            .bind(now)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or(QueueError::StaleLease { run_id })?;
+        let worker_id: Option<String> = row.get("worker_id");
+        if let Some(worker_id) = worker_id {
+            sqlx::query(queries::TOUCH_WORKER).bind(worker_id).bind(now).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok((row.get::<bool, _>("cancel_requested"), expires_at_ms))
+    }
+
+    /// Stores a batch of metric points of the leased attempt.
+    pub async fn report_metrics(&self, run_id: i64, token: &str, points: &[(u64, String, f64)]) -> Result<usize> {
+        let mut tx = self.db.write().await?;
+        let attempt = lease_holder(&mut tx, run_id, token).await?.attempt;
+        // Five parameters a row, well under SQLite's limit of 32,766 a statement.
+        for chunk in points.chunks(500) {
+            let mut sql = String::from("INSERT INTO metrics (run_id, attempt, step, name, value) VALUES ");
+            sql.push_str(&vec!["(?, ?, ?, ?, ?)"; chunk.len()].join(", "));
+            let mut query = sqlx::query(sqlx::AssertSqlSafe(sql));
+            for (step, name, value) in chunk {
+                let step = i64::try_from(*step).map_err(|_| SpecError {
+                    field: Some("step".into()),
+                    message: "step is above 2^63".into(),
+                    malformed: false,
+                })?;
+                query = query.bind(run_id).bind(i64::from(attempt)).bind(step).bind(name.as_str()).bind(*value);
+            }
+            query.execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(points.len())
+    }
+
+    /// Stores an artifact of the leased run; returns its sha256.
+    pub async fn put_artifact(&self, run_id: i64, token: &str, name: &str, bytes: &[u8]) -> Result<String> {
+        check_artifact_name(name)?;
+        let sha256 = hex::encode(Sha256::digest(bytes));
+        let mut tx = self.db.write().await?;
+        let attempt = lease_holder(&mut tx, run_id, token).await?.attempt;
+        sqlx::query(queries::INSERT_BLOB).bind(&sha256).bind(bytes.len() as i64).bind(bytes).execute(&mut *tx).await?;
+        sqlx::query(queries::UPSERT_ARTIFACT)
+            .bind(run_id)
+            .bind(name)
+            .bind(&sha256)
+            .bind(bytes.len() as i64)
+            .bind(i64::from(attempt))
+            .bind(now_ms())
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(sha256)
+    }
+
+    /// Reads an artifact of the leased run (stored by any attempt).
+    pub async fn get_leased_artifact(&self, run_id: i64, token: &str, name: &str) -> Result<Option<ArtifactBytes>> {
+        let mut tx = self.db.pool().begin().await?;
+        let holder = sqlx::query(queries::LEASE_HOLDER).bind(run_id).bind(token).fetch_optional(&mut *tx).await?;
+        if holder.is_none() {
+            return Err(QueueError::StaleLease { run_id });
+        }
+        let artifact = read::artifact(&mut *tx, run_id, name).await?;
+        tx.commit().await?;
+        Ok(artifact)
+    }
+
+    /// Records the result of the leased attempt. Returns `false` (and changes
+    /// nothing) when that attempt had already completed.
+    pub async fn complete(&self, run_id: i64, token: &str, output: &JobOutput) -> Result<bool> {
+        let now = now_ms();
+        let result = serde_json::to_string(output).expect("job outputs serialize");
+        let mut tx = self.db.write().await?;
+        let completed =
+            sqlx::query(queries::COMPLETE_RUN).bind(run_id).bind(token).bind(now).fetch_optional(&mut *tx).await?;
+        if completed.is_none() {
+            let outcome: Option<String> =
+                sqlx::query_scalar(queries::ATTEMPT_OUTCOME).bind(run_id).bind(token).fetch_optional(&mut *tx).await?;
+            return match outcome.as_deref() {
+                Some("succeeded") => Ok(false),
+                _ => Err(QueueError::StaleLease { run_id }),
+            };
+        }
+        let attempt_id: i64 = sqlx::query_scalar(queries::END_ATTEMPT)
+            .bind(run_id)
+            .bind(token)
+            .bind("succeeded")
+            .bind(None::<String>)
+            .bind(now)
+            .fetch_one(&mut *tx)
+            .await?;
+        sqlx::query(queries::INSERT_RESULT)
+            .bind(run_id)
+            .bind(attempt_id)
+            .bind(result)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(true)
+    }
+
+    /// Records a failure of the leased attempt: requeued with backoff while
+    /// attempts remain and a retry may help, `dead` after the last attempt,
+    /// `failed` when retrying cannot help, `cancelled` when cancelling was asked.
+    pub async fn fail(&self, run_id: i64, token: &str, failure: &Failure) -> Result<FailOutcome> {
+        let now = now_ms();
+        let mut tx = self.db.write().await?;
+        let holder = lease_holder(&mut tx, run_id, token).await?;
+        let status = match (failure.cancelled || holder.cancel_requested, failure.retryable) {
+            (true, _) => RunStatus::Cancelled,
+            (false, false) => RunStatus::Failed,
+            (false, true) if holder.max_attempts <= holder.attempt => RunStatus::Dead,
+            (false, true) => RunStatus::Queued,
+        };
+        let not_before = match status {
+            RunStatus::Queued => now + duration_ms(self.backoff(holder.attempt)),
+            _ => 0,
+        };
+        let outcome = match status {
+            RunStatus::Cancelled => "cancelled",
+            _ => "failed",
+        };
+        end_lease(&mut tx, run_id, token, status, not_before, Some(&failure.error), false, now).await?;
+        sqlx::query(queries::END_ATTEMPT)
+            .bind(run_id)
+            .bind(token)
+            .bind(outcome)
+            .bind(&failure.error)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(FailOutcome { status })
+    }
+
+    /// Gives a lease back without counting the attempt (the worker is stopping).
+    pub async fn release(&self, run_id: i64, token: &str) -> Result<()> {
+        let now = now_ms();
+        let mut tx = self.db.write().await?;
+        let holder = lease_holder(&mut tx, run_id, token).await?;
+        let status = match holder.cancel_requested {
+            true => RunStatus::Cancelled,
+            false => RunStatus::Queued,
+        };
+        end_lease(&mut tx, run_id, token, status, 0, Some("lease released by a stopping worker"), true, now).await?;
+        sqlx::query(queries::END_ATTEMPT)
+            .bind(run_id)
+            .bind(token)
+            .bind("released")
+            .bind("worker stopped")
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(())
+    }
+
+    /// Requeues runs whose lease expired, counting each as a lost attempt; a run
+    /// with no attempts left is dead. Returns how many leases were reaped.
+    pub async fn reap(&self) -> Result<usize> {
+        let now = now_ms();
+        let mut tx = self.db.write().await?;
+        let expired = sqlx::query(queries::EXPIRED_LEASES).bind(now).fetch_all(&mut *tx).await?;
+        for row in &expired {
+            let run_id: i64 = row.get("id");
+            let token: String = row.get("lease_token");
+            let attempts = row.get::<i64, _>("attempts");
+            let status = match (row.get::<bool, _>("cancel_requested"), row.get::<i64, _>("max_attempts") <= attempts) {
+                (true, _) => RunStatus::Cancelled,
+                (false, true) => RunStatus::Dead,
+                (false, false) => RunStatus::Queued,
+            };
+            let error = format!("lease expired: attempt {attempts} lost");
+            end_lease(&mut tx, run_id, &token, status, now, Some(&error), false, now).await?;
+            sqlx::query(queries::END_ATTEMPT)
+                .bind(run_id)
+                .bind(&token)
+                .bind("lost")
+                .bind(&error)
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+        }
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        if !expired.is_empty() {
+            self.wakeup.notify_waiters();
+        }
+        Ok(expired.len())
+    }
+
+    /// Cancels a run: a queued run stops at once, a leased one is told through
+    /// its next heartbeat. Returns the status after the call.
+    pub async fn cancel_run(&self, run_id: i64) -> Result<RunStatus> {
+        let mut tx = self.db.write().await?;
+        let status = cancel_one(&mut tx, run_id).await?;
+        fail_orphans(&mut tx, now_ms()).await?;
+        tx.commit().await?;
+        Ok(status)
+    }
+
+    /// Cancels every run of a sweep that no other live sweep shares.
+    pub async fn cancel_sweep(&self, sweep_id: i64) -> Result<usize> {
+        let now = now_ms();
+        let mut tx = self.db.write().await?;
+        let runs: Vec<i64> =
+            sqlx::query_scalar(queries::CANCELLABLE_SWEEP_RUNS).bind(sweep_id).fetch_all(&mut *tx).await?;
+        let marked = sqlx::query(queries::MARK_SWEEP_CANCELLED).bind(sweep_id).bind(now).execute(&mut *tx).await?;
+        if marked.rows_affected() == 0 && !read::sweep_exists(&mut *tx, sweep_id).await? {
+            return Err(QueueError::NotFound(format!("sweep {sweep_id}")));
+        }
+        let mut stopped = 0;
+        for run_id in runs {
+            if matches!(cancel_one(&mut tx, run_id).await?, RunStatus::Cancelled | RunStatus::Leased) {
+                stopped += 1;
+            }
+        }
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        Ok(stopped)
+    }
+
+    /// Queues a failed, dead or cancelled run again with a fresh attempt count.
+    pub async fn retry_run(&self, run_id: i64) -> Result<()> {
+        let mut tx = self.db.write().await?;
+        let retried = sqlx::query(queries::RETRY_RUN).bind(run_id).bind(now_ms()).execute(&mut *tx).await?;
+        if retried.rows_affected() == 0 {
+            let status = run_status(&mut tx, run_id).await?;
+            return Err(QueueError::Conflict(format!(
+                "run {run_id} is {status}; only failed, dead or cancelled runs can be retried"
+            )));
+        }
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(())
+    }
+
+    /// The delay before attempt `attempt + 1`: the base doubled per attempt,
+    /// capped, times a jitter factor in [0.5, 1.5).
+    fn backoff(&self, attempt: u32) -> Duration {
+        let exponent = attempt.saturating_sub(1).min(30);
+        let delay = self.settings.backoff_base.saturating_mul(1 << exponent).min(self.settings.backoff_cap);
+        delay.mul_f64(rand::rng().random_range(0.5..1.5))
+    }
+}
+
+/// The state of a lease that a token still holds.
+struct Holder {
+    attempt: u32,
+    max_attempts: u32,
+    cancel_requested: bool,
+}
+
+async fn lease_holder(tx: &mut WriteTx, run_id: i64, token: &str) -> Result<Holder> {
+    let row = sqlx::query(queries::LEASE_HOLDER)
+        .bind(run_id)
+        .bind(token)
+        .fetch_optional(&mut **tx)
+        .await?
+        .ok_or(QueueError::StaleLease { run_id })?;
+    Ok(Holder {
+        attempt: row.get::<i64, _>("attempts") as u32,
+        max_attempts: row.get::<i64, _>("max_attempts") as u32,
+        cancel_requested: row.get("cancel_requested"),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn end_lease(
+    tx: &mut WriteTx,
+    run_id: i64,
+    token: &str,
+    status: RunStatus,
+    not_before: i64,
+    error: Option<&str>,
+    uncount_attempt: bool,
+    now: i64,
+) -> Result<()> {
+    sqlx::query(queries::END_LEASE)
+        .bind(run_id)
+        .bind(token)
+        .bind(status.as_str())
+        .bind(not_before)
+        .bind(error)
+        .bind(now)
+        .bind(i64::from(uncount_attempt))
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+/// Fails queued runs whose dependencies ended without success, until none is
+/// left (a failure can orphan a chain).
+async fn fail_orphans(tx: &mut WriteTx, now: i64) -> Result<()> {
+    while 0 < sqlx::query(queries::FAIL_ORPHANS).bind(now).execute(&mut **tx).await?.rows_affected() {}
+    Ok(())
+}
+
+async fn cancel_one(tx: &mut WriteTx, run_id: i64) -> Result<RunStatus> {
+    let now = now_ms();
+    if 0 < sqlx::query(queries::CANCEL_QUEUED).bind(run_id).bind(now).execute(&mut **tx).await?.rows_affected() {
+        return Ok(RunStatus::Cancelled);
+    }
+    sqlx::query(queries::REQUEST_CANCEL).bind(run_id).bind(now).execute(&mut **tx).await?;
+    run_status(tx, run_id).await
+}
+
+async fn run_status(tx: &mut WriteTx, run_id: i64) -> Result<RunStatus> {
+    let status: Option<String> = sqlx::query_scalar(queries::RUN_EXISTS).bind(run_id).fetch_optional(&mut **tx).await?;
+    let status = status.ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))?;
+    Ok(status.parse().expect("the schema's CHECK allows only known statuses"))
+}
+
+async fn resolve_dependencies(tx: &mut WriteTx, dependencies: &[Dependency]) -> Result<Vec<i64>> {
+    let mut run_ids = Vec::new();
+    for (index, dependency) in dependencies.iter().enumerate() {
+        let field = format!("depends_on[{index}]");
+        match *dependency {
+            Dependency::Run(run_id) => {
+                run_status(tx, run_id).await.map_err(|err| match err {
+                    QueueError::NotFound(what) => invalid(&field, format!("{what} not found")),
+                    other => other,
+                })?;
+                run_ids.push(run_id);
+            }
+            Dependency::Sweep(sweep_id) => {
+                let runs: Vec<i64> =
+                    sqlx::query_scalar(queries::SWEEP_RUN_IDS).bind(sweep_id).fetch_all(&mut **tx).await?;
+                if runs.is_empty() && !read::sweep_exists(&mut **tx, sweep_id).await? {
+                    return Err(invalid(&field, format!("sweep {sweep_id} not found")));
+                }
+                run_ids.extend(runs);
+            }
+        }
+    }
+    run_ids.sort_unstable();
+    run_ids.dedup();
+    return Ok(run_ids);
+
+    fn invalid(field: &str, message: String) -> QueueError {
+        QueueError::Invalid(SpecError { field: Some(field.to_owned()), message, malformed: false })
+    }
+}
+
+fn check_artifact_name(name: &str) -> Result<()> {
+    let fine = !name.is_empty()
+        && name.len() <= 200
+        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'))
+        && !name.starts_with('.');
+    match fine {
+        true => Ok(()),
+        false => Err(QueueError::Invalid(SpecError {
+            field: Some("name".into()),
+            message: format!(
+                "artifact name `{name}` must be 1-200 characters of [A-Za-z0-9._-], not starting with '.'"
+            ),
+            malformed: false,
+        })),
+    }
+}
+
+/// The deduplication hash of a run's kind and canonical config.
+pub fn config_hash(kind: &str, canonical_text: &str) -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(kind.as_bytes());
+    hasher.update(b"\n");
+    hasher.update(canonical_text.as_bytes());
+    hex::encode(hasher.finalize())
+}
+
+fn random_token(bytes: usize) -> String {
+    let mut buffer = vec![0u8; bytes];
+    rand::rng().fill(buffer.as_mut_slice());
+    hex::encode(buffer)
+}
+
+fn duration_ms(duration: Duration) -> i64 {
+    i64::try_from(duration.as_millis()).unwrap_or(i64::MAX)
+}

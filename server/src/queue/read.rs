@@ -1,0 +1,418 @@
+//! Read-only views of the queue for the REST API and the tables: sweeps with
+//! status counts, paged run listings, a run's attempts, metrics and artifacts.
+//!
+//! Reads run on the pool outside write transactions (WAL lets them overlap writes).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use serde_json::Value;
+use sqlx::sqlite::SqliteRow;
+use sqlx::{Executor, Row, Sqlite};
+
+use super::{Queue, QueueError, RunStatus};
+use crate::table::RunRow;
+
+type Result<T, E = QueueError> = std::result::Result<T, E>;
+
+/// Runs per status.
+pub type StatusCounts = BTreeMap<RunStatus, u64>;
+
+/// A sweep with its runs counted by status.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct SweepView {
+    /// The sweep's id.
+    pub id: i64,
+    /// Its name.
+    pub name: String,
+    /// Its job kind.
+    pub kind: String,
+    /// When it was submitted (epoch ms).
+    pub created_at: i64,
+    /// When it was cancelled (epoch ms), if it was.
+    pub cancelled_at: Option<i64>,
+    /// Its runs.
+    pub total: u64,
+    /// Its runs by status.
+    #[schema(value_type = Object)]
+    pub counts: StatusCounts,
+    /// The spec as submitted (only in single-sweep replies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub spec: Option<Value>,
+}
+
+/// A run in a listing.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RunSummary {
+    /// The run's id.
+    pub id: i64,
+    /// Its kind.
+    pub kind: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Its status.
+    pub status: RunStatus,
+    /// Attempts made since it was last queued fresh.
+    pub attempts: u32,
+    /// Attempts allowed.
+    pub max_attempts: u32,
+    /// Priority (higher first).
+    pub priority: i64,
+    /// Fraction done, as last reported.
+    pub progress: f64,
+    /// The last error, if any.
+    pub last_error: Option<String>,
+    /// The worker holding its lease.
+    pub worker_id: Option<String>,
+    /// The git commit of the coordinator that queued it.
+    pub code_version: String,
+    /// When it was queued (epoch ms).
+    pub created_at: i64,
+    /// When it ended (epoch ms).
+    pub finished_at: Option<i64>,
+}
+
+/// One page of runs.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RunPage {
+    /// The runs, by id.
+    pub runs: Vec<RunSummary>,
+    /// Pass as `after` for the next page; absent on the last page.
+    pub next_after: Option<i64>,
+}
+
+/// Filters of a run listing.
+#[derive(Debug, Clone, Default)]
+pub struct RunFilter {
+    /// Only runs of this sweep.
+    pub sweep: Option<i64>,
+    /// Only runs with this status.
+    pub status: Option<RunStatus>,
+    /// Only runs of this kind.
+    pub kind: Option<String>,
+    /// Only runs with a larger id (keyset paging).
+    pub after: Option<i64>,
+    /// Page size.
+    pub limit: u32,
+}
+
+/// One attempt of a run.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct AttemptView {
+    /// Attempt number.
+    pub number: u32,
+    /// The worker that ran it.
+    pub worker_id: String,
+    /// The worker's git commit.
+    pub code_version: String,
+    /// running, succeeded, failed, lost, cancelled or released.
+    pub outcome: String,
+    /// Its error, if any.
+    pub error: Option<String>,
+    /// When it was leased (epoch ms).
+    pub started_at: i64,
+    /// When it ended (epoch ms).
+    pub ended_at: Option<i64>,
+}
+
+/// A run with everything stored about it.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct RunDetail {
+    /// The listing fields.
+    #[serde(flatten)]
+    pub run: RunSummary,
+    /// The canonical config.
+    #[schema(value_type = Object)]
+    pub config: Value,
+    /// The config hash it is deduplicated on.
+    pub config_hash: String,
+    /// Runs it waits for.
+    pub depends_on: Vec<i64>,
+    /// Sweeps it belongs to.
+    pub sweeps: Vec<i64>,
+    /// Its attempts, oldest first.
+    pub attempts_log: Vec<AttemptView>,
+    /// Its result, once succeeded.
+    #[schema(value_type = Option<Object>)]
+    pub result: Option<Value>,
+    /// Names of its artifacts.
+    pub artifacts: Vec<String>,
+}
+
+/// A stored metric point.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct MetricPointView {
+    /// The attempt that reported it.
+    pub attempt: u32,
+    /// Its step.
+    pub step: u64,
+    /// The metric's name.
+    pub name: String,
+    /// Its value.
+    pub value: f64,
+}
+
+/// An artifact's content.
+#[derive(Debug, Clone)]
+pub struct ArtifactBytes {
+    /// The bytes.
+    pub data: Vec<u8>,
+    /// Their sha256, hex.
+    pub sha256: String,
+}
+
+const RUN_COLUMNS: &str = "r.id, r.kind, r.seed, r.status, r.attempts, r.max_attempts, r.priority, r.progress, \
+     r.last_error, r.worker_id, r.code_version, r.created_at, r.finished_at";
+
+impl Queue {
+    /// Every sweep, newest first, with counts.
+    pub async fn sweeps(&self) -> Result<Vec<SweepView>> {
+        let rows = sqlx::query("SELECT id, name, kind, created_at, cancelled_at FROM sweeps ORDER BY id DESC")
+            .fetch_all(self.db.pool())
+            .await?;
+        let counts = sqlx::query(
+            "SELECT sr.sweep_id, r.status, COUNT(*) AS n FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
+             GROUP BY sr.sweep_id, r.status",
+        )
+        .fetch_all(self.db.pool())
+        .await?;
+        let mut by_sweep: BTreeMap<i64, StatusCounts> = BTreeMap::new();
+        for row in counts {
+            let status: String = row.get("status");
+            let status = status.parse().expect("the schema allows only known statuses");
+            by_sweep.entry(row.get("sweep_id")).or_default().insert(status, row.get::<i64, _>("n") as u64);
+        }
+        Ok(rows
+            .iter()
+            .map(|row| {
+                let counts = by_sweep.remove(&row.get::<i64, _>("id")).unwrap_or_default();
+                sweep_view(row, counts, None)
+            })
+            .collect())
+    }
+
+    /// One sweep with counts and its spec.
+    pub async fn sweep(&self, sweep_id: i64) -> Result<SweepView> {
+        let row = sqlx::query("SELECT id, name, kind, created_at, cancelled_at, spec FROM sweeps WHERE id = ?1")
+            .bind(sweep_id)
+            .fetch_optional(self.db.pool())
+            .await?
+            .ok_or_else(|| QueueError::NotFound(format!("sweep {sweep_id}")))?;
+        let counts = sqlx::query(
+            "SELECT r.status, COUNT(*) AS n FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
+             WHERE sr.sweep_id = ?1 GROUP BY r.status",
+        )
+        .bind(sweep_id)
+        .fetch_all(self.db.pool())
+        .await?
+        .iter()
+        .map(|row| {
+            let status: String = row.get("status");
+            (status.parse().expect("the schema allows only known statuses"), row.get::<i64, _>("n") as u64)
+        })
+        .collect();
+        let spec: String = row.get("spec");
+        Ok(sweep_view(&row, counts, serde_json::from_str(&spec).ok()))
+    }
+
+    /// A page of runs matching `filter`, by id.
+    pub async fn runs(&self, filter: &RunFilter) -> Result<RunPage> {
+        let limit = filter.limit.clamp(1, 1000);
+        let mut sql = format!("SELECT {RUN_COLUMNS} FROM runs r WHERE r.id > ?1");
+        if filter.sweep.is_some() {
+            sql.push_str(" AND r.id IN (SELECT run_id FROM sweep_runs WHERE sweep_id = ?2)");
+        }
+        if filter.status.is_some() {
+            sql.push_str(" AND r.status = ?3");
+        }
+        if filter.kind.is_some() {
+            sql.push_str(" AND r.kind = ?4");
+        }
+        sql.push_str(" ORDER BY r.id LIMIT ?5");
+        let rows = sqlx::query(sqlx::AssertSqlSafe(sql))
+            .bind(filter.after.unwrap_or(0))
+            .bind(filter.sweep)
+            .bind(filter.status.map(RunStatus::as_str))
+            .bind(filter.kind.as_deref())
+            .bind(i64::from(limit) + 1)
+            .fetch_all(self.db.pool())
+            .await?;
+        let mut runs: Vec<RunSummary> = rows.iter().map(run_summary).collect();
+        let next_after = match runs.len() > limit as usize {
+            true => {
+                runs.truncate(limit as usize);
+                runs.last().map(|run| run.id)
+            }
+            false => None,
+        };
+        Ok(RunPage { runs, next_after })
+    }
+
+    /// Everything about one run.
+    pub async fn run(&self, run_id: i64) -> Result<RunDetail> {
+        let pool = self.db.pool();
+        let row = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "SELECT {RUN_COLUMNS}, r.config, r.config_hash, res.result FROM runs r \
+             LEFT JOIN results res ON res.run_id = r.id WHERE r.id = ?1"
+        )))
+        .bind(run_id)
+        .fetch_optional(pool)
+        .await?
+        .ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))?;
+        let depends_on = sqlx::query_scalar("SELECT depends_on FROM run_deps WHERE run_id = ?1 ORDER BY depends_on")
+            .bind(run_id)
+            .fetch_all(pool)
+            .await?;
+        let sweeps = sqlx::query_scalar("SELECT sweep_id FROM sweep_runs WHERE run_id = ?1 ORDER BY sweep_id")
+            .bind(run_id)
+            .fetch_all(pool)
+            .await?;
+        let attempts_log = sqlx::query(
+            "SELECT number, worker_id, code_version, outcome, error, started_at, ended_at FROM attempts \
+             WHERE run_id = ?1 ORDER BY id",
+        )
+        .bind(run_id)
+        .fetch_all(pool)
+        .await?
+        .iter()
+        .map(|row| AttemptView {
+            number: row.get::<i64, _>("number") as u32,
+            worker_id: row.get("worker_id"),
+            code_version: row.get("code_version"),
+            outcome: row.get("outcome"),
+            error: row.get("error"),
+            started_at: row.get("started_at"),
+            ended_at: row.get("ended_at"),
+        })
+        .collect();
+        let artifacts = sqlx::query_scalar("SELECT name FROM artifacts WHERE run_id = ?1 ORDER BY name")
+            .bind(run_id)
+            .fetch_all(pool)
+            .await?;
+        let config: String = row.get("config");
+        let result: Option<String> = row.get("result");
+        Ok(RunDetail {
+            run: run_summary(&row),
+            config: serde_json::from_str(&config).unwrap_or(Value::Null),
+            config_hash: row.get("config_hash"),
+            depends_on,
+            sweeps,
+            attempts_log,
+            result: result.and_then(|text| serde_json::from_str(&text).ok()),
+            artifacts,
+        })
+    }
+
+    /// A run's metric points, optionally of one name, by step.
+    pub async fn metrics(&self, run_id: i64, name: Option<&str>) -> Result<Vec<MetricPointView>> {
+        self.run_exists(run_id).await?;
+        let rows = sqlx::query(
+            "SELECT attempt, step, name, value FROM metrics WHERE run_id = ?1 AND (?2 IS NULL OR name = ?2) \
+             ORDER BY name, attempt, step",
+        )
+        .bind(run_id)
+        .bind(name)
+        .fetch_all(self.db.pool())
+        .await?;
+        Ok(rows
+            .iter()
+            .map(|row| MetricPointView {
+                attempt: row.get::<i64, _>("attempt") as u32,
+                step: row.get::<i64, _>("step") as u64,
+                name: row.get("name"),
+                value: row.get("value"),
+            })
+            .collect())
+    }
+
+    /// A run's artifact.
+    pub async fn artifact(&self, run_id: i64, name: &str) -> Result<ArtifactBytes> {
+        self.run_exists(run_id).await?;
+        artifact(self.db.pool(), run_id, name)
+            .await?
+            .ok_or_else(|| QueueError::NotFound(format!("artifact `{name}` of run {run_id}")))
+    }
+
+    /// The runs of a sweep as the table needs them.
+    pub async fn table_rows(&self, sweep_id: i64) -> Result<Vec<RunRow>> {
+        if !sweep_exists(self.db.pool(), sweep_id).await? {
+            return Err(QueueError::NotFound(format!("sweep {sweep_id}")));
+        }
+        let rows = sqlx::query(
+            "SELECT r.config, r.status, res.result FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
+             LEFT JOIN results res ON res.run_id = r.id WHERE sr.sweep_id = ?1 ORDER BY r.id",
+        )
+        .bind(sweep_id)
+        .fetch_all(self.db.pool())
+        .await?;
+        Ok(rows
+            .iter()
+            .map(|row| {
+                let config: &str = row.get("config");
+                let status: &str = row.get("status");
+                let result: Option<&str> = row.get("result");
+                RunRow {
+                    config: serde_json::from_str(config).unwrap_or(Value::Null),
+                    status: status.parse().expect("the schema allows only known statuses"),
+                    result: result.and_then(|text| serde_json::from_str(text).ok()),
+                }
+            })
+            .collect())
+    }
+
+    async fn run_exists(&self, run_id: i64) -> Result<()> {
+        let found: Option<i64> =
+            sqlx::query_scalar("SELECT id FROM runs WHERE id = ?1").bind(run_id).fetch_optional(self.db.pool()).await?;
+        found.map(|_| ()).ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))
+    }
+}
+
+/// Whether a sweep exists.
+pub(super) async fn sweep_exists<'e, E: Executor<'e, Database = Sqlite>>(executor: E, sweep_id: i64) -> Result<bool> {
+    let found: Option<i64> =
+        sqlx::query_scalar("SELECT id FROM sweeps WHERE id = ?1").bind(sweep_id).fetch_optional(executor).await?;
+    Ok(found.is_some())
+}
+
+/// An artifact's bytes, if stored.
+pub(super) async fn artifact<'e, E: Executor<'e, Database = Sqlite>>(
+    executor: E,
+    run_id: i64,
+    name: &str,
+) -> Result<Option<ArtifactBytes>> {
+    let row = sqlx::query(crate::db::queries::GET_ARTIFACT).bind(run_id).bind(name).fetch_optional(executor).await?;
+    Ok(row.map(|row| ArtifactBytes { data: row.get("data"), sha256: row.get("sha256") }))
+}
+
+fn sweep_view(row: &SqliteRow, counts: StatusCounts, spec: Option<Value>) -> SweepView {
+    SweepView {
+        id: row.get("id"),
+        name: row.get("name"),
+        kind: row.get("kind"),
+        created_at: row.get("created_at"),
+        cancelled_at: row.get("cancelled_at"),
+        total: counts.values().sum(),
+        counts,
+        spec,
+    }
+}
+
+fn run_summary(row: &SqliteRow) -> RunSummary {
+    let status: String = row.get("status");
+    RunSummary {
+        id: row.get("id"),
+        kind: row.get("kind"),
+        seed: row.get::<i64, _>("seed") as u64,
+        status: status.parse().expect("the schema allows only known statuses"),
+        attempts: row.get::<i64, _>("attempts") as u32,
+        max_attempts: row.get::<i64, _>("max_attempts") as u32,
+        priority: row.get("priority"),
+        progress: row.get("progress"),
+        last_error: row.get("last_error"),
+        worker_id: row.get("worker_id"),
+        code_version: row.get("code_version"),
+        created_at: row.get("created_at"),
+        finished_at: row.get("finished_at"),
+    }
+}

@@ -1,0 +1,152 @@
+//! `relnav quickstart`: a coordinator on `./relnav.db`, one in-process worker, the
+//! sweeps of `experiments/quickstart.yaml`, progress bars, then the result tables.
+//!
+//! Everything goes through the real REST and gRPC paths on loopback ports.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use relnav_server::auth::Auth;
+use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
+use relnav_server::coordinator::{self, CoordinatorConfig};
+use relnav_server::queue::QueueSettings;
+use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_worker::job::Registry;
+use tokio::sync::watch;
+
+/// The quickstart's options.
+#[derive(clap::Args)]
+pub struct QuickstartArgs {
+    /// The SQLite database file (kept: a second quickstart reuses its results).
+    #[arg(long, default_value = "relnav.db")]
+    db: PathBuf,
+    /// The sweeps to run.
+    #[arg(long, default_value = "experiments/quickstart.yaml")]
+    file: PathBuf,
+    /// Compute threads of the in-process worker.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Root of the real datasets, if any sweep needs them.
+    #[arg(long, env = "RELNAV_DATA")]
+    data: Option<PathBuf>,
+    /// Cache for regenerable files.
+    #[arg(long, default_value = ".relnav/cache")]
+    cache: PathBuf,
+}
+
+/// Runs the quickstart.
+pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let documents = sweep_documents(&text).with_context(|| format!("{}", args.file.display()))?;
+    anyhow::ensure!(!documents.is_empty(), "{}: no sweep in the file", args.file.display());
+
+    let loopback: SocketAddr = "127.0.0.1:0".parse().expect("a literal address");
+    let coordinator = coordinator::start(CoordinatorConfig {
+        db_path: args.db.clone(),
+        rest_addr: loopback,
+        grpc_addr: loopback,
+        auth: Auth::default(),
+        queue: QueueSettings::standard(relnav_server::CODE_VERSION),
+        registry: Registry::standard(),
+        max_body_bytes: 4 << 20,
+        max_grpc_message_bytes: 16 << 20,
+        reap_interval: Duration::from_millis(500),
+    })
+    .await?;
+    eprintln!(
+        "coordinator on {} (REST {}, gRPC {})",
+        args.db.display(),
+        coordinator.rest_url(),
+        coordinator.grpc_url()
+    );
+    let (stop, stopped) = watch::channel(false);
+    let worker = tokio::spawn(run_worker(
+        WorkerConfig {
+            coordinator: coordinator.grpc_url(),
+            threads: args.threads,
+            data_dir: args.data,
+            cache_dir: args.cache,
+            auth: Auth::default(),
+            registry: Registry::standard(),
+            claim_wait: Duration::from_secs(2),
+            grace: Duration::from_secs(5),
+            max_message_bytes: 16 << 20,
+        },
+        stopped,
+    ));
+
+    let client = ApiClient::new(&coordinator.rest_url(), Auth::default());
+    let mut sweeps = Vec::new();
+    for document in &documents {
+        let reply = client.submit(document).await?;
+        let id = reply["sweep_id"].as_i64().context("the reply names the sweep")?;
+        let grid: Vec<String> =
+            document["grid"].as_object().map(|grid| grid.keys().cloned().collect()).unwrap_or_default();
+        let name = document["name"].as_str().unwrap_or("sweep").to_owned();
+        eprintln!("sweep {id} `{name}`: {} new runs, {} reused", reply["new"], reply["reused"]);
+        sweeps.push((id, name, grid));
+    }
+
+    let bars = MultiProgress::new();
+    let style = ProgressStyle::with_template("{prefix:<28} [{bar:32}] {pos}/{len} {msg} ({elapsed})")
+        .expect("a valid template")
+        .progress_chars("=> ");
+    let progress: Vec<ProgressBar> = sweeps
+        .iter()
+        .map(|(_, name, _)| bars.add(ProgressBar::new(0).with_style(style.clone()).with_prefix(name.clone())))
+        .collect();
+    let failed_runs = loop {
+        let mut all_done = true;
+        let mut failed_runs = 0;
+        for ((id, _, _), bar) in sweeps.iter().zip(&progress) {
+            let sweep = client.sweep(*id).await?;
+            let count = |status: &str| sweep["counts"][status].as_u64().unwrap_or(0);
+            let total = sweep["total"].as_u64().unwrap_or(0);
+            let done = count("succeeded") + count("failed") + count("dead") + count("cancelled");
+            failed_runs += count("failed") + count("dead");
+            bar.set_length(total);
+            bar.set_position(done);
+            bar.set_message(format!("running {}, queued {}", count("leased"), count("queued")));
+            all_done &= done == total;
+        }
+        if all_done {
+            break failed_runs;
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    };
+    progress.iter().for_each(ProgressBar::finish);
+
+    for (id, name, grid) in &sweeps {
+        let metrics = metric_names(&client, *id).await?;
+        if metrics.is_empty() {
+            println!("\n## {name} (sweep {id}): no run succeeded");
+            continue;
+        }
+        let request = TableRequest {
+            rows: Some(grid.join(",")).filter(|rows| !rows.is_empty()),
+            cols: None,
+            metric: metrics.join(","),
+            format: Some("md".into()),
+            digits: Some(3),
+        };
+        println!("\n## {name} (sweep {id})\n");
+        print!("{}", client.table(*id, &request).await?);
+    }
+
+    let _ = stop.send(true);
+    worker.await.context("the worker task panicked")??;
+    coordinator.shutdown().await?;
+    anyhow::ensure!(failed_runs == 0, "{failed_runs} runs failed: see `relnav status` and GET /v1/runs?status=dead");
+    Ok(())
+}
+
+/// The metric names of a sweep's first succeeded run, in order.
+async fn metric_names(client: &ApiClient, sweep: i64) -> anyhow::Result<Vec<String>> {
+    let page = client.get_json(&format!("/v1/runs?sweep={sweep}&status=succeeded&limit=1")).await?;
+    let Some(run_id) = page["runs"].get(0).and_then(|run| run["id"].as_i64()) else { return Ok(Vec::new()) };
+    let run = client.get_json(&format!("/v1/runs/{run_id}")).await?;
+    Ok(run["result"]["metrics"].as_object().map(|metrics| metrics.keys().cloned().collect()).unwrap_or_default())
+}

@@ -1,0 +1,368 @@
+//! The worker runtime: registers with the coordinator, claims runs, executes each
+//! on the compute pool while a separate task heartbeats, streams metrics and
+//! artifacts, and reports the outcome. A job's error or panic is reported, never lost.
+//!
+//! On shutdown (SIGTERM) it stops claiming, lets the current run finish within a
+//! grace period, and otherwise cancels it and gives its lease back.
+
+mod client;
+mod sinks;
+
+pub use client::{ClientAuth, CoordinatorClient, connect};
+
+use std::panic::AssertUnwindSafe;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::Context as _;
+use relnav_proto::v1::{
+    ClaimRequest, CompleteRequest, FailRequest, HeartbeatRequest, Lease, RegisterRequest, ReleaseRequest, RunToken,
+};
+use relnav_worker::job::{CancelFlag, ContextParts, JobContext, JobError, JobOutput, Progress, Registry};
+use tokio::sync::{oneshot, watch};
+use tonic::Code;
+
+use self::sinks::{GrpcArtifacts, MetricForwarder};
+use crate::auth::Auth;
+
+/// How a worker process runs.
+pub struct WorkerConfig {
+    /// The coordinator's gRPC URL.
+    pub coordinator: String,
+    /// Compute threads (the design card's budget is 2).
+    pub threads: usize,
+    /// The root of the real datasets.
+    pub data_dir: Option<PathBuf>,
+    /// Where regenerable files are cached.
+    pub cache_dir: PathBuf,
+    /// The bearer token.
+    pub auth: Auth,
+    /// The job kinds it runs.
+    pub registry: Registry,
+    /// How long one Claim waits for work.
+    pub claim_wait: Duration,
+    /// How long a stopping worker lets its current run finish.
+    pub grace: Duration,
+    /// The largest gRPC message either way.
+    pub max_message_bytes: usize,
+}
+
+/// What a worker did before it stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WorkerStats {
+    /// Runs completed.
+    pub completed: u64,
+    /// Runs reported as failed (including cancelled).
+    pub failed: u64,
+    /// Runs dropped because the lease was lost, or given back.
+    pub dropped: u64,
+}
+
+/// How one run ended, as far as the worker is concerned.
+enum Ending {
+    Completed,
+    Failed,
+    Dropped,
+}
+
+/// Runs the worker loop until `stop` turns true.
+pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -> anyhow::Result<WorkerStats> {
+    let client = connect(&config.coordinator, &config.auth, config.max_message_bytes)?;
+    let pool = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(config.threads.max(1))
+            .thread_name(|index| format!("relnav-compute-{index}"))
+            .build()
+            .context("building the compute pool")?,
+    );
+    let config = Arc::new(config);
+    let mut stats = WorkerStats::default();
+    let mut registration = None;
+    let mut pause = Duration::from_millis(100);
+    while !*stop.borrow() {
+        let (worker_id, heartbeat) = match &registration {
+            Some(registered) => registered,
+            None => match register(&client, &config).await {
+                Ok(registered) => {
+                    pause = Duration::from_millis(100);
+                    registration.insert(registered)
+                }
+                Err(err) => {
+                    tracing::warn!("registering with {}: {err}; retrying in {pause:?}", config.coordinator);
+                    wait_or_stop(&mut stop, pause).await;
+                    pause = (pause * 2).min(Duration::from_secs(5));
+                    continue;
+                }
+            },
+        };
+        let request = ClaimRequest {
+            worker_id: worker_id.clone(),
+            cpus: config.threads as u32,
+            wait_ms: config.claim_wait.as_millis() as u32,
+        };
+        let lease = match client.clone().claim(request).await {
+            Ok(reply) => reply.into_inner().lease,
+            Err(status) if status.code() == Code::NotFound => {
+                tracing::warn!("the coordinator does not know worker {worker_id}; registering again");
+                registration = None;
+                continue;
+            }
+            Err(status) => {
+                tracing::warn!("claim failed: {}; retrying in {pause:?}", status.message());
+                wait_or_stop(&mut stop, pause).await;
+                pause = (pause * 2).min(Duration::from_secs(5));
+                continue;
+            }
+        };
+        pause = Duration::from_millis(100);
+        let Some(lease) = lease else { continue };
+        let heartbeat = *heartbeat;
+        match execute(&client, &config, &pool, lease, heartbeat, &mut stop).await {
+            Ending::Completed => stats.completed += 1,
+            Ending::Failed => stats.failed += 1,
+            Ending::Dropped => stats.dropped += 1,
+        }
+    }
+    Ok(stats)
+}
+
+async fn register(client: &CoordinatorClient, config: &WorkerConfig) -> Result<(String, Duration), tonic::Status> {
+    let host = std::env::var("HOSTNAME")
+        .ok()
+        .or_else(|| std::fs::read_to_string("/etc/hostname").ok().map(|name| name.trim().to_owned()))
+        .unwrap_or_else(|| "unknown".to_owned());
+    let request = RegisterRequest {
+        host,
+        cores: std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
+        code_version: crate::CODE_VERSION.to_owned(),
+        kinds: config.registry.names().into_iter().map(str::to_owned).collect(),
+    };
+    let reply = client.clone().register(request).await?.into_inner();
+    let heartbeat = Duration::from_millis(u64::from(reply.heartbeat_interval_ms.max(50)));
+    tracing::info!(worker = %reply.worker_id, "registered");
+    Ok((reply.worker_id, heartbeat))
+}
+
+async fn wait_or_stop(stop: &mut watch::Receiver<bool>, pause: Duration) {
+    tokio::select! {
+        _ = stop.wait_for(|&stop| stop) => {}
+        () = tokio::time::sleep(pause) => {}
+    }
+}
+
+/// Runs one leased run to its end.
+async fn execute(
+    client: &CoordinatorClient,
+    config: &Arc<WorkerConfig>,
+    pool: &Arc<rayon::ThreadPool>,
+    lease: Lease,
+    heartbeat_interval: Duration,
+    stop: &mut watch::Receiver<bool>,
+) -> Ending {
+    let run = RunToken { run_id: lease.run_id, lease_token: lease.lease_token.clone() };
+    tracing::info!(run = lease.run_id, kind = %lease.kind, attempt = lease.attempt, "leased");
+    if *stop.borrow() {
+        return release(client, &run).await;
+    }
+    let Some(kind) = config.registry.get(&lease.kind) else {
+        let error = format!("this worker cannot run kind `{}`", lease.kind);
+        return report_failure(client, &run, error, false, false).await;
+    };
+    let canonical: serde_json::Value = match serde_json::from_str(&lease.config_json) {
+        Ok(config) => config,
+        Err(err) => return report_failure(client, &run, format!("config is not JSON: {err}"), false, false).await,
+    };
+
+    let cancel = CancelFlag::default();
+    let progress = Progress::default();
+    let lost = Arc::new(AtomicBool::new(false));
+    let (metrics, forwarder) = MetricForwarder::start(client.clone(), run.clone(), lost.clone(), cancel.clone());
+    let artifacts = GrpcArtifacts::new(client.clone(), run.clone(), tokio::runtime::Handle::current());
+    let ctx = JobContext::new(ContextParts {
+        seed: lease.seed,
+        attempt: lease.attempt,
+        pool: pool.clone(),
+        metrics: Arc::new(metrics),
+        artifacts: Arc::new(artifacts),
+        cancel: cancel.clone(),
+        progress: progress.clone(),
+        data_dir: config.data_dir.clone(),
+        cache_dir: config.cache_dir.clone(),
+    });
+
+    // The job runs on its own thread (using the compute pool inside), so neither
+    // it nor a panic in it can stall the async tasks that heartbeat.
+    let (done_tx, mut done_rx) = oneshot::channel();
+    let registry = config.registry.clone();
+    let kind_name = lease.kind.clone();
+    let spawned = std::thread::Builder::new().name(format!("relnav-run-{}", lease.run_id)).spawn(move || {
+        let kind = registry.get(&kind_name).expect("the kind was looked up before spawning");
+        let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| kind.run(&canonical, &ctx)));
+        // Dropping the context closes the metric channel, so the forwarder can finish.
+        drop(ctx);
+        let _ = done_tx.send(outcome);
+    });
+    if let Err(err) = spawned {
+        return report_failure(client, &run, format!("cannot start a job thread: {err}"), true, false).await;
+    }
+    let _ = kind;
+
+    let heartbeats = tokio::spawn(heartbeat_loop(
+        client.clone(),
+        run.clone(),
+        heartbeat_interval,
+        progress,
+        cancel.clone(),
+        lost.clone(),
+    ));
+    let mut stopping = false;
+    let outcome = loop {
+        tokio::select! {
+            outcome = &mut done_rx => break outcome,
+            _ = stop.wait_for(|&stop| stop), if !stopping => {
+                stopping = true;
+                tracing::info!(run = run.run_id, "stopping: letting the run finish for up to {:?}", config.grace);
+                let grace = config.grace;
+                let cancel = cancel.clone();
+                tokio::spawn(async move {
+                    tokio::time::sleep(grace).await;
+                    cancel.cancel();
+                });
+            }
+        }
+    };
+    heartbeats.abort();
+    forwarder.finish().await;
+
+    if lost.load(Ordering::Acquire) {
+        tracing::warn!(run = run.run_id, "lease lost: dropping the run");
+        return Ending::Dropped;
+    }
+    match outcome {
+        Err(_) => report_failure(client, &run, "job thread vanished".into(), true, false).await,
+        Ok(Err(panic)) => {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_owned());
+            report_failure(client, &run, format!("job panicked: {message}"), true, false).await
+        }
+        Ok(Ok(Ok(output))) => complete(client, &run, &output).await,
+        Ok(Ok(Err(JobError::Cancelled))) if stopping => release(client, &run).await,
+        Ok(Ok(Err(JobError::Cancelled))) => report_failure(client, &run, "cancelled".into(), false, true).await,
+        Ok(Ok(Err(err))) => {
+            let retryable = err.is_retryable();
+            report_failure(client, &run, err.to_string(), retryable, false).await
+        }
+    }
+}
+
+async fn heartbeat_loop(
+    client: CoordinatorClient,
+    run: RunToken,
+    interval: Duration,
+    progress: Progress,
+    cancel: CancelFlag,
+    lost: Arc<AtomicBool>,
+) {
+    loop {
+        tokio::time::sleep(interval).await;
+        let request = HeartbeatRequest { run: Some(run.clone()), progress: progress.fraction() };
+        match client.clone().heartbeat(request).await {
+            Ok(reply) if reply.get_ref().cancel => {
+                tracing::info!(run = run.run_id, "cancel requested");
+                cancel.cancel();
+            }
+            Ok(_) => {}
+            Err(status) if status.code() == Code::FailedPrecondition => {
+                lost.store(true, Ordering::Release);
+                cancel.cancel();
+                return;
+            }
+            Err(status) => tracing::warn!(run = run.run_id, "heartbeat failed: {}", status.message()),
+        }
+    }
+}
+
+/// Retries a call while the coordinator is unreachable (it may be restarting),
+/// for about a lease's length.
+async fn with_retries<T, F, Fut>(what: &str, mut call: F) -> Result<T, tonic::Status>
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = Result<T, tonic::Status>>,
+{
+    let mut pause = Duration::from_millis(100);
+    let mut tries = 0;
+    loop {
+        match call().await {
+            Err(status)
+                if matches!(status.code(), Code::Unavailable | Code::Unknown | Code::Internal) && tries < 40 =>
+            {
+                tracing::warn!("{what}: {}; retrying in {pause:?}", status.message());
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(Duration::from_secs(2));
+                tries += 1;
+            }
+            other => return other,
+        }
+    }
+}
+
+async fn complete(client: &CoordinatorClient, run: &RunToken, output: &JobOutput) -> Ending {
+    let result_json = serde_json::to_string(output).expect("job outputs serialize");
+    let request = CompleteRequest { run: Some(run.clone()), result_json };
+    match with_retries("complete", || {
+        let (mut client, request) = (client.clone(), request.clone());
+        async move { client.complete(request).await }
+    })
+    .await
+    {
+        Ok(_) => {
+            tracing::info!(run = run.run_id, "completed");
+            Ending::Completed
+        }
+        Err(status) => {
+            tracing::warn!(run = run.run_id, "completion refused: {}", status.message());
+            Ending::Dropped
+        }
+    }
+}
+
+async fn report_failure(
+    client: &CoordinatorClient,
+    run: &RunToken,
+    error: String,
+    retryable: bool,
+    cancelled: bool,
+) -> Ending {
+    tracing::warn!(run = run.run_id, retryable, "run failed: {error}");
+    let request = FailRequest { run: Some(run.clone()), error, retryable, cancelled };
+    match with_retries("fail", || {
+        let (mut client, request) = (client.clone(), request.clone());
+        async move { client.fail(request).await }
+    })
+    .await
+    {
+        Ok(_) => Ending::Failed,
+        Err(status) => {
+            tracing::warn!(run = run.run_id, "failure report refused: {}", status.message());
+            Ending::Dropped
+        }
+    }
+}
+
+async fn release(client: &CoordinatorClient, run: &RunToken) -> Ending {
+    let request = ReleaseRequest { run: Some(run.clone()) };
+    if let Err(status) = with_retries("release", || {
+        let (mut client, request) = (client.clone(), request.clone());
+        async move { client.release(request).await }
+    })
+    .await
+    {
+        tracing::warn!(run = run.run_id, "release refused: {}", status.message());
+    }
+    Ending::Dropped
+}

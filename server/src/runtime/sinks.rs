@@ -1,0 +1,156 @@
+//! The worker's side of a job's context: metric points batched to
+//! `ReportMetrics`, and artifacts streamed through `PutArtifact` / `GetArtifact`.
+//!
+//! Jobs call these from their compute thread; the gRPC calls run on the runtime.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use relnav_proto::v1::{ArtifactChunk, GetArtifactRequest, MetricPoint, ReportMetricsRequest, RunToken};
+use relnav_worker::job::{ArtifactStore, CancelFlag, JobError, MetricSink};
+use sha2::{Digest, Sha256};
+use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
+use tonic::Code;
+
+use super::CoordinatorClient;
+use crate::grpc::ARTIFACT_CHUNK_BYTES;
+
+/// Points per `ReportMetrics` call at most.
+const BATCH: usize = 1000;
+/// How long the forwarder gathers points before sending a batch.
+const GATHER: Duration = Duration::from_millis(200);
+
+/// The job's end of the metric channel.
+pub struct ChannelSink(mpsc::UnboundedSender<MetricPoint>);
+
+impl MetricSink for ChannelSink {
+    fn record(&self, step: u64, name: &str, value: f64) {
+        // A closed channel means the run is being dropped; the point has nowhere to go.
+        let _ = self.0.send(MetricPoint { step, name: name.to_owned(), value });
+    }
+}
+
+/// Sends batches of points until every sink is dropped.
+pub struct MetricForwarder {
+    task: JoinHandle<()>,
+}
+
+impl MetricForwarder {
+    /// Starts forwarding; a stale lease marks `lost` and cancels the job.
+    pub fn start(
+        client: CoordinatorClient,
+        run: RunToken,
+        lost: Arc<AtomicBool>,
+        cancel: CancelFlag,
+    ) -> (ChannelSink, Self) {
+        let (sender, mut receiver) = mpsc::unbounded_channel();
+        let task = tokio::spawn(async move {
+            let mut buffer = Vec::with_capacity(BATCH);
+            while 0 < receiver.recv_many(&mut buffer, BATCH).await {
+                tokio::time::sleep(GATHER).await;
+                while buffer.len() < BATCH {
+                    match receiver.try_recv() {
+                        Ok(point) => buffer.push(point),
+                        Err(_) => break,
+                    }
+                }
+                if lost.load(Ordering::Acquire) {
+                    buffer.clear();
+                    continue;
+                }
+                let points = std::mem::take(&mut buffer);
+                let request = ReportMetricsRequest { run: Some(run.clone()), points };
+                match super::with_retries("report metrics", || {
+                    let (mut client, request) = (client.clone(), request.clone());
+                    async move { client.report_metrics(request).await }
+                })
+                .await
+                {
+                    Ok(_) => {}
+                    Err(status) if status.code() == Code::FailedPrecondition => {
+                        lost.store(true, Ordering::Release);
+                        cancel.cancel();
+                    }
+                    Err(status) => tracing::warn!(run = run.run_id, "metrics dropped: {}", status.message()),
+                }
+            }
+        });
+        (ChannelSink(sender), Self { task })
+    }
+
+    /// Waits until every point sent before the sinks were dropped is delivered.
+    pub async fn finish(self) {
+        let _ = self.task.await;
+    }
+}
+
+/// Artifacts stored through the coordinator.
+pub struct GrpcArtifacts {
+    client: CoordinatorClient,
+    run: RunToken,
+    runtime: tokio::runtime::Handle,
+}
+
+impl GrpcArtifacts {
+    /// A store for `run`, making calls on `runtime`.
+    pub fn new(client: CoordinatorClient, run: RunToken, runtime: tokio::runtime::Handle) -> Self {
+        Self { client, run, runtime }
+    }
+}
+
+fn job_error(what: &str, status: &tonic::Status) -> JobError {
+    JobError::Failed(format!("{what}: {}", status.message()))
+}
+
+impl ArtifactStore for GrpcArtifacts {
+    fn put(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
+        let sha256 = hex::encode(Sha256::digest(bytes));
+        let mut chunks: Vec<ArtifactChunk> = bytes
+            .chunks(ARTIFACT_CHUNK_BYTES)
+            .map(|data| ArtifactChunk { run: None, name: String::new(), sha256: String::new(), data: data.to_vec() })
+            .collect();
+        if chunks.is_empty() {
+            chunks.push(ArtifactChunk::default());
+        }
+        chunks[0].run = Some(self.run.clone());
+        chunks[0].name = name.to_owned();
+        chunks[0].sha256 = sha256;
+        let mut client = self.client.clone();
+        self.runtime
+            .block_on(client.put_artifact(futures::stream::iter(chunks)))
+            .map(|_| ())
+            .map_err(|status| job_error(&format!("storing artifact `{name}`"), &status))
+    }
+
+    fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
+        let mut client = self.client.clone();
+        let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned() };
+        self.runtime.block_on(async move {
+            let mut stream = match client.get_artifact(request).await {
+                Ok(reply) => reply.into_inner(),
+                Err(status) if status.code() == Code::NotFound => return Ok(None),
+                Err(status) => return Err(job_error(&format!("reading artifact `{name}`"), &status)),
+            };
+            let mut data = Vec::new();
+            let mut expected = String::new();
+            loop {
+                match stream.message().await {
+                    Ok(Some(chunk)) => {
+                        if expected.is_empty() {
+                            expected = chunk.sha256;
+                        }
+                        data.extend_from_slice(&chunk.data);
+                    }
+                    Ok(None) => break,
+                    Err(status) => return Err(job_error(&format!("reading artifact `{name}`"), &status)),
+                }
+            }
+            match hex::encode(Sha256::digest(&data)) == expected {
+                true => Ok(Some(data)),
+                false => Err(JobError::Failed(format!("artifact `{name}` arrived corrupted (sha256 mismatch)"))),
+            }
+        })
+    }
+}

@@ -1,0 +1,355 @@
+//! Sweep specs as users submit them (YAML or JSON), and their expansion into the
+//! runs to queue: the product of the grid, times the seeds, each config validated.
+//!
+//! Expansion is pure: it touches no database, so a bad sweep is refused before
+//! anything is stored.
+
+use std::collections::BTreeMap;
+
+use relnav_worker::job::{ConfigError, Prepared, Registry, Requires};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+/// Largest seed accepted: seeds must survive JSON's doubles exactly.
+pub const MAX_SEED: u64 = 1 << 53;
+
+/// A submitted sweep, before expansion.
+#[derive(Debug, Clone, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// A name for listings.
+    pub name: String,
+    /// The job kind every run of the sweep has.
+    pub kind: String,
+    /// The job config shared by all runs; grid values are set into it.
+    #[serde(default = "empty_object")]
+    #[schema(value_type = Object)]
+    pub base: Value,
+    /// Dotted config paths mapped to the values to try; the product is expanded.
+    #[serde(default)]
+    #[schema(value_type = Object)]
+    pub grid: BTreeMap<String, Vec<Value>>,
+    /// Seeds: every grid point runs once per seed.
+    #[serde(default = "default_seeds")]
+    pub seeds: Vec<u64>,
+    /// Higher runs first.
+    #[serde(default)]
+    pub priority: i64,
+    /// Attempts before a failing run is dead.
+    #[serde(default = "default_max_attempts")]
+    pub max_attempts: u32,
+    /// Resources every run needs; defaults to what the kind asks for.
+    #[serde(default)]
+    #[schema(value_type = Option<Object>)]
+    pub requires: Option<Requires>,
+    /// Runs or whole sweeps that must succeed before these runs start.
+    #[serde(default)]
+    pub depends_on: Vec<Dependency>,
+    /// Queue new runs even where an identical (kind, config, seed) run exists.
+    #[serde(default)]
+    pub rerun: bool,
+}
+
+/// Something a sweep waits for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Dependency {
+    /// Every run of that sweep.
+    Sweep(i64),
+    /// That one run.
+    Run(i64),
+}
+
+fn empty_object() -> Value {
+    Value::Object(Map::new())
+}
+
+fn default_seeds() -> Vec<u64> {
+    vec![0]
+}
+
+fn default_max_attempts() -> u32 {
+    3
+}
+
+/// A run the sweep asks for, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedRun {
+    /// The grid values (and the seed) that produced it, for display.
+    pub point: Value,
+    /// The canonical config.
+    pub prepared: Prepared,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+/// Why a sweep was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct SpecError {
+    /// The dotted field at fault (`grid.model.preset`, `base.episodes`, `seeds`).
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+    /// Whether the body could not be read at all (HTTP 400 rather than 422).
+    pub malformed: bool,
+}
+
+impl SpecError {
+    fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self { field: Some(field.into()), message: message.into(), malformed: false }
+    }
+}
+
+/// The body's format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// JSON.
+    Json,
+    /// YAML (which also reads most JSON).
+    Yaml,
+}
+
+impl SweepSpec {
+    /// Reads a spec from a request body: first as a document (a syntax error is
+    /// `malformed`), then as a spec (a schema error names its field).
+    pub fn parse(body: &[u8], format: Format) -> Result<Self, SpecError> {
+        let document: Value = match format {
+            Format::Json => serde_json::from_slice(body).map_err(|err| malformed("JSON", &err)),
+            Format::Yaml => serde_yaml_ng::from_slice(body).map_err(|err| malformed("YAML", &err)),
+        }?;
+        return serde_path_to_error::deserialize(&document).map_err(|err| {
+            let path = err.path().to_string();
+            let message = err.into_inner().to_string();
+            let field = match path.as_str() {
+                // The path names an unknown or missing field itself, except at the root.
+                "." | "" => ["unknown field `", "missing field `"]
+                    .iter()
+                    .find_map(|prefix| message.split(prefix).nth(1))
+                    .and_then(|rest| rest.split('`').next())
+                    .map(str::to_owned),
+                _ => Some(path),
+            };
+            SpecError { field, message, malformed: false }
+        });
+
+        fn malformed(what: &str, err: &dyn std::fmt::Display) -> SpecError {
+            SpecError { field: None, message: format!("malformed {what}: {err}"), malformed: true }
+        }
+    }
+
+    /// How many runs the grid and seeds ask for (saturating).
+    pub fn run_count(&self) -> usize {
+        self.grid.values().fold(self.seeds.len(), |acc, values| acc.saturating_mul(values.len()))
+    }
+
+    /// Checks the spec and expands it into validated runs, refusing grids that
+    /// would make more than `cap` runs.
+    pub fn expand(&self, registry: &Registry, cap: usize) -> Result<Vec<PlannedRun>, SpecError> {
+        let kind = registry.get(&self.kind).ok_or_else(|| {
+            SpecError::invalid(
+                "kind",
+                format!("unknown job kind `{}`; known: {}", self.kind, registry.names().join(", ")),
+            )
+        })?;
+        if self.name.trim().is_empty() {
+            return Err(SpecError::invalid("name", "must not be empty"));
+        }
+        if !self.base.is_object() {
+            return Err(SpecError::invalid("base", "must be a mapping of config fields"));
+        }
+        if self.seeds.is_empty() {
+            return Err(SpecError::invalid("seeds", "must list at least one seed"));
+        }
+        if let Some(seed) = self.seeds.iter().find(|&&seed| MAX_SEED < seed) {
+            return Err(SpecError::invalid("seeds", format!("seed {seed} is above 2^53")));
+        }
+        if !(1..=100).contains(&self.max_attempts) {
+            return Err(SpecError::invalid("max_attempts", "must be between 1 and 100"));
+        }
+        if let Some(requires) = self.requires
+            && requires.cpus == 0
+        {
+            return Err(SpecError::invalid("requires.cpus", "must be at least 1"));
+        }
+        for (path, values) in &self.grid {
+            if path.is_empty() || path.split('.').any(str::is_empty) {
+                return Err(SpecError::invalid(format!("grid.{path}"), "is not a dotted config path"));
+            }
+            if values.is_empty() {
+                return Err(SpecError::invalid(format!("grid.{path}"), "lists no values"));
+            }
+        }
+        let count = self.run_count();
+        if cap < count {
+            return Err(SpecError::invalid("grid", format!("expands to {count} runs, over the cap of {cap}")));
+        }
+
+        let paths: Vec<&String> = self.grid.keys().collect();
+        let mut runs = Vec::with_capacity(count);
+        for choice in Odometer::new(self.grid.values().map(Vec::len).collect()) {
+            let mut config = self.base.clone();
+            let mut point = Map::new();
+            for (path, &index) in paths.iter().zip(&choice) {
+                let value = self.grid[*path][index].clone();
+                set_path(&mut config, path, value.clone())
+                    .map_err(|message| SpecError::invalid(format!("grid.{path}"), message))?;
+                point.insert((*path).clone(), value);
+            }
+            let prepared = kind.prepare(&config).map_err(|err| locate(err, &paths, &point))?;
+            let prepared = match self.requires {
+                Some(requires) => Prepared { requires, ..prepared },
+                None => prepared,
+            };
+            for &seed in &self.seeds {
+                let mut point = point.clone();
+                point.insert("seed".into(), Value::from(seed));
+                runs.push(PlannedRun { point: Value::Object(point), prepared: prepared.clone(), seed });
+            }
+        }
+        Ok(runs)
+    }
+}
+
+/// Places a config error under `grid.` when a grid path produced the field,
+/// otherwise under `base.`.
+fn locate(err: ConfigError, paths: &[&String], point: &Map<String, Value>) -> SpecError {
+    let field = err.field.clone().unwrap_or_default();
+    let from_grid = paths.iter().any(|path| {
+        field == **path || field.starts_with(&format!("{path}.")) || path.starts_with(&format!("{field}."))
+    });
+    let (prefix, note) = match (from_grid, point.is_empty()) {
+        (true, _) => ("grid", format!(" (grid point {})", Value::Object(point.clone()))),
+        (false, _) => ("base", String::new()),
+    };
+    let field = match field.is_empty() {
+        true => prefix.to_owned(),
+        false => format!("{prefix}.{field}"),
+    };
+    SpecError { field: Some(field), message: format!("{}{note}", err.message), malformed: false }
+}
+
+/// Sets `value` at a dotted `path` inside `config`, creating mappings on the way.
+fn set_path(config: &mut Value, path: &str, value: Value) -> Result<(), String> {
+    let mut parts = path.split('.').peekable();
+    let mut node = config;
+    while let Some(part) = parts.next() {
+        let Value::Object(map) = node else {
+            return Err(format!("cannot set `{part}`: its parent is not a mapping in `base`"));
+        };
+        if parts.peek().is_none() {
+            map.insert(part.to_owned(), value);
+            return Ok(());
+        }
+        node = map.entry(part.to_owned()).or_insert_with(empty_object);
+    }
+    Ok(())
+}
+
+/// Reads the value at a dotted `path`, if every step exists.
+pub fn get_path<'a>(value: &'a Value, path: &str) -> Option<&'a Value> {
+    path.split('.').try_fold(value, |node, part| node.get(part))
+}
+
+/// Counts through every combination of indices, last digit fastest.
+struct Odometer {
+    sizes: Vec<usize>,
+    next: Option<Vec<usize>>,
+}
+
+impl Odometer {
+    fn new(sizes: Vec<usize>) -> Self {
+        let next = match sizes.contains(&0) {
+            true => None,
+            false => Some(vec![0; sizes.len()]),
+        };
+        Self { sizes, next }
+    }
+}
+
+impl Iterator for Odometer {
+    type Item = Vec<usize>;
+
+    fn next(&mut self) -> Option<Vec<usize>> {
+        let current = self.next.take()?;
+        let mut following = current.clone();
+        for digit in (0..following.len()).rev() {
+            following[digit] += 1;
+            if following[digit] < self.sizes[digit] {
+                self.next = Some(following);
+                return Some(current);
+            }
+            following[digit] = 0;
+        }
+        Some(current)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    fn spec(yaml: &str) -> Result<Vec<PlannedRun>, SpecError> {
+        SweepSpec::parse(yaml.as_bytes(), Format::Yaml)?.expand(&Registry::with_test_kinds(), 100)
+    }
+
+    fn check_err(yaml: &str, field: Option<&str>, needle: &str) {
+        let err = spec(yaml).unwrap_err();
+        assert_eq!(err.field.as_deref(), field, "{err:?}");
+        assert!(err.message.contains(needle), "{err:?}");
+    }
+
+    #[test]
+    fn grid_times_seeds_expands_in_order() {
+        let runs = spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2], steps: [1, 2, 3] }\nseeds: [5, 6]").unwrap();
+        assert_eq!(runs.len(), 12);
+        assert_eq!(runs[0].point, json!({ "steps": 1, "value": 1, "seed": 5 }));
+        assert_eq!(runs[1].point, json!({ "steps": 1, "value": 1, "seed": 6 }));
+        assert_eq!(runs[2].point, json!({ "steps": 1, "value": 2, "seed": 5 }));
+        assert_eq!(runs[11].prepared.canonical["steps"], json!(3));
+    }
+
+    #[test]
+    fn no_grid_is_one_point() {
+        assert_eq!(spec("name: a\nkind: test.sleep").unwrap().len(), 1);
+    }
+
+    #[test]
+    fn bad_specs_name_the_field() {
+        check_err("name: a\nkind: nope", Some("kind"), "unknown job kind `nope`");
+        check_err("name: a\nkind: test.sleep\ncolour: red", Some("colour"), "unknown field");
+        check_err("name: a\nkind: test.sleep\nbase: { valu: 1 }", Some("base.valu"), "unknown field");
+        check_err("name: a\nkind: test.sleep\ngrid: { sleep_ms: [x] }", Some("grid.sleep_ms"), "invalid type");
+        check_err("name: a\nkind: test.sleep\ngrid: { value: [] }", Some("grid.value"), "lists no values");
+        check_err(
+            "name: a\nkind: test.sleep\ngrid: { value: [1,2,3,4,5,6,7,8,9,10,11] }\nseeds: [1,2,3,4,5,6,7,8,9,10]",
+            Some("grid"),
+            "over the cap",
+        );
+        check_err("name: a\nkind: test.sleep\nseeds: []", Some("seeds"), "at least one seed");
+        check_err("name: a\nkind: test.sleep\nseeds: nope", Some("seeds"), "invalid type");
+        check_err("kind: test.sleep", Some("name"), "missing field");
+        check_err("name: a\nkind: test.sleep\nbase: { steps: 0 }", Some("base.steps"), "at least 1");
+    }
+
+    #[test]
+    fn malformed_yaml_is_malformed() {
+        let err = SweepSpec::parse(b"name: \"unterminated\nkind: x", Format::Yaml).unwrap_err();
+        assert!(err.malformed, "{err:?}");
+        assert!(err.message.starts_with("malformed YAML"), "{err:?}");
+        let err = SweepSpec::parse(b"{\"name\": ", Format::Json).unwrap_err();
+        assert!(err.malformed, "{err:?}");
+    }
+
+    #[test]
+    fn nested_grid_paths_create_mappings() {
+        let mut config = json!({});
+        set_path(&mut config, "model.preset", json!("full")).unwrap();
+        assert_eq!(config, json!({ "model": { "preset": "full" } }));
+        assert_eq!(get_path(&config, "model.preset"), Some(&json!("full")));
+        let mut scalar = json!({ "model": 3 });
+        assert!(set_path(&mut scalar, "model.preset", json!("x")).is_err());
+    }
+}
