@@ -20,3 +20,6 @@
 
 /// Job kinds, their registry, and the context a running job sees.
 pub mod job;
+
+/// The relational trajectory predictor's data loaders and metrics (Section VI-B).
+pub mod predict;

@@ -1,0 +1,222 @@
+//! Batches of windows with variable agent counts: padding, masks, normalisation.
+//! It implements the input preparation of the paper's Section IV (scene-centred coordinates).
+//!
+//! A [`Batch`] is a set of flat `f32` buffers with documented shapes, ready to be
+//! handed to a tensor library. Agents of a window fill the first rows of its block
+//! and the rest is zero padding flagged by the mask. Coordinates are relative to
+//! the centroid of the window's agents at the last observed frame and optionally
+//! rotated about it; the offset and angle are kept so that predictions can be
+//! mapped back with [`Batch::to_source_frame`]. A batch is reusable: refilling it
+//! reuses its buffers.
+
+use rand::Rng;
+use rand::seq::SliceRandom;
+
+use super::window::WindowSet;
+
+/// One batch of windows, padded to the largest agent count among them.
+///
+/// Shapes use `batch_size` windows, `max_agents` agent rows per window and
+/// `n_frames = obs_len + pred_len`; all buffers are row-major.
+#[derive(Debug, Clone, Default)]
+pub struct Batch {
+    /// Windows in the batch.
+    pub batch_size: usize,
+    /// Agent rows per window (the largest agent count in the batch).
+    pub max_agents: usize,
+    /// Frames per window.
+    pub n_frames: usize,
+    /// Observed frames (the first `obs_len` of each track).
+    pub obs_len: usize,
+    /// Normalised positions, `[batch_size, max_agents, n_frames, 2]`; padding is 0.
+    pub positions: Vec<f32>,
+    /// 1.0 for a real agent, 0.0 for padding, `[batch_size, max_agents]`.
+    pub mask: Vec<f32>,
+    /// Real agents per window, `[batch_size]`.
+    pub n_agents: Vec<usize>,
+    /// The centroid subtracted from each window, in the set's unit, `[batch_size, 2]`.
+    pub offsets: Vec<f32>,
+    /// The rotation applied after centring, radians counter-clockwise, `[batch_size]`
+    /// (all 0 without augmentation).
+    pub rotations: Vec<f32>,
+    /// Agent type codes ([`super::AgentType::code`]), `[batch_size, max_agents]`;
+    /// empty when the set has no types; padding is -1.
+    pub agent_types: Vec<i64>,
+    /// Ground-truth group ids, `[batch_size, max_agents, n_frames]`; empty when the
+    /// set has no groups; padding is -1.
+    pub groups: Vec<i64>,
+    /// Agents at the last observed frame per window (for the difficult subset), `[batch_size]`.
+    pub n_visible_at_last_obs: Vec<usize>,
+    /// Index in the [`WindowSet`] of each window, `[batch_size]`.
+    pub window_indices: Vec<usize>,
+}
+
+impl Batch {
+    /// Builds a batch of the windows at `indices`, without rotation.
+    ///
+    /// # Panics
+    /// If an index is out of range.
+    pub fn assemble(set: &WindowSet, indices: &[usize]) -> Self {
+        let mut batch = Self::default();
+        batch.fill(set, indices);
+        batch
+    }
+
+    /// Refills this batch with the windows at `indices`, without rotation,
+    /// reusing its buffers.
+    ///
+    /// # Panics
+    /// If an index is out of range.
+    pub fn fill(&mut self, set: &WindowSet, indices: &[usize]) {
+        self.fill_with(set, indices, |_| 0.0);
+    }
+
+    /// Refills this batch with the windows at `indices`, each rotated about its
+    /// centroid by an angle drawn uniformly from `[0, 2 pi)` with `rng`
+    /// (training-time augmentation; pass a seeded `rand_chacha` generator).
+    ///
+    /// # Panics
+    /// If an index is out of range.
+    pub fn fill_rotated<R: Rng + ?Sized>(
+        &mut self,
+        set: &WindowSet,
+        indices: &[usize],
+        rng: &mut R,
+    ) {
+        self.fill_with(set, indices, |_| {
+            rng.random_range(0.0..std::f32::consts::TAU)
+        });
+    }
+
+    fn fill_with(
+        &mut self,
+        set: &WindowSet,
+        indices: &[usize],
+        mut angle_of: impl FnMut(usize) -> f32,
+    ) {
+        let protocol = set.protocol();
+        let n_frames = protocol.n_frames();
+        let obs_len = protocol.obs_len;
+        let batch_size = indices.len();
+        let max_agents = indices
+            .iter()
+            .map(|&index| set.window(index).n_agents())
+            .max()
+            .unwrap_or(0);
+        self.batch_size = batch_size;
+        self.max_agents = max_agents;
+        self.n_frames = n_frames;
+        self.obs_len = obs_len;
+        let track_len = n_frames * 2;
+
+        reset(
+            &mut self.positions,
+            batch_size * max_agents * track_len,
+            0.0,
+        );
+        reset(&mut self.mask, batch_size * max_agents, 0.0);
+        reset(&mut self.offsets, batch_size * 2, 0.0);
+        reset(&mut self.rotations, batch_size, 0.0);
+        self.n_agents.clear();
+        self.n_visible_at_last_obs.clear();
+        self.window_indices.clear();
+        self.window_indices.extend_from_slice(indices);
+        reset(
+            &mut self.agent_types,
+            if set.has_agent_types() {
+                batch_size * max_agents
+            } else {
+                0
+            },
+            -1,
+        );
+        reset(
+            &mut self.groups,
+            if set.has_groups() {
+                batch_size * max_agents * n_frames
+            } else {
+                0
+            },
+            -1,
+        );
+
+        for (b, &index) in indices.iter().enumerate() {
+            let window = set.window(index);
+            let n_agents = window.n_agents();
+            self.n_agents.push(n_agents);
+            self.n_visible_at_last_obs
+                .push(window.n_visible_at_last_obs);
+
+            // Centroid of the real agents at the last observed frame (f64 sums).
+            let last_obs = obs_len.max(1) - 1;
+            let (mut cx, mut cy) = (0.0f64, 0.0f64);
+            for agent in 0..n_agents {
+                let at = (agent * n_frames + last_obs) * 2;
+                cx += f64::from(window.positions[at]);
+                cy += f64::from(window.positions[at + 1]);
+            }
+            let (cx, cy) = ((cx / n_agents as f64) as f32, (cy / n_agents as f64) as f32);
+            self.offsets[b * 2] = cx;
+            self.offsets[b * 2 + 1] = cy;
+            let angle = angle_of(b);
+            self.rotations[b] = angle;
+            let (sin, cos) = angle.sin_cos();
+
+            let block = b * max_agents * track_len;
+            let out = &mut self.positions[block..block + n_agents * track_len];
+            for (dst, src) in out
+                .chunks_exact_mut(2)
+                .zip(window.positions.chunks_exact(2))
+            {
+                // x' = R(angle) (x - c)
+                let (dx, dy) = (src[0] - cx, src[1] - cy);
+                dst[0] = cos * dx - sin * dy;
+                dst[1] = sin * dx + cos * dy;
+            }
+            self.mask[b * max_agents..b * max_agents + n_agents].fill(1.0);
+            if let Some(types) = window.agent_types {
+                for (dst, agent_type) in self.agent_types[b * max_agents..].iter_mut().zip(types) {
+                    *dst = agent_type.code();
+                }
+            }
+            if let Some(groups) = window.groups {
+                let start = b * max_agents * n_frames;
+                self.groups[start..start + groups.len()].copy_from_slice(groups);
+            }
+        }
+    }
+
+    /// Maps normalised points of window `b` back to the set's frame, in place:
+    /// `x = R(-angle) x' + c`. `points` is any number of `(x, y)` pairs (a
+    /// `[.., 2]` buffer such as one agent's predicted track).
+    ///
+    /// # Panics
+    /// If `b` is out of range or `points` has odd length.
+    pub fn to_source_frame(&self, b: usize, points: &mut [f32]) {
+        assert!(
+            b < self.batch_size,
+            "window {b} is not in a batch of {}",
+            self.batch_size
+        );
+        assert!(points.len().is_multiple_of(2), "points must be (x, y) pairs");
+        let (cx, cy) = (self.offsets[b * 2], self.offsets[b * 2 + 1]);
+        let (sin, cos) = self.rotations[b].sin_cos();
+        for point in points.chunks_exact_mut(2) {
+            let (x, y) = (point[0], point[1]);
+            point[0] = cos * x + sin * y + cx;
+            point[1] = -sin * x + cos * y + cy;
+        }
+    }
+}
+
+/// A shuffled order of `0..n_windows` for one epoch, drawn with `rng`.
+pub fn epoch_order<R: Rng + ?Sized>(n_windows: usize, rng: &mut R) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n_windows).collect();
+    order.shuffle(rng);
+    order
+}
+
+fn reset<T: Copy>(buffer: &mut Vec<T>, len: usize, value: T) {
+    buffer.clear();
+    buffer.resize(len, value);
+}
