@@ -332,3 +332,158 @@ fn reset(buffer: &mut Vec<f64>, len: usize) {
     buffer.clear();
     buffer.resize(len, 0.0);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two agents, K = 2, two steps; truth A at the origin, B at (10, 0).
+    /// Per sample and agent the displacements (step 1, step 2) are:
+    /// sample 0: A (5, 0), B (3, 0); sample 1: A (0, 1), B (2, 6).
+    fn scene() -> (Vec<f32>, Vec<f32>) {
+        let truth = vec![0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 10.0, 0.0];
+        #[rustfmt::skip]
+        let samples = vec![
+            3.0, 4.0, 0.0, 0.0,    10.0, 3.0, 10.0, 0.0, // sample 0: A, B
+            0.0, 0.0, 0.0, 1.0,    10.0, 2.0, 10.0, 6.0, // sample 1: A, B
+        ];
+        (samples, truth)
+    }
+
+    fn check(
+        summary: &MetricSummary,
+        expect: [f64; 4],
+        by_horizon: (&[f64], &[f64]),
+        counts: (usize, usize),
+    ) {
+        let got = [
+            summary.min_ade,
+            summary.min_fde,
+            summary.joint_min_ade,
+            summary.joint_min_fde,
+        ];
+        for (name, (g, e)) in ["min_ade", "min_fde", "joint_min_ade", "joint_min_fde"]
+            .iter()
+            .zip(got.iter().zip(expect))
+        {
+            assert!((g - e).abs() < 1e-9, "{name}: {g} vs {e}");
+        }
+        for (g, e) in summary.min_ade_by_horizon.iter().zip(by_horizon.0) {
+            assert!(
+                (g - e).abs() < 1e-9,
+                "min_ade_by_horizon {:?} vs {:?}",
+                summary.min_ade_by_horizon,
+                by_horizon.0
+            );
+        }
+        for (g, e) in summary.min_fde_by_horizon.iter().zip(by_horizon.1) {
+            assert!(
+                (g - e).abs() < 1e-9,
+                "min_fde_by_horizon {:?} vs {:?}",
+                summary.min_fde_by_horizon,
+                by_horizon.1
+            );
+        }
+        assert_eq!((summary.n_agents, summary.n_scenes), counts);
+    }
+
+    #[test]
+    fn it_takes_the_minimum_per_agent_and_jointly_per_scene() {
+        let (samples, truth) = scene();
+        let mut acc = MetricAccumulator::new(2);
+        acc.add_scene(&samples, &truth, 2, 2, 2);
+        // Per agent: A min ADE(2.5, 0.5) = 0.5 and min FDE(0, 1) = 0 from different
+        // samples; B min ADE(1.5, 4) = 1.5, min FDE(0, 6) = 0.
+        // Joint: sample 0 sums ADE 2.5 + 1.5 = 4, FDE 0; sample 1 sums 4.5 and 7.
+        // Horizon 1: A min(5, 0) = 0, B min(3, 2) = 2.
+        check(
+            &acc.summary(),
+            [1.0, 0.0, 2.0, 0.0],
+            (&[1.0, 1.0], &[1.0, 0.0]),
+            (2, 1),
+        );
+    }
+
+    #[test]
+    fn it_skips_padding_and_reads_the_future_after_the_observed_frames() {
+        let (scene_samples, scene_truth) = scene();
+        // Window 0: one agent and a padding row full of garbage; window 1: the scene.
+        // Truth has 1 observed + 2 future frames: window 0's future is (1, 0), (2, 0).
+        #[rustfmt::skip]
+        let samples: Vec<f32> = [
+            vec![1.0, 0.0, 2.0, 3.0,    999.0, 999.0, 999.0, 999.0], // window 0, sample 0
+            vec![1.0, 1.0, 2.0, 1.0,    999.0, 999.0, 999.0, 999.0], // window 0, sample 1
+            scene_samples,
+        ]
+        .concat();
+        let mut truth = vec![
+            0.0, 0.0, 1.0, 0.0, 2.0, 0.0, -999.0, -999.0, -999.0, -999.0, -999.0, -999.0,
+        ];
+        for agent in scene_truth.chunks_exact(4) {
+            truth.extend_from_slice(&[-50.0, -50.0]);
+            truth.extend_from_slice(agent);
+        }
+        let mask = [1.0, 0.0, 1.0, 1.0];
+        let shape = ScoreShape {
+            batch_size: 2,
+            n_samples: 2,
+            max_agents: 2,
+            pred_len: 2,
+            truth_frames: 3,
+        };
+        let mut acc = MetricAccumulator::new(2);
+        acc.add_batch(&samples, &truth, &mask, &shape);
+        // Window 0's agent: sample 0 (0, 3), sample 1 (1, 1): min ADE 1, min FDE 1.
+        // Over 3 agents: ADE (1 + 0.5 + 1.5) / 3, FDE (1 + 0 + 0) / 3, joint ADE (1 + 4) / 3.
+        // Horizon 1: window 0 min(0, 1) = 0, so ADE (0 + 0 + 2) / 3 and step-1 FDE (0 + 0 + 2) / 3.
+        let third = 1.0 / 3.0;
+        check(
+            &acc.summary(),
+            [1.0, third, 5.0 * third, third],
+            (&[2.0 * third, 1.0], &[2.0 * third, third]),
+            (3, 2),
+        );
+        let mut difficult = MetricAccumulator::new(2);
+        difficult.add_batch_selected(&samples, &truth, &mask, &shape, &[false, true]);
+        check(
+            &difficult.summary(),
+            [1.0, 0.0, 2.0, 0.0],
+            (&[1.0, 1.0], &[1.0, 0.0]),
+            (2, 1),
+        );
+    }
+
+    #[test]
+    fn it_agrees_with_the_joint_metric_for_one_sample() {
+        let (samples, truth) = scene();
+        let mut acc = MetricAccumulator::new(2);
+        acc.add_scene(&samples[8..], &truth, 1, 2, 2);
+        // Sample 1 only: A ADE 0.5 FDE 1, B ADE 4 FDE 6.
+        check(
+            &acc.summary(),
+            [2.25, 3.5, 2.25, 3.5],
+            (&[1.0, 2.25], &[1.0, 3.5]),
+            (2, 1),
+        );
+    }
+
+    #[test]
+    fn it_reports_nan_before_anything_is_scored() {
+        let summary = MetricAccumulator::new(3).summary();
+        assert!(summary.min_ade.is_nan() && summary.joint_min_fde.is_nan());
+        assert_eq!(summary.min_ade_by_horizon.len(), 3);
+    }
+
+    #[test]
+    #[should_panic(expected = "mask of window 0 must list real agents first")]
+    fn it_refuses_a_mask_with_holes() {
+        let shape = ScoreShape {
+            batch_size: 1,
+            n_samples: 1,
+            max_agents: 2,
+            pred_len: 1,
+            truth_frames: 1,
+        };
+        MetricAccumulator::new(1).add_batch(&[0.0; 4], &[0.0; 4], &[0.0, 1.0], &shape);
+    }
+}

@@ -198,7 +198,10 @@ impl Batch {
             "window {b} is not in a batch of {}",
             self.batch_size
         );
-        assert!(points.len().is_multiple_of(2), "points must be (x, y) pairs");
+        assert!(
+            points.len().is_multiple_of(2),
+            "points must be (x, y) pairs"
+        );
         let (cx, cy) = (self.offsets[b * 2], self.offsets[b * 2 + 1]);
         let (sin, cos) = self.rotations[b].sin_cos();
         for point in points.chunks_exact_mut(2) {
@@ -219,4 +222,142 @@ pub fn epoch_order<R: Rng + ?Sized>(n_windows: usize, rng: &mut R) -> Vec<usize>
 fn reset<T: Copy>(buffer: &mut Vec<T>, len: usize, value: T) {
     buffer.clear();
     buffer.resize(len, value);
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::predict::data::{Extras, NewWindow, Protocol, Unit};
+
+    /// Windows of 2 observed + 1 predicted frames with the given tracks, one
+    /// `[n_frames, 2]` track per agent, and group id 10 * agent index.
+    fn set_of(windows: &[Vec<[f32; 6]>]) -> WindowSet {
+        let protocol = Protocol {
+            obs_len: 2,
+            pred_len: 1,
+            dt: 0.4,
+            unit: Unit::Metres,
+        };
+        let mut set = WindowSet::new(protocol, Extras::Groups);
+        let source = set.add_source("s");
+        for tracks in windows {
+            let ids: Vec<i64> = (0..tracks.len() as i64).collect();
+            let positions: Vec<f32> = tracks.iter().flatten().copied().collect();
+            let groups: Vec<i64> = ids.iter().flat_map(|&id| [10 * id; 3]).collect();
+            set.push(NewWindow {
+                source,
+                start_frame: 0,
+                frame_step: 1,
+                agent_ids: &ids,
+                positions: &positions,
+                agent_types: None,
+                groups: Some(&groups),
+                n_visible_at_last_obs: tracks.len() + 1,
+            });
+        }
+        set
+    }
+
+    fn two_windows() -> WindowSet {
+        set_of(&[
+            vec![[0.0, 0.0, 1.0, 1.0, 2.0, 2.0]],
+            vec![
+                [0.0, 0.0, 3.0, 0.0, 6.0, 0.0],
+                [0.0, 3.0, 0.0, 6.0, 0.0, 9.0],
+                [9.0, 9.0, 6.0, 3.0, 3.0, -3.0],
+            ],
+        ])
+    }
+
+    #[test]
+    fn it_pads_and_masks_windows_of_different_sizes() {
+        let set = two_windows();
+        let batch = Batch::assemble(&set, &[0, 1]);
+        assert_eq!(
+            (
+                batch.batch_size,
+                batch.max_agents,
+                batch.n_frames,
+                batch.obs_len
+            ),
+            (2, 3, 3, 2)
+        );
+        assert_eq!(batch.positions.len(), 2 * 3 * 3 * 2);
+        assert_eq!(batch.mask, vec![1.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
+        assert_eq!(batch.n_agents, vec![1, 3]);
+        assert_eq!(batch.n_visible_at_last_obs, vec![2, 4]);
+        // Window 0 is centred on its only agent at frame 1, (1, 1); its padding is zero.
+        assert_eq!(&batch.positions[..6], &[-1.0, -1.0, 0.0, 0.0, 1.0, 1.0]);
+        assert!(batch.positions[6..18].iter().all(|&v| v == 0.0));
+        // Window 1's centroid at frame 1 is ((3 + 0 + 6) / 3, (0 + 6 + 3) / 3) = (3, 3).
+        assert_eq!(&batch.offsets, &[1.0, 1.0, 3.0, 3.0]);
+        assert_eq!(
+            &batch.positions[18..24],
+            &[-3.0, -3.0, 0.0, -3.0, 3.0, -3.0]
+        );
+        assert_eq!(batch.rotations, vec![0.0, 0.0]);
+        assert!(batch.agent_types.is_empty());
+        assert_eq!(&batch.groups[..9], &[0, 0, 0, -1, -1, -1, -1, -1, -1]);
+        assert_eq!(&batch.groups[9..], &[0, 0, 0, 10, 10, 10, 20, 20, 20]);
+    }
+
+    #[test]
+    fn it_maps_rotated_batches_back_to_the_source_frame() {
+        let set = two_windows();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut batch = Batch::default();
+        batch.fill_rotated(&set, &[1, 0], &mut rng);
+        assert!(
+            batch
+                .rotations
+                .iter()
+                .all(|&angle| 0.0 < angle && angle < std::f32::consts::TAU)
+        );
+        for (b, &index) in batch.window_indices.iter().enumerate() {
+            let window = set.window(index);
+            let n = window.n_agents();
+            let block = &batch.positions[b * batch.max_agents * 6..(b * batch.max_agents + n) * 6];
+            // The centroid at the last observed frame is the origin.
+            let (sx, sy) = (0..n).fold((0.0, 0.0), |(sx, sy), a| {
+                (sx + block[a * 6 + 2], sy + block[a * 6 + 3])
+            });
+            assert!(sx.abs() < 1e-5 && sy.abs() < 1e-5, "centroid ({sx}, {sy})");
+            let mut back = block.to_vec();
+            batch.to_source_frame(b, &mut back);
+            for (got, want) in back.iter().zip(window.positions) {
+                assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+            }
+        }
+        // The same seed gives the same angles.
+        let mut again = Batch::default();
+        again.fill_rotated(&set, &[1, 0], &mut ChaCha8Rng::seed_from_u64(7));
+        assert_eq!(again.rotations, batch.rotations);
+    }
+
+    #[test]
+    fn it_reuses_its_buffers_without_stale_values() {
+        let set = two_windows();
+        let mut batch = Batch::assemble(&set, &[1, 1]);
+        batch.fill(&set, &[0]);
+        assert_eq!((batch.batch_size, batch.max_agents), (1, 1));
+        assert_eq!(batch.positions, vec![-1.0, -1.0, 0.0, 0.0, 1.0, 1.0]);
+        assert_eq!(batch.mask, vec![1.0]);
+        assert_eq!(batch.window_indices, vec![0]);
+    }
+
+    #[test]
+    fn it_shuffles_reproducibly() {
+        let order = epoch_order(10, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..10).collect::<Vec<_>>());
+        assert_ne!(
+            order, sorted,
+            "a shuffle of 10 is almost never the identity"
+        );
+        assert_eq!(order, epoch_order(10, &mut ChaCha8Rng::seed_from_u64(1)));
+    }
 }

@@ -170,3 +170,97 @@ fn read_clip(path: &Path, scale: f64) -> Result<FrameTable, DataError> {
     }
     Ok(table)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predict::data::test_data;
+
+    const OPTIONS: NbaOptions<'static> = NbaOptions {
+        set: "score",
+        obs_len: 5,
+        pred_len: 10,
+        subsample: 3,
+        stride: 3,
+        min_agents: 1,
+        scale: FEET_TO_GROUPNET_METRES,
+        holdout_every: 10,
+    };
+
+    #[test]
+    fn it_loads_score_test_in_the_documented_shape() {
+        let Some(root) = test_data::root_with("nba") else {
+            return;
+        };
+        let test = load(&root.join("nba"), Part::Test, &OPTIONS).expect("NBA loads");
+        assert_eq!(test.len(), 14_373);
+        assert_eq!(test.sources().len(), 744);
+        assert!((test.protocol().dt - 0.36).abs() < 1e-12);
+        assert_eq!(test.protocol().unit, Unit::Metres);
+        assert_eq!(test.max_agents(), 11);
+        for w in test.iter() {
+            assert_eq!(w.n_agents(), 11);
+            assert_eq!(w.positions.len(), 11 * 15 * 2);
+            assert_eq!(w.frame_step, 36, "every 3rd frame of 12 frame ids");
+            assert_eq!(w.agent_ids[10], BALL_ID);
+            let types = w.agent_types.expect("NBA has types");
+            assert!(
+                types[..10].iter().all(|&t| t == AgentType::Player) && types[10] == AgentType::Ball
+            );
+            assert!(
+                w.positions.iter().all(|&v| (-1.0..=30.0).contains(&v)),
+                "court is 28 x 15 units"
+            );
+        }
+        // The first window's ball, frame by frame, is the file's ball row x 28/94.
+        let first = test.window(0);
+        let path = root
+            .join("nba/socialvae/score/test")
+            .join(format!("{}.txt", first.source));
+        let text = std::fs::read_to_string(&path).expect("readable");
+        let ball: Vec<(f64, f64)> = text
+            .lines()
+            .filter(|line| line.ends_with("BALL"))
+            .map(|line| {
+                let v: Vec<&str> = line.split_whitespace().collect();
+                (v[2].parse().expect("x"), v[3].parse().expect("y"))
+            })
+            .collect();
+        for t in 0..15 {
+            let (x, y) = ball[t * 3];
+            let at = (10 * 15 + t) * 2;
+            assert_eq!(first.positions[at], (x * FEET_TO_GROUPNET_METRES) as f32);
+            assert_eq!(
+                first.positions[at + 1],
+                (y * FEET_TO_GROUPNET_METRES) as f32
+            );
+        }
+    }
+
+    #[test]
+    fn it_holds_out_every_tenth_train_clip_for_val() {
+        let Some(root) = test_data::root_with("nba") else {
+            return;
+        };
+        let dir = root.join("nba");
+        let train = load(&dir, Part::Train, &OPTIONS).expect("train loads");
+        let val = load(&dir, Part::Val, &OPTIONS).expect("val loads");
+        assert_eq!((train.len(), val.len()), (4_937, 536));
+        assert_eq!((train.sources().len(), val.sources().len()), (268, 30));
+        assert!(
+            train
+                .sources()
+                .iter()
+                .all(|clip| !val.sources().contains(clip))
+        );
+        let no_val = NbaOptions {
+            holdout_every: 0,
+            ..OPTIONS
+        };
+        let err = load(&dir, Part::Val, &no_val).expect_err("no val split");
+        assert_eq!(
+            err.to_string(),
+            "dataset.holdout_every: NBA has no val split and holdout_every is 0"
+        );
+    }
+}

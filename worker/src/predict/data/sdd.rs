@@ -200,3 +200,72 @@ impl Grouped {
         (self.names, self.tables)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predict::data::test_data;
+
+    fn options(source: SddSource) -> SddOptions {
+        SddOptions {
+            source,
+            obs_len: 8,
+            pred_len: 12,
+            min_agents: 1,
+            holdout_every: 10,
+        }
+    }
+
+    #[test]
+    fn it_groups_trajnet_test_tracks_into_windows_in_pixels() {
+        let Some(root) = test_data::root_with("sdd") else {
+            return;
+        };
+        let test =
+            load(&root.join("sdd"), Part::Test, &options(SddSource::Trajnet)).expect("SDD loads");
+        assert_eq!(test.protocol().unit, Unit::Pixels);
+        assert_eq!(test.protocol().n_frames(), 20);
+        // 2,829 test tracks (the README) in 1,999 groups of tracks sharing their 20 frames.
+        assert_eq!(
+            (test.len(), test.n_agents_total(), test.max_agents()),
+            (1_999, 2_829, 14)
+        );
+        assert_eq!(test.sources().len(), 17);
+        assert!(test.iter().all(|w| w.frame_step == 12));
+        // The CSV's first row: coupa_0, frame 0, metaId 0 at (1539.5, 578.0) px, then (1484.5, 576.0).
+        let first = test.window(0);
+        assert_eq!(
+            (first.source, first.start_frame, first.agent_ids[0]),
+            ("coupa_0", 0, 0)
+        );
+        assert_eq!(&first.positions[..4], &[1539.5, 578.0, 1484.5, 576.0]);
+    }
+
+    #[test]
+    fn it_holds_out_trajnet_train_windows_for_val() {
+        let Some(root) = test_data::root_with("sdd") else {
+            return;
+        };
+        let dir = root.join("sdd");
+        let train = load(&dir, Part::Train, &options(SddSource::Trajnet)).expect("train loads");
+        let val = load(&dir, Part::Val, &options(SddSource::Trajnet)).expect("val loads");
+        // 5,401 windows of 8,494 train tracks: every 10th, from the first, is val.
+        assert_eq!((train.len(), val.len()), (4_860, 541));
+        assert_eq!(train.n_agents_total() + val.n_agents_total(), 8_494);
+    }
+
+    #[test]
+    fn it_reads_pecnet_pools_as_windows() {
+        let Some(root) = test_data::root_with("sdd") else {
+            return;
+        };
+        let test =
+            load(&root.join("sdd"), Part::Test, &options(SddSource::Pecnet)).expect("pools load");
+        assert_eq!(
+            (test.len(), test.n_agents_total(), test.max_agents()),
+            (1_951, 2_829, 11)
+        );
+        let first = test.window(0);
+        assert_eq!(&first.positions[..4], &[1539.5, 578.0, 1484.5, 576.0]);
+    }
+}

@@ -150,3 +150,148 @@ fn finish_case(
     table.extract_windows(path, &spec, source, set)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::fmt::Write as _;
+    use std::path::PathBuf;
+
+    use super::*;
+
+    const OPTIONS: SyntheticOptions = SyntheticOptions {
+        obs_len: 8,
+        pred_len: 12,
+        stride: 1,
+        min_agents: 2,
+    };
+
+    /// A row `case frame agent x y group`.
+    type Row = (i64, i64, i64, f32, f32, i64);
+
+    /// A fresh directory for one test.
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("relnav-synthetic-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        dir
+    }
+
+    /// The tiny writer: the `relnav-crowd v1` format, as `crowd.dataset` writes it.
+    fn write_part(dir: &Path, part: Part, dt: f64, rows: &[Row]) -> PathBuf {
+        let mut text = format!("{HEADER_PREFIX}{dt}\n");
+        for &(case, frame, agent, x, y, group) in rows {
+            writeln!(text, "{case}\t{frame}\t{agent}\t{x}\t{y}\t{group}").expect("string write");
+        }
+        let path = dir.join(format!("{}.tsv", part.name()));
+        std::fs::write(&path, text).expect("write fixture");
+        path
+    }
+
+    fn position(case: i64, frame: i64, agent: i64) -> (f32, f32) {
+        (
+            case as f32 * 100.0 + frame as f32 * 0.1 + agent as f32,
+            -0.37 * frame as f32 + 0.013 * agent as f32,
+        )
+    }
+
+    /// Case 0: agents 0..3 over frames 0..21, agent 2 switching group at frame 10.
+    /// Case 1: agents 5, 6 over frames 0..20.
+    fn fixture() -> Vec<Row> {
+        let mut rows = Vec::new();
+        for (case, agents, n_frames) in [(0, vec![0, 1, 2], 21), (1, vec![5, 6], 20)] {
+            for frame in 0..n_frames {
+                for &agent in &agents {
+                    let (x, y) = position(case, frame, agent);
+                    let group = if agent == 2 && 10 <= frame {
+                        9
+                    } else {
+                        agent / 2
+                    };
+                    rows.push((case, frame, agent, x, y, group));
+                }
+            }
+        }
+        rows
+    }
+
+    #[test]
+    fn it_round_trips_the_written_format() {
+        let dir = temp_dir("round-trip");
+        write_part(&dir, Part::Train, 0.25, &fixture());
+        let set = load(&dir, Part::Train, &OPTIONS).expect("loads");
+        assert_eq!(set.protocol().dt, 0.25);
+        assert_eq!(set.len(), 3);
+        let sources: Vec<&str> = set.iter().map(|w| w.source).collect();
+        assert_eq!(sources, vec!["case 0", "case 0", "case 1"]);
+        for w in set.iter() {
+            let case = if w.source == "case 0" { 0 } else { 1 };
+            for (a, &agent) in w.agent_ids.iter().enumerate() {
+                for t in 0..20 {
+                    let frame = w.start_frame + t as i64;
+                    let at = (a * 20 + t) * 2;
+                    assert_eq!(
+                        (w.positions[at], w.positions[at + 1]),
+                        position(case, frame, agent)
+                    );
+                    let group = w.groups.expect("synthetic has groups")[a * 20 + t];
+                    assert_eq!(
+                        group,
+                        if agent == 2 && 10 <= frame {
+                            9
+                        } else {
+                            agent / 2
+                        }
+                    );
+                }
+            }
+        }
+        assert_eq!(set.window(1).start_frame, 1);
+        assert_eq!(set.window(2).agent_ids, &[5, 6]);
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn it_never_cuts_a_window_across_cases() {
+        let dir = temp_dir("cross");
+        // The same agents continue in case 1 where case 0 stops: 10 + 10 frames.
+        let rows: Vec<Row> = (0..20)
+            .flat_map(|frame| {
+                [0, 1].map(|agent| (frame / 10, frame, agent, frame as f32, agent as f32, 0))
+            })
+            .collect();
+        write_part(&dir, Part::Val, 0.4, &rows);
+        assert_eq!(load(&dir, Part::Val, &OPTIONS).expect("loads").len(), 0);
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn it_names_the_line_of_an_unsorted_row_and_a_bad_header() {
+        let dir = temp_dir("errors");
+        let mut rows = fixture();
+        rows.swap(4, 5);
+        let path = write_part(&dir, Part::Test, 0.4, &rows);
+        let err = load(&dir, Part::Test, &OPTIONS).expect_err("unsorted");
+        let expected = format!(
+            "{}:7: rows must be sorted by case, frame, agent without repeats",
+            path.display()
+        );
+        assert!(err.to_string().starts_with(&expected), "{err}");
+        std::fs::write(&path, "# relnav-crowd v2 dt=0.4\n").expect("write");
+        let err = load(&dir, Part::Test, &OPTIONS).expect_err("bad header");
+        assert!(
+            err.to_string()
+                .starts_with(&format!("{}:1: expected the header", path.display())),
+            "{err}"
+        );
+        std::fs::write(&path, format!("{HEADER_PREFIX}0.4\n0\t0\t0\t1.0\t2.0\n")).expect("write");
+        let err = load(&dir, Part::Test, &OPTIONS).expect_err("short row");
+        assert_eq!(
+            err.to_string(),
+            format!("{}:2: expected 6 fields, found 5", path.display())
+        );
+        let err = load(&dir, Part::Val, &OPTIONS).expect_err("missing part");
+        assert!(matches!(err, DataError::Missing { .. }), "{err}");
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+}
