@@ -18,17 +18,21 @@
 //! # Ok::<(), relnav_worker::predict::data::DataError>(())
 //! ```
 
+/// Padded, masked, normalised batches in flat buffers.
 mod batch;
+/// The loaders' error type.
 mod error;
 /// ETH-UCY, leave one scene out.
 pub mod eth_ucy;
 /// NBA SportVU (SocialVAE release) at GroupNet's protocol.
 pub mod nba;
+/// Numbered lines and typed fields with file:line errors.
 mod parse;
 /// Stanford Drone Dataset in pixels.
 pub mod sdd;
 /// The crowd simulator's group datasets.
 pub mod synthetic;
+/// The window store and the sliding-window cutter.
 mod window;
 
 use std::path::{Path, PathBuf};
@@ -490,6 +494,53 @@ mod tests {
                 "{err}"
             );
         }
+    }
+
+    #[test]
+    fn it_loads_a_synthetic_directory_relative_to_the_root_or_absolute() {
+        let root =
+            std::env::temp_dir().join(format!("relnav-config-synthetic-{}", std::process::id()));
+        let dir = root.join("crowds-a");
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut text = format!("{}0.25\n", synthetic::HEADER_PREFIX);
+        for frame in 0..20 {
+            for agent in 0..3 {
+                text.push_str(&format!(
+                    "4\t{frame}\t{agent}\t{}\t{}\t{}\n",
+                    frame as f32 * 0.5,
+                    agent,
+                    agent % 2
+                ));
+            }
+        }
+        std::fs::write(dir.join("test.tsv"), text).expect("write");
+        let relative = DatasetConfig {
+            split: Some("crowds-a".into()),
+            ..DatasetConfig::default()
+        };
+        let absolute = DatasetConfig {
+            split: Some(dir.display().to_string()),
+            ..DatasetConfig::default()
+        };
+        for config in [relative, absolute] {
+            let set = config.load(&root, Part::Test).expect("loads");
+            assert_eq!(
+                (set.len(), set.window(0).n_agents(), set.window(0).source),
+                (1, 3, "case 4")
+            );
+            assert!(set.has_groups() && !set.has_agent_types());
+        }
+        let err = DatasetConfig::default()
+            .load(&root, Part::Test)
+            .expect_err("no synthetic/ under the root");
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "dataset not found: {} (synthetic dataset directory)",
+                root.join("synthetic").display()
+            )
+        );
+        std::fs::remove_dir_all(&root).expect("clean up");
     }
 
     #[test]
