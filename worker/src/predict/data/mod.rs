@@ -1,10 +1,13 @@
 //! Dataset loaders for the prediction benchmarks, the window store and the batcher.
 //! It implements the data protocols of the paper's Section VI-B (ETH-UCY, SDD, NBA, synthetic).
 //!
-//! A [`DatasetConfig`] (the `dataset` section of a job config) names a dataset and
-//! its protocol; [`DatasetConfig::load`] reads one [`Part`] of it from the data root
-//! into a [`WindowSet`]: fixed-length windows of the agents present in all their
-//! frames, in flat buffers. A [`Batch`] pads windows of different agent counts to
+//! A [`DatasetConfig`](crate::predict::data::DatasetConfig) (the `dataset` section
+//! of a job config) names a dataset and its protocol;
+//! [`DatasetConfig::load`](crate::predict::data::DatasetConfig::load) reads one
+//! [`Part`](crate::predict::data::Part) of it from the data root into a
+//! [`WindowSet`](crate::predict::data::WindowSet): fixed-length windows of the agents
+//! present in all their frames, in flat buffers. A
+//! [`Batch`](crate::predict::data::Batch) pads windows of different agent counts to
 //! `[batch_size, max_agents, n_frames, 2]` with a `[batch_size, max_agents]` mask,
 //! centred on the last observed centroid and optionally rotated.
 //!

@@ -8,7 +8,7 @@
 //! (0.36 s), observe 5 and predict 10, and scale feet by 28/94 to GroupNet's
 //! "metres". Windows start every `stride` raw frames within a clip, never cross
 //! clips, and keep the agents present in all 15 frames, players in id order and
-//! the ball last, typed with [`AgentType`](super::AgentType).
+//! the ball last, typed with [`AgentType`](crate::predict::data::AgentType).
 //!
 //! **Not comparable with the paper's Table III number for number**: that table
 //! uses GroupNet's `.npy` clips, which could not be obtained (see
