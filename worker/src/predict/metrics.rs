@@ -124,18 +124,8 @@ impl MetricAccumulator {
             n_samples * n_agents * pred_len * 2,
             "samples must be [n_samples, n_agents, pred_len, 2]"
         );
-        assert_eq!(
-            truth.len(),
-            n_agents * truth_frames * 2,
-            "truth must be [n_agents, truth_frames, 2]"
-        );
-        let shape = ScoreShape {
-            batch_size: 1,
-            n_samples,
-            max_agents: n_agents,
-            pred_len,
-            truth_frames,
-        };
+        assert_eq!(truth.len(), n_agents * truth_frames * 2, "truth must be [n_agents, truth_frames, 2]");
+        let shape = ScoreShape { batch_size: 1, n_samples, max_agents: n_agents, pred_len, truth_frames };
         self.score_window(samples, truth, &shape, n_agents);
     }
 
@@ -162,11 +152,7 @@ impl MetricAccumulator {
         shape: &ScoreShape,
         selected: &[bool],
     ) {
-        assert_eq!(
-            selected.len(),
-            shape.batch_size,
-            "selected must be [batch_size]"
-        );
+        assert_eq!(selected.len(), shape.batch_size, "selected must be [batch_size]");
         self.add_batch_filtered(samples, truth, mask, shape, |b| selected[b]);
     }
 
@@ -178,17 +164,8 @@ impl MetricAccumulator {
         shape: &ScoreShape,
         keep: impl Fn(usize) -> bool,
     ) {
-        let ScoreShape {
-            batch_size,
-            n_samples,
-            max_agents,
-            pred_len,
-            truth_frames,
-        } = *shape;
-        assert_eq!(
-            pred_len, self.pred_len,
-            "shape.pred_len differs from the accumulator's"
-        );
+        let ScoreShape { batch_size, n_samples, max_agents, pred_len, truth_frames } = *shape;
+        assert_eq!(pred_len, self.pred_len, "shape.pred_len differs from the accumulator's");
         assert_eq!(
             samples.len(),
             batch_size * n_samples * max_agents * pred_len * 2,
@@ -199,53 +176,30 @@ impl MetricAccumulator {
             batch_size * max_agents * truth_frames * 2,
             "truth must be [batch_size, max_agents, truth_frames, 2]"
         );
-        assert_eq!(
-            mask.len(),
-            batch_size * max_agents,
-            "mask must be [batch_size, max_agents]"
-        );
+        assert_eq!(mask.len(), batch_size * max_agents, "mask must be [batch_size, max_agents]");
         for b in 0..batch_size {
             if !keep(b) {
                 continue;
             }
             let row = &mask[b * max_agents..(b + 1) * max_agents];
             let n_agents = row.iter().take_while(|&&m| 0.5 < m).count();
-            assert!(
-                row[n_agents..].iter().all(|&m| m <= 0.5),
-                "mask of window {b} must list real agents first"
-            );
+            assert!(row[n_agents..].iter().all(|&m| m <= 0.5), "mask of window {b} must list real agents first");
             if n_agents == 0 {
                 continue;
             }
-            let samples_b = &samples[b * n_samples * max_agents * pred_len * 2
-                ..(b + 1) * n_samples * max_agents * pred_len * 2];
-            let truth_b =
-                &truth[b * max_agents * truth_frames * 2..(b + 1) * max_agents * truth_frames * 2];
+            let samples_b =
+                &samples[b * n_samples * max_agents * pred_len * 2..(b + 1) * n_samples * max_agents * pred_len * 2];
+            let truth_b = &truth[b * max_agents * truth_frames * 2..(b + 1) * max_agents * truth_frames * 2];
             self.score_window(samples_b, truth_b, shape, n_agents);
         }
     }
 
     /// Scores the first `n_agents` agent rows of one window whose buffers have
     /// `shape.max_agents` agent rows.
-    fn score_window(
-        &mut self,
-        samples: &[f32],
-        truth: &[f32],
-        shape: &ScoreShape,
-        n_agents: usize,
-    ) {
-        let ScoreShape {
-            n_samples,
-            max_agents,
-            pred_len,
-            truth_frames,
-            ..
-        } = *shape;
+    fn score_window(&mut self, samples: &[f32], truth: &[f32], shape: &ScoreShape, n_agents: usize) {
+        let ScoreShape { n_samples, max_agents, pred_len, truth_frames, .. } = *shape;
         assert!(0 < n_samples, "n_samples must be positive");
-        assert!(
-            pred_len <= truth_frames,
-            "truth_frames must be at least pred_len"
-        );
+        assert!(pred_len <= truth_frames, "truth_frames must be at least pred_len");
         if n_agents == 0 {
             return;
         }
@@ -255,8 +209,7 @@ impl MetricAccumulator {
         reset(&mut self.cumulative, n_samples * pred_len);
         let future_start = truth_frames - pred_len;
         for agent in 0..n_agents {
-            let truth_agent =
-                &truth[(agent * truth_frames + future_start) * 2..(agent + 1) * truth_frames * 2];
+            let truth_agent = &truth[(agent * truth_frames + future_start) * 2..(agent + 1) * truth_frames * 2];
             // distances[k, t] = |sample_k(t) - truth(t)|; cumulative[k, t] = sum over steps 0..=t.
             for k in 0..n_samples {
                 let at = (k * max_agents + agent) * pred_len * 2;
@@ -290,16 +243,8 @@ impl MetricAccumulator {
             }
         }
         // Social-GAN: the sample with the smallest error summed over the scene's agents.
-        self.joint_ade_sum += self
-            .sample_ade
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        self.joint_fde_sum += self
-            .sample_fde
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
+        self.joint_ade_sum += self.sample_ade.iter().copied().fold(f64::INFINITY, f64::min);
+        self.joint_fde_sum += self.sample_fde.iter().copied().fold(f64::INFINITY, f64::min);
         self.n_agents += n_agents;
         self.n_scenes += 1;
     }
@@ -312,16 +257,8 @@ impl MetricAccumulator {
             min_fde: per_agent(self.fde_sum),
             joint_min_ade: per_agent(self.joint_ade_sum),
             joint_min_fde: per_agent(self.joint_fde_sum),
-            min_ade_by_horizon: self
-                .ade_by_horizon_sum
-                .iter()
-                .map(|&sum| per_agent(sum))
-                .collect(),
-            min_fde_by_horizon: self
-                .fde_by_horizon_sum
-                .iter()
-                .map(|&sum| per_agent(sum))
-                .collect(),
+            min_ade_by_horizon: self.ade_by_horizon_sum.iter().map(|&sum| per_agent(sum)).collect(),
+            min_fde_by_horizon: self.fde_by_horizon_sum.iter().map(|&sum| per_agent(sum)).collect(),
             n_agents: self.n_agents,
             n_scenes: self.n_scenes,
         }
@@ -350,39 +287,18 @@ mod tests {
         (samples, truth)
     }
 
-    fn check(
-        summary: &MetricSummary,
-        expect: [f64; 4],
-        by_horizon: (&[f64], &[f64]),
-        counts: (usize, usize),
-    ) {
-        let got = [
-            summary.min_ade,
-            summary.min_fde,
-            summary.joint_min_ade,
-            summary.joint_min_fde,
-        ];
-        for (name, (g, e)) in ["min_ade", "min_fde", "joint_min_ade", "joint_min_fde"]
-            .iter()
-            .zip(got.iter().zip(expect))
+    fn check(summary: &MetricSummary, expect: [f64; 4], by_horizon: (&[f64], &[f64]), counts: (usize, usize)) {
+        let got = [summary.min_ade, summary.min_fde, summary.joint_min_ade, summary.joint_min_fde];
+        for (name, (g, e)) in
+            ["min_ade", "min_fde", "joint_min_ade", "joint_min_fde"].iter().zip(got.iter().zip(expect))
         {
             assert!((g - e).abs() < 1e-9, "{name}: {g} vs {e}");
         }
         for (g, e) in summary.min_ade_by_horizon.iter().zip(by_horizon.0) {
-            assert!(
-                (g - e).abs() < 1e-9,
-                "min_ade_by_horizon {:?} vs {:?}",
-                summary.min_ade_by_horizon,
-                by_horizon.0
-            );
+            assert!((g - e).abs() < 1e-9, "min_ade_by_horizon {:?} vs {:?}", summary.min_ade_by_horizon, by_horizon.0);
         }
         for (g, e) in summary.min_fde_by_horizon.iter().zip(by_horizon.1) {
-            assert!(
-                (g - e).abs() < 1e-9,
-                "min_fde_by_horizon {:?} vs {:?}",
-                summary.min_fde_by_horizon,
-                by_horizon.1
-            );
+            assert!((g - e).abs() < 1e-9, "min_fde_by_horizon {:?} vs {:?}", summary.min_fde_by_horizon, by_horizon.1);
         }
         assert_eq!((summary.n_agents, summary.n_scenes), counts);
     }
@@ -396,12 +312,7 @@ mod tests {
         // samples; B min ADE(1.5, 4) = 1.5, min FDE(0, 6) = 0.
         // Joint: sample 0 sums ADE 2.5 + 1.5 = 4, FDE 0; sample 1 sums 4.5 and 7.
         // Horizon 1: A min(5, 0) = 0, B min(3, 2) = 2.
-        check(
-            &acc.summary(),
-            [1.0, 0.0, 2.0, 0.0],
-            (&[1.0, 1.0], &[1.0, 0.0]),
-            (2, 1),
-        );
+        check(&acc.summary(), [1.0, 0.0, 2.0, 0.0], (&[1.0, 1.0], &[1.0, 0.0]), (2, 1));
     }
 
     #[test]
@@ -416,41 +327,23 @@ mod tests {
             scene_samples,
         ]
         .concat();
-        let mut truth = vec![
-            0.0, 0.0, 1.0, 0.0, 2.0, 0.0, -999.0, -999.0, -999.0, -999.0, -999.0, -999.0,
-        ];
+        let mut truth = vec![0.0, 0.0, 1.0, 0.0, 2.0, 0.0, -999.0, -999.0, -999.0, -999.0, -999.0, -999.0];
         for agent in scene_truth.chunks_exact(4) {
             truth.extend_from_slice(&[-50.0, -50.0]);
             truth.extend_from_slice(agent);
         }
         let mask = [1.0, 0.0, 1.0, 1.0];
-        let shape = ScoreShape {
-            batch_size: 2,
-            n_samples: 2,
-            max_agents: 2,
-            pred_len: 2,
-            truth_frames: 3,
-        };
+        let shape = ScoreShape { batch_size: 2, n_samples: 2, max_agents: 2, pred_len: 2, truth_frames: 3 };
         let mut acc = MetricAccumulator::new(2);
         acc.add_batch(&samples, &truth, &mask, &shape);
         // Window 0's agent: sample 0 (0, 3), sample 1 (1, 1): min ADE 1, min FDE 1.
         // Over 3 agents: ADE (1 + 0.5 + 1.5) / 3, FDE (1 + 0 + 0) / 3, joint ADE (1 + 4) / 3.
         // Horizon 1: window 0 min(0, 1) = 0, so ADE (0 + 0 + 2) / 3 and step-1 FDE (0 + 0 + 2) / 3.
         let third = 1.0 / 3.0;
-        check(
-            &acc.summary(),
-            [1.0, third, 5.0 * third, third],
-            (&[2.0 * third, 1.0], &[2.0 * third, third]),
-            (3, 2),
-        );
+        check(&acc.summary(), [1.0, third, 5.0 * third, third], (&[2.0 * third, 1.0], &[2.0 * third, third]), (3, 2));
         let mut difficult = MetricAccumulator::new(2);
         difficult.add_batch_selected(&samples, &truth, &mask, &shape, &[false, true]);
-        check(
-            &difficult.summary(),
-            [1.0, 0.0, 2.0, 0.0],
-            (&[1.0, 1.0], &[1.0, 0.0]),
-            (2, 1),
-        );
+        check(&difficult.summary(), [1.0, 0.0, 2.0, 0.0], (&[1.0, 1.0], &[1.0, 0.0]), (2, 1));
     }
 
     #[test]
@@ -459,12 +352,7 @@ mod tests {
         let mut acc = MetricAccumulator::new(2);
         acc.add_scene(&samples[8..], &truth, 1, 2, 2);
         // Sample 1 only: A ADE 0.5 FDE 1, B ADE 4 FDE 6.
-        check(
-            &acc.summary(),
-            [2.25, 3.5, 2.25, 3.5],
-            (&[1.0, 2.25], &[1.0, 3.5]),
-            (2, 1),
-        );
+        check(&acc.summary(), [2.25, 3.5, 2.25, 3.5], (&[1.0, 2.25], &[1.0, 3.5]), (2, 1));
     }
 
     #[test]
@@ -477,13 +365,7 @@ mod tests {
     #[test]
     #[should_panic(expected = "mask of window 0 must list real agents first")]
     fn it_refuses_a_mask_with_holes() {
-        let shape = ScoreShape {
-            batch_size: 1,
-            n_samples: 1,
-            max_agents: 2,
-            pred_len: 1,
-            truth_frames: 1,
-        };
+        let shape = ScoreShape { batch_size: 1, n_samples: 1, max_agents: 2, pred_len: 1, truth_frames: 1 };
         MetricAccumulator::new(1).add_batch(&[0.0; 4], &[0.0; 4], &[0.0, 1.0], &shape);
     }
 }

@@ -77,43 +77,23 @@ impl Batch {
     ///
     /// # Panics
     /// If an index is out of range.
-    pub fn fill_rotated<R: Rng + ?Sized>(
-        &mut self,
-        set: &WindowSet,
-        indices: &[usize],
-        rng: &mut R,
-    ) {
-        self.fill_with(set, indices, |_| {
-            rng.random_range(0.0..std::f32::consts::TAU)
-        });
+    pub fn fill_rotated<R: Rng + ?Sized>(&mut self, set: &WindowSet, indices: &[usize], rng: &mut R) {
+        self.fill_with(set, indices, |_| rng.random_range(0.0..std::f32::consts::TAU));
     }
 
-    fn fill_with(
-        &mut self,
-        set: &WindowSet,
-        indices: &[usize],
-        mut angle_of: impl FnMut(usize) -> f32,
-    ) {
+    fn fill_with(&mut self, set: &WindowSet, indices: &[usize], mut angle_of: impl FnMut(usize) -> f32) {
         let protocol = set.protocol();
         let n_frames = protocol.n_frames();
         let obs_len = protocol.obs_len;
         let batch_size = indices.len();
-        let max_agents = indices
-            .iter()
-            .map(|&index| set.window(index).n_agents())
-            .max()
-            .unwrap_or(0);
+        let max_agents = indices.iter().map(|&index| set.window(index).n_agents()).max().unwrap_or(0);
         self.batch_size = batch_size;
         self.max_agents = max_agents;
         self.n_frames = n_frames;
         self.obs_len = obs_len;
         let track_len = n_frames * 2;
 
-        reset(
-            &mut self.positions,
-            batch_size * max_agents * track_len,
-            0.0,
-        );
+        reset(&mut self.positions, batch_size * max_agents * track_len, 0.0);
         reset(&mut self.mask, batch_size * max_agents, 0.0);
         reset(&mut self.offsets, batch_size * 2, 0.0);
         reset(&mut self.rotations, batch_size, 0.0);
@@ -121,31 +101,14 @@ impl Batch {
         self.n_visible_at_last_obs.clear();
         self.window_indices.clear();
         self.window_indices.extend_from_slice(indices);
-        reset(
-            &mut self.agent_types,
-            if set.has_agent_types() {
-                batch_size * max_agents
-            } else {
-                0
-            },
-            -1,
-        );
-        reset(
-            &mut self.groups,
-            if set.has_groups() {
-                batch_size * max_agents * n_frames
-            } else {
-                0
-            },
-            -1,
-        );
+        reset(&mut self.agent_types, if set.has_agent_types() { batch_size * max_agents } else { 0 }, -1);
+        reset(&mut self.groups, if set.has_groups() { batch_size * max_agents * n_frames } else { 0 }, -1);
 
         for (b, &index) in indices.iter().enumerate() {
             let window = set.window(index);
             let n_agents = window.n_agents();
             self.n_agents.push(n_agents);
-            self.n_visible_at_last_obs
-                .push(window.n_visible_at_last_obs);
+            self.n_visible_at_last_obs.push(window.n_visible_at_last_obs);
 
             // Centroid of the real agents at the last observed frame (f64 sums).
             let last_obs = obs_len.max(1) - 1;
@@ -164,10 +127,7 @@ impl Batch {
 
             let block = b * max_agents * track_len;
             let out = &mut self.positions[block..block + n_agents * track_len];
-            for (dst, src) in out
-                .chunks_exact_mut(2)
-                .zip(window.positions.chunks_exact(2))
-            {
+            for (dst, src) in out.chunks_exact_mut(2).zip(window.positions.chunks_exact(2)) {
                 // x' = R(angle) (x - c)
                 let (dx, dy) = (src[0] - cx, src[1] - cy);
                 dst[0] = cos * dx - sin * dy;
@@ -193,15 +153,8 @@ impl Batch {
     /// # Panics
     /// If `b` is out of range or `points` has odd length.
     pub fn to_source_frame(&self, b: usize, points: &mut [f32]) {
-        assert!(
-            b < self.batch_size,
-            "window {b} is not in a batch of {}",
-            self.batch_size
-        );
-        assert!(
-            points.len().is_multiple_of(2),
-            "points must be (x, y) pairs"
-        );
+        assert!(b < self.batch_size, "window {b} is not in a batch of {}", self.batch_size);
+        assert!(points.len().is_multiple_of(2), "points must be (x, y) pairs");
         let (cx, cy) = (self.offsets[b * 2], self.offsets[b * 2 + 1]);
         let (sin, cos) = self.rotations[b].sin_cos();
         for point in points.chunks_exact_mut(2) {
@@ -235,12 +188,7 @@ mod tests {
     /// Windows of 2 observed + 1 predicted frames with the given tracks, one
     /// `[n_frames, 2]` track per agent, and group id 10 * agent index.
     fn set_of(windows: &[Vec<[f32; 6]>]) -> WindowSet {
-        let protocol = Protocol {
-            obs_len: 2,
-            pred_len: 1,
-            dt: 0.4,
-            unit: Unit::Metres,
-        };
+        let protocol = Protocol { obs_len: 2, pred_len: 1, dt: 0.4, unit: Unit::Metres };
         let mut set = WindowSet::new(protocol, Extras::Groups);
         let source = set.add_source("s");
         for tracks in windows {
@@ -264,11 +212,7 @@ mod tests {
     fn two_windows() -> WindowSet {
         set_of(&[
             vec![[0.0, 0.0, 1.0, 1.0, 2.0, 2.0]],
-            vec![
-                [0.0, 0.0, 3.0, 0.0, 6.0, 0.0],
-                [0.0, 3.0, 0.0, 6.0, 0.0, 9.0],
-                [9.0, 9.0, 6.0, 3.0, 3.0, -3.0],
-            ],
+            vec![[0.0, 0.0, 3.0, 0.0, 6.0, 0.0], [0.0, 3.0, 0.0, 6.0, 0.0, 9.0], [9.0, 9.0, 6.0, 3.0, 3.0, -3.0]],
         ])
     }
 
@@ -276,15 +220,7 @@ mod tests {
     fn it_pads_and_masks_windows_of_different_sizes() {
         let set = two_windows();
         let batch = Batch::assemble(&set, &[0, 1]);
-        assert_eq!(
-            (
-                batch.batch_size,
-                batch.max_agents,
-                batch.n_frames,
-                batch.obs_len
-            ),
-            (2, 3, 3, 2)
-        );
+        assert_eq!((batch.batch_size, batch.max_agents, batch.n_frames, batch.obs_len), (2, 3, 3, 2));
         assert_eq!(batch.positions.len(), 2 * 3 * 3 * 2);
         assert_eq!(batch.mask, vec![1.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
         assert_eq!(batch.n_agents, vec![1, 3]);
@@ -294,10 +230,7 @@ mod tests {
         assert!(batch.positions[6..18].iter().all(|&v| v == 0.0));
         // Window 1's centroid at frame 1 is ((3 + 0 + 6) / 3, (0 + 6 + 3) / 3) = (3, 3).
         assert_eq!(&batch.offsets, &[1.0, 1.0, 3.0, 3.0]);
-        assert_eq!(
-            &batch.positions[18..24],
-            &[-3.0, -3.0, 0.0, -3.0, 3.0, -3.0]
-        );
+        assert_eq!(&batch.positions[18..24], &[-3.0, -3.0, 0.0, -3.0, 3.0, -3.0]);
         assert_eq!(batch.rotations, vec![0.0, 0.0]);
         assert!(batch.agent_types.is_empty());
         assert_eq!(&batch.groups[..9], &[0, 0, 0, -1, -1, -1, -1, -1, -1]);
@@ -310,20 +243,13 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut batch = Batch::default();
         batch.fill_rotated(&set, &[1, 0], &mut rng);
-        assert!(
-            batch
-                .rotations
-                .iter()
-                .all(|&angle| 0.0 < angle && angle < std::f32::consts::TAU)
-        );
+        assert!(batch.rotations.iter().all(|&angle| 0.0 < angle && angle < std::f32::consts::TAU));
         for (b, &index) in batch.window_indices.iter().enumerate() {
             let window = set.window(index);
             let n = window.n_agents();
             let block = &batch.positions[b * batch.max_agents * 6..(b * batch.max_agents + n) * 6];
             // The centroid at the last observed frame is the origin.
-            let (sx, sy) = (0..n).fold((0.0, 0.0), |(sx, sy), a| {
-                (sx + block[a * 6 + 2], sy + block[a * 6 + 3])
-            });
+            let (sx, sy) = (0..n).fold((0.0, 0.0), |(sx, sy), a| (sx + block[a * 6 + 2], sy + block[a * 6 + 3]));
             assert!(sx.abs() < 1e-5 && sy.abs() < 1e-5, "centroid ({sx}, {sy})");
             let mut back = block.to_vec();
             batch.to_source_frame(b, &mut back);
@@ -354,10 +280,7 @@ mod tests {
         let mut sorted = order.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..10).collect::<Vec<_>>());
-        assert_ne!(
-            order, sorted,
-            "a shuffle of 10 is almost never the identity"
-        );
+        assert_ne!(order, sorted, "a shuffle of 10 is almost never the identity");
         assert_eq!(order, epoch_order(10, &mut ChaCha8Rng::seed_from_u64(1)));
     }
 }

@@ -56,24 +56,14 @@ pub enum DataError {
 
 impl DataError {
     pub(crate) fn parse(path: &std::path::Path, line: usize, message: impl Into<String>) -> Self {
-        Self::Parse {
-            path: path.to_owned(),
-            line,
-            message: message.into(),
-        }
+        Self::Parse { path: path.to_owned(), line, message: message.into() }
     }
 
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        Self::Io {
-            path: path.to_owned(),
-            source,
-        }
+        Self::Io { path: path.to_owned(), source }
     }
 
     pub(crate) fn format(path: &std::path::Path, message: impl Into<String>) -> Self {
-        Self::Format {
-            path: path.to_owned(),
-            message: message.into(),
-        }
+        Self::Format { path: path.to_owned(), message: message.into() }
     }
 }

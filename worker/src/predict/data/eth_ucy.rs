@@ -52,48 +52,26 @@ pub struct EthUcyOptions {
 /// Loads `part` of leave-one-out scene `scene` from `dir` (the `eth_ucy` directory).
 ///
 /// Sources are the part's files in name order, named by file stem.
-pub fn load(
-    dir: &Path,
-    scene: &str,
-    part: Part,
-    options: &EthUcyOptions,
-) -> Result<WindowSet, DataError> {
+pub fn load(dir: &Path, scene: &str, part: Part, options: &EthUcyOptions) -> Result<WindowSet, DataError> {
     if !SCENES.contains(&scene) {
         return Err(DataError::Config {
             field: "split",
-            message: format!(
-                "unknown ETH-UCY scene {scene:?}; expected one of {}",
-                SCENES.join(", ")
-            ),
+            message: format!("unknown ETH-UCY scene {scene:?}; expected one of {}", SCENES.join(", ")),
         });
     }
     let part_dir = dir.join(scene).join(part.name());
     let files = list_files(&part_dir, ".txt", "ETH-UCY split directory")?;
     if files.is_empty() {
-        return Err(DataError::Missing {
-            path: part_dir,
-            what: "ETH-UCY .txt files".into(),
-        });
+        return Err(DataError::Missing { path: part_dir, what: "ETH-UCY .txt files".into() });
     }
-    let protocol = Protocol {
-        obs_len: options.obs_len,
-        pred_len: options.pred_len,
-        dt: DT,
-        unit: Unit::Metres,
-    };
+    let protocol = Protocol { obs_len: options.obs_len, pred_len: options.pred_len, dt: DT, unit: Unit::Metres };
     let mut set = WindowSet::new(protocol, Extras::None);
     for path in &files {
         let mut table = read_file(path)?;
         let Some(frame_step) = table.derive_frame_step(path)? else {
-            return Err(DataError::format(
-                path,
-                "no pedestrian has two rows, so no frame step can be derived",
-            ));
+            return Err(DataError::format(path, "no pedestrian has two rows, so no frame step can be derived"));
         };
-        let stem = path
-            .file_stem()
-            .and_then(|stem| stem.to_str())
-            .unwrap_or("?");
+        let stem = path.file_stem().and_then(|stem| stem.to_str()).unwrap_or("?");
         let source = set.add_source(stem);
         let spec = WindowSpec {
             obs_len: options.obs_len,
@@ -127,12 +105,7 @@ mod tests {
     use crate::predict::data::test_data;
     use crate::predict::data::{AgentCount, DifficultRule};
 
-    const OPTIONS: EthUcyOptions = EthUcyOptions {
-        obs_len: 8,
-        pred_len: 12,
-        stride: 1,
-        min_agents: 2,
-    };
+    const OPTIONS: EthUcyOptions = EthUcyOptions { obs_len: 8, pred_len: 12, stride: 1, min_agents: 2 };
 
     /// Counts (train, val, test, difficult visible, difficult complete) for `scene`.
     fn check(scene: &str, expect: [usize; 5]) {
@@ -141,16 +114,9 @@ mod tests {
         };
         let dir = root.join("eth_ucy");
         let load_part = |part| load(&dir, scene, part, &OPTIONS).expect("ETH-UCY loads");
-        let (train, val, test) = (
-            load_part(Part::Train),
-            load_part(Part::Val),
-            load_part(Part::Test),
-        );
+        let (train, val, test) = (load_part(Part::Train), load_part(Part::Val), load_part(Part::Test));
         let visible = DifficultRule::default();
-        let complete = DifficultRule {
-            more_than: 8,
-            count: AgentCount::CompleteInWindow,
-        };
+        let complete = DifficultRule { more_than: 8, count: AgentCount::CompleteInWindow };
         let got = [
             train.len(),
             val.len(),
@@ -158,20 +124,11 @@ mod tests {
             test.difficult_indices(&visible).len(),
             test.difficult_indices(&complete).len(),
         ];
-        assert_eq!(
-            got, expect,
-            "{scene}: train, val, test, difficult (visible), difficult (complete)"
-        );
+        assert_eq!(got, expect, "{scene}: train, val, test, difficult (visible), difficult (complete)");
         for set in [&train, &val, &test] {
             assert_eq!(set.protocol().n_frames(), 20);
-            assert!(
-                set.iter()
-                    .all(|w| 2 <= w.n_agents() && w.n_agents() <= w.n_visible_at_last_obs)
-            );
-            assert!(
-                set.iter().all(|w| w.frame_step == 10),
-                "every file here has frame step 10"
-            );
+            assert!(set.iter().all(|w| 2 <= w.n_agents() && w.n_agents() <= w.n_visible_at_last_obs));
+            assert!(set.iter().all(|w| w.frame_step == 10), "every file here has frame step 10");
         }
     }
 
@@ -209,16 +166,12 @@ mod tests {
         let first = test.window(0);
         assert_eq!(first.source, "biwi_eth");
         // Re-read the file independently and compare the first agent's track.
-        let text =
-            std::fs::read_to_string(root.join("eth_ucy/eth/test/biwi_eth.txt")).expect("readable");
+        let text = std::fs::read_to_string(root.join("eth_ucy/eth/test/biwi_eth.txt")).expect("readable");
         let agent = first.agent_ids[0];
         let mut track: Vec<(i64, f32, f32)> = text
             .lines()
             .filter_map(|line| {
-                let v: Vec<f64> = line
-                    .split_whitespace()
-                    .map(|f| f.parse().expect("number"))
-                    .collect();
+                let v: Vec<f64> = line.split_whitespace().map(|f| f.parse().expect("number")).collect();
                 (v[1] as i64 == agent).then_some((v[0] as i64, v[2] as f32, v[3] as f32))
             })
             .filter(|&(frame, _, _)| first.start_frame <= frame && frame < first.start_frame + 200)
@@ -226,34 +179,16 @@ mod tests {
         track.sort_by_key(|&(frame, _, _)| frame);
         assert_eq!(track.len(), 20);
         for (t, &(_, x, y)) in track.iter().enumerate() {
-            assert_eq!(
-                (first.positions[t * 2], first.positions[t * 2 + 1]),
-                (x, y),
-                "frame {t}"
-            );
+            assert_eq!((first.positions[t * 2], first.positions[t * 2 + 1]), (x, y), "frame {t}");
         }
     }
 
     #[test]
     fn it_rejects_an_unknown_scene_and_a_missing_part() {
-        let err =
-            load(Path::new("/nonexistent"), "eht", Part::Test, &OPTIONS).expect_err("unknown");
-        assert!(
-            err.to_string()
-                .starts_with("dataset.split: unknown ETH-UCY scene \"eht\""),
-            "{err}"
-        );
-        let err = load(
-            Path::new("/nonexistent/eth_ucy"),
-            "eth",
-            Part::Test,
-            &OPTIONS,
-        )
-        .expect_err("missing");
-        assert_eq!(
-            err.to_string(),
-            "dataset not found: /nonexistent/eth_ucy/eth/test (ETH-UCY split directory)"
-        );
+        let err = load(Path::new("/nonexistent"), "eht", Part::Test, &OPTIONS).expect_err("unknown");
+        assert!(err.to_string().starts_with("dataset.split: unknown ETH-UCY scene \"eht\""), "{err}");
+        let err = load(Path::new("/nonexistent/eth_ucy"), "eth", Part::Test, &OPTIONS).expect_err("missing");
+        assert_eq!(err.to_string(), "dataset not found: /nonexistent/eth_ucy/eth/test (ETH-UCY split directory)");
     }
 
     #[test]
@@ -264,16 +199,10 @@ mod tests {
         let file = test_dir.join("bad.txt");
         std::fs::write(&file, "0.0\t1.0\t1.5\t2.5\n10.0\t1.0\tnan\t2.5\n").expect("write");
         let err = load(&dir, "eth", Part::Test, &OPTIONS).expect_err("bad row");
-        assert_eq!(
-            err.to_string(),
-            format!("{}:2: x is not finite: \"nan\"", file.display())
-        );
+        assert_eq!(err.to_string(), format!("{}:2: x is not finite: \"nan\"", file.display()));
         std::fs::write(&file, "0.5\t1.0\t1.5\t2.5\n").expect("write");
         let err = load(&dir, "eth", Part::Test, &OPTIONS).expect_err("fractional frame");
-        assert_eq!(
-            err.to_string(),
-            format!("{}:1: frame is not an integer: \"0.5\"", file.display())
-        );
+        assert_eq!(err.to_string(), format!("{}:1: frame is not an integer: \"0.5\"", file.display()));
         std::fs::remove_dir_all(&dir).expect("clean up");
     }
 }

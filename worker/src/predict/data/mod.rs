@@ -42,9 +42,7 @@ use std::path::{Path, PathBuf};
 
 pub use batch::{Batch, epoch_order};
 pub use error::DataError;
-pub use window::{
-    AgentCount, AgentType, DifficultRule, Extras, NewWindow, Protocol, Unit, WindowRef, WindowSet,
-};
+pub use window::{AgentCount, AgentType, DifficultRule, Extras, NewWindow, Protocol, Unit, WindowRef, WindowSet};
 
 use crate::job::ConfigError;
 
@@ -196,9 +194,7 @@ impl DatasetConfig {
             DatasetName::EthUcy => data_root.join("eth_ucy"),
             DatasetName::Sdd => data_root.join("sdd"),
             DatasetName::Nba => data_root.join("nba"),
-            DatasetName::Synthetic => {
-                data_root.join(self.with_defaults().split.unwrap_or_default())
-            }
+            DatasetName::Synthetic => data_root.join(self.with_defaults().split.unwrap_or_default()),
         }
     }
 
@@ -214,10 +210,7 @@ impl DatasetConfig {
                 DatasetName::Nba => "NBA dataset directory",
                 DatasetName::Synthetic => "synthetic dataset directory",
             };
-            return Err(DataError::Missing {
-                path: dir,
-                what: what.into(),
-            });
+            return Err(DataError::Missing { path: dir, what: what.into() });
         }
         match self.name {
             DatasetName::EthUcy => eth_ucy::load(
@@ -235,8 +228,7 @@ impl DatasetConfig {
                 &dir,
                 part,
                 &sdd::SddOptions {
-                    source: sdd::SddSource::from_name(&resolved.split)
-                        .expect("resolve checked the SDD source"),
+                    source: sdd::SddSource::from_name(&resolved.split).expect("resolve checked the SDD source"),
                     obs_len: resolved.obs_len,
                     pred_len: resolved.pred_len,
                     min_agents: resolved.min_agents,
@@ -291,31 +283,19 @@ impl DatasetConfig {
         }
         match self.name {
             DatasetName::EthUcy if !eth_ucy::SCENES.contains(&resolved.split.as_str()) => {
-                return bad(
-                    "split",
-                    format!(
-                        "ETH-UCY scene must be one of {}",
-                        eth_ucy::SCENES.join(", ")
-                    ),
-                );
+                return bad("split", format!("ETH-UCY scene must be one of {}", eth_ucy::SCENES.join(", ")));
             }
             DatasetName::Sdd if sdd::SddSource::from_name(&resolved.split).is_none() => {
                 return bad("split", "SDD source must be trajnet or pecnet".into());
             }
             DatasetName::Sdd if 20 < resolved.obs_len + resolved.pred_len => {
-                return bad(
-                    "pred_len",
-                    "SDD tracks have 20 samples; obs_len + pred_len must not exceed 20".into(),
-                );
+                return bad("pred_len", "SDD tracks have 20 samples; obs_len + pred_len must not exceed 20".into());
             }
             DatasetName::Nba if !matches!(resolved.split.as_str(), "score" | "rebound") => {
                 return bad("split", "NBA set must be score or rebound".into());
             }
             DatasetName::Synthetic if resolved.split.is_empty() => {
-                return bad(
-                    "split",
-                    "synthetic dataset directory must not be empty".into(),
-                );
+                return bad("split", "synthetic dataset directory must not be empty".into());
             }
             _ => {}
         }
@@ -355,10 +335,7 @@ pub(crate) mod test_data {
         if root.join(dir).is_dir() {
             return Some(root);
         }
-        let reason = format!(
-            "{} is absent; set RELNAV_DATA_ROOT to the benchmark data",
-            root.join(dir).display()
-        );
+        let reason = format!("{} is absent; set RELNAV_DATA_ROOT to the benchmark data", root.join(dir).display());
         if std::env::var("CI").is_ok_and(|ci| ci == "true") {
             panic!("CI=true and {reason}");
         }
@@ -384,19 +361,14 @@ mod tests {
         assert!((config.nba_scale - 28.0 / 94.0).abs() < 1e-15);
         let synthetic = parse(serde_json::json!({ "name": "synthetic" })).expect("valid");
         assert_eq!(synthetic.with_defaults().obs_len, Some(8));
-        assert_eq!(
-            synthetic.with_defaults().split.as_deref(),
-            Some("synthetic")
-        );
+        assert_eq!(synthetic.with_defaults().split.as_deref(), Some("synthetic"));
         assert!(synthetic.validate().is_ok());
     }
 
     #[test]
     fn it_fills_each_datasets_protocol() {
         let check = |name: &str, expect: (&str, usize, usize, usize, usize)| {
-            let full = parse(serde_json::json!({ "name": name }))
-                .expect("valid")
-                .with_defaults();
+            let full = parse(serde_json::json!({ "name": name })).expect("valid").with_defaults();
             let got = (
                 full.split.as_deref().expect("set"),
                 full.obs_len.expect("set"),
@@ -410,155 +382,87 @@ mod tests {
         check("sdd", ("trajnet", 8, 12, 1, 1));
         check("nba", ("score", 5, 10, 3, 1));
         check("synthetic", ("synthetic", 8, 12, 1, 2));
-        let overridden =
-            parse(serde_json::json!({ "name": "nba", "obs_len": 8, "split": "rebound" }))
-                .expect("valid")
-                .with_defaults();
+        let overridden = parse(serde_json::json!({ "name": "nba", "obs_len": 8, "split": "rebound" }))
+            .expect("valid")
+            .with_defaults();
         assert_eq!(
-            (
-                overridden.obs_len,
-                overridden.pred_len,
-                overridden.split.as_deref()
-            ),
+            (overridden.obs_len, overridden.pred_len, overridden.split.as_deref()),
             (Some(8), Some(10), Some("rebound"))
         );
     }
 
     #[test]
     fn it_rejects_unknown_fields_and_names() {
-        let err = parse(serde_json::json!({ "name": "eth_ucy", "scene": "eth" }))
-            .expect_err("unknown field");
+        let err = parse(serde_json::json!({ "name": "eth_ucy", "scene": "eth" })).expect_err("unknown field");
         assert!(err.contains("unknown field `scene`"), "{err}");
         let err = parse(serde_json::json!({ "name": "ethucy" })).expect_err("unknown name");
         assert!(err.contains("unknown variant `ethucy`"), "{err}");
-        let err = parse(serde_json::json!({ "difficult": { "more_than": 8, "rule": "x" } }))
-            .expect_err("nested unknown");
+        let err =
+            parse(serde_json::json!({ "difficult": { "more_than": 8, "rule": "x" } })).expect_err("nested unknown");
         assert!(err.contains("unknown field `rule`"), "{err}");
     }
 
     #[test]
     fn it_validates_what_serde_cannot() {
         let check = |json: serde_json::Value, field: &str| {
-            let err = parse(json)
-                .expect("parses")
-                .validate()
-                .expect_err("invalid");
+            let err = parse(json).expect("parses").validate().expect_err("invalid");
             assert_eq!(err.field.as_deref(), Some(field), "{err}");
         };
-        check(
-            serde_json::json!({ "name": "eth_ucy", "split": "eht" }),
-            "split",
-        );
-        check(
-            serde_json::json!({ "name": "sdd", "split": "ynet" }),
-            "split",
-        );
-        check(
-            serde_json::json!({ "name": "sdd", "pred_len": 13 }),
-            "pred_len",
-        );
-        check(
-            serde_json::json!({ "name": "nba", "split": "dunk" }),
-            "split",
-        );
+        check(serde_json::json!({ "name": "eth_ucy", "split": "eht" }), "split");
+        check(serde_json::json!({ "name": "sdd", "split": "ynet" }), "split");
+        check(serde_json::json!({ "name": "sdd", "pred_len": 13 }), "pred_len");
+        check(serde_json::json!({ "name": "nba", "split": "dunk" }), "split");
         check(serde_json::json!({ "obs_len": 0 }), "obs_len");
         check(serde_json::json!({ "stride": 0 }), "stride");
-        check(
-            serde_json::json!({ "name": "nba", "nba_scale": -1.0 }),
-            "nba_scale",
-        );
-        assert!(
-            parse(serde_json::json!({ "name": "eth_ucy", "split": "zara2" }))
-                .expect("parses")
-                .validate()
-                .is_ok()
-        );
+        check(serde_json::json!({ "name": "nba", "nba_scale": -1.0 }), "nba_scale");
+        assert!(parse(serde_json::json!({ "name": "eth_ucy", "split": "zara2" })).expect("parses").validate().is_ok());
     }
 
     #[test]
     fn it_names_the_missing_dataset_directory() {
         let root = Path::new("/nonexistent/relnav-data");
-        for name in [
-            DatasetName::EthUcy,
-            DatasetName::Sdd,
-            DatasetName::Nba,
-            DatasetName::Synthetic,
-        ] {
-            let config = DatasetConfig {
-                name,
-                ..DatasetConfig::default()
-            };
+        for name in [DatasetName::EthUcy, DatasetName::Sdd, DatasetName::Nba, DatasetName::Synthetic] {
+            let config = DatasetConfig { name, ..DatasetConfig::default() };
             let err = config.load(root, Part::Train).expect_err("missing");
             assert!(matches!(err, DataError::Missing { .. }), "{err}");
             let expected = config.dataset_dir(root);
-            assert!(
-                err.to_string()
-                    .starts_with(&format!("dataset not found: {}", expected.display())),
-                "{err}"
-            );
+            assert!(err.to_string().starts_with(&format!("dataset not found: {}", expected.display())), "{err}");
         }
     }
 
     #[test]
     fn it_loads_a_synthetic_directory_relative_to_the_root_or_absolute() {
-        let root =
-            std::env::temp_dir().join(format!("relnav-config-synthetic-{}", std::process::id()));
+        let root = std::env::temp_dir().join(format!("relnav-config-synthetic-{}", std::process::id()));
         let dir = root.join("crowds-a");
         std::fs::create_dir_all(&dir).expect("temp dir");
         let mut text = format!("{}0.25\n", synthetic::HEADER_PREFIX);
         for frame in 0..20 {
             for agent in 0..3 {
-                text.push_str(&format!(
-                    "4\t{frame}\t{agent}\t{}\t{}\t{}\n",
-                    frame as f32 * 0.5,
-                    agent,
-                    agent % 2
-                ));
+                text.push_str(&format!("4\t{frame}\t{agent}\t{}\t{}\t{}\n", frame as f32 * 0.5, agent, agent % 2));
             }
         }
         std::fs::write(dir.join("test.tsv"), text).expect("write");
-        let relative = DatasetConfig {
-            split: Some("crowds-a".into()),
-            ..DatasetConfig::default()
-        };
-        let absolute = DatasetConfig {
-            split: Some(dir.display().to_string()),
-            ..DatasetConfig::default()
-        };
+        let relative = DatasetConfig { split: Some("crowds-a".into()), ..DatasetConfig::default() };
+        let absolute = DatasetConfig { split: Some(dir.display().to_string()), ..DatasetConfig::default() };
         for config in [relative, absolute] {
             let set = config.load(&root, Part::Test).expect("loads");
-            assert_eq!(
-                (set.len(), set.window(0).n_agents(), set.window(0).source),
-                (1, 3, "case 4")
-            );
+            assert_eq!((set.len(), set.window(0).n_agents(), set.window(0).source), (1, 3, "case 4"));
             assert!(set.has_groups() && !set.has_agent_types());
         }
-        let err = DatasetConfig::default()
-            .load(&root, Part::Test)
-            .expect_err("no synthetic/ under the root");
+        let err = DatasetConfig::default().load(&root, Part::Test).expect_err("no synthetic/ under the root");
         assert_eq!(
             err.to_string(),
-            format!(
-                "dataset not found: {} (synthetic dataset directory)",
-                root.join("synthetic").display()
-            )
+            format!("dataset not found: {} (synthetic dataset directory)", root.join("synthetic").display())
         );
         std::fs::remove_dir_all(&root).expect("clean up");
     }
 
     #[test]
     fn it_round_trips_through_serde() {
-        let config = DatasetConfig {
-            name: DatasetName::Nba,
-            stride: Some(1),
-            ..DatasetConfig::default()
-        };
+        let config = DatasetConfig { name: DatasetName::Nba, stride: Some(1), ..DatasetConfig::default() };
         let json = serde_json::to_value(&config).expect("serializes");
         assert_eq!(json["name"], "nba");
-        assert!(
-            json.get("obs_len").is_none(),
-            "unset protocol fields stay unset: {json}"
-        );
+        assert!(json.get("obs_len").is_none(), "unset protocol fields stay unset: {json}");
         assert_eq!(parse(json).expect("parses"), config);
     }
 }

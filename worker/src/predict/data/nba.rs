@@ -64,10 +64,7 @@ pub fn load(dir: &Path, part: Part, options: &NbaOptions<'_>) -> Result<WindowSe
     if !matches!(options.set, "score" | "rebound") {
         return Err(DataError::Config {
             field: "split",
-            message: format!(
-                "unknown NBA set {:?}; expected score or rebound",
-                options.set
-            ),
+            message: format!("unknown NBA set {:?}; expected score or rebound", options.set),
         });
     }
     if part == Part::Val && options.holdout_every == 0 {
@@ -83,19 +80,13 @@ pub fn load(dir: &Path, part: Part, options: &NbaOptions<'_>) -> Result<WindowSe
     };
     let files = list_files(&part_dir, ".txt", "NBA clip directory")?;
     if files.is_empty() {
-        return Err(DataError::Missing {
-            path: part_dir,
-            what: "NBA .txt clips".into(),
-        });
+        return Err(DataError::Missing { path: part_dir, what: "NBA .txt clips".into() });
     }
     let files: Vec<&PathBuf> = match part {
         Part::Test => files.iter().collect(),
         Part::Train | Part::Val => {
             let held_out = part == Part::Val;
-            super::sdd::holdout(files.len(), options.holdout_every, held_out)
-                .into_iter()
-                .map(|i| &files[i])
-                .collect()
+            super::sdd::holdout(files.len(), options.holdout_every, held_out).into_iter().map(|i| &files[i]).collect()
         }
     };
     let protocol = Protocol {
@@ -108,15 +99,9 @@ pub fn load(dir: &Path, part: Part, options: &NbaOptions<'_>) -> Result<WindowSe
     for path in files {
         let mut table = read_clip(path, options.scale)?;
         let Some(raw_step) = table.derive_frame_step(path)? else {
-            return Err(DataError::format(
-                path,
-                "no agent has two rows, so no frame step can be derived",
-            ));
+            return Err(DataError::format(path, "no agent has two rows, so no frame step can be derived"));
         };
-        let stem = path
-            .file_stem()
-            .and_then(|stem| stem.to_str())
-            .unwrap_or("?");
+        let stem = path.file_stem().and_then(|stem| stem.to_str()).unwrap_or("?");
         let source = set.add_source(stem);
         let spec = WindowSpec {
             obs_len: options.obs_len,
@@ -153,20 +138,10 @@ fn read_clip(path: &Path, scale: f64) -> Result<FrameTable, DataError> {
             "BALL" => AgentType::Ball,
             "PLAYER" => AgentType::Player,
             other => {
-                return Err(DataError::parse(
-                    path,
-                    line_no,
-                    format!("group must be BALL or PLAYER, found {other:?}"),
-                ));
+                return Err(DataError::parse(path, line_no, format!("group must be BALL or PLAYER, found {other:?}")));
             }
         };
-        table.push(
-            frame,
-            agent,
-            [x as f32, y as f32],
-            agent_type.code(),
-            line_no,
-        );
+        table.push(frame, agent, [x as f32, y as f32], agent_type.code(), line_no);
     }
     Ok(table)
 }
@@ -204,19 +179,12 @@ mod tests {
             assert_eq!(w.frame_step, 36, "every 3rd frame of 12 frame ids");
             assert_eq!(w.agent_ids[10], BALL_ID);
             let types = w.agent_types.expect("NBA has types");
-            assert!(
-                types[..10].iter().all(|&t| t == AgentType::Player) && types[10] == AgentType::Ball
-            );
-            assert!(
-                w.positions.iter().all(|&v| (-1.0..=30.0).contains(&v)),
-                "court is 28 x 15 units"
-            );
+            assert!(types[..10].iter().all(|&t| t == AgentType::Player) && types[10] == AgentType::Ball);
+            assert!(w.positions.iter().all(|&v| (-1.0..=30.0).contains(&v)), "court is 28 x 15 units");
         }
         // The first window's ball, frame by frame, is the file's ball row x 28/94.
         let first = test.window(0);
-        let path = root
-            .join("nba/socialvae/score/test")
-            .join(format!("{}.txt", first.source));
+        let path = root.join("nba/socialvae/score/test").join(format!("{}.txt", first.source));
         let text = std::fs::read_to_string(&path).expect("readable");
         let ball: Vec<(f64, f64)> = text
             .lines()
@@ -230,10 +198,7 @@ mod tests {
             let (x, y) = ball[t * 3];
             let at = (10 * 15 + t) * 2;
             assert_eq!(first.positions[at], (x * FEET_TO_GROUPNET_METRES) as f32);
-            assert_eq!(
-                first.positions[at + 1],
-                (y * FEET_TO_GROUPNET_METRES) as f32
-            );
+            assert_eq!(first.positions[at + 1], (y * FEET_TO_GROUPNET_METRES) as f32);
         }
     }
 
@@ -247,20 +212,9 @@ mod tests {
         let val = load(&dir, Part::Val, &OPTIONS).expect("val loads");
         assert_eq!((train.len(), val.len()), (4_937, 536));
         assert_eq!((train.sources().len(), val.sources().len()), (268, 30));
-        assert!(
-            train
-                .sources()
-                .iter()
-                .all(|clip| !val.sources().contains(clip))
-        );
-        let no_val = NbaOptions {
-            holdout_every: 0,
-            ..OPTIONS
-        };
+        assert!(train.sources().iter().all(|clip| !val.sources().contains(clip)));
+        let no_val = NbaOptions { holdout_every: 0, ..OPTIONS };
         let err = load(&dir, Part::Val, &no_val).expect_err("no val split");
-        assert_eq!(
-            err.to_string(),
-            "dataset.holdout_every: NBA has no val split and holdout_every is 0"
-        );
+        assert_eq!(err.to_string(), "dataset.holdout_every: NBA has no val split and holdout_every is 0");
     }
 }

@@ -10,10 +10,7 @@ use super::DataError;
 /// Reads a whole file as UTF-8, naming the path on failure.
 pub(crate) fn read_text(path: &Path) -> Result<String, DataError> {
     std::fs::read_to_string(path).map_err(|err| match err.kind() {
-        std::io::ErrorKind::NotFound => DataError::Missing {
-            path: path.to_owned(),
-            what: "data file".into(),
-        },
+        std::io::ErrorKind::NotFound => DataError::Missing { path: path.to_owned(), what: "data file".into() },
         _ => DataError::io(path, err),
     })
 }
@@ -21,20 +18,14 @@ pub(crate) fn read_text(path: &Path) -> Result<String, DataError> {
 /// The files in `dir` whose names end with `suffix`, sorted by name.
 pub(crate) fn list_files(dir: &Path, suffix: &str, what: &str) -> Result<Vec<PathBuf>, DataError> {
     if !dir.is_dir() {
-        return Err(DataError::Missing {
-            path: dir.to_owned(),
-            what: what.into(),
-        });
+        return Err(DataError::Missing { path: dir.to_owned(), what: what.into() });
     }
     let entries = std::fs::read_dir(dir).map_err(|err| DataError::io(dir, err))?;
     let mut files = Vec::new();
     for entry in entries {
         let entry = entry.map_err(|err| DataError::io(dir, err))?;
         let path = entry.path();
-        let matches = path
-            .file_name()
-            .and_then(|name| name.to_str())
-            .is_some_and(|name| name.ends_with(suffix));
+        let matches = path.file_name().and_then(|name| name.to_str()).is_some_and(|name| name.ends_with(suffix));
         if matches && path.is_file() {
             files.push(path);
         }
@@ -71,54 +62,28 @@ pub(crate) fn fields<'a, const N: usize>(
         None => line.split_whitespace().for_each(&mut put),
     }
     if count != N {
-        return Err(DataError::parse(
-            path,
-            line_no,
-            format!("expected {N} fields, found {count}"),
-        ));
+        return Err(DataError::parse(path, line_no, format!("expected {N} fields, found {count}")));
     }
     Ok(out)
 }
 
 /// A finite float.
-pub(crate) fn float(
-    path: &Path,
-    line_no: usize,
-    name: &str,
-    field: &str,
-) -> Result<f64, DataError> {
+pub(crate) fn float(path: &Path, line_no: usize, name: &str, field: &str) -> Result<f64, DataError> {
     match field.parse::<f64>() {
         Ok(value) if value.is_finite() => Ok(value),
-        Ok(_) => Err(DataError::parse(
-            path,
-            line_no,
-            format!("{name} is not finite: {field:?}"),
-        )),
-        Err(_) => Err(DataError::parse(
-            path,
-            line_no,
-            format!("{name} is not a number: {field:?}"),
-        )),
+        Ok(_) => Err(DataError::parse(path, line_no, format!("{name} is not finite: {field:?}"))),
+        Err(_) => Err(DataError::parse(path, line_no, format!("{name} is not a number: {field:?}"))),
     }
 }
 
 /// An integer, also accepted when written as an integral float (`12.0`).
-pub(crate) fn integer(
-    path: &Path,
-    line_no: usize,
-    name: &str,
-    field: &str,
-) -> Result<i64, DataError> {
+pub(crate) fn integer(path: &Path, line_no: usize, name: &str, field: &str) -> Result<i64, DataError> {
     if let Ok(value) = field.parse::<i64>() {
         return Ok(value);
     }
     let value = float(path, line_no, name, field)?;
     if value.fract() != 0.0 || value.abs() > 2f64.powi(53) {
-        return Err(DataError::parse(
-            path,
-            line_no,
-            format!("{name} is not an integer: {field:?}"),
-        ));
+        return Err(DataError::parse(path, line_no, format!("{name} is not an integer: {field:?}")));
     }
     Ok(value as i64)
 }

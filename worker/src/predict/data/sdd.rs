@@ -67,12 +67,8 @@ pub fn load(dir: &Path, part: Part, options: &SddOptions) -> Result<WindowSet, D
         Part::Test => "test",
     };
     let path = match options.source {
-        SddSource::Trajnet => dir
-            .join("derived")
-            .join(format!("trajnet_pixels_{file_part}.csv")),
-        SddSource::Pecnet => dir
-            .join("derived")
-            .join(format!("pecnet_mart_{file_part}.csv")),
+        SddSource::Trajnet => dir.join("derived").join(format!("trajnet_pixels_{file_part}.csv")),
+        SddSource::Pecnet => dir.join("derived").join(format!("pecnet_mart_{file_part}.csv")),
     };
     if part == Part::Val && options.holdout_every == 0 {
         return Err(DataError::Config {
@@ -80,12 +76,7 @@ pub fn load(dir: &Path, part: Part, options: &SddOptions) -> Result<WindowSet, D
             message: "SDD has no val split and holdout_every is 0".into(),
         });
     }
-    let protocol = Protocol {
-        obs_len: options.obs_len,
-        pred_len: options.pred_len,
-        dt: DT,
-        unit: Unit::Pixels,
-    };
+    let protocol = Protocol { obs_len: options.obs_len, pred_len: options.pred_len, dt: DT, unit: Unit::Pixels };
     let mut set = WindowSet::new(protocol, Extras::None);
     let (names, mut tables) = match options.source {
         SddSource::Trajnet => read_trajnet(&path)?,
@@ -122,9 +113,7 @@ pub fn load(dir: &Path, part: Part, options: &SddOptions) -> Result<WindowSet, D
 /// Indices of `0..n` held out (`index % every == 0`) when `held_out`, else the rest.
 /// `every == 0` holds out nothing.
 pub(crate) fn holdout(n: usize, every: usize, held_out: bool) -> Vec<usize> {
-    (0..n)
-        .filter(|index| (every != 0 && index % every == 0) == held_out)
-        .collect()
+    (0..n).filter(|index| (every != 0 && index % every == 0) == held_out).collect()
 }
 
 type Tables = (Vec<String>, Vec<FrameTable>);
@@ -140,9 +129,7 @@ fn read_trajnet(path: &Path) -> Result<Tables, DataError> {
         let x = float(path, line_no, "x", x)?;
         let y = float(path, line_no, "y", y)?;
         let meta = integer(path, line_no, "metaId", meta)?;
-        grouped
-            .table(scene)
-            .push(frame, meta, [x as f32, y as f32], 0, line_no);
+        grouped.table(scene).push(frame, meta, [x as f32, y as f32], 0, line_no);
     }
     Ok(grouped.finish())
 }
@@ -158,9 +145,7 @@ fn read_pecnet(path: &Path) -> Result<Tables, DataError> {
         let t = integer(path, line_no, "t", t)?;
         let x = float(path, line_no, "x", x)?;
         let y = float(path, line_no, "y", y)?;
-        grouped
-            .table(scene)
-            .push(t, agent, [x as f32, y as f32], 0, line_no);
+        grouped.table(scene).push(t, agent, [x as f32, y as f32], 0, line_no);
     }
     Ok(grouped.finish())
 }
@@ -168,11 +153,9 @@ fn read_pecnet(path: &Path) -> Result<Tables, DataError> {
 fn expect_header(path: &Path, line: Option<(usize, &str)>, header: &str) -> Result<(), DataError> {
     match line {
         Some((_, found)) if found.trim() == header => Ok(()),
-        Some((line_no, found)) => Err(DataError::parse(
-            path,
-            line_no,
-            format!("expected header {header:?}, found {found:?}"),
-        )),
+        Some((line_no, found)) => {
+            Err(DataError::parse(path, line_no, format!("expected header {header:?}, found {found:?}")))
+        }
         None => Err(DataError::format(path, "empty file")),
     }
 }
@@ -207,13 +190,7 @@ mod tests {
     use crate::predict::data::test_data;
 
     fn options(source: SddSource) -> SddOptions {
-        SddOptions {
-            source,
-            obs_len: 8,
-            pred_len: 12,
-            min_agents: 1,
-            holdout_every: 10,
-        }
+        SddOptions { source, obs_len: 8, pred_len: 12, min_agents: 1, holdout_every: 10 }
     }
 
     #[test]
@@ -221,23 +198,16 @@ mod tests {
         let Some(root) = test_data::root_with("sdd") else {
             return;
         };
-        let test =
-            load(&root.join("sdd"), Part::Test, &options(SddSource::Trajnet)).expect("SDD loads");
+        let test = load(&root.join("sdd"), Part::Test, &options(SddSource::Trajnet)).expect("SDD loads");
         assert_eq!(test.protocol().unit, Unit::Pixels);
         assert_eq!(test.protocol().n_frames(), 20);
         // 2,829 test tracks (the README) in 1,999 groups of tracks sharing their 20 frames.
-        assert_eq!(
-            (test.len(), test.n_agents_total(), test.max_agents()),
-            (1_999, 2_829, 14)
-        );
+        assert_eq!((test.len(), test.n_agents_total(), test.max_agents()), (1_999, 2_829, 14));
         assert_eq!(test.sources().len(), 17);
         assert!(test.iter().all(|w| w.frame_step == 12));
         // The CSV's first row: coupa_0, frame 0, metaId 0 at (1539.5, 578.0) px, then (1484.5, 576.0).
         let first = test.window(0);
-        assert_eq!(
-            (first.source, first.start_frame, first.agent_ids[0]),
-            ("coupa_0", 0, 0)
-        );
+        assert_eq!((first.source, first.start_frame, first.agent_ids[0]), ("coupa_0", 0, 0));
         assert_eq!(&first.positions[..4], &[1539.5, 578.0, 1484.5, 576.0]);
     }
 
@@ -259,12 +229,8 @@ mod tests {
         let Some(root) = test_data::root_with("sdd") else {
             return;
         };
-        let test =
-            load(&root.join("sdd"), Part::Test, &options(SddSource::Pecnet)).expect("pools load");
-        assert_eq!(
-            (test.len(), test.n_agents_total(), test.max_agents()),
-            (1_951, 2_829, 11)
-        );
+        let test = load(&root.join("sdd"), Part::Test, &options(SddSource::Pecnet)).expect("pools load");
+        assert_eq!((test.len(), test.n_agents_total(), test.max_agents()), (1_951, 2_829, 11));
         let first = test.window(0);
         assert_eq!(&first.positions[..4], &[1539.5, 578.0, 1484.5, 576.0]);
     }

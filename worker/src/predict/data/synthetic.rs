@@ -38,21 +38,13 @@ pub struct SyntheticOptions {
 /// same in all cases; the protocol's `dt` is the header's `dt` times that step.
 pub fn load(dir: &Path, part: Part, options: &SyntheticOptions) -> Result<WindowSet, DataError> {
     if !dir.is_dir() {
-        return Err(DataError::Missing {
-            path: dir.to_owned(),
-            what: "synthetic dataset directory".into(),
-        });
+        return Err(DataError::Missing { path: dir.to_owned(), what: "synthetic dataset directory".into() });
     }
     let path = dir.join(format!("{}.tsv", part.name()));
     let text = read_text(&path)?;
     let header_dt = parse_header(&path, text.lines().next())?;
 
-    let protocol = Protocol {
-        obs_len: options.obs_len,
-        pred_len: options.pred_len,
-        dt: header_dt,
-        unit: Unit::Metres,
-    };
+    let protocol = Protocol { obs_len: options.obs_len, pred_len: options.pred_len, dt: header_dt, unit: Unit::Metres };
     let mut set = WindowSet::new(protocol, Extras::Groups);
     let mut current: Option<(i64, FrameTable)> = None;
     let mut last_key: Option<(i64, i64, i64)> = None;
@@ -100,19 +92,12 @@ fn parse_header(path: &Path, first: Option<&str>) -> Result<f64, DataError> {
         return Err(DataError::parse(
             path,
             1,
-            format!(
-                "expected the header {HEADER_PREFIX:?} followed by dt, found {:?}",
-                first.unwrap_or("")
-            ),
+            format!("expected the header {HEADER_PREFIX:?} followed by dt, found {:?}", first.unwrap_or("")),
         ));
     };
     let dt = float(path, 1, "dt", value.trim())?;
     if dt <= 0.0 {
-        return Err(DataError::parse(
-            path,
-            1,
-            format!("dt must be positive, found {dt}"),
-        ));
+        return Err(DataError::parse(path, 1, format!("dt must be positive, found {dt}")));
     }
     Ok(dt)
 }
@@ -132,9 +117,7 @@ fn finish_case(
         Some(step) if step != frame_step => {
             return Err(DataError::format(
                 path,
-                format!(
-                    "case {case} has frame step {frame_step}, earlier cases {step}; dt would be ambiguous"
-                ),
+                format!("case {case} has frame step {frame_step}, earlier cases {step}; dt would be ambiguous"),
             ));
         }
         _ => *common_step = Some(frame_step),
@@ -158,20 +141,14 @@ mod tests {
 
     use super::*;
 
-    const OPTIONS: SyntheticOptions = SyntheticOptions {
-        obs_len: 8,
-        pred_len: 12,
-        stride: 1,
-        min_agents: 2,
-    };
+    const OPTIONS: SyntheticOptions = SyntheticOptions { obs_len: 8, pred_len: 12, stride: 1, min_agents: 2 };
 
     /// A row `case frame agent x y group`.
     type Row = (i64, i64, i64, f32, f32, i64);
 
     /// A fresh directory for one test.
     fn temp_dir(name: &str) -> PathBuf {
-        let dir =
-            std::env::temp_dir().join(format!("relnav-synthetic-{name}-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("relnav-synthetic-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("temp dir");
         dir
@@ -189,10 +166,7 @@ mod tests {
     }
 
     fn position(case: i64, frame: i64, agent: i64) -> (f32, f32) {
-        (
-            case as f32 * 100.0 + frame as f32 * 0.1 + agent as f32,
-            -0.37 * frame as f32 + 0.013 * agent as f32,
-        )
+        (case as f32 * 100.0 + frame as f32 * 0.1 + agent as f32, -0.37 * frame as f32 + 0.013 * agent as f32)
     }
 
     /// Case 0: agents 0..3 over frames 0..21, agent 2 switching group at frame 10.
@@ -203,11 +177,7 @@ mod tests {
             for frame in 0..n_frames {
                 for &agent in &agents {
                     let (x, y) = position(case, frame, agent);
-                    let group = if agent == 2 && 10 <= frame {
-                        9
-                    } else {
-                        agent / 2
-                    };
+                    let group = if agent == 2 && 10 <= frame { 9 } else { agent / 2 };
                     rows.push((case, frame, agent, x, y, group));
                 }
             }
@@ -230,19 +200,9 @@ mod tests {
                 for t in 0..20 {
                     let frame = w.start_frame + t as i64;
                     let at = (a * 20 + t) * 2;
-                    assert_eq!(
-                        (w.positions[at], w.positions[at + 1]),
-                        position(case, frame, agent)
-                    );
+                    assert_eq!((w.positions[at], w.positions[at + 1]), position(case, frame, agent));
                     let group = w.groups.expect("synthetic has groups")[a * 20 + t];
-                    assert_eq!(
-                        group,
-                        if agent == 2 && 10 <= frame {
-                            9
-                        } else {
-                            agent / 2
-                        }
-                    );
+                    assert_eq!(group, if agent == 2 && 10 <= frame { 9 } else { agent / 2 });
                 }
             }
         }
@@ -256,9 +216,7 @@ mod tests {
         let dir = temp_dir("cross");
         // The same agents continue in case 1 where case 0 stops: 10 + 10 frames.
         let rows: Vec<Row> = (0..20)
-            .flat_map(|frame| {
-                [0, 1].map(|agent| (frame / 10, frame, agent, frame as f32, agent as f32, 0))
-            })
+            .flat_map(|frame| [0, 1].map(|agent| (frame / 10, frame, agent, frame as f32, agent as f32, 0)))
             .collect();
         write_part(&dir, Part::Val, 0.4, &rows);
         assert_eq!(load(&dir, Part::Val, &OPTIONS).expect("loads").len(), 0);
@@ -272,24 +230,14 @@ mod tests {
         rows.swap(4, 5);
         let path = write_part(&dir, Part::Test, 0.4, &rows);
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("unsorted");
-        let expected = format!(
-            "{}:7: rows must be sorted by case, frame, agent without repeats",
-            path.display()
-        );
+        let expected = format!("{}:7: rows must be sorted by case, frame, agent without repeats", path.display());
         assert!(err.to_string().starts_with(&expected), "{err}");
         std::fs::write(&path, "# relnav-crowd v2 dt=0.4\n").expect("write");
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("bad header");
-        assert!(
-            err.to_string()
-                .starts_with(&format!("{}:1: expected the header", path.display())),
-            "{err}"
-        );
+        assert!(err.to_string().starts_with(&format!("{}:1: expected the header", path.display())), "{err}");
         std::fs::write(&path, format!("{HEADER_PREFIX}0.4\n0\t0\t0\t1.0\t2.0\n")).expect("write");
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("short row");
-        assert_eq!(
-            err.to_string(),
-            format!("{}:2: expected 6 fields, found 5", path.display())
-        );
+        assert_eq!(err.to_string(), format!("{}:2: expected 6 fields, found 5", path.display()));
         let err = load(&dir, Part::Val, &OPTIONS).expect_err("missing part");
         assert!(matches!(err, DataError::Missing { .. }), "{err}");
         std::fs::remove_dir_all(&dir).expect("clean up");

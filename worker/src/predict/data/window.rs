@@ -110,10 +110,7 @@ impl DifficultRule {
 
 impl Default for DifficultRule {
     fn default() -> Self {
-        Self {
-            more_than: Self::default_more_than(),
-            count: Self::default_count(),
-        }
+        Self { more_than: Self::default_more_than(), count: Self::default_count() }
     }
 }
 
@@ -231,16 +228,8 @@ impl WindowSet {
         let n_frames = self.protocol.n_frames();
         let n_agents = window.agent_ids.len();
         assert!(0 < n_agents, "a window needs at least one agent");
-        assert!(
-            window.source < self.sources.len(),
-            "unknown source {}",
-            window.source
-        );
-        assert_eq!(
-            window.positions.len(),
-            n_agents * n_frames * 2,
-            "positions must be [n_agents, n_frames, 2]"
-        );
+        assert!(window.source < self.sources.len(), "unknown source {}", window.source);
+        assert_eq!(window.positions.len(), n_agents * n_frames * 2, "positions must be [n_agents, n_frames, 2]");
         match (&mut self.agent_types, window.agent_types) {
             (Some(all), Some(types)) => {
                 assert_eq!(types.len(), n_agents, "agent_types must be [n_agents]");
@@ -251,11 +240,7 @@ impl WindowSet {
         }
         match (&mut self.groups, window.groups) {
             (Some(all), Some(groups)) => {
-                assert_eq!(
-                    groups.len(),
-                    n_agents * n_frames,
-                    "groups must be [n_agents, n_frames]"
-                );
+                assert_eq!(groups.len(), n_agents * n_frames, "groups must be [n_agents, n_frames]");
                 all.extend_from_slice(groups);
             }
             (None, None) => {}
@@ -327,14 +312,8 @@ impl WindowSet {
             frame_step: meta.frame_step,
             agent_ids: &self.agent_ids[agents.clone()],
             positions: &self.positions[agents.start * n_frames * 2..agents.end * n_frames * 2],
-            agent_types: self
-                .agent_types
-                .as_deref()
-                .map(|types| &types[agents.clone()]),
-            groups: self
-                .groups
-                .as_deref()
-                .map(|groups| &groups[agents.start * n_frames..agents.end * n_frames]),
+            agent_types: self.agent_types.as_deref().map(|types| &types[agents.clone()]),
+            groups: self.groups.as_deref().map(|groups| &groups[agents.start * n_frames..agents.end * n_frames]),
             n_visible_at_last_obs: meta.n_visible_at_last_obs,
         }
     }
@@ -443,14 +422,7 @@ impl FrameTable {
     /// Adds a row. `extra` is the group id (synthetic) or the type code (NBA);
     /// `line` is where it was read, for error messages.
     pub fn push(&mut self, frame: i64, agent: i64, xy: [f32; 2], extra: i64, line: usize) {
-        self.rows.push(Row {
-            frame,
-            agent,
-            x: xy[0],
-            y: xy[1],
-            extra,
-            line,
-        });
+        self.rows.push(Row { frame, agent, x: xy[0], y: xy[1], extra, line });
         self.sorted = false;
     }
 
@@ -465,10 +437,7 @@ impl FrameTable {
                 return Err(DataError::parse(
                     path,
                     pair[1].line.max(pair[0].line),
-                    format!(
-                        "agent {} appears twice in frame {}",
-                        pair[1].agent, pair[1].frame
-                    ),
+                    format!("agent {} appears twice in frame {}", pair[1].agent, pair[1].frame),
                 ));
             }
         }
@@ -492,10 +461,7 @@ impl FrameTable {
         }
         // BTreeMap iterates steps in increasing order, so `max_by_key` keeping the
         // last maximum would prefer larger steps; compare (count, Reverse(step)).
-        Ok(counts
-            .into_iter()
-            .max_by_key(|&(step, count)| (count, std::cmp::Reverse(step)))
-            .map(|(step, _)| step))
+        Ok(counts.into_iter().max_by_key(|&(step, count)| (count, std::cmp::Reverse(step))).map(|(step, _)| step))
     }
 
     /// Cuts the windows of this source into `out`, as source `source`.
@@ -513,15 +479,8 @@ impl FrameTable {
     ) -> Result<usize, DataError> {
         self.sort(path)?;
         let n_frames = spec.obs_len + spec.pred_len;
-        assert_eq!(
-            n_frames,
-            out.protocol.n_frames(),
-            "spec and set disagree on the window length"
-        );
-        assert!(
-            0 < spec.frame_step && 0 < spec.stride && 0 < n_frames,
-            "degenerate window spec"
-        );
+        assert_eq!(n_frames, out.protocol.n_frames(), "spec and set disagree on the window length");
+        assert!(0 < spec.frame_step && 0 < spec.stride && 0 < n_frames, "degenerate window spec");
         let with_types = out.has_agent_types();
         let with_groups = out.has_groups();
 
@@ -535,9 +494,7 @@ impl FrameTable {
             }
         }
         frame_starts.push(self.rows.len());
-        let frame_rows = |frame_index: usize| {
-            &self.rows[frame_starts[frame_index]..frame_starts[frame_index + 1]]
-        };
+        let frame_rows = |frame_index: usize| &self.rows[frame_starts[frame_index]..frame_starts[frame_index + 1]];
 
         // Scratch buffers reused across windows.
         let mut window_frames: Vec<usize> = Vec::with_capacity(n_frames);
@@ -589,14 +546,7 @@ impl FrameTable {
             positions.resize(candidates.len() * n_frames * 2, 0.0);
             types.clear();
             groups.clear();
-            groups.resize(
-                if with_groups {
-                    candidates.len() * n_frames
-                } else {
-                    0
-                },
-                0,
-            );
+            groups.resize(if with_groups { candidates.len() * n_frames } else { 0 }, 0);
             for (k, &frame_index) in window_frames.iter().enumerate() {
                 let rows = frame_rows(frame_index);
                 let mut cursor = 0;
@@ -644,42 +594,23 @@ mod tests {
     const PATH: &str = "test.txt";
 
     fn protocol(obs_len: usize, pred_len: usize) -> Protocol {
-        Protocol {
-            obs_len,
-            pred_len,
-            dt: 0.4,
-            unit: Unit::Metres,
-        }
+        Protocol { obs_len, pred_len, dt: 0.4, unit: Unit::Metres }
     }
 
     /// Rows `(frame, agent)` at position `(frame, agent)`, cut with `spec`.
     fn check(rows: &[(i64, i64)], spec: WindowSpec) -> WindowSet {
         let mut table = FrameTable::default();
         for (line, &(frame, agent)) in rows.iter().enumerate() {
-            table.push(
-                frame,
-                agent,
-                [frame as f32, agent as f32],
-                agent * 100,
-                line + 1,
-            );
+            table.push(frame, agent, [frame as f32, agent as f32], agent * 100, line + 1);
         }
         let mut set = WindowSet::new(protocol(spec.obs_len, spec.pred_len), Extras::Groups);
         let source = set.add_source("s");
-        table
-            .extract_windows(Path::new(PATH), &spec, source, &mut set)
-            .expect("valid table");
+        table.extract_windows(Path::new(PATH), &spec, source, &mut set).expect("valid table");
         set
     }
 
     fn spec(frame_step: i64, min_agents: usize) -> WindowSpec {
-        WindowSpec {
-            obs_len: 2,
-            pred_len: 1,
-            frame_step,
-            stride: 1,
-            min_agents,
-        }
+        WindowSpec { obs_len: 2, pred_len: 1, frame_step, stride: 1, min_agents }
     }
 
     /// Rows of `agent` at `frames`.
@@ -694,22 +625,13 @@ mod tests {
         rows.extend(track(3, [0, 20, 30, 40])); // a gap at 10
         let set = check(&rows, spec(10, 1));
         // Starts 0, 10, 20 fit 3 frames; 30 and 40 do not.
-        let windows: Vec<(i64, Vec<i64>)> = set
-            .iter()
-            .map(|w| (w.start_frame, w.agent_ids.to_vec()))
-            .collect();
-        assert_eq!(
-            windows,
-            vec![(0, vec![1]), (10, vec![1, 2]), (20, vec![1, 2, 3])]
-        );
+        let windows: Vec<(i64, Vec<i64>)> = set.iter().map(|w| (w.start_frame, w.agent_ids.to_vec())).collect();
+        assert_eq!(windows, vec![(0, vec![1]), (10, vec![1, 2]), (20, vec![1, 2, 3])]);
         let w = set.window(2);
         // Positions are [n_agents, n_frames, 2] with x = frame, y = agent.
         assert_eq!(&w.positions[..6], &[20.0, 1.0, 30.0, 1.0, 40.0, 1.0]);
         assert_eq!(&w.positions[12..], &[20.0, 3.0, 30.0, 3.0, 40.0, 3.0]);
-        assert_eq!(
-            w.groups.expect("set has groups"),
-            &[100, 100, 100, 200, 200, 200, 300, 300, 300]
-        );
+        assert_eq!(w.groups.expect("set has groups"), &[100, 100, 100, 200, 200, 200, 300, 300, 300]);
     }
 
     #[test]
@@ -733,12 +655,7 @@ mod tests {
             for (line, &(frame, agent)) in rows.iter().enumerate() {
                 table.push(frame, agent, [0.0, 0.0], 0, line + 1);
             }
-            assert_eq!(
-                table
-                    .derive_frame_step(Path::new(PATH))
-                    .expect("no repeats"),
-                Some(step)
-            );
+            assert_eq!(table.derive_frame_step(Path::new(PATH)).expect("no repeats"), Some(step));
             // The same tracks at either step give the same windows.
             let set = check(&rows, spec(step, 1));
             let counts: Vec<usize> = set.iter().map(|w| w.n_agents()).collect();
@@ -746,12 +663,7 @@ mod tests {
         }
         let mut lonely = FrameTable::default();
         lonely.push(0, 1, [0.0, 0.0], 0, 1);
-        assert_eq!(
-            lonely
-                .derive_frame_step(Path::new(PATH))
-                .expect("no repeats"),
-            None
-        );
+        assert_eq!(lonely.derive_frame_step(Path::new(PATH)).expect("no repeats"), None);
     }
 
     #[test]
@@ -760,13 +672,8 @@ mod tests {
         table.push(0, 1, [0.0, 0.0], 0, 1);
         table.push(10, 1, [0.0, 0.0], 0, 2);
         table.push(0, 1, [1.0, 0.0], 0, 3);
-        let err = table
-            .derive_frame_step(Path::new(PATH))
-            .expect_err("repeat");
-        assert_eq!(
-            err.to_string(),
-            "test.txt:3: agent 1 appears twice in frame 0"
-        );
+        let err = table.derive_frame_step(Path::new(PATH)).expect_err("repeat");
+        assert_eq!(err.to_string(), "test.txt:3: agent 1 appears twice in frame 0");
     }
 
     #[test]
@@ -774,10 +681,7 @@ mod tests {
         let rows = track(1, (0..10).map(|i| i * 10));
         let mut strided = spec(10, 1);
         strided.stride = 3;
-        let starts: Vec<i64> = check(&rows, strided)
-            .iter()
-            .map(|w| w.start_frame)
-            .collect();
+        let starts: Vec<i64> = check(&rows, strided).iter().map(|w| w.start_frame).collect();
         assert_eq!(starts, vec![0, 30, 60]);
     }
 
@@ -798,14 +702,8 @@ mod tests {
         set.move_agent_last(-1);
         let w = set.window(0);
         assert_eq!(w.agent_ids, &[5, 7, -1]);
-        assert_eq!(
-            w.positions,
-            &[5.0, 5.0, 5.5, 5.5, 7.0, 7.0, 7.5, 7.5, 0.0, 0.0, 0.5, 0.5]
-        );
-        assert_eq!(
-            w.agent_types.expect("typed"),
-            &[AgentType::Player, AgentType::Player, AgentType::Ball]
-        );
+        assert_eq!(w.positions, &[5.0, 5.0, 5.5, 5.5, 7.0, 7.0, 7.5, 7.5, 0.0, 0.0, 0.5, 0.5]);
+        assert_eq!(w.agent_types.expect("typed"), &[AgentType::Player, AgentType::Player, AgentType::Ball]);
     }
 
     #[test]
@@ -827,19 +725,10 @@ mod tests {
             });
         }
         let visible = DifficultRule::default();
-        let complete = DifficultRule {
-            more_than: 8,
-            count: AgentCount::CompleteInWindow,
-        };
+        let complete = DifficultRule { more_than: 8, count: AgentCount::CompleteInWindow };
         assert_eq!(set.difficult_indices(&visible), vec![0, 1, 3]);
         assert_eq!(set.difficult_indices(&complete), vec![0, 3]);
-        assert_eq!(
-            set.select(&[3, 1])
-                .iter()
-                .map(|w| w.n_agents())
-                .collect::<Vec<_>>(),
-            vec![9, 3]
-        );
+        assert_eq!(set.select(&[3, 1]).iter().map(|w| w.n_agents()).collect::<Vec<_>>(), vec![9, 3]);
     }
 
     #[test]
