@@ -1,0 +1,321 @@
+//! The queue's semantics on a fresh file-backed SQLite per test: one lease per
+//! run under 16 concurrent claimers, fencing tokens, completion exactly once,
+//! dedup, backoff and dead-lettering, dependencies, cancel, retry and priority.
+
+mod support;
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use relnav_server::queue::{Failure, Queue, QueueError, RunStatus};
+use relnav_worker::job::JobOutput;
+use sqlx::Row;
+use support::{queue, spec};
+use tokio::sync::Mutex;
+
+fn output(value: f64) -> JobOutput {
+    let mut output = JobOutput::default();
+    output.metrics.insert("value".into(), value);
+    output
+}
+
+fn retryable(error: &str) -> Failure {
+    Failure { error: error.into(), retryable: true, cancelled: false }
+}
+
+async fn worker(queue: &Queue) -> String {
+    queue.register_worker("test", 2, "test", &["test.sleep".to_owned()]).await.unwrap()
+}
+
+async fn status(queue: &Queue, run_id: i64) -> RunStatus {
+    queue.run(run_id).await.unwrap().run.status
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn sixteen_claimers_lease_each_run_once() {
+    let (queue, _dir) = queue().await;
+    let values: Vec<String> = (0..48).map(|v| v.to_string()).collect();
+    let submitted =
+        queue.submit(&spec(&format!("name: many\nkind: test.sleep\ngrid: {{ value: [{}] }}", values.join(",")))).await.unwrap();
+    assert_eq!(submitted.run_ids.len(), 48);
+    let claimed: Arc<Mutex<HashMap<i64, u32>>> = Arc::default();
+    let mut tasks = Vec::new();
+    for _ in 0..16 {
+        let queue = queue.clone();
+        let claimed = claimed.clone();
+        let worker_id = worker(&queue).await;
+        tasks.push(tokio::spawn(async move {
+            while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+                *claimed.lock().await.entry(lease.run_id).or_default() += 1;
+                queue.heartbeat(lease.run_id, &lease.token, 0.5).await.unwrap();
+                assert!(queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap());
+            }
+        }));
+    }
+    for task in tasks {
+        task.await.unwrap();
+    }
+    let claimed = claimed.lock().await;
+    assert_eq!(claimed.len(), 48);
+    assert!(claimed.values().all(|&n| n == 1), "{claimed:?}");
+    for run_id in submitted.run_ids {
+        assert_eq!(status(&queue, run_id).await, RunStatus::Succeeded);
+    }
+}
+
+#[tokio::test]
+async fn identical_runs_are_reused_unless_rerun() {
+    let (queue, _dir) = queue().await;
+    let yaml = "name: a\nkind: test.sleep\ngrid: { value: [1, 2] }\nseeds: [0, 1]";
+    let first = queue.submit(&spec(yaml)).await.unwrap();
+    assert_eq!((first.new, first.reused), (4, 0));
+    // The same configs spelled differently (defaults written out) are the same runs.
+    let second = queue.submit(&spec(&format!("{yaml}\nbase: {{ steps: 1 }}"))).await.unwrap();
+    assert_eq!((second.new, second.reused), (0, 4));
+    assert_eq!(first.run_ids, second.run_ids);
+    let third = queue.submit(&spec(&format!("{yaml}\nrerun: true"))).await.unwrap();
+    assert_eq!((third.new, third.reused), (4, 0));
+    assert!(third.run_ids.iter().all(|id| !first.run_ids.contains(id)));
+}
+
+#[tokio::test]
+async fn completion_is_recorded_exactly_once() {
+    let (queue, _dir) = queue().await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert!(queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap());
+    assert!(!queue.complete(run_id, &lease.token, &output(2.0)).await.unwrap());
+    let run = queue.run(run_id).await.unwrap();
+    assert_eq!(run.result.unwrap()["metrics"]["value"], 1.0);
+    assert_eq!(run.attempts_log.len(), 1);
+    // A token that never held the lease is refused.
+    let err = queue.complete(run_id, "forged", &output(3.0)).await.unwrap_err();
+    assert!(matches!(err, QueueError::StaleLease { .. }), "{err}");
+}
+
+#[tokio::test]
+async fn expired_leases_are_requeued_and_stale_tokens_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut settings = support::settings();
+    settings.lease = Duration::from_millis(200);
+    let queue = support::queue_at(dir.path(), settings).await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    let first = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(queue.reap().await.unwrap(), 0, "a live lease is not reaped");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(queue.reap().await.unwrap(), 1);
+    assert_eq!(status(&queue, run_id).await, RunStatus::Queued);
+    for err in [
+        queue.heartbeat(run_id, &first.token, 0.1).await.unwrap_err(),
+        queue.report_metrics(run_id, &first.token, &[(0, "loss".into(), 1.0)]).await.unwrap_err(),
+        queue.put_artifact(run_id, &first.token, "a.bin", b"x").await.unwrap_err(),
+        queue.complete(run_id, &first.token, &output(1.0)).await.unwrap_err(),
+    ] {
+        assert!(matches!(err, QueueError::StaleLease { .. }), "{err}");
+    }
+    let second = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(second.attempt, 2);
+    assert_ne!(second.token, first.token);
+    assert!(queue.complete(run_id, &second.token, &output(1.0)).await.unwrap());
+    let outcomes: Vec<String> = queue.run(run_id).await.unwrap().attempts_log.into_iter().map(|a| a.outcome).collect();
+    assert_eq!(outcomes, ["lost", "succeeded"]);
+}
+
+#[tokio::test]
+async fn failures_back_off_exponentially_then_die() {
+    let (queue, _dir) = queue().await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 3")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    let mut delays = Vec::new();
+    for attempt in 1..=3u32 {
+        let lease = queue.claim(&worker_id, 2, Duration::from_secs(3)).await.unwrap().expect("the run comes back");
+        assert_eq!(lease.attempt, attempt);
+        let failed_at = relnav_server::time::now_ms();
+        let outcome = queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
+        if attempt < 3 {
+            assert_eq!(outcome.status, RunStatus::Queued);
+            let not_before: i64 = sqlx::query("SELECT not_before FROM runs WHERE id = ?1")
+                .bind(run_id)
+                .fetch_one(queue.db().pool())
+                .await
+                .unwrap()
+                .get(0);
+            delays.push(not_before - failed_at);
+            assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "backoff holds the run");
+        } else {
+            assert_eq!(outcome.status, RunStatus::Dead);
+        }
+    }
+    // Base 50 ms doubling, jitter in [0.5, 1.5).
+    assert!((25..=76).contains(&delays[0]), "{delays:?}");
+    assert!((50..=151).contains(&delays[1]), "{delays:?}");
+    assert_eq!(status(&queue, run_id).await, RunStatus::Dead);
+    assert!(queue.claim(&worker_id, 2, Duration::from_millis(300)).await.unwrap().is_none());
+}
+
+#[tokio::test]
+async fn backoff_is_capped() {
+    let (queue, _dir) = queue().await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 10")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    for _ in 1..=6 {
+        let lease = queue.claim(&worker_id, 2, Duration::from_secs(3)).await.unwrap().unwrap();
+        let failed_at = relnav_server::time::now_ms();
+        queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
+        let not_before: i64 =
+            sqlx::query_scalar("SELECT not_before FROM runs WHERE id = ?1").bind(run_id).fetch_one(queue.db().pool()).await.unwrap();
+        // Cap 400 ms times jitter below 1.5.
+        assert!(not_before - failed_at <= 601, "{}", not_before - failed_at);
+    }
+}
+
+#[tokio::test]
+async fn errors_that_retrying_cannot_fix_fail_at_once() {
+    let (queue, _dir) = queue().await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let failure = Failure { error: "bad input".into(), retryable: false, cancelled: false };
+    assert_eq!(queue.fail(run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Failed);
+    assert_eq!(queue.run(run_id).await.unwrap().run.last_error.as_deref(), Some("bad input"));
+}
+
+#[tokio::test]
+async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let first = queue.submit(&spec("name: a\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
+    let then = queue
+        .submit(&spec(&format!("name: b\nkind: test.sleep\nbase: {{ value: 2 }}\npriority: 9\ndepends_on: [{{ sweep: {} }}]", first.sweep_id)))
+        .await
+        .unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, first.run_ids[0], "the dependency goes first despite lower priority");
+    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "the dependent waits");
+    queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, then.run_ids[0]);
+    queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
+
+    let doomed = queue.submit(&spec("name: c\nkind: test.sleep\nbase: { value: 3 }\nmax_attempts: 1")).await.unwrap();
+    let orphan = queue
+        .submit(&spec(&format!("name: d\nkind: test.sleep\nbase: {{ value: 4 }}\ndepends_on: [{{ run: {} }}]", doomed.run_ids[0])))
+        .await
+        .unwrap();
+    let grandchild = queue
+        .submit(&spec(&format!("name: e\nkind: test.sleep\nbase: {{ value: 5 }}\ndepends_on: [{{ sweep: {} }}]", orphan.sweep_id)))
+        .await
+        .unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, doomed.run_ids[0]);
+    assert_eq!(queue.fail(lease.run_id, &lease.token, &retryable("boom")).await.unwrap().status, RunStatus::Dead);
+    let orphan_run = queue.run(orphan.run_ids[0]).await.unwrap();
+    assert_eq!(orphan_run.run.status, RunStatus::Failed);
+    assert_eq!(orphan_run.run.last_error, Some(format!("dependency run {} is dead", doomed.run_ids[0])));
+    assert_eq!(status(&queue, grandchild.run_ids[0]).await, RunStatus::Failed, "failure propagates down the chain");
+    let unknown = queue.submit(&spec("name: f\nkind: test.sleep\ndepends_on: [{ run: 999 }]")).await.unwrap_err();
+    assert!(matches!(unknown, QueueError::Invalid(ref err) if err.field.as_deref() == Some("depends_on[0]")), "{unknown}");
+}
+
+#[tokio::test]
+async fn cancel_stops_queued_runs_and_reaches_leased_ones_by_heartbeat() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let submitted = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2, 3] }")).await.unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, 0.2).await.unwrap();
+    assert!(!cancel);
+    assert_eq!(queue.cancel_sweep(submitted.sweep_id).await.unwrap(), 3);
+    for &run_id in &submitted.run_ids[1..] {
+        assert_eq!(status(&queue, run_id).await, RunStatus::Cancelled);
+    }
+    assert_eq!(status(&queue, lease.run_id).await, RunStatus::Leased);
+    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, 0.3).await.unwrap();
+    assert!(cancel, "the heartbeat reply carries the cancel");
+    let failure = Failure { error: "cancelled".into(), retryable: false, cancelled: true };
+    assert_eq!(queue.fail(lease.run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Cancelled);
+    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none());
+}
+
+#[tokio::test]
+async fn cancelling_a_sweep_spares_runs_another_sweep_shares() {
+    let (queue, _dir) = queue().await;
+    let first = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2] }")).await.unwrap();
+    let second = queue.submit(&spec("name: b\nkind: test.sleep\ngrid: { value: [2, 3] }")).await.unwrap();
+    assert_eq!(second.reused, 1);
+    queue.cancel_sweep(first.sweep_id).await.unwrap();
+    assert_eq!(status(&queue, first.run_ids[0]).await, RunStatus::Cancelled);
+    assert_eq!(status(&queue, first.run_ids[1]).await, RunStatus::Queued, "shared with sweep b");
+}
+
+#[tokio::test]
+async fn retry_requeues_ended_runs_only() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 1")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
+    assert_eq!(status(&queue, run_id).await, RunStatus::Dead);
+    queue.retry_run(run_id).await.unwrap();
+    let run = queue.run(run_id).await.unwrap().run;
+    assert_eq!((run.status, run.attempts), (RunStatus::Queued, 0));
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.attempt, 1);
+    assert!(matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)), "leased runs are not retried");
+    queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap();
+    assert!(matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)));
+    assert!(matches!(queue.retry_run(12345).await.unwrap_err(), QueueError::NotFound(_)));
+}
+
+#[tokio::test]
+async fn higher_priority_and_fitting_runs_are_claimed_first() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let low = queue.submit(&spec("name: low\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
+    let big = queue.submit(&spec("name: big\nkind: test.sleep\nbase: { value: 2 }\npriority: 9\nrequires: { cpus: 4 }")).await.unwrap();
+    let high = queue.submit(&spec("name: high\nkind: test.sleep\nbase: { value: 3 }\npriority: 5")).await.unwrap();
+    let order: Vec<i64> = [
+        queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap().run_id,
+        queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap().run_id,
+    ]
+    .into();
+    assert_eq!(order, [high.run_ids[0], low.run_ids[0]]);
+    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "4 cpus do not fit 2");
+    assert_eq!(queue.claim(&worker_id, 4, Duration::ZERO).await.unwrap().unwrap().run_id, big.run_ids[0]);
+}
+
+#[tokio::test]
+async fn released_leases_do_not_count_as_attempts() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 1")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    queue.release(run_id, &lease.token).await.unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.attempt, 1);
+    let outcomes: Vec<String> = queue.run(run_id).await.unwrap().attempts_log.into_iter().map(|a| a.outcome).collect();
+    assert_eq!(outcomes, ["released", "running"]);
+}
+
+#[tokio::test]
+async fn metrics_and_artifacts_are_kept_per_run() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let points: Vec<(u64, String, f64)> = (0..1201).map(|step| (step, "loss".to_owned(), step as f64)).collect();
+    assert_eq!(queue.report_metrics(run_id, &lease.token, &points).await.unwrap(), 1201);
+    queue.report_metrics(run_id, &lease.token, &[(0, "lr".into(), 0.001)]).await.unwrap();
+    let sha = queue.put_artifact(run_id, &lease.token, "ckpt.bin", b"weights").await.unwrap();
+    assert_eq!(queue.get_leased_artifact(run_id, &lease.token, "ckpt.bin").await.unwrap().unwrap().data, b"weights");
+    assert!(queue.put_artifact(run_id, &lease.token, "../etc/passwd", b"x").await.is_err());
+    queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap();
+    assert_eq!(queue.metrics(run_id, Some("loss")).await.unwrap().len(), 1201);
+    assert_eq!(queue.metrics(run_id, None).await.unwrap().len(), 1202);
+    let artifact = queue.artifact(run_id, "ckpt.bin").await.unwrap();
+    assert_eq!((artifact.data.as_slice(), artifact.sha256), (&b"weights"[..], sha));
+    assert!(matches!(queue.artifact(run_id, "nope").await.unwrap_err(), QueueError::NotFound(_)));
+}
