@@ -36,8 +36,10 @@ async fn status(queue: &Queue, run_id: i64) -> RunStatus {
 async fn sixteen_claimers_lease_each_run_once() {
     let (queue, _dir) = queue().await;
     let values: Vec<String> = (0..48).map(|v| v.to_string()).collect();
-    let submitted =
-        queue.submit(&spec(&format!("name: many\nkind: test.sleep\ngrid: {{ value: [{}] }}", values.join(",")))).await.unwrap();
+    let submitted = queue
+        .submit(&spec(&format!("name: many\nkind: test.sleep\ngrid: {{ value: [{}] }}", values.join(","))))
+        .await
+        .unwrap();
     assert_eq!(submitted.run_ids.len(), 48);
     let claimed: Arc<Mutex<HashMap<i64, u32>>> = Arc::default();
     let mut tasks = Vec::new();
@@ -165,8 +167,11 @@ async fn backoff_is_capped() {
         let lease = queue.claim(&worker_id, 2, Duration::from_secs(3)).await.unwrap().unwrap();
         let failed_at = relnav_server::time::now_ms();
         queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
-        let not_before: i64 =
-            sqlx::query_scalar("SELECT not_before FROM runs WHERE id = ?1").bind(run_id).fetch_one(queue.db().pool()).await.unwrap();
+        let not_before: i64 = sqlx::query_scalar("SELECT not_before FROM runs WHERE id = ?1")
+            .bind(run_id)
+            .fetch_one(queue.db().pool())
+            .await
+            .unwrap();
         // Cap 400 ms times jitter below 1.5.
         assert!(not_before - failed_at <= 601, "{}", not_before - failed_at);
     }
@@ -189,7 +194,10 @@ async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
     let worker_id = worker(&queue).await;
     let first = queue.submit(&spec("name: a\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
     let then = queue
-        .submit(&spec(&format!("name: b\nkind: test.sleep\nbase: {{ value: 2 }}\npriority: 9\ndepends_on: [{{ sweep: {} }}]", first.sweep_id)))
+        .submit(&spec(&format!(
+            "name: b\nkind: test.sleep\nbase: {{ value: 2 }}\npriority: 9\ndepends_on: [{{ sweep: {} }}]",
+            first.sweep_id
+        )))
         .await
         .unwrap();
     let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
@@ -202,11 +210,17 @@ async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
 
     let doomed = queue.submit(&spec("name: c\nkind: test.sleep\nbase: { value: 3 }\nmax_attempts: 1")).await.unwrap();
     let orphan = queue
-        .submit(&spec(&format!("name: d\nkind: test.sleep\nbase: {{ value: 4 }}\ndepends_on: [{{ run: {} }}]", doomed.run_ids[0])))
+        .submit(&spec(&format!(
+            "name: d\nkind: test.sleep\nbase: {{ value: 4 }}\ndepends_on: [{{ run: {} }}]",
+            doomed.run_ids[0]
+        )))
         .await
         .unwrap();
     let grandchild = queue
-        .submit(&spec(&format!("name: e\nkind: test.sleep\nbase: {{ value: 5 }}\ndepends_on: [{{ sweep: {} }}]", orphan.sweep_id)))
+        .submit(&spec(&format!(
+            "name: e\nkind: test.sleep\nbase: {{ value: 5 }}\ndepends_on: [{{ sweep: {} }}]",
+            orphan.sweep_id
+        )))
         .await
         .unwrap();
     let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
@@ -217,7 +231,10 @@ async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
     assert_eq!(orphan_run.run.last_error, Some(format!("dependency run {} is dead", doomed.run_ids[0])));
     assert_eq!(status(&queue, grandchild.run_ids[0]).await, RunStatus::Failed, "failure propagates down the chain");
     let unknown = queue.submit(&spec("name: f\nkind: test.sleep\ndepends_on: [{ run: 999 }]")).await.unwrap_err();
-    assert!(matches!(unknown, QueueError::Invalid(ref err) if err.field.as_deref() == Some("depends_on[0]")), "{unknown}");
+    assert!(
+        matches!(unknown, QueueError::Invalid(ref err) if err.field.as_deref() == Some("depends_on[0]")),
+        "{unknown}"
+    );
 }
 
 #[tokio::test]
@@ -264,7 +281,10 @@ async fn retry_requeues_ended_runs_only() {
     assert_eq!((run.status, run.attempts), (RunStatus::Queued, 0));
     let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.attempt, 1);
-    assert!(matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)), "leased runs are not retried");
+    assert!(
+        matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)),
+        "leased runs are not retried"
+    );
     queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap();
     assert!(matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)));
     assert!(matches!(queue.retry_run(12345).await.unwrap_err(), QueueError::NotFound(_)));
@@ -275,7 +295,10 @@ async fn higher_priority_and_fitting_runs_are_claimed_first() {
     let (queue, _dir) = queue().await;
     let worker_id = worker(&queue).await;
     let low = queue.submit(&spec("name: low\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
-    let big = queue.submit(&spec("name: big\nkind: test.sleep\nbase: { value: 2 }\npriority: 9\nrequires: { cpus: 4 }")).await.unwrap();
+    let big = queue
+        .submit(&spec("name: big\nkind: test.sleep\nbase: { value: 2 }\npriority: 9\nrequires: { cpus: 4 }"))
+        .await
+        .unwrap();
     let high = queue.submit(&spec("name: high\nkind: test.sleep\nbase: { value: 3 }\npriority: 5")).await.unwrap();
     let order: Vec<i64> = [
         queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap().run_id,

@@ -96,7 +96,12 @@ impl Server {
                 .unwrap_or_else(|| panic!("no {name}= in `{line}`"))
                 .to_owned()
         };
-        Self { rest: format!("http://{}", field("rest")), grpc: format!("http://{}", field("grpc")), child, db: db.into() }
+        Self {
+            rest: format!("http://{}", field("rest")),
+            grpc: format!("http://{}", field("grpc")),
+            child,
+            db: db.into(),
+        }
     }
 
     /// The bound ports, to restart on the same ones.

@@ -1,0 +1,224 @@
+//! The REST API through `app()` without a socket: sweeps in YAML and JSON, every
+//! bad input a 4xx JSON error naming the problem with nothing stored, tables in
+//! every format, the OpenAPI document and bearer-token auth.
+
+mod support;
+
+use std::time::Duration;
+
+use axum::Router;
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use relnav_server::auth::Auth;
+use relnav_server::http::{AppState, app};
+use relnav_server::queue::Queue;
+use relnav_worker::job::JobOutput;
+use serde_json::{Value, json};
+use tower::ServiceExt;
+
+async fn router(token: Option<&str>) -> (Router, Queue, tempfile::TempDir) {
+    let (queue, dir) = support::queue().await;
+    let state = AppState { queue: queue.clone(), auth: Auth::new(token.map(str::to_owned)).unwrap() };
+    (app(state, 64 << 10), queue, dir)
+}
+
+async fn call(router: &Router, request: Request<Body>) -> (StatusCode, String) {
+    let response = router.clone().oneshot(request).await.unwrap();
+    let status = response.status();
+    let bytes = response.into_body().collect().await.unwrap().to_bytes();
+    (status, String::from_utf8_lossy(&bytes).into_owned())
+}
+
+fn post(uri: &str, content_type: &str, body: impl Into<Body>) -> Request<Body> {
+    Request::post(uri).header(header::CONTENT_TYPE, content_type).body(body.into()).unwrap()
+}
+
+fn get(uri: &str) -> Request<Body> {
+    Request::get(uri).body(Body::empty()).unwrap()
+}
+
+/// Posts a bad sweep and checks the status, the named field and that no sweep was stored.
+async fn check_refused(
+    router: &Router,
+    body: &str,
+    content_type: &str,
+    status: StatusCode,
+    field: Option<&str>,
+    needle: &str,
+) {
+    let (got, text) = call(router, post("/v1/sweeps", content_type, body.to_owned())).await;
+    assert_eq!(got, status, "{body} -> {text}");
+    let error: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("not JSON: {text}"));
+    assert_eq!(error["field"].as_str(), field, "{text}");
+    assert!(error["error"].as_str().unwrap().contains(needle), "{text}");
+    let (_, sweeps) = call(router, get("/v1/sweeps")).await;
+    assert_eq!(sweeps, "[]", "a refused sweep stores nothing");
+}
+
+#[tokio::test]
+async fn bad_sweeps_are_refused_with_the_field_named_and_nothing_stored() {
+    let (router, _, _dir) = router(None).await;
+    let yaml = "application/yaml";
+    let cases: &[(&str, &str, StatusCode, Option<&str>, &str)] = &[
+        ("name: a\nkind: test.sleep\ngrid: {value: [1, 2", yaml, StatusCode::BAD_REQUEST, None, "malformed YAML"),
+        ("{\"name\": \"a\", ", "application/json", StatusCode::BAD_REQUEST, None, "malformed JSON"),
+        (
+            "name: a\nkind: test.sleep\nbase: { sleep_ms: 1, colour: red }",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("base.colour"),
+            "unknown field `colour`",
+        ),
+        (
+            "name: a\nkind: test.sleep\nseed: [1]",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("seed"),
+            "unknown field `seed`",
+        ),
+        (
+            "name: a\nkind: test.sleep\ngrid: { sleep_ms: [10, soon] }",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("grid.sleep_ms"),
+            "invalid type",
+        ),
+        (
+            "name: a\nkind: test.sleep\nmax_attempts: lots",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("max_attempts"),
+            "invalid type",
+        ),
+        (
+            "name: a\nkind: test.sleep\ngrid: { value: [] }",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("grid.value"),
+            "lists no values",
+        ),
+        (
+            "name: a\nkind: test.sleep\ngrid: { value: [1,2,3,4,5,6,7,8,9,10,11] }\nseeds: [1,2,3,4,5,6,7,8,9,10]",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("grid"),
+            "over the cap of 100",
+        ),
+        ("name: a\nkind: predict.nonsense", yaml, StatusCode::UNPROCESSABLE_ENTITY, Some("kind"), "unknown job kind"),
+        ("kind: test.sleep", yaml, StatusCode::UNPROCESSABLE_ENTITY, Some("name"), "missing field `name`"),
+        // The second grid point is invalid: the first must not be stored either.
+        (
+            "name: a\nkind: test.sleep\ngrid: { steps: [1, 0] }",
+            yaml,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("grid.steps"),
+            "at least 1",
+        ),
+    ];
+    for &(body, content_type, status, field, needle) in cases {
+        check_refused(&router, body, content_type, status, field, needle).await;
+    }
+    let oversized = format!("name: a\nkind: test.sleep\nbase: {{ value: 1 }}\n#{}", "x".repeat(70 << 10));
+    let (status, text) = call(&router, post("/v1/sweeps", yaml, oversized)).await;
+    assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE, "{text}");
+    assert!(serde_json::from_str::<Value>(&text).is_ok(), "{text}");
+}
+
+#[tokio::test]
+async fn unknown_ids_and_bad_parameters_are_4xx_json() {
+    let (router, _, _dir) = router(None).await;
+    for (uri, status, needle) in [
+        ("/v1/runs/77", StatusCode::NOT_FOUND, "run 77 not found"),
+        ("/v1/runs/77/metrics", StatusCode::NOT_FOUND, "run 77 not found"),
+        ("/v1/runs/77/artifacts/x.bin", StatusCode::NOT_FOUND, "run 77 not found"),
+        ("/v1/sweeps/5", StatusCode::NOT_FOUND, "sweep 5 not found"),
+        ("/v1/sweeps/5/table?metric=value", StatusCode::NOT_FOUND, "sweep 5 not found"),
+        ("/v1/runs/abc", StatusCode::BAD_REQUEST, "Invalid URL"),
+        ("/v1/runs?status=happy", StatusCode::BAD_REQUEST, "status"),
+        ("/v1/runs?colour=red", StatusCode::BAD_REQUEST, "colour"),
+        ("/v1/nothing", StatusCode::NOT_FOUND, "no such route"),
+    ] {
+        let (got, text) = call(&router, get(uri)).await;
+        assert_eq!(got, status, "{uri}: {text}");
+        let error: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("{uri}: not JSON: {text}"));
+        assert!(error["error"].as_str().unwrap().contains(needle), "{uri}: {text}");
+    }
+    let (status, text) = call(&router, post("/v1/runs/77/retry", "application/json", "")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "{text}");
+}
+
+#[tokio::test]
+async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
+    let (router, queue, _dir) = router(None).await;
+    let body = json!({ "name": "ok", "kind": "test.sleep", "grid": { "value": [1.0, 3.0] }, "seeds": [0, 1] });
+    let (status, text) = call(&router, post("/v1/sweeps", "application/json", body.to_string())).await;
+    assert_eq!(status, StatusCode::CREATED, "{text}");
+    let submitted: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!((submitted["new"].as_u64(), submitted["reused"].as_u64()), (Some(4), Some(0)));
+    let sweep_id = submitted["sweep_id"].as_i64().unwrap();
+
+    // Finish the runs as a worker would, reporting value + seed.
+    let worker_id = queue.register_worker("t", 2, "t", &["test.sleep".into()]).await.unwrap();
+    while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+        let config: Value = serde_json::from_str(&lease.config).unwrap();
+        let mut output = JobOutput::default();
+        output.metrics.insert("value".into(), config["value"].as_f64().unwrap() + lease.seed as f64);
+        queue.complete(lease.run_id, &lease.token, &output).await.unwrap();
+    }
+
+    let (_, text) = call(&router, get(&format!("/v1/sweeps/{sweep_id}"))).await;
+    let sweep: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(sweep["counts"], json!({ "succeeded": 4 }), "{text}");
+    let table = |format: &str| format!("/v1/sweeps/{sweep_id}/table?rows=value&metric=value&format={format}&digits=2");
+    let (status, md) = call(&router, get(&table("md"))).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(md, "| value | value |\n|---|---|\n| 1.0 | 1.50 ± 0.71 (n=2) |\n| 3.0 | 3.50 ± 0.71 (n=2) |\n");
+    let (_, csv) = call(&router, get(&table("csv"))).await;
+    assert_eq!(csv.lines().nth(1), Some("1.0,,value,1.5,0.7071067811865476,2,0,0"), "{csv}");
+    let (_, tex) = call(&router, get(&table("tex"))).await;
+    assert!(tex.contains("\\toprule") && tex.contains("$1.50 \\pm 0.71$ (n=2)"), "{tex}");
+    let (_, json_table) = call(&router, get(&table("json"))).await;
+    let parsed: Value = serde_json::from_str(&json_table).unwrap();
+    assert_eq!(parsed["cells"][1]["mean"], json!(3.5));
+
+    let (status, text) = call(&router, get(&format!("/v1/sweeps/{sweep_id}/table?rows=valeu&metric=value"))).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(text.contains("\"field\":\"rows\""), "{text}");
+    let (status, text) =
+        call(&router, get(&format!("/v1/sweeps/{sweep_id}/table?rows=value&metric=value&format=pdf"))).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST, "{text}");
+
+    let (_, page) = call(&router, get(&format!("/v1/runs?sweep={sweep_id}&limit=3"))).await;
+    let page: Value = serde_json::from_str(&page).unwrap();
+    assert_eq!(page["runs"].as_array().unwrap().len(), 3);
+    let after = page["next_after"].as_i64().unwrap();
+    let (_, rest) = call(&router, get(&format!("/v1/runs?sweep={sweep_id}&limit=3&after={after}"))).await;
+    let rest: Value = serde_json::from_str(&rest).unwrap();
+    assert_eq!((rest["runs"].as_array().unwrap().len(), &rest["next_after"]), (1, &Value::Null));
+}
+
+#[tokio::test]
+async fn openapi_and_health_are_served() {
+    let (router, _, _dir) = router(None).await;
+    let (status, text) = call(&router, get("/v1/openapi.json")).await;
+    assert_eq!(status, StatusCode::OK);
+    let document: Value = serde_json::from_str(&text).unwrap();
+    for path in ["/v1/sweeps", "/v1/sweeps/{id}/table", "/v1/runs/{id}/artifacts/{name}"] {
+        assert!(document["paths"].get(path).is_some(), "{path} missing from the OpenAPI document");
+    }
+    assert_eq!(call(&router, get("/healthz")).await, (StatusCode::OK, "ok".to_owned()));
+}
+
+#[tokio::test]
+async fn every_route_needs_the_token_when_one_is_set() {
+    let (router, _, _dir) = router(Some("s3cret")).await;
+    for uri in ["/healthz", "/v1/sweeps", "/v1/openapi.json"] {
+        let (status, text) = call(&router, get(uri)).await;
+        assert_eq!(status, StatusCode::UNAUTHORIZED, "{uri}: {text}");
+        let wrong = Request::get(uri).header(header::AUTHORIZATION, "Bearer guess").body(Body::empty()).unwrap();
+        assert_eq!(call(&router, wrong).await.0, StatusCode::UNAUTHORIZED);
+        let right = Request::get(uri).header(header::AUTHORIZATION, "Bearer s3cret").body(Body::empty()).unwrap();
+        assert_eq!(call(&router, right).await.0, StatusCode::OK, "{uri}");
+    }
+}
