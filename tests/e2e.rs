@@ -1,0 +1,240 @@
+//! End to end with real processes on loopback and a file-backed SQLite: two
+//! `relnav worker`s run a sweep submitted by `relnav submit`; a worker killed
+//! with -9 loses its lease; a coordinator killed with -9 restarts on the same
+//! file; SIGTERM gives a lease back; panics are reported; auth covers gRPC.
+
+mod support;
+
+use std::collections::BTreeSet;
+use std::process::Command;
+use std::time::Duration;
+
+use relnav_proto::v1::{ClaimRequest, CompleteRequest, HeartbeatRequest, RegisterRequest, RunToken};
+use relnav_server::auth::Auth;
+use relnav_server::runtime::connect;
+use serde_json::{Value, json};
+use support::{Server, Worker, eventually, get_json, relnav};
+
+const FAST: &[&str] = &["--lease-secs", "2", "--heartbeat-secs", "0.3", "--backoff-base-ms", "50"];
+
+async fn submit(server: &Server, body: Value) -> Value {
+    let response = reqwest::Client::new().post(format!("{}/v1/sweeps", server.rest)).json(&body).send().await.unwrap();
+    assert_eq!(response.status(), 201);
+    response.json().await.unwrap()
+}
+
+async fn sweep_counts(server: &Server, sweep_id: i64) -> Value {
+    get_json(&format!("{}/v1/sweeps/{sweep_id}", server.rest)).await["counts"].clone()
+}
+
+async fn wait_for_count(server: &Server, sweep_id: i64, status: &str, n: u64, timeout: Duration) {
+    eventually(&format!("{n} runs {status}"), timeout, || async {
+        (sweep_counts(server, sweep_id).await[status].as_u64() == Some(n)).then_some(())
+    })
+    .await;
+}
+
+async fn run(server: &Server, run_id: i64) -> Value {
+    get_json(&format!("{}/v1/runs/{run_id}", server.rest)).await
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_sweep_runs_on_two_workers_and_tabulates_in_every_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let _workers = [Worker::start(&server.grpc, &[]), Worker::start(&server.grpc, &[])];
+    let file = dir.path().join("sweep.yaml");
+    std::fs::write(
+        &file,
+        "name: two-workers\nkind: test.sleep\nbase: { sleep_ms: 300, steps: 3, noise: 0.5 }\n\
+         grid: { value: [1, 10] }\nseeds: [0, 1, 2, 3]\n---\nname: second\nkind: test.sleep\n",
+    )
+    .unwrap();
+    let out = relnav().args(["submit", "--server", &server.rest]).arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2, "one reply per document");
+    let sweep_id = lines[0]["sweep_id"].as_i64().unwrap();
+    wait_for_count(&server, sweep_id, "succeeded", 8, Duration::from_secs(60)).await;
+
+    let mut workers = BTreeSet::new();
+    for run_id in lines[0]["run_ids"].as_array().unwrap() {
+        let detail = run(&server, run_id.as_i64().unwrap()).await;
+        assert_eq!(detail["attempts_log"].as_array().unwrap().len(), 1);
+        workers.insert(detail["attempts_log"][0]["worker_id"].as_str().unwrap().to_owned());
+        let metrics = get_json(&format!("{}/v1/runs/{run_id}/metrics?name=loss", server.rest)).await;
+        assert_eq!(metrics.as_array().unwrap().len(), 3, "every step's metric arrives");
+    }
+    assert_eq!(workers.len(), 2, "both workers took runs: {workers:?}");
+
+    let table = |format: &str| {
+        let out = relnav()
+            .args(["table", &sweep_id.to_string(), "--rows", "value", "--metric", "value,steps", "--format", format])
+            .args(["--server", &server.rest])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let md = table("md");
+    assert!(md.starts_with("| value | value | steps |\n|---|---|---|\n| 1.0 | "), "{md}");
+    assert!(md.contains("| 10.0 | ") && md.contains("| 3.000 ± 0.000 (n=4) |"), "{md}");
+    assert_eq!(table("csv").lines().count(), 5);
+    assert!(table("tex").contains("\\midrule"));
+    let json_table: Value = serde_json::from_str(&table("json")).unwrap();
+    assert_eq!(json_table["cells"].as_array().unwrap().len(), 4);
+    let status = relnav().args(["status", "--server", &server.rest]).output().unwrap();
+    assert!(String::from_utf8(status.stdout).unwrap().contains("succeeded=8"));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_worker_killed_with_a_lease_loses_it_and_the_run_finishes_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let mut doomed = Worker::start(&server.grpc, &[]);
+    let submitted = submit(&server, json!({ "name": "k", "kind": "test.sleep", "base": { "sleep_ms": 1500 } })).await;
+    let (sweep_id, run_id) = (submitted["sweep_id"].as_i64().unwrap(), submitted["run_ids"][0].as_i64().unwrap());
+    wait_for_count(&server, sweep_id, "leased", 1, Duration::from_secs(20)).await;
+    doomed.kill();
+    let _survivor = Worker::start(&server.grpc, &[]);
+    wait_for_count(&server, sweep_id, "succeeded", 1, Duration::from_secs(30)).await;
+    let detail = run(&server, run_id).await;
+    let outcomes: Vec<&str> =
+        detail["attempts_log"].as_array().unwrap().iter().map(|a| a["outcome"].as_str().unwrap()).collect();
+    assert_eq!(outcomes, ["lost", "succeeded"], "{detail}");
+    assert_ne!(detail["attempts_log"][0]["worker_id"], detail["attempts_log"][1]["worker_id"]);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_stale_lease_token_is_refused_over_grpc() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &["--lease-secs", "1", "--heartbeat-secs", "0.3"]);
+    let submitted = submit(&server, json!({ "name": "s", "kind": "test.sleep" })).await;
+    let run_id = submitted["run_ids"][0].as_i64().unwrap();
+    let mut client = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
+    let register =
+        RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), kinds: vec!["test.sleep".into()] };
+    let worker_id = client.register(register).await.unwrap().into_inner().worker_id;
+    let lease =
+        client.claim(ClaimRequest { worker_id, cpus: 1, wait_ms: 1000 }).await.unwrap().into_inner().lease.unwrap();
+    let stale = RunToken { run_id, lease_token: lease.lease_token };
+    // Play dead past the lease; a real worker then takes and finishes the run.
+    tokio::time::sleep(Duration::from_millis(1600)).await;
+    let _worker = Worker::start(&server.grpc, &[]);
+    wait_for_count(&server, submitted["sweep_id"].as_i64().unwrap(), "succeeded", 1, Duration::from_secs(20)).await;
+    let heartbeat = client.heartbeat(HeartbeatRequest { run: Some(stale.clone()), progress: 0.5 }).await.unwrap_err();
+    assert_eq!(heartbeat.code(), tonic::Code::FailedPrecondition, "{heartbeat}");
+    let result_json = json!({ "metrics": { "value": -1.0 } }).to_string();
+    let complete = client.complete(CompleteRequest { run: Some(stale), result_json }).await.unwrap_err();
+    assert_eq!(complete.code(), tonic::Code::FailedPrecondition);
+    assert_eq!(run(&server, run_id).await["result"]["metrics"]["value"], json!(1.0), "the stale result is not stored");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_coordinator_killed_mid_sweep_restarts_on_its_file_and_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("relnav.db");
+    let mut server = Server::start(&db, None, &["--lease-secs", "5", "--heartbeat-secs", "0.3"]);
+    let ports = server.ports();
+    let _workers = [Worker::start(&server.grpc, &[]), Worker::start(&server.grpc, &[])];
+    let body = json!({ "name": "restart", "kind": "test.sleep", "base": { "sleep_ms": 400 }, "grid": { "value": (0..12).collect::<Vec<_>>() } });
+    let submitted = submit(&server, body).await;
+    let sweep_id = submitted["sweep_id"].as_i64().unwrap();
+    eventually("some progress", Duration::from_secs(30), || async {
+        (3 <= sweep_counts(&server, sweep_id).await["succeeded"].as_u64().unwrap_or(0)).then_some(())
+    })
+    .await;
+    server.kill();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let server = Server::start(&db, Some(ports), &["--lease-secs", "5", "--heartbeat-secs", "0.3"]);
+    wait_for_count(&server, sweep_id, "succeeded", 12, Duration::from_secs(60)).await;
+    assert_eq!(sweep_counts(&server, sweep_id).await, json!({ "succeeded": 12 }));
+    for run_id in submitted["run_ids"].as_array().unwrap() {
+        let detail = run(&server, run_id.as_i64().unwrap()).await;
+        let succeeded =
+            detail["attempts_log"].as_array().unwrap().iter().filter(|a| a["outcome"] == "succeeded").count();
+        assert_eq!(succeeded, 1, "run {run_id} completed once: {detail}");
+        assert!(detail["result"]["metrics"]["value"].is_number());
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn sigterm_gives_the_lease_back_and_cancel_reaches_a_running_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let mut worker = Worker::start(&server.grpc, &["--grace-secs", "0"]);
+    let submitted = submit(&server, json!({ "name": "t", "kind": "test.sleep", "base": { "sleep_ms": 60000 } })).await;
+    let (sweep_id, run_id) = (submitted["sweep_id"].as_i64().unwrap(), submitted["run_ids"][0].as_i64().unwrap());
+    wait_for_count(&server, sweep_id, "leased", 1, Duration::from_secs(20)).await;
+    let killed = Command::new("kill").args(["-TERM", &worker.child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let exit = tokio::task::spawn_blocking(move || worker.child.wait()).await.unwrap().unwrap();
+    assert!(exit.success(), "the worker exits cleanly: {exit}");
+    let detail = run(&server, run_id).await;
+    assert_eq!(detail["status"], "queued", "{detail}");
+    assert_eq!(detail["attempts_log"][0]["outcome"], "released");
+    assert_eq!(detail["attempts"], 0, "a released lease is not an attempt");
+
+    let _worker = Worker::start(&server.grpc, &[]);
+    wait_for_count(&server, sweep_id, "leased", 1, Duration::from_secs(20)).await;
+    let cancel = reqwest::Client::new().post(format!("{}/v1/runs/{run_id}/cancel", server.rest)).send().await.unwrap();
+    assert_eq!(cancel.status(), 200);
+    wait_for_count(&server, sweep_id, "cancelled", 1, Duration::from_secs(10)).await;
+    assert_eq!(run(&server, run_id).await["attempts_log"][1]["outcome"], "cancelled");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn panics_and_errors_are_reported_retried_and_dead_lettered() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let _worker = Worker::start(&server.grpc, &[]);
+    let panicky = submit(&server, json!({ "name": "p", "kind": "test.sleep", "base": { "panic": true } })).await;
+    let failing = submit(
+        &server,
+        json!({ "name": "f", "kind": "test.sleep", "base": { "fail_attempts": 9 }, "max_attempts": 2 }),
+    )
+    .await;
+    let permanent =
+        submit(&server, json!({ "name": "x", "kind": "test.sleep", "base": { "fail_permanently": true } })).await;
+    wait_for_count(&server, panicky["sweep_id"].as_i64().unwrap(), "succeeded", 1, Duration::from_secs(30)).await;
+    wait_for_count(&server, failing["sweep_id"].as_i64().unwrap(), "dead", 1, Duration::from_secs(30)).await;
+    wait_for_count(&server, permanent["sweep_id"].as_i64().unwrap(), "failed", 1, Duration::from_secs(30)).await;
+    let detail = run(&server, panicky["run_ids"][0].as_i64().unwrap()).await;
+    assert_eq!(detail["attempts_log"][0]["outcome"], "failed");
+    assert_eq!(detail["attempts_log"][0]["error"], "job panicked: test.sleep was asked to panic");
+    let detail = run(&server, failing["run_ids"][0].as_i64().unwrap()).await;
+    assert_eq!(detail["attempts_log"].as_array().unwrap().len(), 2);
+    assert_eq!(detail["last_error"], "test.sleep fails attempt 2");
+    let detail = run(&server, permanent["run_ids"][0].as_i64().unwrap()).await;
+    assert_eq!(detail["attempts_log"].as_array().unwrap().len(), 1, "no retry when retrying cannot help");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_token_guards_rest_and_grpc_and_open_binds_need_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &["--token", "s3cret"]);
+    let unauthorised = reqwest::get(format!("{}/v1/sweeps", server.rest)).await.unwrap();
+    assert_eq!(unauthorised.status(), 401);
+    let mut anonymous = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
+    let register = RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), kinds: vec![] };
+    let err = anonymous.register(register.clone()).await.unwrap_err();
+    assert_eq!(err.code(), tonic::Code::Unauthenticated);
+    let mut trusted = connect(&server.grpc, &Auth::new(Some("s3cret".into())).unwrap(), 1 << 20).unwrap();
+    assert!(trusted.register(register).await.is_ok());
+    let mut health = tonic_health::pb::health_client::HealthClient::new(
+        tonic::transport::Endpoint::from_shared(server.grpc.clone()).unwrap().connect().await.unwrap(),
+    );
+    let refused = health.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap_err();
+    assert_eq!(refused.code(), tonic::Code::Unauthenticated, "health needs the token too");
+
+    let open = relnav()
+        .args(["server", "--db"])
+        .arg(dir.path().join("other.db"))
+        .args(["--listen", "0.0.0.0:0", "--grpc-listen", "127.0.0.1:0"])
+        .env_remove("RELNAV_TOKEN")
+        .output()
+        .unwrap();
+    assert!(!open.status.success());
+    assert!(String::from_utf8_lossy(&open.stderr).contains("refusing to listen on 0.0.0.0:0 without a token"));
+}
