@@ -323,19 +323,19 @@ struct Resolved {
 pub(crate) mod test_data {
     use std::path::PathBuf;
 
-    /// The shared data root (`RELNAV_DATA_ROOT`, else `../../shared/data` from the
+    /// The shared data root (`RELNAV_DATA`, else `../../shared/data` from the
     /// crate), or `None` with a printed reason when `dir` is absent under it.
     ///
     /// # Panics
     /// When the data is absent and `CI=true`: CI must run the real-data tests.
     pub(crate) fn root_with(dir: &str) -> Option<PathBuf> {
-        let root = std::env::var_os("RELNAV_DATA_ROOT")
+        let root = std::env::var_os("RELNAV_DATA")
             .map(PathBuf::from)
             .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"));
         if root.join(dir).is_dir() {
             return Some(root);
         }
-        let reason = format!("{} is absent; set RELNAV_DATA_ROOT to the benchmark data", root.join(dir).display());
+        let reason = format!("{} is absent; set RELNAV_DATA to the benchmark data", root.join(dir).display());
         if std::env::var("CI").is_ok_and(|ci| ci == "true") {
             panic!("CI=true and {reason}");
         }
