@@ -20,3 +20,5 @@
 
 /// Job kinds, their registry, and the context a running job sees.
 pub mod job;
+/// The group crowd simulator, navigation environment, metrics and baselines.
+pub mod sim;

@@ -52,7 +52,11 @@ pub struct Progress(Arc<AtomicU64>);
 impl Progress {
     /// Sets progress to `done / total` (clamped to [0, 1]; `total == 0` means 0).
     pub fn set(&self, done: u64, total: u64) {
-        let fraction = if total == 0 { 0.0 } else { (done as f64 / total as f64).clamp(0.0, 1.0) };
+        let fraction = if total == 0 {
+            0.0
+        } else {
+            (done as f64 / total as f64).clamp(0.0, 1.0)
+        };
         self.0.store(fraction.to_bits(), Ordering::Relaxed);
     }
 
@@ -100,9 +104,28 @@ pub struct ContextParts {
 impl JobContext {
     /// Builds a context from the runtime's parts.
     pub fn new(parts: ContextParts) -> Self {
-        let ContextParts { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir } =
-            parts;
-        Self { seed, attempt, pool, metrics, artifacts, cancel, progress, data_dir, cache_dir }
+        let ContextParts {
+            seed,
+            attempt,
+            pool,
+            metrics,
+            artifacts,
+            cancel,
+            progress,
+            data_dir,
+            cache_dir,
+        } = parts;
+        Self {
+            seed,
+            attempt,
+            pool,
+            metrics,
+            artifacts,
+            cancel,
+            progress,
+            data_dir,
+            cache_dir,
+        }
     }
 
     /// A context that keeps metrics and artifacts in memory, with a one-thread pool
@@ -196,9 +219,9 @@ impl JobContext {
 
     /// The root of the real datasets, or an input error saying how to give one.
     pub fn data_dir(&self) -> Result<&Path, JobError> {
-        self.data_dir
-            .as_deref()
-            .ok_or_else(|| JobError::Input("no data directory: start the worker with --data DIR".into()))
+        self.data_dir.as_deref().ok_or_else(|| {
+            JobError::Input("no data directory: start the worker with --data DIR".into())
+        })
     }
 
     /// The cache directory for regenerable files.
@@ -214,13 +237,19 @@ pub struct MemoryMetrics(Mutex<Vec<(u64, String, f64)>>);
 impl MemoryMetrics {
     /// A copy of every point recorded so far.
     pub fn points(&self) -> Vec<(u64, String, f64)> {
-        self.0.lock().expect("metric lock is never poisoned").clone()
+        self.0
+            .lock()
+            .expect("metric lock is never poisoned")
+            .clone()
     }
 }
 
 impl MetricSink for MemoryMetrics {
     fn record(&self, step: u64, name: &str, value: f64) {
-        self.0.lock().expect("metric lock is never poisoned").push((step, name.to_owned(), value));
+        self.0
+            .lock()
+            .expect("metric lock is never poisoned")
+            .push((step, name.to_owned(), value));
     }
 }
 
@@ -230,11 +259,19 @@ pub struct MemoryArtifacts(Mutex<std::collections::BTreeMap<String, Vec<u8>>>);
 
 impl ArtifactStore for MemoryArtifacts {
     fn put(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
-        self.0.lock().expect("artifact lock is never poisoned").insert(name.to_owned(), bytes.to_vec());
+        self.0
+            .lock()
+            .expect("artifact lock is never poisoned")
+            .insert(name.to_owned(), bytes.to_vec());
         Ok(())
     }
 
     fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
-        Ok(self.0.lock().expect("artifact lock is never poisoned").get(name).cloned())
+        Ok(self
+            .0
+            .lock()
+            .expect("artifact lock is never poisoned")
+            .get(name)
+            .cloned())
     }
 }

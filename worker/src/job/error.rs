@@ -16,12 +16,18 @@ pub struct ConfigError {
 impl ConfigError {
     /// An error about one field.
     pub fn field(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self { field: Some(field.into()), message: message.into() }
+        Self {
+            field: Some(field.into()),
+            message: message.into(),
+        }
     }
 
     /// An error about the config as a whole.
     pub fn whole(message: impl Into<String>) -> Self {
-        Self { field: None, message: message.into() }
+        Self {
+            field: None,
+            message: message.into(),
+        }
     }
 
     /// Prefixes the field path, e.g. with `base` or the grid key that produced it.

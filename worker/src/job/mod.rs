@@ -10,7 +10,8 @@ mod registry;
 pub mod testing;
 
 pub use context::{
-    ArtifactStore, CancelFlag, ContextParts, JobContext, MemoryArtifacts, MemoryMetrics, MetricSink, Progress,
+    ArtifactStore, CancelFlag, ContextParts, JobContext, MemoryArtifacts, MemoryMetrics,
+    MetricSink, Progress,
 };
 pub use error::{ConfigError, JobError};
 pub use registry::{ErasedKind, Prepared, Registry};
@@ -36,7 +37,9 @@ impl Requires {
 
 impl Default for Requires {
     fn default() -> Self {
-        Self { cpus: Self::default_cpus() }
+        Self {
+            cpus: Self::default_cpus(),
+        }
     }
 }
 

@@ -66,7 +66,11 @@ impl<K: JobKind> ErasedKind for Typed<K> {
         let canonical = serde_json::to_value(&typed)
             .map_err(|err| ConfigError::whole(format!("config does not serialize: {err}")))?;
         let canonical_text = canonical_text(&canonical);
-        Ok(Prepared { canonical, canonical_text, requires })
+        Ok(Prepared {
+            canonical,
+            canonical_text,
+            requires,
+        })
     }
 
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {
@@ -81,7 +85,8 @@ pub fn canonical_text(value: &Value) -> String {
     fn sorted(value: &Value) -> Value {
         match value {
             Value::Object(map) => {
-                let ordered: BTreeMap<&String, Value> = map.iter().map(|(k, v)| (k, sorted(v))).collect();
+                let ordered: BTreeMap<&String, Value> =
+                    map.iter().map(|(k, v)| (k, sorted(v))).collect();
                 let mut out = serde_json::Map::new();
                 for (key, value) in ordered {
                     out.insert(key.clone(), value);
@@ -116,7 +121,8 @@ impl Registry {
 
     /// Adds a kind, replacing one of the same name.
     pub fn register<K: JobKind>(&mut self) {
-        self.kinds.insert(K::NAME, Arc::new(Typed::<K>(PhantomData)));
+        self.kinds
+            .insert(K::NAME, Arc::new(Typed::<K>(PhantomData)));
     }
 
     /// The kind called `name`.
@@ -143,7 +149,11 @@ mod tests {
 
     fn check_err(config: Value, field: Option<&str>, needle: &str) {
         let registry = Registry::with_test_kinds();
-        let err = registry.get("test.sleep").unwrap().prepare(&config).unwrap_err();
+        let err = registry
+            .get("test.sleep")
+            .unwrap()
+            .prepare(&config)
+            .unwrap_err();
         assert_eq!(err.field.as_deref(), field, "{err}");
         assert!(err.message.contains(needle), "{err}");
     }
@@ -155,21 +165,38 @@ mod tests {
 
     #[test]
     fn wrong_types_name_the_field() {
-        check_err(json!({ "sleep_ms": "soon" }), Some("sleep_ms"), "invalid type");
+        check_err(
+            json!({ "sleep_ms": "soon" }),
+            Some("sleep_ms"),
+            "invalid type",
+        );
     }
 
     #[test]
     fn canonical_form_fills_defaults_and_sorts_keys() {
         let registry = Registry::with_test_kinds();
         let kind = registry.get("test.sleep").unwrap();
-        let a = kind.prepare(&json!({ "value": 2.0, "sleep_ms": 0 })).unwrap();
-        let b = kind.prepare(&json!({ "sleep_ms": 0, "value": 2.0 })).unwrap();
+        let a = kind
+            .prepare(&json!({ "value": 2.0, "sleep_ms": 0 }))
+            .unwrap();
+        let b = kind
+            .prepare(&json!({ "sleep_ms": 0, "value": 2.0 }))
+            .unwrap();
         assert_eq!(a.canonical_text, b.canonical_text);
-        assert!(a.canonical_text.starts_with("{\"artifact_bytes\":0,"), "{}", a.canonical_text);
+        assert!(
+            a.canonical_text.starts_with("{\"artifact_bytes\":0,"),
+            "{}",
+            a.canonical_text
+        );
     }
 
     #[test]
     fn standard_registry_offers_no_test_kind() {
-        assert!(Registry::standard().names().iter().all(|name| !name.starts_with("test.")));
+        assert!(
+            Registry::standard()
+                .names()
+                .iter()
+                .all(|name| !name.starts_with("test."))
+        );
     }
 }

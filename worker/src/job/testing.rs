@@ -72,10 +72,15 @@ impl JobKind for SleepKind {
             panic!("test.sleep was asked to panic");
         }
         if config.fail_permanently {
-            return Err(JobError::Input("test.sleep was asked to fail permanently".into()));
+            return Err(JobError::Input(
+                "test.sleep was asked to fail permanently".into(),
+            ));
         }
         if ctx.attempt() <= config.fail_attempts {
-            return Err(JobError::Failed(format!("test.sleep fails attempt {}", ctx.attempt())));
+            return Err(JobError::Failed(format!(
+                "test.sleep fails attempt {}",
+                ctx.attempt()
+            )));
         }
         let step_time = Duration::from_millis(config.sleep_ms / u64::from(config.steps));
         let mut rng = ctx.rng(0);
@@ -89,15 +94,21 @@ impl JobKind for SleepKind {
             ctx.set_progress(u64::from(step + 1), u64::from(config.steps));
         }
         if config.artifact_bytes > 0 {
-            let bytes: Vec<u8> = (0..config.artifact_bytes).map(|i| (i % 251) as u8).collect();
+            let bytes: Vec<u8> = (0..config.artifact_bytes)
+                .map(|i| (i % 251) as u8)
+                .collect();
             ctx.put_artifact("blob.bin", &bytes)?;
         }
         // Box-Muller from two uniforms: standard normal noise without another crate.
         let (u1, u2): (f64, f64) = (rng.random_range(f64::EPSILON..1.0), rng.random());
         let normal = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
         let mut output = JobOutput::default();
-        output.metrics.insert("value".into(), config.value + config.noise * normal);
-        output.metrics.insert("steps".into(), f64::from(config.steps));
+        output
+            .metrics
+            .insert("value".into(), config.value + config.noise * normal);
+        output
+            .metrics
+            .insert("steps".into(), f64::from(config.steps));
         Ok(output)
     }
 }

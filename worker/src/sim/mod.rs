@@ -1,0 +1,16 @@
+//! The group crowd simulator, the navigation environment, its metrics and the
+//! baseline policies (the paper's Sections V and VI-A).
+//!
+//! Reading order: [`geometry`], [`orca`] (how humans move), [`groups`], [`world`]
+//! (one step of everything), [`scenario`] (the paper's random cases).
+
+/// Vectors, discs and convex hulls over discs.
+pub mod geometry;
+/// Group behaviour: shared goals and speeds, the pull to the centroid.
+pub mod groups;
+/// ORCA with RVO2's semantics.
+pub mod orca;
+/// The paper's seeded distribution of cases.
+pub mod scenario;
+/// Humans, obstacles and the robot, and one step of all of them.
+pub mod world;
