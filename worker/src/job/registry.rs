@@ -40,8 +40,16 @@ struct Typed<K>(PhantomData<fn() -> K>);
 impl<K: JobKind> Typed<K> {
     fn parse(config: &Value) -> Result<K::Config, ConfigError> {
         serde_path_to_error::deserialize(config).map_err(|err| {
-            let path = err.path().to_string();
+            let mut path = err.path().to_string();
             let message = err.into_inner().to_string();
+            // serde_path_to_error 0.1.20 puts an unknown key itself on the path; the
+            // field at fault is the object that holds it, and the message names the key.
+            if message.starts_with("unknown field") {
+                path = match path.rsplit_once('.') {
+                    Some((parent, _)) => parent.to_owned(),
+                    None => String::new(),
+                };
+            }
             match path.as_str() {
                 "." | "" => ConfigError::whole(message),
                 _ => ConfigError::field(path, message),
