@@ -117,7 +117,9 @@ pub struct Registry {
 impl Registry {
     /// The kinds offered to users.
     pub fn standard() -> Self {
-        Self::default()
+        let mut registry = Self::default();
+        registry.register::<crate::sim::dataset::CrowdDatasetKind>();
+        registry
     }
 
     /// The standard kinds plus the test-only ones of [`testing`].

@@ -4,6 +4,8 @@
 //! Reading order: [`geometry`], [`orca`] (how humans move), [`groups`], [`world`]
 //! (one step of everything), [`scenario`] (the paper's random cases).
 
+/// The `crowd.dataset` job kind and its file format.
+pub mod dataset;
 /// Vectors, discs and convex hulls over discs.
 pub mod geometry;
 /// Group behaviour: shared goals and speeds, the pull to the centroid.
