@@ -6,12 +6,18 @@
 
 /// The `crowd.dataset` job kind and its file format.
 pub mod dataset;
+/// The navigation environment and its vectorised wrapper.
+pub mod env;
 /// Vectors, discs and convex hulls over discs.
 pub mod geometry;
 /// Group behaviour: shared goals and speeds, the pull to the centroid.
 pub mod groups;
 /// ORCA with RVO2's semantics.
 pub mod orca;
+/// Trajectory predictors for observations and the prediction reward.
+pub mod predictor;
+/// The paper's overall reward and its terms.
+pub mod reward;
 /// The paper's seeded distribution of cases.
 pub mod scenario;
 /// Humans, obstacles and the robot, and one step of all of them.
