@@ -119,6 +119,7 @@ impl Registry {
     pub fn standard() -> Self {
         let mut registry = Self::default();
         registry.register::<crate::sim::dataset::CrowdDatasetKind>();
+        registry.register::<crate::sim::eval::NavEvalKind>();
         registry
     }
 

@@ -8,12 +8,18 @@
 pub mod dataset;
 /// The navigation environment and its vectorised wrapper.
 pub mod env;
+/// The `nav.eval` job kind.
+pub mod eval;
 /// Vectors, discs and convex hulls over discs.
 pub mod geometry;
 /// Group behaviour: shared goals and speeds, the pull to the centroid.
 pub mod groups;
+/// The eight navigation metrics.
+pub mod metrics;
 /// ORCA with RVO2's semantics.
 pub mod orca;
+/// The `Policy` trait and the ORCA and DSOA baselines.
+pub mod policy;
 /// Trajectory predictors for observations and the prediction reward.
 pub mod predictor;
 /// The paper's overall reward and its terms.
