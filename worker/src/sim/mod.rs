@@ -4,6 +4,8 @@
 //! Reading order: [`geometry`], [`orca`] (how humans move), [`groups`], [`world`]
 //! (one step of everything), [`scenario`] (the paper's random cases).
 
+/// The steps-per-second benchmark.
+pub mod bench;
 /// The `crowd.dataset` job kind and its file format.
 pub mod dataset;
 /// The navigation environment and its vectorised wrapper.
@@ -22,6 +24,8 @@ pub mod orca;
 pub mod policy;
 /// Trajectory predictors for observations and the prediction reward.
 pub mod predictor;
+/// Episode pictures: a PNG of the paths and an animated GIF.
+pub mod render;
 /// The paper's overall reward and its terms.
 pub mod reward;
 /// The paper's seeded distribution of cases.
