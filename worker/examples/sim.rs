@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! cargo run --release -p relnav-worker --example sim -- bench
-//! cargo run --release -p relnav-worker --example sim -- eval orca 500 [threads]
+//! cargo run --release -p relnav-worker --example sim -- eval orca 500 [THREADS [JSON overrides]] ['{"dsoa":{"margin":0.3}}']
 //! cargo run --release -p relnav-worker --example sim -- render dsoa 0 out/   # episode 0, seed 0
 //! ```
 
@@ -25,12 +25,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let policy = args.get(1).map_or("orca", String::as_str);
             let episodes: u64 = args.get(2).map_or(Ok(500), |s| s.parse())?;
             let threads: usize = args.get(3).map_or(Ok(2), |s| s.parse())?;
+            let mut config = serde_json::json!({ "policy": policy, "episodes": episodes });
+            if let Some(extra) = args.get(4) {
+                let extra: serde_json::Value = serde_json::from_str(extra)?;
+                for (key, value) in extra.as_object().ok_or("overrides must be a JSON object")? {
+                    config[key] = value.clone();
+                }
+            }
             let registry = Registry::standard();
-            let kind = registry
-                .get("nav.eval")
-                .ok_or("nav.eval is not registered")?;
-            let prepared =
-                kind.prepare(&serde_json::json!({ "policy": policy, "episodes": episodes }))?;
+            let kind = registry.get("nav.eval").ok_or("nav.eval is not registered")?;
+            let prepared = kind.prepare(&config)?;
             let started = std::time::Instant::now();
             let output = kind.run(
                 &prepared.canonical,
@@ -60,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         _ => return Err(
-            "usage: sim bench | sim eval POLICY EPISODES [THREADS] | sim render POLICY EPISODE DIR"
+            "usage: sim bench | sim eval POLICY EPISODES [THREADS [JSON]] | sim render POLICY EPISODE DIR"
                 .into(),
         ),
     }

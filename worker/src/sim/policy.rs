@@ -112,6 +112,9 @@ pub struct DsoaConfig {
     /// Margin added to the sum of radii in Gamma, metres.
     #[serde(default = "DsoaConfig::default_margin")]
     pub margin: f64,
+    /// Whether discs the robot cannot pass between are merged into one obstacle.
+    #[serde(default = "DsoaConfig::default_merge_clusters")]
+    pub merge_clusters: bool,
 }
 
 impl DsoaConfig {
@@ -124,6 +127,9 @@ impl DsoaConfig {
     fn default_margin() -> f64 {
         0.1
     }
+    fn default_merge_clusters() -> bool {
+        true
+    }
 }
 
 impl Default for DsoaConfig {
@@ -132,6 +138,7 @@ impl Default for DsoaConfig {
             reactivity: Self::default_reactivity(),
             weight_power: Self::default_weight_power(),
             margin: Self::default_margin(),
+            merge_clusters: Self::default_merge_clusters(),
         }
     }
 }
@@ -141,12 +148,83 @@ impl Default for DsoaConfig {
 pub struct DsoaPolicy {
     config: DsoaConfig,
     dt: f64,
+    discs: Vec<(Vec2, f64, Vec2)>,
+    merged: Vec<(Vec2, f64, Vec2)>,
+    cluster: Vec<usize>,
 }
 
 impl DsoaPolicy {
     /// A policy with `config` and the environment's step `dt`.
     pub fn new(config: DsoaConfig, dt: f64) -> Self {
-        Self { config, dt }
+        Self {
+            config,
+            dt,
+            discs: Vec::new(),
+            merged: Vec::new(),
+            cluster: Vec::new(),
+        }
+    }
+
+    /// Huber et al. require intersecting obstacles to be treated as one (their modulation
+    /// conflicts in the gap between two inflated discs). Discs whose inflated discs overlap
+    /// are merged into their enclosing disc moving at their mean velocity, unless the robot
+    /// is inside that disc, where the members are kept apart. Fills `self.merged`.
+    fn merge_clusters(&mut self, robot: Vec2, robot_radius: f64) {
+        fn root(cluster: &mut [usize], mut i: usize) -> usize {
+            while cluster[i] != i {
+                cluster[i] = cluster[cluster[i]];
+                i = cluster[i];
+            }
+            i
+        }
+        let n = self.discs.len();
+        let inflate = robot_radius + self.config.margin;
+        self.cluster.clear();
+        self.cluster.extend(0..n);
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (&self.discs[i], &self.discs[j]);
+                if self.config.merge_clusters && (a.0 - b.0).length() < a.1 + b.1 + 2.0 * inflate {
+                    let (ri, rj) = (root(&mut self.cluster, i), root(&mut self.cluster, j));
+                    self.cluster[ri.max(rj)] = ri.min(rj);
+                }
+            }
+        }
+        self.merged.clear();
+        for r in 0..n {
+            if root(&mut self.cluster, r) != r {
+                continue;
+            }
+            let members =
+                |cluster: &mut Vec<usize>| (0..n).filter(move |&i| root(cluster, i) == r).count();
+            let count = members(&mut self.cluster);
+            if count == 1 {
+                self.merged.push(self.discs[r]);
+                continue;
+            }
+            let (mut center, mut velocity) = (Vec2::ZERO, Vec2::ZERO);
+            for i in 0..n {
+                if root(&mut self.cluster, i) == r {
+                    center += self.discs[i].0 / count as f64;
+                    velocity += self.discs[i].2 / count as f64;
+                }
+            }
+            let mut radius: f64 = 0.0;
+            for i in 0..n {
+                if root(&mut self.cluster, i) == r {
+                    radius = radius.max((self.discs[i].0 - center).length() + self.discs[i].1);
+                }
+            }
+            if (robot - center).length() < radius + robot_radius {
+                for i in 0..n {
+                    if root(&mut self.cluster, i) == r {
+                        self.merged.push(self.discs[i]);
+                    }
+                }
+            } else {
+                self.merged.push((center, radius, velocity));
+            }
+        }
     }
 
     /// xi_dot = E D E^-1 (f - v_obs) + v_obs around one disc; returns the modulated
@@ -186,47 +264,50 @@ impl Policy for DsoaPolicy {
     fn act(&mut self, observation: &Observation) -> Vec2 {
         let robot = &observation.robot;
         let f = goal_velocity(observation, self.dt);
-        let mut weighted_direction = Vec2::ZERO;
-        let mut weighted_magnitude = 0.0;
-        let mut weight_sum = 0.0;
-        let mut nearest_inside: Option<(f64, Vec2)> = None;
-        let humans = (0..observation.n_humans)
-            .filter(|&i| observation.visible[i])
-            .map(|i| {
-                (
-                    observation.human_positions[i],
-                    observation.human_radii[i],
-                    observation.human_velocities[i],
-                )
-            });
-        let obstacles = observation
-            .obstacles
-            .iter()
-            .map(|o| (o.position, o.radius, Vec2::ZERO));
-        for (center, radius, velocity) in humans.chain(obstacles) {
+        // Blends [direction sum, magnitude sum, weight sum]: discs at or inside the margin
+        // (Gamma <= 1) share the weight equally and overrule the rest, as in Huber's code.
+        let mut regular = (Vec2::ZERO, 0.0, 0.0);
+        let mut critical = (Vec2::ZERO, 0.0, 0.0);
+        self.discs.clear();
+        self.discs.extend(
+            (0..observation.n_humans)
+                .filter(|&i| observation.visible[i])
+                .map(|i| {
+                    (
+                        observation.human_positions[i],
+                        observation.human_radii[i],
+                        observation.human_velocities[i],
+                    )
+                }),
+        );
+        self.discs.extend(
+            observation
+                .obstacles
+                .iter()
+                .map(|o| (o.position, o.radius, Vec2::ZERO)),
+        );
+        self.merge_clusters(robot.position, robot.radius);
+        for &(center, radius, velocity) in &self.merged {
             let reach = radius + robot.radius + self.config.margin;
             let (modulated, gamma) = self.modulate(robot.position, f, center, reach, velocity);
-            if gamma <= 1.0 {
-                // Inside the margin: the deepest such disc decides alone (its weight is unbounded).
-                if nearest_inside.is_none_or(|(g, _)| gamma < g) {
-                    nearest_inside = Some((gamma, modulated));
-                }
-                continue;
-            }
-            let weight = (1.0 / (gamma - 1.0)).powf(self.config.weight_power);
+            let (blend, weight) = match gamma <= 1.0 {
+                true => (&mut critical, 1.0),
+                false => (
+                    &mut regular,
+                    (1.0 / (gamma - 1.0)).powf(self.config.weight_power),
+                ),
+            };
             let magnitude = modulated.length();
             if magnitude > 0.0 {
-                weighted_direction += weight * modulated / magnitude;
+                blend.0 += weight * modulated / magnitude;
             }
-            weighted_magnitude += weight * magnitude;
-            weight_sum += weight;
+            blend.1 += weight * magnitude;
+            blend.2 += weight;
         }
-        let velocity = match (nearest_inside, weight_sum > 0.0) {
-            (Some((_, modulated)), _) => modulated,
-            (None, false) => f,
-            (None, true) => {
-                weighted_direction.normalize_or_zero() * (weighted_magnitude / weight_sum)
-            }
+        let blend = if critical.2 > 0.0 { critical } else { regular };
+        let velocity = match blend.2 > 0.0 {
+            false => f,
+            true => blend.0.normalize_or_zero() * (blend.1 / blend.2),
         };
         velocity.clamp_length_max(robot.v_max)
     }
