@@ -74,6 +74,11 @@ pub struct ScenarioConfig {
     /// between obstacles and start circles, metres.
     #[serde(default = "ScenarioConfig::default_clearance")]
     pub clearance: f64,
+    /// Smallest gap between two obstacles, metres. The paper is silent; 1 m lets the
+    /// robot (0.6 m wide, plus ORCA's safety space) pass between any two, so obstacles
+    /// never form pockets that trap it.
+    #[serde(default = "ScenarioConfig::default_obstacle_gap")]
+    pub obstacle_gap: f64,
 }
 
 impl ScenarioConfig {
@@ -126,6 +131,9 @@ impl ScenarioConfig {
         0.3
     }
     fn default_robot_v_max() -> f64 {
+        1.0
+    }
+    fn default_obstacle_gap() -> f64 {
         1.0
     }
     fn default_clearance() -> f64 {
@@ -325,7 +333,7 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
                 .all(|&(c, r)| (c - p).length() >= r + radius + config.clearance);
             let clear_of_obstacles = obstacles
                 .iter()
-                .all(|o| (o.position - p).length() >= o.radius + radius + config.clearance);
+                .all(|o| (o.position - p).length() >= o.radius + radius + config.obstacle_gap);
             (clear_of_groups && clear_of_obstacles).then_some(p)
         })?;
         obstacles.push(Obstacle { position, radius });
@@ -458,6 +466,14 @@ mod tests {
             for o in &s.obstacles {
                 assert!((0.6..=1.0).contains(&o.radius));
                 assert!(o.position.length() + o.radius <= 6.0 + 1e-9);
+            }
+            for (i, a) in s.obstacles.iter().enumerate() {
+                for b in &s.obstacles[i + 1..] {
+                    assert!(
+                        (a.position - b.position).length() >= a.radius + b.radius + 1.0,
+                        "obstacles too close"
+                    );
+                }
             }
             assert!((s.robot.goal - s.robot.position).length() >= config.robot_min_travel);
             assert!(s.robot.position.abs().max_element() <= 5.7 + 1e-9);
