@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release -p relnav-worker --example sim -- bench
 //! cargo run --release -p relnav-worker --example sim -- eval orca 500 [THREADS [JSON overrides]] ['{"dsoa":{"margin":0.3}}']
+//! cargo run --release -p relnav-worker --example sim -- dataset [THREADS]   # paper-size crowd.dataset, seed 0
 //! cargo run --release -p relnav-worker --example sim -- render dsoa 0 out/   # episode 0, seed 0
 //! ```
 
@@ -43,6 +44,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("{}", serde_json::to_string_pretty(&output.metrics)?);
             eprintln!("{:.1} s", started.elapsed().as_secs_f64());
         }
+        Some("dataset") => {
+            let threads: usize = args.get(1).map_or(Ok(2), |s| s.parse())?;
+            let registry = Registry::standard();
+            let kind = registry.get("crowd.dataset").ok_or("crowd.dataset is not registered")?;
+            let prepared = kind.prepare(&serde_json::json!({}))?;
+            let ctx = JobContext::local_with_threads(0, threads);
+            let output = kind.run(&prepared.canonical, &ctx)?;
+            println!("{}", serde_json::to_string_pretty(&output.metrics)?);
+            println!("{}", output.details);
+        }
         Some("render") => {
             let policy = args.get(1).map_or("dsoa", String::as_str);
             let episode: u64 = args.get(2).map_or(Ok(0), |s| s.parse())?;
@@ -64,7 +75,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         _ => return Err(
-            "usage: sim bench | sim eval POLICY EPISODES [THREADS [JSON]] | sim render POLICY EPISODE DIR"
+            "usage: sim bench | sim eval POLICY EPISODES [THREADS [JSON]] | sim dataset [THREADS] | sim render POLICY EPISODE DIR"
                 .into(),
         ),
     }

@@ -2,7 +2,13 @@
 //! baseline policies (the paper's Sections V and VI-A).
 //!
 //! Reading order: [`geometry`], [`orca`] (how humans move), [`groups`], [`world`]
-//! (one step of everything), [`scenario`] (the paper's random cases).
+//! (one step of everything), [`scenario`] (the paper's random cases), [`dataset`]
+//! (`crowd.dataset`), [`predictor`] and [`reward`], [`env`] (reset/step, [`env::VecEnv`]),
+//! [`metrics`], [`policy`] (ORCA, DSOA), [`eval`] (`nav.eval`), [`render`], [`bench`].
+//!
+//! Everything is deterministic given its seed: cases come from `ChaCha8Rng` streams
+//! ([`dataset::CaseSplit::stream`]), ORCA breaks no tie at random, and parallel work is
+//! gathered in index order.
 
 /// The steps-per-second benchmark.
 pub mod bench;
