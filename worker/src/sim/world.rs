@@ -343,3 +343,81 @@ mod tests {
         assert_eq!(world.humans[0].goal, world.groups[0].goal);
     }
 }
+#[cfg(test)]
+mod crowd_tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use crate::sim::scenario::{ScenarioConfig, generate};
+
+    use super::*;
+
+    #[test]
+    fn paper_crowds_keep_humans_apart_and_out_of_obstacles() {
+        let (mut worst_pair, mut worst_obstacle) = (f64::INFINITY, f64::INFINITY);
+        for seed in 0..20 {
+            let scenario = generate(
+                &ScenarioConfig::default(),
+                &mut ChaCha8Rng::seed_from_u64(seed),
+            )
+            .expect("places");
+            let mut world = scenario.into_world(WorldConfig::default(), seed);
+            for _ in 0..120 {
+                world.step(Vec2::ZERO);
+                for (i, a) in world.humans.iter().enumerate() {
+                    for b in &world.humans[i + 1..] {
+                        worst_pair = worst_pair
+                            .min((a.position - b.position).length() - a.radius - b.radius);
+                    }
+                    for o in &world.obstacles {
+                        worst_obstacle = worst_obstacle
+                            .min((a.position - o.position).length() - a.radius - o.radius);
+                    }
+                }
+            }
+        }
+        // ORCA's safety space (0.15 m per agent) keeps real discs clear.
+        assert!(worst_pair > 0.0, "humans overlap by {worst_pair}");
+        assert!(
+            worst_obstacle > 0.0,
+            "a human enters an obstacle by {worst_obstacle}"
+        );
+    }
+}
+
+#[cfg(test)]
+mod cohesion_tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use crate::sim::scenario::{ScenarioConfig, generate};
+
+    use super::*;
+
+    #[test]
+    fn groups_walk_as_groups() {
+        let mut spreads = Vec::new();
+        for seed in 0..20 {
+            let scenario = generate(
+                &ScenarioConfig::default(),
+                &mut ChaCha8Rng::seed_from_u64(seed),
+            )
+            .expect("places");
+            let mut world = scenario.into_world(WorldConfig::default(), seed);
+            for _ in 0..120 {
+                world.step(Vec2::ZERO);
+                let centroids: Vec<Vec2> = world.group_centroids().collect();
+                for h in &world.humans {
+                    spreads.push((h.position - centroids[h.group]).length());
+                }
+            }
+        }
+        spreads.sort_by(f64::total_cmp);
+        let median = spreads[spreads.len() / 2];
+        let p95 = spreads[spreads.len() * 95 / 100];
+        // Members of 2-5 people of radius 0.3-0.5 stay about a metre from their centroid;
+        // they spread when squeezing past others (measured: median 1.10 m, 95 % 2.86 m).
+        assert!(median < 1.5, "median distance to the centroid {median}");
+        assert!(p95 < 3.5, "95th percentile distance to the centroid {p95}");
+    }
+}
