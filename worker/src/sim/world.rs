@@ -153,8 +153,8 @@ impl World {
     /// preferred velocities, the robot by `robot_velocity` (clipped to `v_max`).
     pub fn step(&mut self, robot_velocity: Vec2) {
         let dt = self.config.dt;
-        self.update_group_goals();
         self.compute_centroids();
+        self.update_group_goals();
 
         self.agents.clear();
         self.agents.extend(self.humans.iter().map(|h| OrcaAgent {
@@ -233,7 +233,6 @@ impl World {
         if !self.config.groups.regoal {
             return;
         }
-        self.compute_centroids();
         for (g, group) in self.groups.iter_mut().enumerate() {
             let (centroid, count) = self.centroids[g];
             if count == 0 || (centroid - group.goal).length() > self.config.groups.regoal_distance {
