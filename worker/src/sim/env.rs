@@ -334,7 +334,7 @@ impl NavEnv {
                 .iter()
                 .filter(|h| h.group == g)
                 .map(|h| (h.position, h.radius));
-            *hull = DiscHull::new(
+            hull.rebuild(
                 members,
                 self.config.reward.hull_samples,
                 &mut self.hull_scratch,
@@ -748,5 +748,66 @@ mod tests {
             rewards
         };
         assert_eq!(run(1), run(2));
+    }
+}
+
+#[cfg(test)]
+mod allocation_tests {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    use super::*;
+    use crate::sim::predictor::ConstantVelocity;
+
+    /// Counts allocations made by the current thread (other tests' threads are not counted).
+    struct CountingAllocator;
+
+    thread_local! {
+        static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    }
+
+    // SAFETY: every call is forwarded unchanged to the system allocator.
+    unsafe impl GlobalAlloc for CountingAllocator {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            let _ = ALLOCATIONS.try_with(|count| count.set(count.get() + 1));
+            // SAFETY: the caller upholds `GlobalAlloc::alloc`'s contract.
+            unsafe { System.alloc(layout) }
+        }
+
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            // SAFETY: the caller upholds `GlobalAlloc::dealloc`'s contract.
+            unsafe { System.dealloc(ptr, layout) }
+        }
+
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            let _ = ALLOCATIONS.try_with(|count| count.set(count.get() + 1));
+            // SAFETY: the caller upholds `GlobalAlloc::realloc`'s contract.
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+    }
+
+    #[global_allocator]
+    static GLOBAL: CountingAllocator = CountingAllocator;
+
+    #[test]
+    fn step_into_does_not_allocate_once_warm() {
+        let mut config = EnvConfig::default();
+        config.scenario.group_size_min = 5;
+        config.scenario.obstacles_min = 5;
+        let mut env = NavEnv::new(config, Arc::new(ConstantVelocity)).expect("valid");
+        let mut out = StepOutcome {
+            observation: env.reset(3).expect("resets"),
+            ..StepOutcome::default()
+        };
+        // Standing still never ends the episode before the 200-step limit.
+        for _ in 0..60 {
+            env.step_into(Vec2::ZERO, &mut out).expect("steps");
+        }
+        let before = ALLOCATIONS.with(Cell::get);
+        for _ in 0..100 {
+            env.step_into(Vec2::ZERO, &mut out).expect("steps");
+        }
+        assert!(!out.done);
+        assert_eq!(ALLOCATIONS.with(Cell::get) - before, 0);
     }
 }

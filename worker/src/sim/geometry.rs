@@ -1,27 +1,11 @@
 //! Plane geometry shared by the simulator: the vector type, discs, and convex hulls
 //! over points sampled on group members' discs (the paper's Section V, group reward).
 //!
-//! Hulls come from parry2d (f64 build, `transformation::convex_hull`, counter-clockwise);
-//! the signed distance is ours (parry's `ConvexPolygon` projected inside points wrongly in 0.31.1).
+//! Hulls are Andrew's monotone chain into reused buffers (the step must not allocate),
+//! checked against parry2d's `transformation::convex_hull`; the signed distance is ours.
 
 /// The simulator's 2-D vector (glam's `DVec2`, as parry2d-f64 uses it).
 pub type Vec2 = parry2d_f64::math::Vector;
-
-/// A disc: a human, an obstacle or the robot, as geometry.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Disc {
-    /// Centre, metres.
-    pub center: [f64; 2],
-    /// Radius, metres.
-    pub radius: f64,
-}
-
-impl Disc {
-    /// The centre as a vector.
-    pub fn center(&self) -> Vec2 {
-        Vec2::new(self.center[0], self.center[1])
-    }
-}
 
 /// The convex hull of a set of discs, as the paper's group geometry: the hull of
 /// points sampled on each member's circle.
@@ -41,6 +25,19 @@ impl DiscHull {
         samples_per_disc: usize,
         scratch: &mut Vec<Vec2>,
     ) -> Self {
+        let mut hull = Self::default();
+        hull.rebuild(discs, samples_per_disc, scratch);
+        hull
+    }
+
+    /// Recomputes the hull in place, reusing its vertex buffer: no allocation once
+    /// the buffers have grown (the environment's step calls this every step).
+    pub fn rebuild(
+        &mut self,
+        discs: impl Iterator<Item = (Vec2, f64)>,
+        samples_per_disc: usize,
+        scratch: &mut Vec<Vec2>,
+    ) {
         scratch.clear();
         let samples = samples_per_disc.max(3);
         for (center, radius) in discs {
@@ -49,12 +46,8 @@ impl DiscHull {
                 scratch.push(center + radius * Vec2::new(angle.cos(), angle.sin()));
             }
         }
-        let vertices = match scratch.len() {
-            0 => Vec::new(),
-            _ => parry2d_f64::transformation::convex_hull(scratch),
-        };
-        let area = polygon_area(&vertices);
-        Self { vertices, area }
+        monotone_chain(scratch, &mut self.vertices);
+        self.area = polygon_area(&self.vertices);
     }
 
     /// Signed distance from `point` to the hull's boundary: negative inside,
@@ -88,6 +81,36 @@ impl DiscHull {
     pub fn contains(&self, point: Vec2) -> bool {
         self.signed_distance(point) <= 0.0
     }
+}
+
+/// Andrew's monotone chain: the convex hull of `points` (sorted in place) written to
+/// `hull` counter-clockwise from the lowest-leftmost point, collinear points dropped.
+/// Gives the vertex set of parry2d's `transformation::convex_hull` (checked in tests)
+/// without its allocations.
+pub fn monotone_chain(points: &mut [Vec2], hull: &mut Vec<Vec2>) {
+    hull.clear();
+    points.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    if points.len() < 3 {
+        hull.extend_from_slice(points);
+        return;
+    }
+    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+    for &p in points.iter() {
+        while hull.len() >= 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let lower_len = hull.len() + 1;
+    for &p in points.iter().rev().skip(1) {
+        while hull.len() >= lower_len && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+        {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    // The last point repeats the first.
+    hull.pop();
 }
 
 /// The area of a simple polygon by the shoelace formula (absolute value).
@@ -125,6 +148,33 @@ mod tests {
         assert!((h.signed_distance(Vec2::new(1.0, 1.5)) - 1.0).abs() < 1e-3);
         assert!(h.contains(Vec2::new(1.0, 0.4)));
         assert!(!h.contains(Vec2::new(1.0, 0.6)));
+    }
+
+    #[test]
+    fn monotone_chain_matches_parry_on_random_discs() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut scratch = Vec::new();
+        for _ in 0..200 {
+            let n = rng.random_range(1..=5);
+            let discs: Vec<(Vec2, f64)> = (0..n)
+                .map(|_| {
+                    (
+                        Vec2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)),
+                        rng.random_range(0.3..0.5),
+                    )
+                })
+                .collect();
+            let ours = DiscHull::new(discs.iter().copied(), 12, &mut scratch);
+            let theirs = parry2d_f64::transformation::convex_hull(&scratch);
+            let key = |v: &Vec2| (v.x.to_bits(), v.y.to_bits());
+            let mut a: Vec<_> = ours.vertices.iter().map(key).collect();
+            let mut b: Vec<_> = theirs.iter().map(key).collect();
+            a.sort_unstable();
+            b.sort_unstable();
+            assert_eq!(a, b);
+            assert!((ours.area - polygon_area(&theirs)).abs() < 1e-9);
+        }
     }
 
     #[test]
