@@ -1,5 +1,5 @@
 //! The `nav.eval` job kind: runs a robot policy on seeded test cases and reports the
-//! paper's eight navigation metrics overall and per episode (Table VI, Section VI-D).
+//! paper's eight navigation metrics overall and per episode (Table VI; metrics of Section VI-B).
 //!
 //! Episode i draws its case from `ctx.rng(CaseSplit::NavTest.stream(i))`; episodes run in
 //! parallel on `ctx.pool()` and are gathered in index order, so threads never change results.

@@ -1,5 +1,5 @@
-//! Plane geometry shared by the simulator: the vector type, discs, and convex hulls
-//! over points sampled on group members' discs (the paper's Section V, group reward).
+//! Plane geometry shared by the simulator: the vector type and convex hulls over
+//! points sampled on group members' discs (the paper's Section V, group reward; GI).
 //!
 //! Hulls are Andrew's monotone chain into reused buffers (the step must not allocate),
 //! checked against parry2d's `transformation::convex_hull`; the signed distance is ours.

@@ -1,4 +1,4 @@
-//! The paper's eight navigation metrics (Section VI-C): SR, CR (obstacle collisions
+//! The paper's eight navigation metrics (Section VI-B): SR, CR (obstacle collisions
 //! apart), TR, NT, PL, ITR, SD and GI, over recorded evaluation episodes.
 //!
 //! Definitions follow CrowdNav++'s `rl/evaluation.py` (NOTES.md section 3): NT over

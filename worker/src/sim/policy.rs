@@ -1,5 +1,5 @@
 //! Robot policies behind one trait: the ORCA and DSOA baselines of the paper's
-//! Table VI (Section VI-D), which learned policies will implement too.
+//! Table VI (Section VI-C), which learned policies will implement too.
 //!
 //! ORCA: the robot runs RVO2-semantics ORCA toward its goal, seeing visible humans and
 //! all obstacles. DSOA: Huber et al.'s (T-RO 2022) dynamical-system modulation around discs.
