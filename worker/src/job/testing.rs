@@ -1,7 +1,7 @@
 //! Test-only kinds that exercise the queue: sleeping, failing, panicking and
 //! producing metrics and artifacts on demand.
 //!
-//! [`Registry::standard`](super::Registry::standard) never includes them; the
+//! [`Registry::standard`](crate::job::Registry::standard) never includes them; the
 //! binary enables them only behind a hidden flag that the end-to-end tests pass.
 
 use std::time::{Duration, Instant};

@@ -3,7 +3,7 @@
 //!
 //! Observations keep one slot per human (fixed for the episode) with a visibility mask
 //! (sensor range 5 m), a history buffer for the predictor and its predictions.
-//! [`NavEnv::step_into`] reuses the caller's outcome and allocates nothing for the crowd.
+//! [`NavEnv::step_into`](crate::sim::env::NavEnv::step_into) reuses the caller's outcome and allocates nothing for the crowd.
 
 use std::sync::Arc;
 

@@ -1,13 +1,13 @@
 //! The group crowd simulator, the navigation environment, its metrics and the
 //! baseline policies (the paper's Sections V and VI-A).
 //!
-//! Reading order: [`geometry`], [`orca`] (how humans move), [`groups`], [`world`]
-//! (one step of everything), [`scenario`] (the paper's random cases), [`dataset`]
-//! (`crowd.dataset`), [`predictor`] and [`reward`], [`env`] (reset/step, [`env::VecEnv`]),
-//! [`metrics`], [`policy`] (ORCA, DSOA), [`eval`] (`nav.eval`), [`render`], [`bench`].
+//! Reading order: [`geometry`](crate::sim::geometry), [`orca`](crate::sim::orca) (how humans move), [`groups`](crate::sim::groups), [`world`](crate::sim::world)
+//! (one step of everything), [`scenario`](crate::sim::scenario) (the paper's random cases), [`dataset`](crate::sim::dataset)
+//! (`crowd.dataset`), [`predictor`](crate::sim::predictor) and [`reward`](crate::sim::reward), [`env`](crate::sim::env) (reset/step, [`VecEnv`](crate::sim::env::VecEnv)),
+//! [`metrics`](crate::sim::metrics), [`policy`](crate::sim::policy) (ORCA, DSOA), [`eval`](crate::sim::eval) (`nav.eval`), [`render`](crate::sim::render), [`bench`](crate::sim::bench).
 //!
 //! Everything is deterministic given its seed: cases come from `ChaCha8Rng` streams
-//! ([`dataset::CaseSplit::stream`]), ORCA breaks no tie at random, and parallel work is
+//! ([`CaseSplit::stream`](crate::sim::dataset::CaseSplit::stream)), ORCA breaks no tie at random, and parallel work is
 //! gathered in index order.
 
 /// The steps-per-second benchmark.

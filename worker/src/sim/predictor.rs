@@ -1,7 +1,7 @@
 //! Pluggable trajectory predictors for the environment's observation and the
 //! prediction-proximity reward (paper Section V, r_pred_h), with a constant-velocity one.
 //!
-//! The learned relational predictor (Section IV) plugs in later through [`Predictor`].
+//! The learned relational predictor (Section IV) plugs in later through [`Predictor`](crate::sim::predictor::Predictor).
 
 use super::geometry::Vec2;
 

@@ -1,7 +1,7 @@
 //! The simulated world: humans in groups moved by ORCA, static discs, and a holonomic
 //! robot that reaches its commanded velocity at once (paper Sections V and VI-A).
 //!
-//! One [`World::step`] advances every agent by `dt` (0.25 s) with velocities chosen
+//! One [`World::step`](crate::sim::world::World::step) advances every agent by `dt` (0.25 s) with velocities chosen
 //! from the same state; the step reuses its buffers and does not allocate.
 
 use rand::SeedableRng;
