@@ -23,3 +23,5 @@ pub mod job;
 
 /// The relational trajectory predictor's data loaders and metrics (Section VI-B).
 pub mod predict;
+/// The group crowd simulator, navigation environment, metrics and baselines.
+pub mod sim;
