@@ -238,3 +238,57 @@ async fn a_token_guards_rest_and_grpc_and_open_binds_need_one() {
     assert!(!open.status.success());
     assert!(String::from_utf8_lossy(&open.stderr).contains("refusing to listen on 0.0.0.0:0 without a token"));
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn nav_eval_runs_through_the_server_and_tabulates() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let _worker = Worker::start(&server.grpc, &[]);
+    let body = json!({ "name": "nav", "kind": "nav.eval", "base": { "episodes": 12 }, "grid": { "policy": ["orca", "dsoa"] } });
+    let submitted = submit(&server, body).await;
+    let sweep_id = submitted["sweep_id"].as_i64().unwrap();
+    wait_for_count(&server, sweep_id, "succeeded", 2, Duration::from_secs(120)).await;
+    let url = format!("{}/v1/sweeps/{sweep_id}/table?rows=policy&metric=sr_pct,cr_pct,gi_pct&format=json", server.rest);
+    let table = get_json(&url).await;
+    let cells = table["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 6);
+    for cell in cells {
+        let mean = cell["mean"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&mean), "{cell}");
+        assert_eq!(cell["n"], 1);
+    }
+    let detail = run(&server, submitted["run_ids"][0].as_i64().unwrap()).await;
+    assert_eq!(detail["result"]["metrics"]["episodes"], 12.0);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn quickstart_runs_a_sweep_file_and_prints_its_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("tiny.yaml");
+    std::fs::write(
+        &file,
+        "name: tiny-nav\nkind: nav.eval\nbase: { episodes: 6 }\ngrid: { policy: [orca, dsoa] }\n\
+         table: { rows: [policy], metrics: [sr_pct, cr_pct] }\n",
+    )
+    .unwrap();
+    let quickstart = || {
+        relnav()
+            .current_dir(dir.path())
+            .args(["quickstart", "--threads", "2", "--file"])
+            .arg(&file)
+            .env("RELNAV_LOG", "warn")
+            .output()
+            .unwrap()
+    };
+    let out = quickstart();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(stdout.contains("| policy | sr_pct | cr_pct |"), "{stdout}");
+    assert!(stdout.contains("| orca | ") && stdout.contains("| dsoa | "), "{stdout}");
+    assert!(dir.path().join("relnav.db").is_file(), "the database is a file in the working folder");
+    let again = quickstart();
+    assert!(
+        String::from_utf8_lossy(&again.stderr).contains("0 new runs, 2 reused"),
+        "a second quickstart reuses results"
+    );
+}

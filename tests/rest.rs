@@ -222,3 +222,28 @@ async fn every_route_needs_the_token_when_one_is_set() {
         assert_eq!(call(&router, right).await.0, StatusCode::OK, "{uri}");
     }
 }
+
+#[test]
+fn every_experiment_file_validates_against_the_standard_kinds() {
+    let registry = relnav_worker::job::Registry::standard();
+    let folder = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&folder).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|ext| ext != "yaml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        for document in relnav_server::client::sweep_documents(&text).unwrap() {
+            let spec = relnav_server::sweep::SweepSpec::parse(
+                document.to_string().as_bytes(),
+                relnav_server::sweep::Format::Json,
+            )
+            .unwrap_or_else(|err| panic!("{}: {err:?}", path.display()));
+            let runs = spec.expand(&registry, 10_000).unwrap_or_else(|err| panic!("{}: {err:?}", path.display()));
+            assert!(!runs.is_empty());
+            checked += 1;
+        }
+    }
+    assert!(0 < checked, "no sweep found under {}", folder.display());
+}

@@ -4,6 +4,7 @@
 //! `queue`: claim + heartbeat + complete cycles per second with 8 concurrent gRPC
 //! workers on loopback. `table`: `GET table` latency on a database of 10,000 runs
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
+//! `sim`: environment steps per second of the crowd simulator (issue 3).
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -16,12 +17,13 @@ use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::connect;
 use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
+use relnav_worker::sim::bench::{BenchOptions, bench_env};
 use serde_json::json;
 
 /// Which benchmark.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// queue or table.
+    /// queue, table or sim.
     name: String,
     /// Concurrent workers (queue).
     #[arg(long, default_value_t = 8)]
@@ -39,7 +41,8 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
     match args.name.as_str() {
         "queue" => queue(&args).await,
         "table" => table(&args).await,
-        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table"),
+        "sim" => tokio::task::spawn_blocking(sim).await?,
+        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim"),
     }
 }
 
@@ -191,6 +194,23 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
     figures.insert("runs".into(), json!(submitted.run_ids.len()));
     figures.insert("metric_points".into(), json!(1_000_000));
     println!("{}", serde_json::Value::Object(figures));
+    Ok(())
+}
+
+/// Environment steps per second: one environment with 25 humans and 5 obstacles
+/// on one thread, and 16 vectorised environments on 2 threads.
+fn sim() -> anyhow::Result<()> {
+    let options = BenchOptions::default();
+    let report = bench_env(&options)?;
+    println!(
+        "sim: one env ({} humans, {} obstacles), 1 thread: {:.0} steps/s",
+        report.n_humans, report.n_obstacles, report.single_env_steps_per_s
+    );
+    println!(
+        "sim: {} vectorised envs, {} threads: {:.0} env steps/s",
+        report.n_envs, report.threads, report.vec_env_steps_per_s
+    );
+    println!("{}", serde_json::to_string(&report)?);
     Ok(())
 }
 

@@ -4,6 +4,7 @@
 //! Thin over the `relnav_server` and `relnav_worker` libraries.
 
 mod bench;
+mod local;
 mod quickstart;
 
 use std::net::SocketAddr;
@@ -42,6 +43,10 @@ enum Command {
     Table(TableArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
     Quickstart(quickstart::QuickstartArgs),
+    /// Runs one job of a kind in this process, without a coordinator.
+    Run(local::RunArgs),
+    /// Draws one navigation episode: a PNG of the paths and an animated GIF.
+    Render(local::RenderArgs),
     /// Runs a benchmark; the last line printed is a JSON object of figures.
     Bench(bench::BenchArgs),
 }
@@ -208,6 +213,8 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Status(args) => status(args).await,
         Command::Table(args) => table(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
+        Command::Run(args) => tokio::task::spawn_blocking(move || local::run(args)).await?,
+        Command::Render(args) => tokio::task::spawn_blocking(move || local::render(args)).await?,
         Command::Bench(args) => bench::run(args).await,
     }
 }

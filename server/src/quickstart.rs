@@ -14,6 +14,7 @@ use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
 
@@ -83,11 +84,9 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
     for document in &documents {
         let reply = client.submit(document).await?;
         let id = reply["sweep_id"].as_i64().context("the reply names the sweep")?;
-        let grid: Vec<String> =
-            document["grid"].as_object().map(|grid| grid.keys().cloned().collect()).unwrap_or_default();
-        let name = document["name"].as_str().unwrap_or("sweep").to_owned();
-        eprintln!("sweep {id} `{name}`: {} new runs, {} reused", reply["new"], reply["reused"]);
-        sweeps.push((id, name, grid));
+        let spec = SweepSpec::parse(document.to_string().as_bytes(), Format::Json)?;
+        eprintln!("sweep {id} `{}`: {} new runs, {} reused", spec.name, reply["new"], reply["reused"]);
+        sweeps.push((id, spec));
     }
 
     let bars = MultiProgress::new();
@@ -96,12 +95,12 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         .progress_chars("=> ");
     let progress: Vec<ProgressBar> = sweeps
         .iter()
-        .map(|(_, name, _)| bars.add(ProgressBar::new(0).with_style(style.clone()).with_prefix(name.clone())))
+        .map(|(_, spec)| bars.add(ProgressBar::new(0).with_style(style.clone()).with_prefix(spec.name.clone())))
         .collect();
     let failed_runs = loop {
         let mut all_done = true;
         let mut failed_runs = 0;
-        for ((id, _, _), bar) in sweeps.iter().zip(&progress) {
+        for ((id, _), bar) in sweeps.iter().zip(&progress) {
             let sweep = client.sweep(*id).await?;
             let count = |status: &str| sweep["counts"][status].as_u64().unwrap_or(0);
             let total = sweep["total"].as_u64().unwrap_or(0);
@@ -119,20 +118,28 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
     };
     progress.iter().for_each(ProgressBar::finish);
 
-    for (id, name, grid) in &sweeps {
-        let metrics = metric_names(&client, *id).await?;
+    for (id, spec) in &sweeps {
+        let hint = spec.table.clone().unwrap_or_default();
+        let metrics = match hint.metrics.is_empty() {
+            true => metric_names(&client, *id).await?,
+            false => hint.metrics,
+        };
         if metrics.is_empty() {
-            println!("\n## {name} (sweep {id}): no run succeeded");
+            println!("\n## {} (sweep {id}): no run succeeded", spec.name);
             continue;
         }
+        let rows = match hint.rows.is_empty() {
+            true => spec.grid.keys().cloned().collect::<Vec<_>>(),
+            false => hint.rows,
+        };
         let request = TableRequest {
-            rows: Some(grid.join(",")).filter(|rows| !rows.is_empty()),
-            cols: None,
+            rows: Some(rows.join(",")).filter(|rows| !rows.is_empty()),
+            cols: hint.cols,
             metric: metrics.join(","),
             format: Some("md".into()),
-            digits: Some(3),
+            digits: Some(2),
         };
-        println!("\n## {name} (sweep {id})\n");
+        println!("\n## {} (sweep {id})\n", spec.name);
         print!("{}", client.table(*id, &request).await?);
     }
 

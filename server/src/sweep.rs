@@ -48,6 +48,24 @@ pub struct SweepSpec {
     /// Queue new runs even where an identical (kind, config, seed) run exists.
     #[serde(default)]
     pub rerun: bool,
+    /// How the sweep's result table is best shown (used by `relnav quickstart`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<TableHint>,
+}
+
+/// The rows and metrics a sweep's table shows by default.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TableHint {
+    /// Config paths labelling the rows (default: the grid's paths).
+    #[serde(default)]
+    pub rows: Vec<String>,
+    /// A config path whose values become columns.
+    #[serde(default)]
+    pub cols: Option<String>,
+    /// Metrics, in order (default: every metric of the results).
+    #[serde(default)]
+    pub metrics: Vec<String>,
 }
 
 /// Something a sweep waits for.
