@@ -292,3 +292,102 @@ async fn quickstart_runs_a_sweep_file_and_prints_its_table() {
         "a second quickstart reuses results"
     );
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_prediction_endpoint_serves_checks_and_reflects() {
+    use relnav_proto::v1::predictor_client::PredictorClient;
+    use relnav_proto::v1::{AgentHistory, ListModelsRequest, PredictRequest};
+
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
+    let channel = tonic::transport::Endpoint::from_shared(server.grpc.clone()).unwrap().connect().await.unwrap();
+    let mut client = PredictorClient::new(channel.clone());
+    let models = client.list_models(ListModelsRequest {}).await.unwrap().into_inner().models;
+    assert!(models.iter().any(|model| model.name == "constant-velocity"), "{models:?}");
+
+    let walk = |x: f32, y: f32| AgentHistory { xy: (0..8).flat_map(|t| [x + 0.4 * t as f32, y]).collect() };
+    let request = |agents: Vec<AgentHistory>, k: u32, horizon: u32| PredictRequest {
+        model: "constant-velocity".into(),
+        agents,
+        agent_types: vec![],
+        num_samples: k,
+        horizon,
+        seed: 0,
+    };
+    let reply = client.predict(request(vec![walk(0.0, 0.0), walk(0.0, 2.0), walk(5.0, 5.0)], 20, 12)).await.unwrap();
+    let reply = reply.into_inner();
+    assert_eq!((reply.num_samples, reply.num_agents, reply.horizon, reply.samples.len()), (20, 3, 12, 20 * 3 * 12 * 2));
+    // Agent 0 of sample 0 walks on at 0.4 per step from x = 2.8.
+    assert!(
+        (reply.samples[0] - 3.2).abs() < 1e-5 && (reply.samples[22] - 7.6).abs() < 1e-4,
+        "{:?}",
+        &reply.samples[..24]
+    );
+
+    let nan = AgentHistory { xy: vec![0.0, f32::NAN, 1.0, 1.0] };
+    let ragged = AgentHistory { xy: vec![0.0, 0.0] };
+    let odd = AgentHistory { xy: vec![0.0, 0.0, 1.0] };
+    for (bad, needle) in [
+        (request(vec![], 20, 12), "at least one agent"),
+        (request(vec![walk(0.0, 0.0), ragged], 20, 12), "ragged"),
+        (request(vec![nan], 20, 12), "finite"),
+        (request(vec![odd], 20, 12), "odd number"),
+        (request(vec![walk(0.0, 0.0)], 0, 12), "num_samples"),
+        (request(vec![walk(0.0, 0.0)], 101, 12), "num_samples"),
+        (request(vec![walk(0.0, 0.0)], 20, 0), "horizon"),
+        (request((0..257).map(|i| walk(i as f32, 0.0)).collect(), 1, 1), "at most 256"),
+    ] {
+        let status = client.predict(bad).await.unwrap_err();
+        assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status}");
+        assert!(status.message().contains(needle), "{needle}: {}", status.message());
+    }
+    let mut unknown = request(vec![walk(0.0, 0.0)], 1, 1);
+    unknown.model = "oracle".into();
+    assert_eq!(client.predict(unknown).await.unwrap_err().code(), tonic::Code::NotFound);
+
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel.clone());
+    let serving = health
+        .check(tonic_health::pb::HealthCheckRequest { service: "relnav.v1.Predictor".into() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(serving.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+
+    use tonic_reflection::pb::v1::ServerReflectionRequest;
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+    let mut reflection = ServerReflectionClient::new(channel);
+    let ask = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut answers = reflection.server_reflection_info(futures::stream::iter([ask])).await.unwrap().into_inner();
+    let answer = answers.message().await.unwrap().unwrap();
+    let Some(MessageResponse::ListServicesResponse(list)) = answer.message_response else { panic!("{answer:?}") };
+    let names: Vec<String> = list.service.into_iter().map(|service| service.name).collect();
+    assert!(
+        names.contains(&"relnav.v1.Predictor".to_owned()) && names.contains(&"relnav.v1.Coordinator".to_owned()),
+        "{names:?}"
+    );
+
+    let input = dir.path().join("scene.json");
+    std::fs::write(
+        &input,
+        r#"{ "histories": [[[0, 0], [0.4, 0]], [[1, 1], [1, 1.4]]], "num_samples": 20, "horizon": 12 }"#,
+    )
+    .unwrap();
+    let output = dir.path().join("reply.json");
+    let out = relnav()
+        .args(["predict", "--server", &server.grpc, "--model", "constant-velocity", "--input"])
+        .arg(&input)
+        .arg("--output")
+        .arg(&output)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8(out.stdout).unwrap().starts_with("20 x 2 x 12 samples"));
+    let written: Value = serde_json::from_str(&std::fs::read_to_string(&output).unwrap()).unwrap();
+    assert_eq!(written["shape"], json!([20, 2, 12, 2]));
+    assert_eq!(written["samples"][0][1][0], json!([1.0, 1.8]));
+}

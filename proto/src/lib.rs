@@ -8,3 +8,6 @@
 pub mod v1 {
     tonic::include_proto!("relnav.v1");
 }
+
+/// The encoded file descriptor set of every relnav .proto, for server reflection.
+pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/relnav_descriptor.bin"));

@@ -58,6 +58,7 @@ async fn start(dir: &tempfile::TempDir) -> anyhow::Result<RunningCoordinator> {
         max_body_bytes: 4 << 20,
         max_grpc_message_bytes: 16 << 20,
         reap_interval: Duration::from_secs(1),
+        inference_threads: 2,
     })
     .await
 }
@@ -179,7 +180,11 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
             let response = http.get(&url).send().await?.error_for_status()?;
             let body = response.text().await?;
             latencies.push(start.elapsed().as_secs_f64() * 1e3);
-            anyhow::ensure!(body.contains("(n=4)"), "the table lacks its cells: {}", &body[..body.len().min(200)]);
+            let expected = match label {
+                "rows25" => "(n=400)",
+                _ => "(n=4)",
+            };
+            anyhow::ensure!(body.contains(expected), "the table lacks its cells: {}", &body[..body.len().min(200)]);
         }
         latencies.drain(..5);
         let (p50, p99) = percentiles(&mut latencies);

@@ -9,6 +9,7 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use relnav_proto::v1::coordinator_server::CoordinatorServer;
+use relnav_proto::v1::predictor_server::PredictorServer;
 use relnav_worker::job::Registry;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
@@ -20,6 +21,7 @@ use crate::auth::Auth;
 use crate::db::Db;
 use crate::grpc::{CoordinatorService, interceptor};
 use crate::http::{AppState, app};
+use crate::predictor::PredictorService;
 use crate::queue::{Queue, QueueSettings};
 
 /// Everything a coordinator needs to start.
@@ -42,6 +44,8 @@ pub struct CoordinatorConfig {
     pub max_grpc_message_bytes: usize,
     /// How often expired leases are reaped.
     pub reap_interval: Duration,
+    /// Predictions that may run at once (each on a blocking thread).
+    pub inference_threads: usize,
 }
 
 /// A coordinator that is serving.
@@ -120,6 +124,15 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
 
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CoordinatorServer<CoordinatorService>>().await;
+    health.set_serving::<PredictorServer<PredictorService>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(relnav_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .context("building gRPC reflection")?;
+    let predictor = PredictorServer::new(PredictorService::new(config.inference_threads))
+        .max_decoding_message_size(config.max_grpc_message_bytes)
+        .max_encoding_message_size(config.max_grpc_message_bytes);
     let coordinator = CoordinatorServer::new(CoordinatorService::new(queue.clone()))
         .max_decoding_message_size(config.max_grpc_message_bytes)
         .max_encoding_message_size(config.max_grpc_message_bytes);
@@ -128,6 +141,8 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
     tasks.spawn(async move {
         tonic::transport::Server::builder()
             .add_service(InterceptedService::new(coordinator, check.clone()))
+            .add_service(InterceptedService::new(predictor, check.clone()))
+            .add_service(InterceptedService::new(reflection, check.clone()))
             .add_service(InterceptedService::new(health_service, check))
             .serve_with_incoming_shutdown(TcpListenerStream::new(grpc), async move {
                 let _ = grpc_stop.wait_for(|&stop| stop).await;

@@ -20,6 +20,8 @@ pub mod db;
 pub mod grpc;
 /// The REST API.
 pub mod http;
+/// The prediction endpoint (gRPC `relnav.v1.Predictor`).
+pub mod predictor;
 /// The leased run queue.
 pub mod queue;
 /// The worker runtime: claims runs and executes them.

@@ -5,6 +5,7 @@
 
 mod bench;
 mod local;
+mod predict;
 mod quickstart;
 
 use std::net::SocketAddr;
@@ -43,6 +44,8 @@ enum Command {
     Table(TableArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
     Quickstart(quickstart::QuickstartArgs),
+    /// Calls the prediction endpoint with histories from a JSON file (the reference client).
+    Predict(predict::PredictArgs),
     /// Runs one job of a kind in this process, without a coordinator.
     Run(local::RunArgs),
     /// Draws one navigation episode: a PNG of the paths and an animated GIF.
@@ -92,6 +95,9 @@ struct ServerArgs {
     /// The largest gRPC message, in bytes.
     #[arg(long, default_value_t = 16 << 20)]
     max_grpc_message_bytes: usize,
+    /// Predictions the prediction endpoint runs at once.
+    #[arg(long, default_value_t = 2)]
+    inference_threads: usize,
     /// Accept the test-only job kinds (for relnav's own tests).
     #[arg(long, hide = true)]
     test_kinds: bool,
@@ -213,6 +219,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Status(args) => status(args).await,
         Command::Table(args) => table(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
+        Command::Predict(args) => predict::run(args).await,
         Command::Run(args) => tokio::task::spawn_blocking(move || local::run(args)).await?,
         Command::Render(args) => tokio::task::spawn_blocking(move || local::render(args)).await?,
         Command::Bench(args) => bench::run(args).await,
@@ -249,6 +256,7 @@ async fn server(args: ServerArgs) -> anyhow::Result<()> {
         max_body_bytes: args.max_body_bytes,
         max_grpc_message_bytes: args.max_grpc_message_bytes,
         reap_interval: Duration::from_millis(500),
+        inference_threads: args.inference_threads,
     };
     let running = coordinator::start(config).await?;
     // One machine-readable line, so scripts and tests can find ports bound as 0.

@@ -55,6 +55,7 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         max_body_bytes: 4 << 20,
         max_grpc_message_bytes: 16 << 20,
         reap_interval: Duration::from_millis(500),
+        inference_threads: 2,
     })
     .await?;
     eprintln!(

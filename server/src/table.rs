@@ -57,15 +57,31 @@ pub struct TableSpec {
     pub metrics: Vec<String>,
 }
 
-/// One run as the table sees it.
-#[derive(Debug, Clone)]
+/// One run as the table sees it: the labels and metric values it contributes.
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunRow {
-    /// The canonical config.
-    pub config: Value,
+    /// The JSON text at each row path, then at the column path (`None`: absent).
+    pub labels: Vec<Option<String>>,
     /// Its status.
     pub status: RunStatus,
-    /// The stored result, for succeeded runs.
-    pub result: Option<Value>,
+    /// Each metric's value, for succeeded runs that report it.
+    pub values: Vec<Option<f64>>,
+}
+
+impl RunRow {
+    /// Extracts what `spec` needs from a run's config and result.
+    pub fn extract(spec: &TableSpec, config: &Value, status: RunStatus, result: Option<&Value>) -> Self {
+        let labels = spec.label_paths().map(|path| get_path(config, path).map(|value| value.to_string())).collect();
+        let values = spec.metrics.iter().map(|metric| result.and_then(|result| metric_value(result, metric))).collect();
+        Self { labels, status, values }
+    }
+}
+
+impl TableSpec {
+    /// The row paths, then the column path.
+    pub fn label_paths(&self) -> impl Iterator<Item = &String> {
+        self.rows.iter().chain(&self.cols)
+    }
 }
 
 /// One cell: a metric's statistics for one row and column.
@@ -121,11 +137,11 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
     if spec.metrics.is_empty() {
         return Err(TableError { field: "metric", message: "name at least one metric".into() });
     }
-    for path in &spec.rows {
-        check_path("rows", path, runs)?;
-    }
-    if let Some(path) = &spec.cols {
-        check_path("cols", path, runs)?;
+    for (index, path) in spec.label_paths().enumerate() {
+        let field = if index < spec.rows.len() { "rows" } else { "cols" };
+        if !runs.is_empty() && runs.iter().all(|run| run.labels[index].is_none()) {
+            return Err(TableError { field, message: format!("`{path}` is not a config path of any run") });
+        }
     }
 
     let mut row_labels: Vec<Vec<String>> = Vec::new();
@@ -135,8 +151,8 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
     // (row, col) -> per-metric statistics, failed, pending
     let mut groups: HashMap<(usize, usize), (Vec<Welford>, u64, u64)> = HashMap::new();
     for run in runs {
-        let row: Vec<String> = spec.rows.iter().map(|path| label(get_path(&run.config, path))).collect();
-        let col = spec.cols.as_ref().map(|path| label(get_path(&run.config, path)));
+        let row: Vec<String> = run.labels[..spec.rows.len()].iter().map(|text| label(text.as_deref())).collect();
+        let col = spec.cols.as_ref().map(|_| label(run.labels[spec.rows.len()].as_deref()));
         let r = *row_index.entry(row.clone()).or_insert_with(|| {
             row_labels.push(row);
             row_labels.len() - 1
@@ -148,9 +164,9 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
         let group = groups.entry((r, c)).or_insert_with(|| (vec![Welford::default(); spec.metrics.len()], 0, 0));
         match run.status {
             RunStatus::Succeeded => {
-                for (stats, metric) in group.0.iter_mut().zip(&spec.metrics) {
-                    if let Some(value) = run.result.as_ref().and_then(|result| metric_value(result, metric)) {
-                        stats.push(value);
+                for (stats, value) in group.0.iter_mut().zip(&run.values) {
+                    if let Some(value) = value {
+                        stats.push(*value);
                     }
                 }
             }
@@ -187,22 +203,16 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
     })
 }
 
-fn check_path(field: &'static str, path: &str, runs: &[RunRow]) -> Result<(), TableError> {
-    match runs.is_empty() || runs.iter().any(|run| get_path(&run.config, path).is_some()) {
-        true => Ok(()),
-        false => Err(TableError { field, message: format!("`{path}` is not a config path of any run") }),
-    }
-}
-
 fn metric_value(result: &Value, metric: &str) -> Option<f64> {
     result.get("metrics").and_then(|metrics| metrics.get(metric)).or_else(|| get_path(result, metric))?.as_f64()
 }
 
-fn label(value: Option<&Value>) -> String {
-    match value {
-        None | Some(Value::Null) => "-".to_owned(),
-        Some(Value::String(text)) => text.clone(),
-        Some(other) => other.to_string(),
+/// A label from a value's JSON text: strings without their quotes, others as written.
+fn label(text: Option<&str>) -> String {
+    match text.map(serde_json::from_str::<Value>) {
+        None | Some(Ok(Value::Null)) => "-".to_owned(),
+        Some(Ok(Value::String(text))) => text,
+        Some(Ok(_)) | Some(Err(_)) => text.unwrap_or_default().to_owned(),
     }
 }
 
@@ -385,15 +395,18 @@ mod tests {
 
     use super::*;
 
-    fn run(policy: &str, episodes: u64, status: RunStatus, sr: Option<f64>) -> RunRow {
-        RunRow {
-            config: json!({ "policy": policy, "episodes": episodes }),
-            status,
-            result: sr.map(|sr| json!({ "metrics": { "sr": sr } })),
-        }
+    fn run(policy: &str, episodes: u64, status: RunStatus, sr: Option<f64>) -> (Value, RunStatus, Option<Value>) {
+        (json!({ "policy": policy, "episodes": episodes }), status, sr.map(|sr| json!({ "metrics": { "sr": sr } })))
     }
 
-    fn sample() -> Vec<RunRow> {
+    fn rows(spec: &TableSpec) -> Vec<RunRow> {
+        sample()
+            .iter()
+            .map(|(config, status, result)| RunRow::extract(spec, config, *status, result.as_ref()))
+            .collect()
+    }
+
+    fn sample() -> Vec<(Value, RunStatus, Option<Value>)> {
         vec![
             run("orca", 10, RunStatus::Succeeded, Some(0.8)),
             run("orca", 10, RunStatus::Succeeded, Some(0.9)),
@@ -428,7 +441,7 @@ mod tests {
 
     #[test]
     fn cells_average_over_seeds_and_count_failures() {
-        let table = compute(&spec(&["policy"], None, &["sr"]), &sample()).unwrap();
+        let table = compute(&spec(&["policy"], None, &["sr"]), &rows(&spec(&["policy"], None, &["sr"]))).unwrap();
         assert_eq!(table.row_labels, vec![vec!["orca".to_owned()], vec!["dsoa".to_owned()]]);
         let orca = &table.cells[0];
         assert!((orca.mean.unwrap() - 0.9).abs() < 1e-12);
@@ -440,7 +453,7 @@ mod tests {
 
     #[test]
     fn markdown_and_latex_and_csv_render_every_cell() {
-        let table = compute(&spec(&["policy"], None, &["sr"]), &sample()).unwrap();
+        let table = compute(&spec(&["policy"], None, &["sr"]), &rows(&spec(&["policy"], None, &["sr"]))).unwrap();
         let md = table.render(TableFormat::Md, 2);
         assert_eq!(
             md,
@@ -459,16 +472,20 @@ mod tests {
 
     #[test]
     fn columns_split_metrics() {
-        let table = compute(&spec(&["episodes"], Some("policy"), &["sr"]), &sample()).unwrap();
+        let table = compute(
+            &spec(&["episodes"], Some("policy"), &["sr"]),
+            &rows(&spec(&["episodes"], Some("policy"), &["sr"])),
+        )
+        .unwrap();
         let md = table.render(TableFormat::Md, 1);
         assert!(md.starts_with("| episodes | sr (policy=orca) | sr (policy=dsoa) |"), "{md}");
     }
 
     #[test]
     fn unknown_paths_and_no_metric_are_refused() {
-        let err = compute(&spec(&["polcy"], None, &["sr"]), &sample()).unwrap_err();
+        let err = compute(&spec(&["polcy"], None, &["sr"]), &rows(&spec(&["polcy"], None, &["sr"]))).unwrap_err();
         assert_eq!(err.field, "rows");
-        let err = compute(&spec(&["policy"], None, &[]), &sample()).unwrap_err();
+        let err = compute(&spec(&["policy"], None, &[]), &rows(&spec(&["policy"], None, &[]))).unwrap_err();
         assert_eq!(err.field, "metric");
     }
 }

@@ -102,7 +102,7 @@ pub async fn table(
     if 12 < digits {
         return Err(ApiError::BadRequest { message: "digits must be at most 12".into(), field: Some("digits".into()) });
     }
-    let runs = state.queue.table_rows(id).await?;
+    let runs = state.queue.table_rows(id, &spec).await?;
     let table = table::compute(&spec, &runs)?;
     let format = query.format.unwrap_or(TableFormat::Md);
     let content_type = match format {

@@ -11,7 +11,7 @@ use sqlx::sqlite::SqliteRow;
 use sqlx::{Executor, Row, Sqlite};
 
 use super::{Queue, QueueError, RunStatus};
-use crate::table::RunRow;
+use crate::table::{RunRow, TableSpec};
 
 type Result<T, E = QueueError> = std::result::Result<T, E>;
 
@@ -334,28 +334,53 @@ impl Queue {
             .ok_or_else(|| QueueError::NotFound(format!("artifact `{name}` of run {run_id}")))
     }
 
-    /// The runs of a sweep as the table needs them.
-    pub async fn table_rows(&self, sweep_id: i64) -> Result<Vec<RunRow>> {
+    /// The runs of a sweep as `spec` needs them: SQLite's JSON operators pull out
+    /// just the labels and metric values, so no config or result is parsed here.
+    pub async fn table_rows(&self, sweep_id: i64, spec: &TableSpec) -> Result<Vec<RunRow>> {
         if !sweep_exists(self.db.pool(), sweep_id).await? {
             return Err(QueueError::NotFound(format!("sweep {sweep_id}")));
         }
-        let rows = sqlx::query(
-            "SELECT r.config, r.status, res.result FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
-             LEFT JOIN results res ON res.run_id = r.id WHERE sr.sweep_id = ?1 ORDER BY r.id",
-        )
-        .bind(sweep_id)
-        .fetch_all(self.db.pool())
-        .await?;
+        let labels: Vec<String> = spec.label_paths().map(|path| json_path(path)).collect::<Result<_>>()?;
+        let metrics: Vec<(String, String)> = spec
+            .metrics
+            .iter()
+            .map(|metric| Ok((json_path(&format!("metrics.{metric}"))?, json_path(metric)?)))
+            .collect::<Result<_>>()?;
+        let mut sql = String::from("SELECT r.status");
+        for index in 0..labels.len() {
+            sql.push_str(&format!(", r.config -> ?{} AS l{index}", index + 2));
+        }
+        let first_metric = labels.len() + 2;
+        for index in 0..metrics.len() {
+            let (named, rooted) = (first_metric + 2 * index, first_metric + 2 * index + 1);
+            // Only numbers count; a string or object at the path is no value.
+            let value = format!("COALESCE(res.result ->> ?{named}, res.result ->> ?{rooted})");
+            sql.push_str(&format!(
+                ", CASE WHEN typeof({value}) IN ('integer', 'real') THEN CAST({value} AS REAL) END AS m{index}"
+            ));
+        }
+        sql.push_str(
+            " FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id LEFT JOIN results res ON res.run_id = r.id \
+             WHERE sr.sweep_id = ?1 ORDER BY r.id",
+        );
+        let mut query = sqlx::query(sqlx::AssertSqlSafe(sql)).bind(sweep_id);
+        for path in &labels {
+            query = query.bind(path.as_str());
+        }
+        for (named, rooted) in &metrics {
+            query = query.bind(named.as_str()).bind(rooted.as_str());
+        }
+        let rows = query.fetch_all(self.db.pool()).await?;
         Ok(rows
             .iter()
             .map(|row| {
-                let config: &str = row.get("config");
-                let status: &str = row.get("status");
-                let result: Option<&str> = row.get("result");
+                let status: &str = row.get(0);
                 RunRow {
-                    config: serde_json::from_str(config).unwrap_or(Value::Null),
+                    labels: (0..labels.len()).map(|index| row.get::<Option<String>, _>(1 + index)).collect(),
                     status: status.parse().expect("the schema allows only known statuses"),
-                    result: result.and_then(|text| serde_json::from_str(text).ok()),
+                    values: (0..metrics.len())
+                        .map(|index| row.get::<Option<f64>, _>(1 + labels.len() + index))
+                        .collect(),
                 }
             })
             .collect())
@@ -383,6 +408,23 @@ pub(super) async fn artifact<'e, E: Executor<'e, Database = Sqlite>>(
 ) -> Result<Option<ArtifactBytes>> {
     let row = sqlx::query(crate::db::queries::GET_ARTIFACT).bind(run_id).bind(name).fetch_optional(executor).await?;
     Ok(row.map(|row| ArtifactBytes { data: row.get("data"), sha256: row.get("sha256") }))
+}
+
+/// A dotted config path as an SQLite JSON path with every key quoted.
+fn json_path(path: &str) -> Result<String> {
+    if path.contains(['"', '\\']) || path.split('.').any(str::is_empty) {
+        return Err(QueueError::Invalid(crate::sweep::SpecError {
+            field: Some("path".into()),
+            message: format!("`{path}` is not a dotted path of plain keys"),
+            malformed: true,
+        }));
+    }
+    Ok(path.split('.').fold(String::from("$"), |mut out, key| {
+        out.push_str(".\"");
+        out.push_str(key);
+        out.push('"');
+        out
+    }))
 }
 
 fn sweep_view(row: &SqliteRow, counts: StatusCounts, spec: Option<Value>) -> SweepView {

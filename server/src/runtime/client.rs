@@ -18,6 +18,13 @@ use crate::auth::Auth;
 #[derive(Debug, Clone)]
 pub struct ClientAuth(Option<MetadataValue<Ascii>>);
 
+impl ClientAuth {
+    /// Sends `header` (`Bearer TOKEN`) with every call, or nothing for `None`.
+    pub fn new(header: Option<MetadataValue<Ascii>>) -> Self {
+        Self(header)
+    }
+}
+
 impl Interceptor for ClientAuth {
     fn call(&mut self, mut request: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
         if let Some(value) = &self.0 {

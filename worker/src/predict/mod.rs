@@ -7,5 +7,7 @@
 
 /// Dataset loaders, the window store and the batcher.
 pub mod data;
+/// Prediction requests and the models the prediction endpoint serves.
+pub mod inference;
 /// minADE_K / minFDE_K (per agent and Social-GAN joint) and error vs horizon.
 pub mod metrics;

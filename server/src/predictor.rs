@@ -1,0 +1,125 @@
+//! The `relnav.v1.Predictor` gRPC service (issue 4, point 7): lists the servable
+//! models and samples futures for a scene on a bounded blocking pool.
+//!
+//! Bad requests (empty, ragged, non-finite, too many agents, K or horizon out of
+//! range) are INVALID_ARGUMENT; unknown models are NOT_FOUND.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use relnav_proto::v1::predictor_server::Predictor;
+use relnav_proto::v1::{
+    GetModelRequest, ListModelsReply, ListModelsRequest, ModelInfo, PredictReply, PredictRequest, RelationalStep,
+};
+use relnav_worker::predict::inference::{ConstantVelocityModel, PredictionRequest, TrajectoryModel};
+use tokio::sync::Semaphore;
+use tonic::{Request, Response, Status};
+
+/// A model with its listing.
+#[derive(Clone)]
+struct Served {
+    info: ModelInfo,
+    model: Arc<dyn TrajectoryModel>,
+}
+
+/// The service: the servable models and a bound on concurrent inference.
+pub struct PredictorService {
+    models: BTreeMap<String, Served>,
+    permits: Arc<Semaphore>,
+}
+
+impl PredictorService {
+    /// A service with the built-in models, running at most `concurrency`
+    /// predictions at once on tokio's blocking pool.
+    pub fn new(concurrency: usize) -> Self {
+        let mut models = BTreeMap::new();
+        let constant_velocity = ConstantVelocityModel::default();
+        let limits = constant_velocity.limits();
+        models.insert(
+            "constant-velocity".to_owned(),
+            Served {
+                info: ModelInfo {
+                    name: "constant-velocity".into(),
+                    run_id: 0,
+                    description: "constant velocity: extends each agent's last displacement (built in)".into(),
+                    history_len: limits.history_len as u32,
+                    max_agents: limits.max_agents as u32,
+                    max_horizon: limits.max_horizon as u32,
+                    config_json: String::new(),
+                    metrics: Default::default(),
+                },
+                model: Arc::new(constant_velocity),
+            },
+        );
+        Self { models, permits: Arc::new(Semaphore::new(concurrency.max(1))) }
+    }
+
+    fn find(&self, name: &str) -> Result<&Served, Status> {
+        self.models.get(name).ok_or_else(|| {
+            let known: Vec<&str> = self.models.keys().map(String::as_str).collect();
+            Status::not_found(format!("model `{name}` not found; known: {}", known.join(", ")))
+        })
+    }
+}
+
+#[tonic::async_trait]
+impl Predictor for PredictorService {
+    async fn list_models(&self, _: Request<ListModelsRequest>) -> Result<Response<ListModelsReply>, Status> {
+        Ok(Response::new(ListModelsReply { models: self.models.values().map(|served| served.info.clone()).collect() }))
+    }
+
+    async fn get_model(&self, request: Request<GetModelRequest>) -> Result<Response<ModelInfo>, Status> {
+        Ok(Response::new(self.find(&request.into_inner().model)?.info.clone()))
+    }
+
+    async fn predict(&self, request: Request<PredictRequest>) -> Result<Response<PredictReply>, Status> {
+        let request = request.into_inner();
+        let served = self.find(&request.model)?.clone();
+        let mut histories = Vec::with_capacity(request.agents.len());
+        for (agent, history) in request.agents.iter().enumerate() {
+            if history.xy.len() % 2 == 1 {
+                return Err(Status::invalid_argument(format!("histories[{agent}]: an odd number of coordinates")));
+            }
+            histories.push(history.xy.chunks_exact(2).map(|xy| [xy[0], xy[1]]).collect::<Vec<_>>());
+        }
+        let agent_types = (!request.agent_types.is_empty()).then_some(request.agent_types);
+        let checked = PredictionRequest::new(
+            &histories,
+            agent_types,
+            request.num_samples,
+            request.horizon,
+            request.seed,
+            &served.model.limits(),
+        )
+        .map_err(|err| Status::invalid_argument(err.to_string()))?;
+        let permit = self.permits.clone().acquire_owned().await.map_err(|_| Status::unavailable("shutting down"))?;
+        let model = served.model.clone();
+        let prediction = tokio::task::spawn_blocking(move || {
+            let _permit = permit;
+            model.predict(&checked)
+        })
+        .await
+        .map_err(|err| Status::internal(format!("prediction panicked: {err}")))?
+        .map_err(|err| Status::internal(err.to_string()))?;
+        Ok(Response::new(PredictReply {
+            model: request.model,
+            num_samples: request.num_samples,
+            num_agents: histories.len() as u32,
+            horizon: request.horizon,
+            samples: prediction.samples,
+            relations: prediction
+                .relations
+                .into_iter()
+                .map(|step| RelationalStep {
+                    step: step.step as u32,
+                    num_edge_types: step.n_edge_types as u32,
+                    edge_type_probs: step.edge_type_probs,
+                    num_hyperedges: step.n_hyperedges as u32,
+                    incidence: step.incidence,
+                    num_hyperedge_types: step.n_hyperedge_types as u32,
+                    hyperedge_type_probs: step.hyperedge_type_probs,
+                })
+                .collect(),
+        }))
+    }
+}
