@@ -188,6 +188,27 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
         }
         latencies.drain(..5);
         let (p50, p99) = percentiles(&mut latencies);
+        // Where the time goes: the database read, then grouping and rendering.
+        let spec = relnav_server::table::TableSpec {
+            rows: rows.split(',').map(str::to_owned).collect(),
+            cols: None,
+            metrics: vec!["value".into(), "steps".into()],
+        };
+        let (mut read_ms, mut render_ms) = (Vec::new(), Vec::new());
+        for _ in 0..20 {
+            let start = Instant::now();
+            let runs = coordinator.queue().table_rows(submitted.sweep_id, &spec).await?;
+            read_ms.push(start.elapsed().as_secs_f64() * 1e3);
+            let start = Instant::now();
+            let table = relnav_server::table::compute(&spec, &runs)?;
+            std::hint::black_box(table.render(relnav_server::table::TableFormat::Md, 3));
+            render_ms.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+        let (read_p50, _) = percentiles(&mut read_ms);
+        let (render_p50, _) = percentiles(&mut render_ms);
+        println!(
+            "table: ({label}) of which reading the runs p50 {read_p50:.2} ms, grouping and rendering p50 {render_p50:.2} ms"
+        );
         println!(
             "table: GET table with rows={rows} ({label}): p50 {p50:.2} ms, p99 {p99:.2} ms over {} requests",
             args.requests

@@ -346,41 +346,49 @@ impl Queue {
             .iter()
             .map(|metric| Ok((json_path(&format!("metrics.{metric}"))?, json_path(metric)?)))
             .collect::<Result<_>>()?;
-        let mut sql = String::from("SELECT r.status");
-        for index in 0..labels.len() {
-            sql.push_str(&format!(", r.config -> ?{} AS l{index}", index + 2));
-        }
+        // One row comes back, holding every run as a JSON array
+        // [status, labels..., metric values...]: crossing the driver once per run
+        // costs more than SQLite's JSON work.
+        let mut columns = vec!["r.status AS c0".to_owned()];
+        columns.extend((0..labels.len()).map(|index| format!("r.config -> ?{} AS c{}", index + 2, index + 1)));
         let first_metric = labels.len() + 2;
-        for index in 0..metrics.len() {
+        columns.extend((0..metrics.len()).map(|index| {
             let (named, rooted) = (first_metric + 2 * index, first_metric + 2 * index + 1);
-            // Only numbers count; a string or object at the path is no value.
-            let value = format!("COALESCE(res.result ->> ?{named}, res.result ->> ?{rooted})");
-            sql.push_str(&format!(
-                ", CASE WHEN typeof({value}) IN ('integer', 'real') THEN CAST({value} AS REAL) END AS m{index}"
-            ));
-        }
-        sql.push_str(
-            " FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id LEFT JOIN results res ON res.run_id = r.id \
-             WHERE sr.sweep_id = ?1 ORDER BY r.id",
+            format!("COALESCE(res.result -> ?{named}, res.result -> ?{rooted}) AS c{}", labels.len() + 1 + index)
+        }));
+        // json() restores the JSON subtype, which a subquery column may lose.
+        let packed: Vec<String> = (0..columns.len())
+            .map(|index| if index == 0 { "c0".to_owned() } else { format!("json(c{index})") })
+            .collect();
+        let sql = format!(
+            "SELECT json_group_array(json_array({})) FROM (SELECT {} FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
+             LEFT JOIN results res ON res.run_id = r.id WHERE sr.sweep_id = ?1 ORDER BY r.id)",
+            packed.join(", "),
+            columns.join(", ")
         );
-        let mut query = sqlx::query(sqlx::AssertSqlSafe(sql)).bind(sweep_id);
+        let mut query = sqlx::query_scalar(sqlx::AssertSqlSafe(sql)).bind(sweep_id);
         for path in &labels {
             query = query.bind(path.as_str());
         }
         for (named, rooted) in &metrics {
             query = query.bind(named.as_str()).bind(rooted.as_str());
         }
-        let rows = query.fetch_all(self.db.pool()).await?;
-        Ok(rows
-            .iter()
-            .map(|row| {
-                let status: &str = row.get(0);
+        let packed: String = query.fetch_one(self.db.pool()).await?;
+        let runs: Vec<Vec<Value>> = serde_json::from_str(&packed).map_err(|err| {
+            QueueError::Db(sqlx::Error::Decode(format!("table rows are not JSON arrays: {err}").into()))
+        })?;
+        Ok(runs
+            .into_iter()
+            .map(|run| {
+                let status = run[0].as_str().and_then(|status| status.parse().ok());
                 RunRow {
-                    labels: (0..labels.len()).map(|index| row.get::<Option<String>, _>(1 + index)).collect(),
-                    status: status.parse().expect("the schema allows only known statuses"),
-                    values: (0..metrics.len())
-                        .map(|index| row.get::<Option<f64>, _>(1 + labels.len() + index))
+                    labels: run[1..=labels.len()]
+                        .iter()
+                        .map(|value| (!value.is_null()).then(|| value.to_string()))
                         .collect(),
+                    status: status.expect("the schema allows only known statuses"),
+                    // Only numbers count as values.
+                    values: run[1 + labels.len()..].iter().map(Value::as_f64).collect(),
                 }
             })
             .collect())
