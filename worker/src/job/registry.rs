@@ -108,7 +108,10 @@ pub struct Registry {
 impl Registry {
     /// The kinds offered to users.
     pub fn standard() -> Self {
-        Self::default()
+        let mut registry = Self::default();
+        registry.register::<crate::predict::kinds::TrainKind>();
+        registry.register::<crate::predict::kinds::EvalKind>();
+        registry
     }
 
     /// The standard kinds plus the test-only ones of [`testing`].

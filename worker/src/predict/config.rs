@@ -1,0 +1,538 @@
+//! The predictor's config sections: `model` (a paper preset plus overrides), `train` and `eval`.
+//! It names the variants of the paper's Section IV and the ablations of Section VI-B (Tables I-V).
+//!
+//! A [`ModelSection`] is what a job config holds: a [`Preset`] named as in the
+//! paper and any field left `None` to take the preset's or the dataset's value.
+//! [`ModelSection::resolve`] turns it into a [`ModelConfig`], which has every
+//! value set and is what the model, the checkpoint and the loss read. Dataset
+//! defaults follow NOTES.md section 1 (types, M, prediction period, encoding
+//! horizon per dataset).
+
+use serde::{Deserialize, Serialize};
+
+use crate::job::ConfigError;
+use crate::predict::data::DatasetName;
+
+/// How a relation branch (pairwise graph or hypergraph) is inferred.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Inference {
+    /// The branch is absent: its relations send no messages in the decoder.
+    None,
+    /// Inferred once from the observed window (S in the paper's tables).
+    Static,
+    /// Re-inferred every prediction period over the sliding window and evolved by a
+    /// GRU over the relation distributions (D in the paper's tables).
+    Dynamic,
+}
+
+impl Inference {
+    /// Whether the branch exists.
+    pub fn is_on(self) -> bool {
+        !matches!(self, Self::None)
+    }
+}
+
+/// The attention weights of eq. graph_attention and eq. hypergraph_attention.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Attention {
+    /// GAT-style learned weights (the full model).
+    Learned,
+    /// Every neighbour (member) weighs the same (the "equal attention" ablation).
+    Equal,
+}
+
+/// How node-to-hyperedge membership is sampled from the MLP's logits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Membership {
+    /// Each entry I_im is its own two-class Gumbel-softmax (in / out), so a node may
+    /// join several hyperedges or none: the paper's "sampling I_HG,im (1 or 0)".
+    Independent,
+    /// Each node's row is one Gumbel-softmax over the M hyperedges (one group per node).
+    OneOf,
+}
+
+/// The paper's variants (Tables I and II), each a setting of the model fields.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// Static conventional graph only.
+    Scg,
+    /// Static hypergraph only.
+    Shg,
+    /// Static graph and hypergraph.
+    ScgShg,
+    /// Dynamic graph and hypergraph, no regularizer.
+    DcgDhg,
+    /// Dynamic, with the smoothness loss.
+    DcgDhgSm,
+    /// Dynamic, with smoothness and sharpness.
+    DcgDhgSmSh,
+    /// The full model with equal attention weights.
+    EqualAttention,
+    /// DCG + DHG + SM + SH + SP with learned attention (the paper's model).
+    #[default]
+    Full,
+}
+
+/// The `model` section: a preset plus optional overrides of any field of [`ModelConfig`].
+/// A field left out takes the preset's value, or the dataset's where the paper
+/// sets one per dataset (types, M, period, horizon).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSection {
+    /// The variant: `scg`, `shg`, `scg_shg`, `dcg_dhg`, `dcg_dhg_sm`,
+    /// `dcg_dhg_sm_sh`, `equal_attention` or `full` (default).
+    #[serde(default)]
+    pub preset: Preset,
+    /// Pairwise branch: `none`, `static` or `dynamic`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pairwise: Option<Inference>,
+    /// Group (hypergraph) branch: `none`, `static` or `dynamic`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<Inference>,
+    /// `learned` or `equal` attention weights.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attention: Option<Attention>,
+    /// Membership sampling: `independent` (default) or `one_of`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub membership: Option<Membership>,
+    /// Edge types L_CG, "no edge" included (synthetic, eth_ucy, nba: 3; sdd: 5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_types: Option<usize>,
+    /// Hyperedge types L_HG, "no hyperedge" included (as `edge_types`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hyperedge_types: Option<usize>,
+    /// Maximum hyperedges M (synthetic, eth_ucy, nba: 5; sdd: 8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_hyperedges: Option<usize>,
+    /// Prediction period T_p in frames between re-inferences (synthetic: 1;
+    /// eth_ucy, sdd: 4; nba: 5). Static variants decode the whole future at once.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prediction_period: Option<usize>,
+    /// Encoding horizon T_h: frames in the sliding window the encoder reads
+    /// (synthetic: 4; eth_ucy, sdd: 8; nba: 5); at most the observed length.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoding_horizon: Option<usize>,
+    /// Width of every MLP layer (128).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hidden: Option<usize>,
+    /// Width of the 2-layer relation-evolution GRUs (128).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gru_hidden: Option<usize>,
+    /// Gumbel-softmax temperature tau (0.5, NRI / EvolveGraph lineage).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau: Option<f64>,
+    /// Constant variance sigma^2 of the Gaussian displacement output (5e-5, NRI lineage).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_variance: Option<f64>,
+    /// Weight of the KL to the uniform prior, alpha_KL for both branches (1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kl_weight: Option<f64>,
+    /// Weight of the smoothness loss L_SM (0.001 where the preset has SM, else 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothness_weight: Option<f64>,
+    /// Weight of the sharpness loss L_SH (0.001 where the preset has SH, else 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sharpness_weight: Option<f64>,
+    /// Weight of the sparsity loss L_SP (0.001 where the preset has SP, else 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sparsity_weight: Option<f64>,
+}
+
+/// Every setting of the model, resolved. Stored in checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// The preset this was resolved from (for reports only).
+    pub preset: Preset,
+    /// Pairwise branch.
+    pub pairwise: Inference,
+    /// Group branch.
+    pub group: Inference,
+    /// Attention weights.
+    pub attention: Attention,
+    /// Membership sampling.
+    pub membership: Membership,
+    /// L_CG, "no edge" included.
+    pub edge_types: usize,
+    /// L_HG, "no hyperedge" included.
+    pub hyperedge_types: usize,
+    /// M.
+    pub max_hyperedges: usize,
+    /// T_p.
+    pub prediction_period: usize,
+    /// T_h.
+    pub encoding_horizon: usize,
+    /// MLP width.
+    pub hidden: usize,
+    /// GRU width.
+    pub gru_hidden: usize,
+    /// tau.
+    pub tau: f64,
+    /// sigma^2.
+    pub output_variance: f64,
+    /// alpha_KL.
+    pub kl_weight: f64,
+    /// alpha_SM.
+    pub smoothness_weight: f64,
+    /// alpha_SH.
+    pub sharpness_weight: f64,
+    /// alpha_SP.
+    pub sparsity_weight: f64,
+    /// Observed frames of the data the model was built for.
+    pub obs_len: usize,
+    /// Predicted frames of the data the model was built for.
+    pub pred_len: usize,
+}
+
+impl ModelConfig {
+    /// Whether relations are re-inferred every period (either branch dynamic).
+    pub fn is_dynamic(&self) -> bool {
+        matches!(self.pairwise, Inference::Dynamic) || matches!(self.group, Inference::Dynamic)
+    }
+
+    /// Frames decoded per relational step: T_p when dynamic, the whole future otherwise.
+    pub fn period(&self) -> usize {
+        match self.is_dynamic() {
+            true => self.prediction_period.min(self.pred_len),
+            false => self.pred_len,
+        }
+    }
+
+    /// Relational steps needed to cover the future.
+    pub fn n_periods(&self) -> usize {
+        self.pred_len.div_ceil(self.period())
+    }
+
+    /// The same model with the group branch off and the pairwise branch static:
+    /// what the warm-up stage trains (Section IV "Training Strategy").
+    #[must_use]
+    pub fn warm_up(&self) -> Self {
+        Self {
+            pairwise: Inference::Static,
+            group: Inference::None,
+            smoothness_weight: 0.0,
+            sharpness_weight: 0.0,
+            sparsity_weight: 0.0,
+            ..self.clone()
+        }
+    }
+
+    /// Whether this variant has a warm-up stage: anything beyond a static pairwise graph.
+    pub fn has_warm_up(&self) -> bool {
+        self.group.is_on() || self.is_dynamic() || !self.pairwise.is_on()
+    }
+
+    /// Checks the invariants the model relies on.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let field = |name: &str, message: &str| Err(ConfigError::field(name, message));
+        if !self.pairwise.is_on() && !self.group.is_on() {
+            return field("group", "at least one of pairwise and group must be on");
+        }
+        if self.edge_types < 2 {
+            return field("edge_types", "must be at least 2 (\"no edge\" and one relation)");
+        }
+        if self.hyperedge_types < 2 {
+            return field("hyperedge_types", "must be at least 2 (\"no hyperedge\" and one relation)");
+        }
+        if self.max_hyperedges < 1 {
+            return field("max_hyperedges", "must be at least 1");
+        }
+        if self.prediction_period < 1 {
+            return field("prediction_period", "must be at least 1");
+        }
+        if self.encoding_horizon < 2 || self.obs_len < self.encoding_horizon {
+            return Err(ConfigError::field(
+                "encoding_horizon",
+                format!("must be at least 2 and at most the observed length {}", self.obs_len),
+            ));
+        }
+        if self.hidden < 1 || self.gru_hidden < 1 {
+            return field("hidden", "widths must be positive");
+        }
+        if !(self.tau.is_finite() && 0.0 < self.tau) {
+            return field("tau", "must be positive and finite");
+        }
+        if !(self.output_variance.is_finite() && 0.0 < self.output_variance) {
+            return field("output_variance", "must be positive and finite");
+        }
+        for (name, weight) in [
+            ("kl_weight", self.kl_weight),
+            ("smoothness_weight", self.smoothness_weight),
+            ("sharpness_weight", self.sharpness_weight),
+            ("sparsity_weight", self.sparsity_weight),
+        ] {
+            if !(weight.is_finite() && 0.0 <= weight) {
+                return field(name, "must be finite and not negative");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The paper's regularizer weight (NOTES.md section 1).
+const REGULARIZER_WEIGHT: f64 = 0.001;
+
+impl ModelSection {
+    /// A section with only the preset set.
+    pub fn preset(preset: Preset) -> Self {
+        Self { preset, ..Self::default() }
+    }
+
+    /// Every field resolved for data of `dataset` with `obs_len` / `pred_len` frames.
+    pub fn resolve(&self, dataset: DatasetName, obs_len: usize, pred_len: usize) -> ModelConfig {
+        use Inference::{Dynamic, None as Off, Static};
+        let (pairwise, group, sm, sh, sp, attention) = match self.preset {
+            Preset::Scg => (Static, Off, false, false, false, Attention::Learned),
+            Preset::Shg => (Off, Static, false, false, false, Attention::Learned),
+            Preset::ScgShg => (Static, Static, false, false, false, Attention::Learned),
+            Preset::DcgDhg => (Dynamic, Dynamic, false, false, false, Attention::Learned),
+            Preset::DcgDhgSm => (Dynamic, Dynamic, true, false, false, Attention::Learned),
+            Preset::DcgDhgSmSh => (Dynamic, Dynamic, true, true, false, Attention::Learned),
+            Preset::EqualAttention => (Dynamic, Dynamic, true, true, true, Attention::Equal),
+            Preset::Full => (Dynamic, Dynamic, true, true, true, Attention::Learned),
+        };
+        // NOTES.md section 1: per-dataset types, M, prediction period and encoding horizon.
+        let (types, m, period, horizon) = match dataset {
+            DatasetName::Synthetic => (3, 5, 1, 4),
+            DatasetName::EthUcy => (3, 5, 4, 8),
+            DatasetName::Sdd => (5, 8, 4, 8),
+            DatasetName::Nba => (3, 5, 5, 5),
+        };
+        let weight = |on: bool| if on { REGULARIZER_WEIGHT } else { 0.0 };
+        ModelConfig {
+            preset: self.preset,
+            pairwise: self.pairwise.unwrap_or(pairwise),
+            group: self.group.unwrap_or(group),
+            attention: self.attention.unwrap_or(attention),
+            membership: self.membership.unwrap_or(Membership::Independent),
+            edge_types: self.edge_types.unwrap_or(types),
+            hyperedge_types: self.hyperedge_types.unwrap_or(types),
+            max_hyperedges: self.max_hyperedges.unwrap_or(m),
+            prediction_period: self.prediction_period.unwrap_or(period),
+            encoding_horizon: self.encoding_horizon.unwrap_or(horizon.min(obs_len)),
+            hidden: self.hidden.unwrap_or(128),
+            gru_hidden: self.gru_hidden.unwrap_or(128),
+            tau: self.tau.unwrap_or(0.5),
+            output_variance: self.output_variance.unwrap_or(5e-5),
+            kl_weight: self.kl_weight.unwrap_or(1.0),
+            smoothness_weight: self.smoothness_weight.unwrap_or(weight(sm)),
+            sharpness_weight: self.sharpness_weight.unwrap_or(weight(sh)),
+            sparsity_weight: self.sparsity_weight.unwrap_or(weight(sp)),
+            obs_len,
+            pred_len,
+        }
+    }
+}
+
+/// The `train` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Epochs, warm-up included (default 50).
+    #[serde(default = "TrainConfig::default_epochs")]
+    pub epochs: usize,
+    /// Windows per batch (32).
+    #[serde(default = "TrainConfig::default_batch_size")]
+    pub batch_size: usize,
+    /// Adam's initial learning rate (1e-3).
+    #[serde(default = "TrainConfig::default_lr")]
+    pub lr: f64,
+    /// The learning rate is multiplied by this after every epoch (0.85).
+    #[serde(default = "TrainConfig::default_lr_decay")]
+    pub lr_decay: f64,
+    /// Epochs of the warm-up stage, which trains the static pairwise parts only.
+    /// Left out: min(20, epochs / 4) (NOTES.md: about 20 epochs); 0 disables it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warmup_epochs: Option<usize>,
+    /// Per-parameter gradient norm clip, burn's `GradientClippingConfig::Norm` (1.0; 0 disables).
+    #[serde(default = "TrainConfig::default_grad_clip")]
+    pub grad_clip: f64,
+    /// Random rotation augmentation of training windows (true).
+    #[serde(default = "TrainConfig::default_rotate")]
+    pub rotate: bool,
+    /// At most this many batches per epoch, for quick runs (0: all).
+    #[serde(default)]
+    pub max_batches_per_epoch: usize,
+    /// At most this many validation batches per epoch (0: all).
+    #[serde(default)]
+    pub max_val_batches: usize,
+}
+
+impl TrainConfig {
+    fn default_epochs() -> usize {
+        50
+    }
+
+    fn default_batch_size() -> usize {
+        32
+    }
+
+    fn default_lr() -> f64 {
+        1e-3
+    }
+
+    fn default_lr_decay() -> f64 {
+        0.85
+    }
+
+    fn default_grad_clip() -> f64 {
+        1.0
+    }
+
+    fn default_rotate() -> bool {
+        true
+    }
+
+    /// The warm-up epochs in effect.
+    pub fn warmup(&self) -> usize {
+        self.warmup_epochs.unwrap_or((self.epochs / 4).min(20))
+    }
+
+    /// Checks ranges; field paths are relative to the section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.epochs < 1 {
+            return Err(ConfigError::field("epochs", "must be at least 1"));
+        }
+        if self.batch_size < 1 {
+            return Err(ConfigError::field("batch_size", "must be at least 1"));
+        }
+        if !(self.lr.is_finite() && 0.0 < self.lr) {
+            return Err(ConfigError::field("lr", "must be positive and finite"));
+        }
+        if !(self.lr_decay.is_finite() && 0.0 < self.lr_decay && self.lr_decay <= 1.0) {
+            return Err(ConfigError::field("lr_decay", "must be in (0, 1]"));
+        }
+        if !(self.grad_clip.is_finite() && 0.0 <= self.grad_clip) {
+            return Err(ConfigError::field("grad_clip", "must be finite and not negative"));
+        }
+        if self.epochs < self.warmup() {
+            return Err(ConfigError::field("warmup_epochs", "must not exceed epochs"));
+        }
+        Ok(())
+    }
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            epochs: Self::default_epochs(),
+            batch_size: Self::default_batch_size(),
+            lr: Self::default_lr(),
+            lr_decay: Self::default_lr_decay(),
+            warmup_epochs: None,
+            grad_clip: Self::default_grad_clip(),
+            rotate: Self::default_rotate(),
+            max_batches_per_epoch: 0,
+            max_val_batches: 0,
+        }
+    }
+}
+
+/// The `eval` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Samples K per agent for minADE_K / minFDE_K (20).
+    #[serde(default = "EvalConfig::default_samples")]
+    pub samples: usize,
+    /// Windows per evaluation batch (16; K samples multiply its memory).
+    #[serde(default = "EvalConfig::default_batch_size")]
+    pub batch_size: usize,
+    /// At most this many test batches (0: all), for quick runs.
+    #[serde(default)]
+    pub max_batches: usize,
+}
+
+impl EvalConfig {
+    fn default_samples() -> usize {
+        20
+    }
+
+    fn default_batch_size() -> usize {
+        16
+    }
+
+    /// Checks ranges; field paths are relative to the section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(1..=100).contains(&self.samples) {
+            return Err(ConfigError::field("samples", "must be in 1..=100"));
+        }
+        if self.batch_size < 1 {
+            return Err(ConfigError::field("batch_size", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self { samples: Self::default_samples(), batch_size: Self::default_batch_size(), max_batches: 0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(preset: Preset, expect: (Inference, Inference, Attention, [f64; 3])) {
+        let config = ModelSection::preset(preset).resolve(DatasetName::EthUcy, 8, 12);
+        let got = (
+            config.pairwise,
+            config.group,
+            config.attention,
+            [config.smoothness_weight, config.sharpness_weight, config.sparsity_weight],
+        );
+        assert_eq!(got, expect, "{preset:?}");
+        config.validate().expect("presets are valid");
+    }
+
+    #[test]
+    fn presets_set_the_paper_variants() {
+        use Inference::{Dynamic as D, None as N, Static as S};
+        let (l, e, w) = (Attention::Learned, Attention::Equal, REGULARIZER_WEIGHT);
+        check(Preset::Scg, (S, N, l, [0.0; 3]));
+        check(Preset::Shg, (N, S, l, [0.0; 3]));
+        check(Preset::ScgShg, (S, S, l, [0.0; 3]));
+        check(Preset::DcgDhg, (D, D, l, [0.0; 3]));
+        check(Preset::DcgDhgSm, (D, D, l, [w, 0.0, 0.0]));
+        check(Preset::DcgDhgSmSh, (D, D, l, [w, w, 0.0]));
+        check(Preset::EqualAttention, (D, D, e, [w, w, w]));
+        check(Preset::Full, (D, D, l, [w, w, w]));
+    }
+
+    #[test]
+    fn overrides_win_over_presets_and_dataset_defaults() {
+        let section: ModelSection =
+            serde_json::from_value(serde_json::json!({ "preset": "scg", "group": "dynamic", "max_hyperedges": 11 }))
+                .expect("valid section");
+        let config = section.resolve(DatasetName::Sdd, 8, 12);
+        assert_eq!((config.pairwise, config.group), (Inference::Static, Inference::Dynamic));
+        assert_eq!((config.max_hyperedges, config.edge_types, config.prediction_period), (11, 5, 4));
+        assert_eq!((config.period(), config.n_periods()), (4, 3));
+        let synthetic = ModelSection::default().resolve(DatasetName::Synthetic, 8, 12);
+        assert_eq!((synthetic.encoding_horizon, synthetic.period(), synthetic.n_periods()), (4, 1, 12));
+        let static_only = ModelSection::preset(Preset::Scg).resolve(DatasetName::Synthetic, 8, 12);
+        assert_eq!((static_only.period(), static_only.n_periods()), (12, 1));
+    }
+
+    #[test]
+    fn it_refuses_unknown_fields_and_bad_values() {
+        let err = serde_json::from_value::<ModelSection>(serde_json::json!({ "hiden": 3 })).expect_err("typo");
+        assert!(err.to_string().contains("unknown field `hiden`"), "{err}");
+        let mut config = ModelSection::default().resolve(DatasetName::EthUcy, 8, 12);
+        config.encoding_horizon = 9;
+        assert_eq!(config.validate().expect_err("too long").field.as_deref(), Some("encoding_horizon"));
+        config.encoding_horizon = 8;
+        config.pairwise = Inference::None;
+        config.group = Inference::None;
+        assert_eq!(config.validate().expect_err("nothing on").field.as_deref(), Some("group"));
+        let train = TrainConfig { epochs: 2, warmup_epochs: Some(3), ..TrainConfig::default() };
+        assert_eq!(train.validate().expect_err("warm-up too long").field.as_deref(), Some("warmup_epochs"));
+        assert_eq!(TrainConfig { epochs: 1, ..TrainConfig::default() }.warmup(), 0);
+        assert_eq!(TrainConfig::default().warmup(), 12);
+    }
+}

@@ -1,0 +1,44 @@
+//! The predictor's error type: data, checkpoint and model-record failures.
+//! Used by the training, evaluation and benchmark entry points of Section IV / VI-B.
+//!
+//! [`PredictError`] converts into the job layer's [`JobError`], keeping the
+//! distinction between bad input (not retryable) and failures a retry may fix.
+
+use crate::job::JobError;
+use crate::predict::data::DataError;
+
+/// Why training, evaluation or a benchmark could not proceed.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictError {
+    /// The dataset could not be loaded.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// A checkpoint's bytes do not form a checkpoint of this format.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// burn could not write or apply a module or optimizer record.
+    #[error("model record: {0}")]
+    Record(String),
+    /// A split has no windows where some are needed.
+    #[error("{0}")]
+    Empty(String),
+    /// The loss became NaN or infinite.
+    #[error("training diverged: {0}")]
+    Diverged(String),
+    /// The job layer refused (cancellation, artifact storage).
+    #[error(transparent)]
+    Job(#[from] JobError),
+}
+
+impl From<PredictError> for JobError {
+    fn from(err: PredictError) -> Self {
+        match err {
+            PredictError::Job(inner) => inner,
+            PredictError::Data(DataError::Io { .. }) => JobError::Failed(err.to_string()),
+            PredictError::Data(_) | PredictError::Checkpoint(_) | PredictError::Empty(_) => {
+                JobError::Input(err.to_string())
+            }
+            PredictError::Record(_) | PredictError::Diverged(_) => JobError::Failed(err.to_string()),
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! Evaluation of a trained predictor: minADE_K / minFDE_K overall and on the difficult subset, error vs horizon, ARI.
+//! Implements the protocol of the paper's Section VI-B (Tables I-III) plus the hyperedge-vs-group score of issue 4.
+//!
+//! Every window is predicted K times with hard (straight-through one-hot)
+//! relation samples; the K samples differ through the sampled relations. The
+//! per-agent minimum over samples is taken by [`MetricAccumulator`]. On data
+//! with ground-truth groups, each window's argmax hyperedge membership of the
+//! first relational step is scored against the groups at the last observed frame
+//! with the adjusted Rand index, averaged over windows.
+
+use std::collections::HashSet;
+
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::ari::adjusted_rand_index;
+use super::data::{Batch, DifficultRule, WindowSet};
+use super::loss::RelationStats;
+use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
+use super::model::{Predictor, RolloutInput};
+use super::nn::Noise;
+
+/// How to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// K.
+    pub samples: usize,
+    /// Windows per batch.
+    pub batch_size: usize,
+    /// At most this many batches (0: all).
+    pub max_batches: usize,
+    /// The difficult subset's rule, when it should be scored.
+    pub difficult: Option<DifficultRule>,
+}
+
+/// The scores of one evaluation.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// All windows.
+    pub overall: MetricSummary,
+    /// The difficult windows, when asked for and there are any.
+    pub difficult: Option<MetricSummary>,
+    /// Mean ARI of argmax membership vs ground-truth groups, when the set has groups
+    /// and the model a group branch.
+    pub ari: Option<f64>,
+    /// Relation statistics averaged over batches.
+    pub relations: RelationStats,
+    /// Windows scored.
+    pub n_windows: usize,
+}
+
+/// Tensors of one batch: observed `[b, n, obs, 2]`, future `[b, n, pred, 2]`, mask `[b, n]`.
+pub fn batch_tensors(batch: &Batch, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<2>) {
+    let (b, n, frames, obs) = (batch.batch_size, batch.max_agents, batch.n_frames, batch.obs_len);
+    let all = Tensor::<4>::from_data(TensorData::new(batch.positions.clone(), [b, n, frames, 2]), device);
+    let mask = Tensor::<2>::from_data(TensorData::new(batch.mask.clone(), [b, n]), device);
+    (all.clone().narrow(2, 0, obs), all.narrow(2, obs, frames - obs), mask)
+}
+
+/// Scores `model` (in validation mode, on `device`) on `set`.
+pub fn evaluate(
+    model: &Predictor,
+    set: &WindowSet,
+    options: &EvalOptions,
+    device: &Device,
+    noise: &mut Noise,
+) -> Evaluation {
+    let config = &model.config;
+    let pred_len = set.protocol().pred_len;
+    let difficult: Option<HashSet<usize>> =
+        options.difficult.map(|rule| set.difficult_indices(&rule).into_iter().collect());
+    let mut overall = MetricAccumulator::new(pred_len);
+    let mut hard_subset = MetricAccumulator::new(pred_len);
+    let (mut ari_sum, mut ari_count) = (0.0, 0usize);
+    let mut stats = Vec::new();
+    let mut batch = Batch::default();
+    let indices: Vec<usize> = (0..set.len()).collect();
+    let k = options.samples;
+    for (number, chunk) in indices.chunks(options.batch_size.max(1)).enumerate() {
+        if 0 < options.max_batches && options.max_batches <= number {
+            break;
+        }
+        batch.fill(set, chunk);
+        let (observed, _, mask) = batch_tensors(&batch, device);
+        let rollout = model.rollout(&RolloutInput { observed, mask: mask.clone() }, config, k, true, noise);
+        stats.push(RelationStats::of(&rollout, &mask));
+        let [_, n, t, _] = rollout.means.dims();
+        let b = batch.batch_size;
+        let samples = rollout.means.reshape([k, b, n, t, 2]).swap_dims(0, 1); // [b, k, n, pred_len, 2]
+        let samples: Vec<f32> = samples.into_data().try_to_vec::<f32>().expect("predictions are f32");
+        let shape = ScoreShape { batch_size: b, n_samples: k, max_agents: n, pred_len, truth_frames: batch.n_frames };
+        overall.add_batch(&samples, &batch.positions, &batch.mask, &shape);
+        if let Some(difficult) = &difficult {
+            let selected: Vec<bool> = batch.window_indices.iter().map(|index| difficult.contains(index)).collect();
+            hard_subset.add_batch_selected(&samples, &batch.positions, &batch.mask, &shape, &selected);
+        }
+        if let (Some(membership), false) = (&rollout.membership, batch.groups.is_empty()) {
+            let m = membership.dims()[2];
+            let probs: Vec<f32> = membership.clone().into_data().try_to_vec::<f32>().expect("memberships are f32");
+            for w in 0..b {
+                let agents = batch.n_agents[w];
+                let truth: Vec<i64> =
+                    (0..agents).map(|a| batch.groups[(w * n + a) * batch.n_frames + batch.obs_len - 1]).collect();
+                let predicted: Vec<i64> = (0..agents)
+                    .map(|a| {
+                        let row = &probs[(w * n + a) * m..(w * n + a + 1) * m];
+                        argmax(row) as i64
+                    })
+                    .collect();
+                ari_sum += adjusted_rand_index(&truth, &predicted);
+                ari_count += 1;
+            }
+        }
+    }
+    let overall_summary = overall.summary();
+    let difficult = difficult.and_then(|_| (0 < hard_subset.summary().n_agents).then(|| hard_subset.summary()));
+    Evaluation {
+        n_windows: overall_summary.n_scenes,
+        overall: overall_summary,
+        difficult,
+        ari: (0 < ari_count).then(|| ari_sum / ari_count as f64),
+        relations: mean_stats(&stats),
+    }
+}
+
+fn argmax(row: &[f32]) -> usize {
+    row.iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (i, &v)| if best.1 < v { (i, v) } else { best }).0
+}
+
+fn mean_stats(stats: &[RelationStats]) -> RelationStats {
+    let n = stats.len().max(1) as f64;
+    let mean = |f: fn(&RelationStats) -> f64| stats.iter().map(f).sum::<f64>() / n;
+    RelationStats {
+        edge_no_relation: mean(|s| s.edge_no_relation),
+        edge_entropy: mean(|s| s.edge_entropy),
+        hyperedge_no_relation: mean(|s| s.hyperedge_no_relation),
+        hyperedge_entropy: mean(|s| s.hyperedge_entropy),
+        membership: mean(|s| s.membership),
+    }
+}

@@ -1,0 +1,342 @@
+//! The job kinds `predict.train` and `predict.eval` and their config sections.
+//! They run the Section IV predictor on the Section VI-B benchmarks (Tables I-III).
+//!
+//! `predict.train` trains on a dataset's train split, selects on val, and scores
+//! the best-validation model on test; its artifacts are `checkpoint.best.bpk` and
+//! `checkpoint.last.bpk`. `predict.eval` scores a checkpoint file on a split. The
+//! worker cannot look a run id up (it knows no queue), so `predict.eval` takes
+//! the checkpoint as a path the worker can read: a downloaded artifact of a
+//! `predict.train` run. Synthetic datasets are looked up under the worker's cache
+//! directory first (where `crowd.dataset` writes), then under the data root.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::checkpoint;
+use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
+use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
+use super::evaluate::{EvalOptions, Evaluation, evaluate};
+use super::nn::Noise;
+use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
+use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+
+/// `predict.train`: trains, validates and tests one variant of the predictor.
+pub struct TrainKind;
+
+/// The config of [`TrainKind`]. `{ dataset: { name: synthetic }, train: { epochs: 1 } }` is valid.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainJobConfig {
+    /// Which data and protocol.
+    #[serde(default)]
+    pub dataset: DatasetConfig,
+    /// The variant: a preset plus overrides.
+    #[serde(default)]
+    pub model: ModelSection,
+    /// The optimisation.
+    #[serde(default)]
+    pub train: TrainConfig,
+    /// The evaluation (validation during training and the final test).
+    #[serde(default)]
+    pub eval: EvalConfig,
+}
+
+impl TrainJobConfig {
+    /// The resolved model config for this config's dataset.
+    pub fn model_config(&self) -> ModelConfig {
+        resolve_model(&self.model, &self.dataset)
+    }
+}
+
+/// `predict.eval`: scores a stored checkpoint on a split of a dataset.
+pub struct EvalKind;
+
+/// The config of [`EvalKind`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalJobConfig {
+    /// The checkpoint file (a `checkpoint.best.bpk` artifact of `predict.train`):
+    /// absolute, or relative to the data root. Required: there is no sensible default.
+    pub checkpoint: PathBuf,
+    /// Which data and protocol; its observed / predicted lengths must match the checkpoint's.
+    #[serde(default)]
+    pub dataset: DatasetConfig,
+    /// `test` (default) or `val`.
+    #[serde(default)]
+    pub part: EvalPart,
+    /// Samples and batching.
+    #[serde(default)]
+    pub eval: EvalConfig,
+}
+
+/// The split `predict.eval` scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalPart {
+    /// The test split.
+    #[default]
+    Test,
+    /// The validation split.
+    Val,
+}
+
+impl JobKind for TrainKind {
+    const NAME: &'static str = "predict.train";
+    const DESCRIPTION: &'static str = "train a relational trajectory predictor variant, select on val, score on test";
+    type Config = TrainJobConfig;
+
+    fn validate(config: &TrainJobConfig) -> Result<(), ConfigError> {
+        config.dataset.validate().map_err(|err| err.within("dataset"))?;
+        config.train.validate().map_err(|err| err.within("train"))?;
+        config.eval.validate().map_err(|err| err.within("eval"))?;
+        config.model_config().validate().map_err(|err| err.within("model"))
+    }
+
+    fn requires(_config: &TrainJobConfig) -> Requires {
+        Requires { cpus: 1 }
+    }
+
+    fn run(config: TrainJobConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let model_config = config.model_config();
+        let root = data_root(&config.dataset, ctx)?;
+        let load = |part| config.dataset.load(&root, part).map_err(super::PredictError::from);
+        let (train_set, val_set, test_set) = (load(Part::Train)?, load(Part::Val)?, load(Part::Test)?);
+        let trained = ctx
+            .pool()
+            .install(|| train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx))?;
+        ctx.check_cancelled()?;
+        let options = EvalOptions {
+            samples: config.eval.samples,
+            batch_size: config.eval.batch_size,
+            max_batches: config.eval.max_batches,
+            difficult: Some(config.dataset.difficult),
+        };
+        let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
+        let device = train::training_device().inner();
+        let scores = ctx.pool().install(|| evaluate(&trained.best, &test_set, &options, &device, &mut noise));
+        let mut output = report(&scores, "test");
+        let metrics = &mut output.metrics;
+        metrics.insert("val_best_min_ade".into(), trained.best_val.0);
+        metrics.insert("val_best_epoch".into(), trained.best_val.1 as f64);
+        metrics.insert("train_seconds".into(), trained.train_seconds);
+        metrics.insert("train_windows".into(), train_set.len() as f64);
+        output.details = serde_json::json!({
+            "model": model_config,
+            "val_curve": trained.val_curve,
+            "resumed_after_epochs": trained.resumed_after,
+            "artifacts": [BEST_CHECKPOINT, LAST_CHECKPOINT],
+            "test": details(&scores),
+        });
+        Ok(output)
+    }
+}
+
+impl JobKind for EvalKind {
+    const NAME: &'static str = "predict.eval";
+    const DESCRIPTION: &'static str = "score a stored predictor checkpoint on a dataset split";
+    type Config = EvalJobConfig;
+
+    fn validate(config: &EvalJobConfig) -> Result<(), ConfigError> {
+        if config.checkpoint.as_os_str().is_empty() {
+            return Err(ConfigError::field("checkpoint", "must name a checkpoint file"));
+        }
+        config.dataset.validate().map_err(|err| err.within("dataset"))?;
+        config.eval.validate().map_err(|err| err.within("eval"))
+    }
+
+    fn run(config: EvalJobConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let path = match config.checkpoint.is_absolute() {
+            true => config.checkpoint.clone(),
+            false => ctx.data_dir()?.join(&config.checkpoint),
+        };
+        let bytes =
+            std::fs::read(&path).map_err(|err| JobError::Input(format!("checkpoint {}: {err}", path.display())))?;
+        let device = train::training_device().inner();
+        let restored = checkpoint::decode(&bytes, &device).map_err(JobError::from)?;
+        let root = data_root(&config.dataset, ctx)?;
+        let part = match config.part {
+            EvalPart::Test => Part::Test,
+            EvalPart::Val => Part::Val,
+        };
+        let set = config.dataset.load(&root, part).map_err(super::PredictError::from)?;
+        check_protocol(&restored.header.model, &set)?;
+        let options = EvalOptions {
+            samples: config.eval.samples,
+            batch_size: config.eval.batch_size,
+            max_batches: config.eval.max_batches,
+            difficult: Some(config.dataset.difficult),
+        };
+        let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
+        let scores = ctx.pool().install(|| evaluate(&restored.model, &set, &options, &device, &mut noise));
+        let mut output = report(&scores, part.name());
+        output.details = serde_json::json!({ "model": restored.header.model, part.name(): details(&scores) });
+        Ok(output)
+    }
+}
+
+/// The model config of `section` for the data `dataset` describes.
+fn resolve_model(section: &ModelSection, dataset: &DatasetConfig) -> ModelConfig {
+    let full = dataset.with_defaults();
+    section.resolve(dataset.name, full.obs_len.unwrap_or(8), full.pred_len.unwrap_or(12))
+}
+
+/// The root `dataset` is read under: for synthetic data the cache directory when
+/// the dataset is there, else the data root.
+fn data_root(dataset: &DatasetConfig, ctx: &JobContext) -> Result<PathBuf, JobError> {
+    if dataset.name == DatasetName::Synthetic {
+        let split = dataset.with_defaults().split.unwrap_or_default();
+        if Path::new(&split).is_absolute() {
+            return Ok(PathBuf::from("/"));
+        }
+        if ctx.cache_dir().join(&split).is_dir() {
+            return Ok(ctx.cache_dir().to_owned());
+        }
+    }
+    Ok(ctx.data_dir()?.to_owned())
+}
+
+fn check_protocol(model: &ModelConfig, set: &WindowSet) -> Result<(), JobError> {
+    let protocol = set.protocol();
+    match (protocol.obs_len, protocol.pred_len) == (model.obs_len, model.pred_len) {
+        true => Ok(()),
+        false => Err(JobError::Input(format!(
+            "the checkpoint predicts {} frames from {}, the dataset has {} / {}",
+            model.pred_len, model.obs_len, protocol.pred_len, protocol.obs_len
+        ))),
+    }
+}
+
+/// Result metrics `<prefix>_min_ade`, `<prefix>_min_fde`, the joint variants, the
+/// difficult subset's and `ari` where they exist.
+fn report(scores: &Evaluation, prefix: &str) -> JobOutput {
+    let mut output = JobOutput::default();
+    let mut put = |name: String, value: f64| {
+        if value.is_finite() {
+            output.metrics.insert(name, value);
+        }
+    };
+    put(format!("{prefix}_min_ade"), scores.overall.min_ade);
+    put(format!("{prefix}_min_fde"), scores.overall.min_fde);
+    put(format!("{prefix}_joint_min_ade"), scores.overall.joint_min_ade);
+    put(format!("{prefix}_joint_min_fde"), scores.overall.joint_min_fde);
+    put(format!("{prefix}_windows"), scores.n_windows as f64);
+    if let Some(difficult) = &scores.difficult {
+        put(format!("{prefix}_difficult_min_ade"), difficult.min_ade);
+        put(format!("{prefix}_difficult_min_fde"), difficult.min_fde);
+        put(format!("{prefix}_difficult_windows"), difficult.n_scenes as f64);
+    }
+    if let Some(ari) = scores.ari {
+        put("ari".into(), ari);
+    }
+    put("edge_no_relation".into(), scores.relations.edge_no_relation);
+    put("hyperedge_no_relation".into(), scores.relations.hyperedge_no_relation);
+    output
+}
+
+fn details(scores: &Evaluation) -> serde_json::Value {
+    let finite = |values: &[f64]| -> Vec<Option<f64>> { values.iter().map(|v| v.is_finite().then_some(*v)).collect() };
+    serde_json::json!({
+        "min_ade_by_horizon": finite(&scores.overall.min_ade_by_horizon),
+        "min_fde_by_horizon": finite(&scores.overall.min_fde_by_horizon),
+        "difficult_min_ade_by_horizon": scores.difficult.as_ref().map(|d| finite(&d.min_ade_by_horizon)),
+        "difficult_min_fde_by_horizon": scores.difficult.as_ref().map(|d| finite(&d.min_fde_by_horizon)),
+        "agents": scores.overall.n_agents,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use serde_json::json;
+
+    use super::*;
+    use crate::job::{ArtifactStore, CancelFlag, ContextParts, MemoryArtifacts, MemoryMetrics, Progress, Registry};
+    use crate::predict::fixtures;
+
+    fn context(root: &Path, artifacts: Arc<MemoryArtifacts>, metrics: Arc<MemoryMetrics>) -> JobContext {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+        JobContext::new(ContextParts {
+            seed: 5,
+            attempt: 1,
+            pool: Arc::new(pool),
+            metrics,
+            artifacts,
+            cancel: CancelFlag::default(),
+            progress: Progress::default(),
+            data_dir: None,
+            cache_dir: root.to_owned(),
+        })
+    }
+
+    fn tiny_config(epochs: usize) -> serde_json::Value {
+        json!({
+            "dataset": { "name": "synthetic", "split": "tiny", "obs_len": fixtures::OBS, "pred_len": fixtures::PRED },
+            "model": { "preset": "full", "hidden": 16, "gru_hidden": 16 },
+            "train": { "epochs": epochs, "warmup_epochs": 1, "batch_size": 8 },
+            "eval": { "samples": 3 },
+        })
+    }
+
+    #[test]
+    fn the_minimal_config_is_valid_and_filled_in() {
+        let registry = Registry::standard();
+        let kind = registry.get("predict.train").expect("registered");
+        let prepared =
+            kind.prepare(&json!({ "dataset": { "name": "synthetic" }, "train": { "epochs": 1 } })).expect("valid");
+        assert_eq!(prepared.canonical["train"]["batch_size"], 32);
+        assert_eq!(prepared.canonical["eval"]["samples"], 20);
+        assert_eq!(prepared.canonical["model"]["preset"], "full");
+        let err = kind.prepare(&json!({ "model": { "preset": "scg", "tau": -1.0 } })).expect_err("bad tau");
+        assert_eq!(err.field.as_deref(), Some("model.tau"));
+        let err = kind.prepare(&json!({ "train": { "epoch": 3 } })).expect_err("typo");
+        assert!(err.to_string().contains("unknown field `epoch`"), "{err}");
+        let eval = registry.get("predict.eval").expect("registered");
+        assert!(eval.prepare(&json!({})).is_err(), "predict.eval needs a checkpoint");
+    }
+
+    #[test]
+    fn train_reports_tests_keeps_checkpoints_resumes_and_eval_reads_them() {
+        let root = fixtures::dataset_root("kinds");
+        let artifacts = Arc::new(MemoryArtifacts::default());
+        let metrics = Arc::new(MemoryMetrics::default());
+        let registry = Registry::standard();
+        let kind = registry.get("predict.train").expect("registered");
+        let prepared = kind.prepare(&tiny_config(2)).expect("valid");
+        let ctx = context(&root, artifacts.clone(), metrics.clone());
+        let output = kind.run(&prepared.canonical, &ctx).expect("runs");
+        for name in ["test_min_ade", "test_min_fde", "val_best_min_ade", "train_seconds", "ari"] {
+            let value = output.metrics.get(name).unwrap_or_else(|| panic!("{name} missing: {:?}", output.metrics));
+            assert!(value.is_finite(), "{name} = {value}");
+        }
+        assert!((-1.0..=1.0).contains(&output.metrics["ari"]));
+        let names: Vec<String> = metrics.points().into_iter().map(|(_, name, _)| name).collect();
+        for name in ["loss", "loss_rec", "loss_kl", "loss_sm", "loss_sh", "loss_sp", "lr", "val_min_ade", "val_min_fde"]
+        {
+            assert!(names.iter().any(|n| n == name), "metric {name} never reported");
+        }
+        let best = artifacts.get(BEST_CHECKPOINT).expect("store").expect("best checkpoint stored");
+        assert!(artifacts.get(LAST_CHECKPOINT).expect("store").is_some());
+
+        // Re-leased with more epochs: it resumes after the 2 done.
+        let prepared = kind.prepare(&tiny_config(3)).expect("valid");
+        let output = kind.run(&prepared.canonical, &context(&root, artifacts.clone(), metrics)).expect("resumes");
+        assert_eq!(output.details["resumed_after_epochs"], 2);
+        assert_eq!(output.details["val_curve"].as_array().map(Vec::len), Some(3));
+
+        // predict.eval scores the stored best checkpoint.
+        let path = root.join("best.bpk");
+        std::fs::write(&path, &best).expect("write checkpoint");
+        let eval = registry.get("predict.eval").expect("registered");
+        let config = json!({ "checkpoint": path, "dataset": tiny_config(1)["dataset"], "eval": { "samples": 2 } });
+        let prepared = eval.prepare(&config).expect("valid");
+        let ctx = context(&root, Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        let scored = eval.run(&prepared.canonical, &ctx).expect("evaluates");
+        assert!(scored.metrics["test_min_ade"].is_finite());
+        std::fs::write(&path, b"not a checkpoint").expect("write");
+        let err = eval.run(&prepared.canonical, &ctx).expect_err("damaged");
+        assert!(!err.is_retryable(), "{err}");
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
+}

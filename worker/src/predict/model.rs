@@ -1,0 +1,324 @@
+//! The whole predictor: encoder, decoder and the dynamic evolution of relations (Section IV-D).
+//! Implements the sliding-window re-inference, GRU-CG / GRU-HG over q(z_beta) and the iterative decoding.
+//!
+//! One [`Predictor::rollout`] predicts the whole future in relational steps
+//! beta = 0, 1, ...: step beta encodes the last T_h frames (ground truth, then the
+//! model's own predicted means as the window slides into the future), samples
+//! the relations and decodes `period` frames. A dynamic branch passes each
+//! step's relation distribution through its GRU; a static branch infers once at
+//! beta = 0 and keeps that sample. Static variants decode the whole future at
+//! once. The encoder's first step runs once for all K samples.
+
+use burn::module::Module;
+use burn::tensor::activation::{sigmoid, softmax};
+use burn::tensor::{Device, Tensor};
+
+use super::config::{Inference, Membership, ModelConfig};
+use super::decoder::{Decoder, Relations};
+use super::encoder::{Encoder, PairwiseCode};
+use super::nn::{Noise, StackedGru, gumbel_softmax};
+
+/// The relational trajectory predictor. Should be created with [`Predictor::new`].
+#[derive(Module, Debug)]
+pub struct Predictor {
+    /// Relational reasoning (Section IV-B).
+    pub encoder: Encoder,
+    /// Relation-based prediction (Section IV-C).
+    pub decoder: Decoder,
+    /// GRU-CG over the edge-type distributions.
+    pub gru_cg: StackedGru,
+    /// GRU-HG over the hyperedge-type distributions.
+    pub gru_hg: StackedGru,
+    /// The resolved configuration.
+    #[module(skip)]
+    pub config: ModelConfig,
+}
+
+/// What one rollout produced.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// Predicted position means, `[k * batch, n, pred_len, 2]`, sample-major rows.
+    pub means: Tensor<4>,
+    /// q(z'_CG,beta) for each relational step, `[k * batch, n, n, edge_types]`.
+    pub edge_probs: Vec<Tensor<4>>,
+    /// q(z'_HG,beta) for each relational step, `[k * batch, M, hyperedge_types]`.
+    pub hyperedge_probs: Vec<Tensor<3>>,
+    /// Membership probabilities I_PIM of the first step, `[batch, n, M]`.
+    pub membership: Option<Tensor<3>>,
+    /// The first step's edge mask, `[k * batch, n, n]`.
+    pub edge_mask: Tensor<3>,
+}
+
+/// Inputs of a rollout.
+#[derive(Debug, Clone)]
+pub struct RolloutInput {
+    /// Observed positions, `[batch, n, obs_len, 2]`.
+    pub observed: Tensor<4>,
+    /// 1 for real agents, `[batch, n]`.
+    pub mask: Tensor<2>,
+}
+
+impl Predictor {
+    /// A freshly initialised predictor (parameters from the device's seed).
+    pub fn new(config: &ModelConfig, device: &Device) -> Self {
+        let gru = |types| StackedGru::new(types, config.gru_hidden, types, 2, device);
+        Self {
+            encoder: Encoder::new(config, device),
+            decoder: Decoder::new(config, device),
+            gru_cg: gru(config.edge_types),
+            gru_hg: gru(config.hyperedge_types),
+            config: config.clone(),
+        }
+    }
+
+    /// Predicts the future `k` times per window with the relations sampled by
+    /// Gumbel-softmax: soft samples when `hard` is false (training), straight-through
+    /// one-hot samples when true (evaluation). `variant` selects which branches run
+    /// (the model's own config, or its warm-up form).
+    ///
+    /// # Shapes
+    /// - `input.observed`: `[batch, n, obs_len, 2]`; `input.mask`: `[batch, n]`
+    /// - output means: `[k * batch, n, pred_len, 2]`
+    ///
+    /// # Panics
+    /// If the observed length is shorter than the encoding horizon.
+    pub fn rollout(
+        &self,
+        input: &RolloutInput,
+        variant: &ModelConfig,
+        k: usize,
+        hard: bool,
+        noise: &mut Noise,
+    ) -> Rollout {
+        let [_, n, obs_len, _] = input.observed.dims();
+        let horizon = variant.encoding_horizon;
+        assert!(horizon <= obs_len, "{obs_len} observed frames for an encoding horizon of {horizon}");
+        let (pred_len, period) = (variant.pred_len, self.decoder.period);
+        let tau = variant.tau;
+        let mask_k = input.mask.clone().repeat_dim(0, k); // [k batch, n]
+
+        // Beta = 0 reads only ground truth: encode once, then repeat for the K samples.
+        let first =
+            self.encoder.pairwise(input.observed.clone().narrow(2, obs_len - horizon, horizon), input.mask.clone());
+        let membership = variant.group.is_on().then(|| self.membership_probs(first.membership_logits.clone()));
+        let mut code = first.repeat(k);
+        let edge_mask = code.edge_mask.clone();
+
+        let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
+        let mut means = Vec::new();
+        let (mut edge_probs, mut hyperedge_probs) = (Vec::new(), Vec::new());
+        let (mut cg_state, mut hg_state) = (None, None);
+        let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
+            (None, None);
+        let n_periods = pred_len.div_ceil(period);
+        for beta in 0..n_periods {
+            if 0 < beta {
+                // The window slides over the model's own predicted means.
+                let len = track.dims()[2];
+                code = self.encoder.pairwise(track.clone().narrow(2, len - horizon, horizon), mask_k.clone());
+            }
+            let edges = match (variant.pairwise, &static_edges) {
+                (Inference::None, _) => None,
+                (Inference::Static, Some(z)) => Some(z.clone()),
+                (Inference::Static, None) => {
+                    edge_probs.push(softmax(code.edge_logits.clone(), 3));
+                    let z = gumbel_softmax(code.edge_logits.clone(), tau, hard, noise);
+                    static_edges = Some(z.clone());
+                    Some(z)
+                }
+                (Inference::Dynamic, _) => {
+                    // GRU-CG over q(z_CG,beta): rows are the k batch n n edges.
+                    let [rows_b, _, _, types] = code.edge_logits.dims();
+                    let q = softmax(code.edge_logits.clone(), 3).reshape([rows_b * n * n, types]);
+                    let (logits, state) = self.gru_cg.step(q, cg_state.take());
+                    cg_state = Some(state);
+                    let logits = logits.reshape([rows_b, n, n, types]); // [k batch, n, n, L_CG]
+                    edge_probs.push(softmax(logits.clone(), 3));
+                    Some(gumbel_softmax(logits, tau, hard, noise))
+                }
+            };
+            let hyperedges = match (variant.group, &static_hyperedges) {
+                (Inference::None, _) => None,
+                (Inference::Static, Some(sample)) => Some(sample.clone()),
+                (group, _) => {
+                    let incidence = self.sample_incidence(&code, variant, hard, noise); // [k batch, n, M]
+                    let logits = self.encoder.group(&code, incidence.clone()); // [k batch, M, L_HG]
+                    let logits = match group {
+                        Inference::Dynamic => {
+                            let [rows_b, m, types] = logits.dims();
+                            let q = softmax(logits, 2).reshape([rows_b * m, types]);
+                            let (logits, state) = self.gru_hg.step(q, hg_state.take());
+                            hg_state = Some(state);
+                            logits.reshape([rows_b, m, types])
+                        }
+                        _ => logits,
+                    };
+                    hyperedge_probs.push(softmax(logits.clone(), 2));
+                    let sample = (incidence, gumbel_softmax(logits, tau, hard, noise));
+                    if matches!(group, Inference::Static) {
+                        static_hyperedges = Some(sample.clone());
+                    }
+                    Some(sample)
+                }
+            };
+            // mu_{t+1} = x_t + dx_t, iterated over the period.
+            let displacement = self.decoder.forward(&code, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
+            let len = track.dims()[2];
+            let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
+            let steps = period.min(pred_len - beta * period);
+            let future = displacement.narrow(2, 0, steps).cumsum(2) + last; // [k batch, n, steps, 2]
+            means.push(future.clone());
+            track = Tensor::cat(vec![track, future], 2);
+        }
+        Rollout { means: Tensor::cat(means, 2), edge_probs, hyperedge_probs, membership, edge_mask }
+    }
+
+    /// I_PIM: the probability of each node being in each hyperedge.
+    ///
+    /// # Shapes
+    /// - `logits`: `[batch, n, M]` -> `[batch, n, M]`
+    fn membership_probs(&self, logits: Tensor<3>) -> Tensor<3> {
+        match self.config.membership {
+            Membership::Independent => sigmoid(logits),
+            Membership::OneOf => softmax(logits, 2),
+        }
+    }
+
+    /// f_im = Gumbel-Softmax(f_PIM(V^1_CG)), zero on padded agents.
+    ///
+    /// # Shapes
+    /// - output: `[batch, n, M]`
+    fn sample_incidence(&self, code: &PairwiseCode, variant: &ModelConfig, hard: bool, noise: &mut Noise) -> Tensor<3> {
+        let logits = code.membership_logits.clone(); // [batch, n, M]
+        let [batch, n, m] = logits.dims();
+        let incidence = match variant.membership {
+            Membership::Independent => {
+                // A two-class Gumbel-softmax per entry: logits (l, 0) for (in, out).
+                let pair = Tensor::stack::<4>(vec![logits.clone(), logits.zeros_like()], 3); // [batch, n, M, 2]
+                gumbel_softmax(pair, variant.tau, hard, noise).narrow(3, 0, 1).reshape([batch, n, m])
+            }
+            Membership::OneOf => gumbel_softmax(logits, variant.tau, hard, noise),
+        };
+        incidence * code.node_mask.clone().unsqueeze_dim::<3>(2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::predict::config::Preset;
+    use crate::predict::data::{Batch, Part};
+    use crate::predict::evaluate::batch_tensors;
+    use crate::predict::fixtures;
+    use crate::predict::nn::Noise;
+
+    fn noise(seed: u64) -> Noise {
+        Noise::new(ChaCha8Rng::seed_from_u64(seed))
+    }
+
+    /// Indices of fixture windows with different agent counts, largest last.
+    fn mixed_windows(set: &crate::predict::data::WindowSet) -> Vec<usize> {
+        let mut by_count: Vec<(usize, usize)> = (0..set.len()).map(|i| (set.window(i).n_agents(), i)).collect();
+        by_count.sort_unstable();
+        by_count.dedup_by_key(|(count, _)| *count);
+        assert!(2 <= by_count.len(), "fixtures have windows of several sizes");
+        by_count.into_iter().map(|(_, index)| index).collect()
+    }
+
+    #[test]
+    fn rollouts_have_the_documented_shapes_for_every_preset() {
+        let root = fixtures::dataset_root("shapes");
+        let set = fixtures::load(&root, Part::Train);
+        let batch = Batch::assemble(&set, &mixed_windows(&set));
+        let device = Device::flex();
+        let (observed, _, mask) = batch_tensors(&batch, &device);
+        let (b, n) = (batch.batch_size, batch.max_agents);
+        for preset in [Preset::Scg, Preset::Shg, Preset::ScgShg, Preset::Full, Preset::EqualAttention] {
+            let config = fixtures::model_config(preset);
+            let model = Predictor::new(&config, &device);
+            let k = 3;
+            let input = RolloutInput { observed: observed.clone(), mask: mask.clone() };
+            let rollout = model.rollout(&input, &config, k, true, &mut noise(1));
+            assert_eq!(rollout.means.dims(), [k * b, n, fixtures::PRED, 2], "{preset:?}");
+            let steps = if config.is_dynamic() { config.n_periods() } else { 1 };
+            let edge_steps = if config.pairwise.is_on() { steps } else { 0 };
+            let hyper_steps = if config.group.is_on() { steps } else { 0 };
+            assert_eq!((rollout.edge_probs.len(), rollout.hyperedge_probs.len()), (edge_steps, hyper_steps));
+            for q in &rollout.edge_probs {
+                assert_eq!(q.dims(), [k * b, n, n, config.edge_types]);
+            }
+            for q in &rollout.hyperedge_probs {
+                assert_eq!(q.dims(), [k * b, config.max_hyperedges, config.hyperedge_types]);
+            }
+            let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
+            assert!(values.iter().all(|v| v.is_finite()), "{preset:?} predicts non-finite values");
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
+    #[test]
+    fn padded_agents_send_nothing_and_do_not_change_real_predictions() {
+        let root = fixtures::dataset_root("masking");
+        let set = fixtures::load(&root, Part::Train);
+        let batch = Batch::assemble(&set, &mixed_windows(&set));
+        let device = Device::flex();
+        let config = fixtures::model_config(Preset::Full);
+        let model = Predictor::new(&config, &device);
+        // The same batch with garbage written into every padded row.
+        let mut garbage = batch.clone();
+        let track = batch.n_frames * 2;
+        for (row, &m) in batch.mask.iter().enumerate() {
+            if m == 0.0 {
+                garbage.positions[row * track..(row + 1) * track].fill(1000.0);
+            }
+        }
+        let predict = |batch: &Batch| {
+            let (observed, _, mask) = batch_tensors(batch, &device);
+            let rollout = model.rollout(&RolloutInput { observed, mask }, &config, 2, true, &mut noise(9));
+            let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
+            values
+        };
+        let (clean, dirty) = (predict(&batch), predict(&garbage));
+        let per_row = fixtures::PRED * 2;
+        let mut compared = 0;
+        for (row, (a, b)) in clean.chunks(per_row).zip(dirty.chunks(per_row)).enumerate() {
+            let agent_row = row % (batch.batch_size * batch.max_agents);
+            if batch.mask[agent_row] == 1.0 {
+                for (x, y) in a.iter().zip(b) {
+                    assert!((x - y).abs() < 1e-4, "row {row}: {x} vs {y}");
+                }
+                compared += 1;
+            }
+        }
+        assert!(0 < compared && batch.mask.contains(&0.0), "the batch mixes real and padded rows");
+        // A window alone gives the same encoder output as inside a padded batch.
+        let largest = *batch.window_indices.last().expect("non-empty");
+        let smallest = batch.window_indices[0];
+        let alone = Batch::assemble(&set, &[smallest]);
+        let padded = Batch::assemble(&set, &[smallest, largest]);
+        let encode = |batch: &Batch| {
+            let (observed, _, mask) = batch_tensors(batch, &device);
+            let horizon = config.encoding_horizon;
+            let window = observed.narrow(2, fixtures::OBS - horizon, horizon);
+            model.encoder.pairwise(window, mask)
+        };
+        let (a, b) = (encode(&alone), encode(&padded));
+        let n = alone.max_agents;
+        let logits_b = b.edge_logits.narrow(0, 0, 1).narrow(1, 0, n).narrow(2, 0, n);
+        let diff: f32 = (a.edge_logits - logits_b).abs().max().into_scalar();
+        assert!(diff < 1e-4, "edge logits differ by {diff} with padding");
+        let alpha: Vec<f32> = b.alpha.narrow(0, 0, 1).into_data().try_to_vec::<f32>().expect("f32");
+        let width = padded.max_agents;
+        for i in 0..width {
+            for j in 0..width {
+                if n <= i || n <= j {
+                    assert_eq!(alpha[i * width + j], 0.0, "attention to or from padding at ({i}, {j})");
+                }
+            }
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
+}

@@ -1,0 +1,326 @@
+//! Building blocks of the predictor: the 3-layer MLPs, the pair MLP with a split first layer,
+//! Gumbel-softmax (Section IV "Inferring relation patterns") and the stacked GRU of the evolution.
+//!
+//! Every function here is backend-agnostic: tensors live on whatever [`Device`]
+//! their inputs are on, so the same code runs on burn-flex, CUDA or wgpu. Gumbel
+//! noise is drawn on the host from a seeded `ChaCha8Rng` and uploaded, so a run
+//! is reproducible from its seed on any backend.
+
+use burn::module::Module;
+use burn::nn::{Gru, GruConfig, Linear, LinearConfig};
+use burn::tensor::activation::{relu, softmax};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
+pub const GUMBEL_EPS: f64 = 1e-10;
+
+/// A multi-layer perceptron with ReLU between layers and a linear last layer.
+///
+/// Should be created with [`Mlp::new`].
+#[derive(Module, Debug)]
+pub struct Mlp {
+    /// The layers, input first.
+    pub layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// An MLP `d_input -> hidden -> ... -> d_output` with `n_layers` linear layers.
+    ///
+    /// # Panics
+    /// If `n_layers` is 0.
+    pub fn new(d_input: usize, hidden: usize, d_output: usize, n_layers: usize, device: &Device) -> Self {
+        assert!(0 < n_layers, "an MLP needs at least one layer");
+        let layers = (0..n_layers)
+            .map(|layer| {
+                let d_in = if layer == 0 { d_input } else { hidden };
+                let d_out = if layer + 1 == n_layers { d_output } else { hidden };
+                LinearConfig::new(d_in, d_out).init(device)
+            })
+            .collect();
+        Self { layers }
+    }
+
+    /// Applies the MLP to the last axis.
+    ///
+    /// # Shapes
+    /// - `x`: `[..., d_input]` -> `[..., d_output]`
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        let last = self.layers.len() - 1;
+        self.layers.iter().enumerate().fold(x, |x, (i, layer)| match i == last {
+            true => layer.forward(x),
+            false => relu(layer.forward(x)),
+        })
+    }
+}
+
+/// An MLP on the concatenation `[a_i, b_j]` of two per-node features, for every
+/// pair (i, j), whose first layer is split: `W [a_i, b_j] = W_a a_i + W_b b_j`. The
+/// two products are computed once per node and broadcast-added over the pairs,
+/// which costs `O(N H^2)` instead of `O(N^2 H^2)` for that layer.
+///
+/// Should be created with [`PairMlp::new`].
+#[derive(Module, Debug)]
+pub struct PairMlp {
+    /// First-layer weights on the receiver's features `a_i`, with the layer's bias.
+    pub left: Linear,
+    /// First-layer weights on the sender's features `b_j`, without bias.
+    pub right: Linear,
+    /// The remaining layers, applied after a ReLU.
+    pub rest: Mlp,
+}
+
+impl PairMlp {
+    /// A pair MLP with `n_layers >= 2` layers: `2 d_node -> hidden -> ... -> d_output`.
+    ///
+    /// # Panics
+    /// If `n_layers < 2`.
+    pub fn new(d_node: usize, hidden: usize, d_output: usize, n_layers: usize, device: &Device) -> Self {
+        assert!(2 <= n_layers, "a pair MLP needs at least two layers");
+        Self {
+            left: LinearConfig::new(d_node, hidden).init(device),
+            right: LinearConfig::new(d_node, hidden).with_bias(false).init(device),
+            rest: Mlp::new(hidden, hidden, d_output, n_layers - 1, device),
+        }
+    }
+
+    /// The MLP on `[s_ij a_i, r_ij b_j]` for all pairs, with optional per-pair scales
+    /// of the two halves (eq. graph_attention scales them by the attention shares).
+    ///
+    /// # Shapes
+    /// - `a`, `b`: `[batch, n, d_node]`
+    /// - `left_scale`, `right_scale`: `[batch, n, n]` (i, j)
+    /// - output: `[batch, n, n, d_output]`, index `[b, i, j]`
+    pub fn forward(
+        &self,
+        a: Tensor<3>,
+        b: Tensor<3>,
+        left_scale: Option<Tensor<3>>,
+        right_scale: Option<Tensor<3>>,
+    ) -> Tensor<4> {
+        let [batch, n, _] = a.dims();
+        let bias = self.left.bias.as_ref().map(|bias| bias.val());
+        // W_a a_i without bias, then the bias once per pair.
+        let pa = a.matmul(self.left.weight.val().unsqueeze_dim(0)).unsqueeze_dim::<4>(2); // [batch, n, 1, hidden]
+        let pb = self.right.forward(b).unsqueeze_dim::<4>(1); // [batch, 1, n, hidden]
+        let pa = match left_scale {
+            Some(scale) => pa * scale.unsqueeze_dim::<4>(3), // [batch, n, n, hidden]
+            None => pa,
+        };
+        let pb = match right_scale {
+            Some(scale) => pb * scale.unsqueeze_dim::<4>(3), // [batch, n, n, hidden]
+            None => pb,
+        };
+        let mut pre = pa + pb; // [batch, n, n, hidden]
+        if let Some(bias) = bias {
+            pre = pre + bias.unsqueeze::<4>();
+        }
+        let hidden = self.left.weight.dims()[1];
+        let pre = pre.expand([batch, n, n, hidden]); // [batch, n, n, hidden]
+        self.rest.forward(relu(pre))
+    }
+}
+
+/// A stack of GRU layers stepped one relational step at a time, the GRU-CG / GRU-HG
+/// of Section IV "Dynamic Evolution of Relations" (2 layers of 128, NOTES.md section 1).
+///
+/// Should be created with [`StackedGru::new`].
+#[derive(Module, Debug)]
+pub struct StackedGru {
+    /// The layers, input first.
+    pub layers: Vec<Gru>,
+    /// Maps the top layer's state to relation-type logits.
+    pub head: Linear,
+}
+
+impl StackedGru {
+    /// `n_layers` GRUs of width `hidden` reading `d_input` features, and a linear
+    /// head to `d_output` logits.
+    pub fn new(d_input: usize, hidden: usize, d_output: usize, n_layers: usize, device: &Device) -> Self {
+        let layers = (0..n_layers)
+            .map(|layer| {
+                let d_in = if layer == 0 { d_input } else { hidden };
+                // reset_after = true matches PyTorch's GRU (STACK.md).
+                GruConfig::new(d_in, hidden, true).with_reset_after(true).init(device)
+            })
+            .collect();
+        Self { layers, head: LinearConfig::new(hidden, d_output).init(device) }
+    }
+
+    /// One step: feeds `x` through the layers from `state` (zeros when `None`) and
+    /// returns the head's logits and the new per-layer states.
+    ///
+    /// # Shapes
+    /// - `x`: `[rows, d_input]`
+    /// - `state`: `n_layers` tensors `[rows, hidden]`
+    /// - output: `([rows, d_output], n_layers x [rows, hidden])`
+    pub fn step(&self, x: Tensor<2>, state: Option<Vec<Tensor<2>>>) -> (Tensor<2>, Vec<Tensor<2>>) {
+        let mut input = x;
+        let mut next = Vec::with_capacity(self.layers.len());
+        for (layer, gru) in self.layers.iter().enumerate() {
+            let previous = state.as_ref().map(|state| state[layer].clone());
+            let [rows, d_in] = input.dims();
+            let out = gru.forward(input.reshape([rows, 1, d_in]), previous); // [rows, 1, hidden]
+            let hidden = out.dims()[2];
+            let h = out.reshape([rows, hidden]); // [rows, hidden]
+            next.push(h.clone());
+            input = h;
+        }
+        (self.head.forward(input), next)
+    }
+}
+
+/// Host-side source of the run's randomness for the model (Gumbel noise, output noise).
+#[derive(Debug, Clone)]
+pub struct Noise {
+    rng: ChaCha8Rng,
+}
+
+impl Noise {
+    /// Noise drawn from `rng`.
+    pub fn new(rng: ChaCha8Rng) -> Self {
+        Self { rng }
+    }
+
+    /// Gumbel(0, 1) samples g = -log(eps - log(U + eps)) of `shape`.
+    pub fn gumbel<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        let len = shape.iter().product();
+        let values: Vec<f32> = (0..len)
+            .map(|_| {
+                let u: f64 = self.rng.random();
+                (-(GUMBEL_EPS - (u + GUMBEL_EPS).ln()).ln()) as f32
+            })
+            .collect();
+        Tensor::from_data(TensorData::new(values, shape), device)
+    }
+
+    /// Standard normal samples of `shape` (Box-Muller).
+    pub fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        let len = shape.iter().product();
+        let values: Vec<f32> = (0..len)
+            .map(|_| {
+                let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
+                let u2: f64 = self.rng.random();
+                ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+            })
+            .collect();
+        Tensor::from_data(TensorData::new(values, shape), device)
+    }
+}
+
+/// Gumbel-softmax over the last axis: `softmax((logits + g) / tau)`; with `hard`
+/// the straight-through one-hot of its argmax (forward one-hot, gradient of the
+/// soft sample). NRI lineage: soft while training, hard at evaluation.
+///
+/// # Shapes
+/// - `logits`: `[..., classes]` -> `[..., classes]`
+pub fn gumbel_softmax<const D: usize>(logits: Tensor<D>, tau: f64, hard: bool, noise: &mut Noise) -> Tensor<D> {
+    let g = noise.gumbel(logits.dims(), &logits.device());
+    let soft = softmax((logits + g).div_scalar(tau), D - 1);
+    match hard {
+        false => soft,
+        true => {
+            let max = soft.clone().max_dim(D - 1);
+            let one_hot = soft.clone().greater_equal(max).float();
+            one_hot - soft.clone().detach() + soft
+        }
+    }
+}
+
+/// Softmax over the last axis restricted to entries where `weights > 0`, each
+/// term multiplied by its weight: `w_k exp(x_k) / sum_l w_l exp(x_l)`. With 0/1
+/// weights this is a masked softmax; soft weights give the soft-membership form
+/// used in eq. hypergraph_attention. Rows with no positive weight give zeros.
+///
+/// # Shapes
+/// - `scores`, `weights`: `[..., k]` -> `[..., k]`
+pub fn weighted_softmax<const D: usize>(scores: Tensor<D>, weights: Tensor<D>) -> Tensor<D> {
+    let max = scores.clone().detach().max_dim(D - 1);
+    let e = (scores - max).exp() * weights;
+    let total = e.clone().sum_dim(D - 1).add_scalar(1e-10);
+    e / total
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    fn device() -> Device {
+        Device::flex()
+    }
+
+    #[test]
+    fn gumbel_softmax_samples_follow_the_softmax_of_the_logits() {
+        // Hard Gumbel-max samples are exact draws from softmax(logits): check the
+        // frequencies of 20,000 draws against p = softmax([0, 1, 2]).
+        let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(3));
+        let n = 20_000;
+        let logits = Tensor::<2>::from_data(TensorData::new([0.0f32, 1.0, 2.0].repeat(n), [n, 3]), &device());
+        let hard = gumbel_softmax(logits.clone(), 0.5, true, &mut noise);
+        let counts: Vec<f32> = hard.sum_dim(0).into_data().try_to_vec::<f32>().expect("f32");
+        let z: f32 = [0.0f32, 1.0, 2.0].iter().map(|x| x.exp()).sum();
+        for (k, count) in counts.iter().enumerate() {
+            let p = (k as f32).exp() / z;
+            let freq = count / n as f32;
+            // 4 standard errors of a binomial frequency.
+            let tolerance = 4.0 * (p * (1.0 - p) / n as f32).sqrt();
+            assert!((freq - p).abs() < tolerance, "class {k}: {freq} vs {p}");
+        }
+        // Soft samples sum to 1 per row and get sharper as tau falls.
+        let mean_max = |tau: f64, noise: &mut Noise| -> f32 {
+            let soft = gumbel_softmax(logits.clone(), tau, false, noise);
+            let sums: Vec<f32> = soft.clone().sum_dim(1).into_data().try_to_vec::<f32>().expect("f32");
+            assert!(sums.iter().all(|s| (s - 1.0).abs() < 1e-5));
+            soft.max_dim(1).mean().into_scalar()
+        };
+        let (sharp, smooth) = (mean_max(0.1, &mut noise), mean_max(5.0, &mut noise));
+        assert!(0.9 < sharp && smooth < 0.6, "tau 0.1 gives {sharp}, tau 5 gives {smooth}");
+    }
+
+    #[test]
+    fn gumbel_noise_has_the_gumbel_mean_and_variance() {
+        // Gumbel(0, 1): mean = Euler-Mascheroni 0.5772, variance pi^2 / 6.
+        let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(5));
+        let g: Vec<f32> = noise.gumbel([50_000], &device()).into_data().try_to_vec::<f32>().expect("f32");
+        let mean = g.iter().map(|&x| f64::from(x)).sum::<f64>() / g.len() as f64;
+        let var = g.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / g.len() as f64;
+        assert!((mean - 0.5772).abs() < 0.02, "mean {mean}");
+        assert!((var - std::f64::consts::PI.powi(2) / 6.0).abs() < 0.05, "variance {var}");
+    }
+
+    #[test]
+    fn the_split_pair_mlp_equals_the_mlp_on_the_concatenation() {
+        let device = device();
+        let mlp = PairMlp::new(3, 5, 2, 3, &device);
+        let a = Tensor::<3>::random([2, 4, 3], burn::tensor::Distribution::Default, &device);
+        let b = Tensor::<3>::random([2, 4, 3], burn::tensor::Distribution::Default, &device);
+        let scale = Tensor::<3>::random([2, 4, 4], burn::tensor::Distribution::Default, &device);
+        let got = mlp.forward(a.clone(), b.clone(), Some(scale.clone()), None);
+        assert_eq!(got.dims(), [2, 4, 4, 2]);
+        // Reference: build [s_ij a_i, b_j] explicitly and apply the unsplit layers.
+        let ai = a.unsqueeze_dim::<4>(2).expand([2, 4, 4, 3]) * scale.unsqueeze_dim::<4>(3);
+        let bj = b.unsqueeze_dim::<4>(1).expand([2, 4, 4, 3]);
+        let cat = Tensor::cat(vec![ai, bj], 3); // [2, 4, 4, 6]
+        let w = Tensor::cat(vec![mlp.left.weight.val(), mlp.right.weight.val()], 0); // [6, 5]
+        let first = cat.matmul(w.unsqueeze::<4>()) + mlp.left.bias.as_ref().expect("bias").val().unsqueeze::<4>();
+        let want = mlp.rest.forward(relu(first));
+        let diff: f32 = (got - want).abs().max().into_scalar();
+        assert!(diff < 1e-5, "max difference {diff}");
+    }
+
+    #[test]
+    fn weighted_softmax_ignores_zero_weights_and_empty_rows() {
+        let device = device();
+        let scores = Tensor::<2>::from_data([[1.0f32, 2.0, 3.0], [1.0, 1.0, 1.0]], &device);
+        let weights = Tensor::<2>::from_data([[1.0f32, 0.0, 1.0], [0.0, 0.0, 0.0]], &device);
+        let got: Vec<f32> = weighted_softmax(scores, weights).into_data().try_to_vec::<f32>().expect("f32");
+        let e = 2.0f32.exp();
+        let want = [1.0 / (1.0 + e), 0.0, e / (1.0 + e), 0.0, 0.0, 0.0];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{got:?}");
+        }
+    }
+}

@@ -1,0 +1,368 @@
+//! The training loop: warm-up of the pairwise parts, then the full loss, with Adam and a step-decayed learning rate.
+//! Implements Section IV-F's training strategy with NOTES.md section 1's hyperparameters; resumable from artifacts.
+//!
+//! Each epoch shuffles the training windows with its own random stream, runs the
+//! model with soft Gumbel samples on batches (optionally rotated), steps Adam
+//! at `lr * lr_decay^epoch` with per-parameter gradient-norm clipping, then
+//! scores the validation split with K hard samples. Every epoch reports its
+//! loss terms, learning rate, validation minADE/minFDE and relation statistics
+//! through the job context. Two artifacts are kept: `checkpoint.best.bpk`
+//! (the best-validation model and its config) and `checkpoint.last.bpk` (model,
+//! optimizer and progress after the latest epoch); a run leased again after a
+//! crash resumes from the latter. Every epoch's randomness depends only on the
+//! seed and the epoch number, so a resumed run continues as an uninterrupted one.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::tensor::Device;
+use rand::RngCore;
+
+use super::PredictError;
+use super::checkpoint::{self, CheckpointHeader};
+use super::config::{EvalConfig, ModelConfig, TrainConfig};
+use super::data::{Batch, WindowSet, epoch_order};
+use super::evaluate::{EvalOptions, batch_tensors, evaluate};
+use super::loss::loss;
+use super::model::{Predictor, RolloutInput};
+use super::nn::Noise;
+use crate::job::JobContext;
+
+/// Artifact name of the best-validation checkpoint.
+pub const BEST_CHECKPOINT: &str = "checkpoint.best.bpk";
+/// Artifact name of the latest checkpoint (for resuming).
+pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
+
+/// Random streams of a run (`ctx.rng(stream)`).
+pub(crate) mod streams {
+    /// Parameter initialisation.
+    pub const INIT: u64 = 1;
+    /// Shuffling and rotation of epoch `e`: `SHUFFLE + e`.
+    pub const SHUFFLE: u64 = 1_000_000;
+    /// Gumbel noise of training epoch `e`: `TRAIN_NOISE + e`.
+    pub const TRAIN_NOISE: u64 = 2_000_000;
+    /// Gumbel noise of validation after epoch `e`: `VAL_NOISE + e`.
+    pub const VAL_NOISE: u64 = 3_000_000;
+    /// Gumbel noise of the test evaluation.
+    pub const TEST_NOISE: u64 = 4_000_000;
+}
+
+/// The outcome of a training run.
+pub struct Trained {
+    /// The best-validation model, in validation mode.
+    pub best: Predictor,
+    /// Its validation minADE and the 1-based epoch.
+    pub best_val: (f64, usize),
+    /// Validation (minADE, minFDE) per epoch.
+    pub val_curve: Vec<(f64, f64)>,
+    /// Seconds spent training, over all attempts.
+    pub train_seconds: f64,
+    /// Whether this attempt resumed from a checkpoint, and after how many epochs.
+    pub resumed_after: Option<usize>,
+}
+
+/// Loss values of one step, as plain numbers.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepLosses {
+    /// The weighted total.
+    pub total: f64,
+    /// L_Rec.
+    pub reconstruction: f64,
+    /// L_KL.
+    pub kl: f64,
+    /// L_SM (unweighted).
+    pub smoothness: f64,
+    /// L_SH (unweighted).
+    pub sharpness: f64,
+    /// L_SP (unweighted).
+    pub sparsity: f64,
+}
+
+impl StepLosses {
+    fn add(&mut self, other: &Self) {
+        self.total += other.total;
+        self.reconstruction += other.reconstruction;
+        self.kl += other.kl;
+        self.smoothness += other.smoothness;
+        self.sharpness += other.sharpness;
+        self.sparsity += other.sparsity;
+    }
+
+    fn scaled(&self, factor: f64) -> Self {
+        Self {
+            total: self.total * factor,
+            reconstruction: self.reconstruction * factor,
+            kl: self.kl * factor,
+            smoothness: self.smoothness * factor,
+            sharpness: self.sharpness * factor,
+            sparsity: self.sparsity * factor,
+        }
+    }
+}
+
+/// The training device: burn-flex on the CPU with autodiff. Another backend's
+/// device (`Device::cuda(..).autodiff()`) runs the same code.
+pub fn training_device() -> Device {
+    Device::flex().autodiff()
+}
+
+/// One optimisation step of `model` on `batch` with the branches of `variant`;
+/// returns the updated model and the step's losses.
+pub fn train_step(
+    model: Predictor,
+    optimizer: &mut burn::optim::ModuleOptimizer,
+    batch: &Batch,
+    variant: &ModelConfig,
+    lr: f64,
+    noise: &mut Noise,
+) -> Result<(Predictor, StepLosses), PredictError> {
+    let device = training_device();
+    let (observed, future, mask) = batch_tensors(batch, &device);
+    let rollout = model.rollout(&RolloutInput { observed, mask: mask.clone() }, variant, 1, false, noise);
+    let terms = loss(&rollout, future, mask, variant);
+    let scalar = |t: &burn::tensor::Tensor<1>| f64::from(t.clone().into_scalar::<f32>());
+    let losses = StepLosses {
+        total: scalar(&terms.total),
+        reconstruction: scalar(&terms.reconstruction),
+        kl: scalar(&terms.kl),
+        smoothness: scalar(&terms.smoothness),
+        sharpness: scalar(&terms.sharpness),
+        sparsity: scalar(&terms.sparsity),
+    };
+    if !losses.total.is_finite() {
+        return Err(PredictError::Diverged(format!("loss {losses:?}")));
+    }
+    let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+    let model = optimizer.step(lr, model, grads);
+    Ok((model, losses))
+}
+
+/// Trains a model of `config` on `train` and selects it on `val`, reporting
+/// through `ctx` and resuming from its `checkpoint.last.bpk` artifact if one exists.
+/// Call it inside `ctx.pool().install(..)` so that burn's kernels use the job's threads.
+pub fn train(
+    config: &ModelConfig,
+    options: &TrainConfig,
+    eval: &EvalConfig,
+    train: &WindowSet,
+    val: &WindowSet,
+    ctx: &JobContext,
+) -> Result<Trained, PredictError> {
+    if train.is_empty() {
+        return Err(PredictError::Empty("the training split has no windows".into()));
+    }
+    if val.is_empty() {
+        return Err(PredictError::Empty("the validation split has no windows".into()));
+    }
+    let device = training_device();
+    let eval_device = device.clone().inner();
+    let started = Instant::now();
+
+    let (mut model, mut optimizer, mut header, resumed_after) = match ctx.get_artifact(LAST_CHECKPOINT)? {
+        Some(bytes) => {
+            let restored = checkpoint::decode(&bytes, &device)?;
+            if restored.header.model != *config {
+                return Err(PredictError::Checkpoint(
+                    "the stored checkpoint.last.bpk was written for another model config".into(),
+                ));
+            }
+            let optimizer = match restored.optimizer {
+                Some(record) => checkpoint::restore_optimizer(record, options.grad_clip)?,
+                None => checkpoint::new_optimizer(options.grad_clip),
+            };
+            let done = restored.header.epochs_done;
+            (restored.model, optimizer, restored.header, Some(done))
+        }
+        None => {
+            device.seed(ctx.rng(streams::INIT).next_u64());
+            let header = CheckpointHeader {
+                model: config.clone(),
+                epochs_done: 0,
+                best_val: None,
+                val_curve: Vec::new(),
+                train_seconds: 0.0,
+            };
+            (Predictor::new(config, &device), checkpoint::new_optimizer(options.grad_clip), header, None)
+        }
+    };
+    let seconds_before = header.train_seconds;
+
+    let warmup = match config.has_warm_up() {
+        true => options.warmup(),
+        false => 0,
+    };
+    let eval_options = EvalOptions {
+        samples: eval.samples,
+        batch_size: eval.batch_size,
+        max_batches: options.max_val_batches,
+        difficult: None,
+    };
+    let n_batches = {
+        let all = train.len().div_ceil(options.batch_size);
+        match options.max_batches_per_epoch {
+            0 => all,
+            limit => all.min(limit),
+        }
+    };
+    let mut batch = Batch::default();
+    for epoch in header.epochs_done..options.epochs {
+        let epoch_started = Instant::now();
+        let lr = options.lr * options.lr_decay.powi(epoch as i32);
+        let variant = match epoch < warmup {
+            true => config.warm_up(),
+            false => config.clone(),
+        };
+        let mut shuffle = ctx.rng(streams::SHUFFLE + epoch as u64);
+        let mut noise = Noise::new(ctx.rng(streams::TRAIN_NOISE + epoch as u64));
+        let order = epoch_order(train.len(), &mut shuffle);
+        let mut sums = StepLosses::default();
+        for (step, indices) in order.chunks(options.batch_size).take(n_batches).enumerate() {
+            ctx.check_cancelled()?;
+            match options.rotate {
+                true => batch.fill_rotated(train, indices, &mut shuffle),
+                false => batch.fill(train, indices),
+            }
+            let (next, losses) = train_step(model, &mut optimizer, &batch, &variant, lr, &mut noise)?;
+            model = next;
+            sums.add(&losses);
+            let done = (epoch * n_batches + step + 1) as u64;
+            ctx.set_progress(done, (options.epochs * n_batches) as u64);
+        }
+        let means = sums.scaled(1.0 / n_batches as f64);
+
+        let valid = model.valid();
+        let mut val_noise = Noise::new(ctx.rng(streams::VAL_NOISE + epoch as u64));
+        let scores = evaluate(&valid, val, &eval_options, &eval_device, &mut val_noise);
+        let (ade, fde) = (scores.overall.min_ade, scores.overall.min_fde);
+        let step = epoch as u64 + 1;
+        for (name, value) in [
+            ("loss", means.total),
+            ("loss_rec", means.reconstruction),
+            ("loss_kl", means.kl),
+            ("loss_sm", means.smoothness),
+            ("loss_sh", means.sharpness),
+            ("loss_sp", means.sparsity),
+            ("lr", lr),
+            ("warm_up", f64::from(u8::from(epoch < warmup))),
+            ("val_min_ade", ade),
+            ("val_min_fde", fde),
+            ("edge_no_relation", scores.relations.edge_no_relation),
+            ("edge_entropy", scores.relations.edge_entropy),
+            ("hyperedge_no_relation", scores.relations.hyperedge_no_relation),
+            ("hyperedge_entropy", scores.relations.hyperedge_entropy),
+            ("membership_mean", scores.relations.membership),
+            ("epoch_seconds", epoch_started.elapsed().as_secs_f64()),
+        ] {
+            if value.is_finite() {
+                ctx.metric(step, name, value);
+            }
+        }
+        if let Some(ari) = scores.ari {
+            ctx.metric(step, "val_ari", ari);
+        }
+
+        header.epochs_done = epoch + 1;
+        header.val_curve.push((ade, fde));
+        header.train_seconds = seconds_before + started.elapsed().as_secs_f64();
+        // Warm-up epochs train a reduced model; only the full model competes for "best".
+        let eligible = warmup <= epoch || options.epochs <= warmup;
+        if eligible && ade.is_finite() && header.best_val.is_none_or(|(best, _)| ade < best) {
+            header.best_val = Some((ade, epoch + 1));
+            ctx.put_artifact(BEST_CHECKPOINT, &checkpoint::encode(&header, &valid, None)?)?;
+        }
+        ctx.put_artifact(LAST_CHECKPOINT, &checkpoint::encode(&header, &model, Some(&optimizer))?)?;
+    }
+
+    let best_bytes = ctx
+        .get_artifact(BEST_CHECKPOINT)?
+        .ok_or_else(|| PredictError::Diverged("no epoch produced a finite validation score".into()))?;
+    let best = checkpoint::decode(&best_bytes, &eval_device)?;
+    let best_val = header.best_val.ok_or_else(|| PredictError::Diverged("no best validation score".into()))?;
+    Ok(Trained {
+        best: best.model,
+        best_val,
+        val_curve: header.val_curve,
+        train_seconds: header.train_seconds,
+        resumed_after,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+    use crate::predict::config::Preset;
+    use crate::predict::data::Part;
+    use crate::predict::fixtures;
+
+    /// Trains `steps` steps of `preset` on one fixed batch and returns the total losses.
+    fn losses(preset: Preset, steps: usize) -> Vec<f64> {
+        let root = fixtures::dataset_root(&format!("falls-{preset:?}"));
+        let set = fixtures::load(&root, Part::Train);
+        let config = fixtures::model_config(preset);
+        let device = training_device();
+        device.seed(7);
+        let mut model = Predictor::new(&config, &device);
+        let mut optimizer = checkpoint::new_optimizer(1.0);
+        let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(3));
+        let batch = Batch::assemble(&set, &(0..8).collect::<Vec<_>>());
+        let mut out = Vec::new();
+        for _ in 0..steps {
+            let (next, step) = train_step(model, &mut optimizer, &batch, &config, 5e-3, &mut noise).expect("finite");
+            model = next;
+            out.push(step.total);
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
+        out
+    }
+
+    fn check_falls(preset: Preset) {
+        let losses = losses(preset, 20);
+        let first = losses[..3].iter().sum::<f64>() / 3.0;
+        let last = losses[losses.len() - 3..].iter().sum::<f64>() / 3.0;
+        assert!(last < 0.6 * first, "{preset:?}: loss {first} -> {last} ({losses:?})");
+    }
+
+    #[test]
+    fn scg_loss_falls() {
+        check_falls(Preset::Scg);
+    }
+
+    #[test]
+    fn shg_loss_falls() {
+        check_falls(Preset::Shg);
+    }
+
+    #[test]
+    fn scg_shg_loss_falls() {
+        check_falls(Preset::ScgShg);
+    }
+
+    #[test]
+    fn dcg_dhg_loss_falls() {
+        check_falls(Preset::DcgDhg);
+    }
+
+    #[test]
+    fn dcg_dhg_sm_loss_falls() {
+        check_falls(Preset::DcgDhgSm);
+    }
+
+    #[test]
+    fn dcg_dhg_sm_sh_loss_falls() {
+        check_falls(Preset::DcgDhgSmSh);
+    }
+
+    #[test]
+    fn equal_attention_loss_falls() {
+        check_falls(Preset::EqualAttention);
+    }
+
+    #[test]
+    fn full_loss_falls() {
+        check_falls(Preset::Full);
+    }
+}
