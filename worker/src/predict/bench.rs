@@ -2,7 +2,8 @@
 //! Times the full model of Section IV (DCG + DHG + SM + SH + SP) on ETH-UCY eth, batch 32, with the pool's threads.
 //!
 //! [`bench_train`] loads the eth training split, builds the model for it, runs
-//! `warmup_steps` untimed steps and then `steps` timed ones (each: batch
+//! `warmup_steps` untimed steps and then `steps` timed ones on the trainer's
+//! agent-count-bucketed batches (each: batch
 //! assembly with rotation, forward, loss, backward, Adam), and reports the median
 //! and spread of the step time. A sample is one window (scene) of the batch; the
 //! mean agent count per window is reported with it because cost grows with N^2.
@@ -19,7 +20,7 @@ use super::config::{ModelSection, Preset};
 use super::data::{Batch, DatasetConfig, DatasetName, Part, epoch_order};
 use super::model::Predictor;
 use super::nn::Noise;
-use super::train::{train_step, training_device};
+use super::train::{bucketed_batches, train_step, training_device};
 
 /// What to time.
 #[derive(Debug, Clone)]
@@ -45,8 +46,10 @@ impl Default for BenchOptions {
 /// The benchmark's figures.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrainBench {
-    /// Training windows per second at the median step time.
+    /// Training windows per second over all timed steps (total windows / total time).
     pub samples_per_second: f64,
+    /// Training windows per second at the median step time (large-N batches are rarer but slower).
+    pub samples_per_second_at_median: f64,
     /// Median step time, milliseconds.
     pub ms_per_step_median: f64,
     /// 10th percentile of the step time, milliseconds.
@@ -92,7 +95,8 @@ pub fn bench_train(
         let mut optimizer = new_optimizer(1.0);
         let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(options.seed + 1));
         let order = epoch_order(set.len(), &mut rng);
-        let mut batches = order.chunks_exact(options.batch_size).cycle();
+        let all = bucketed_batches(&set, &order, options.batch_size, &mut rng);
+        let mut batches = all.iter().filter(|batch| batch.len() == options.batch_size).cycle();
         let mut batch = Batch::default();
         let (mut times, mut agents, mut rows) = (Vec::new(), 0usize, 0usize);
         for step in 0..options.warmup_steps + options.steps {
@@ -112,7 +116,8 @@ pub fn bench_train(
         let median = at(0.5);
         let steps = times.len().max(1) as f64;
         Ok(TrainBench {
-            samples_per_second: options.batch_size as f64 / (median / 1e3),
+            samples_per_second: steps * options.batch_size as f64 / (times.iter().sum::<f64>() / 1e3),
+            samples_per_second_at_median: options.batch_size as f64 / (median / 1e3),
             ms_per_step_median: median,
             ms_per_step_p10: at(0.1),
             ms_per_step_p90: at(0.9),

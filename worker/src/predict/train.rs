@@ -62,6 +62,30 @@ pub struct Trained {
     pub resumed_after: Option<usize>,
 }
 
+/// Windows per bucket, in batches: a shuffled epoch is cut into buckets of this
+/// many batches, each sorted by agent count before it is split into batches.
+const BUCKET_BATCHES: usize = 16;
+
+/// The batches of one epoch from a shuffled `order`: windows of similar agent
+/// count share a batch, so padding (and the O(N^2) pair work on it) stays small;
+/// the batch order is shuffled again with `rng`.
+pub fn bucketed_batches(
+    set: &WindowSet,
+    order: &[usize],
+    batch_size: usize,
+    rng: &mut impl rand::Rng,
+) -> Vec<Vec<usize>> {
+    use rand::seq::SliceRandom;
+    let mut batches = Vec::with_capacity(order.len().div_ceil(batch_size));
+    for bucket in order.chunks(batch_size * BUCKET_BATCHES) {
+        let mut bucket = bucket.to_vec();
+        bucket.sort_by_key(|&index| set.window(index).n_agents());
+        batches.extend(bucket.chunks(batch_size).map(<[usize]>::to_vec));
+    }
+    batches.shuffle(rng);
+    batches
+}
+
 /// Loss values of one step, as plain numbers.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepLosses {
@@ -215,9 +239,10 @@ pub fn train(
         };
         let mut shuffle = ctx.rng(streams::SHUFFLE + epoch as u64);
         let mut noise = Noise::new(ctx.rng(streams::TRAIN_NOISE + epoch as u64));
-        let order = epoch_order(train.len(), &mut shuffle);
+        let batches =
+            bucketed_batches(train, &epoch_order(train.len(), &mut shuffle), options.batch_size, &mut shuffle);
         let mut sums = StepLosses::default();
-        for (step, indices) in order.chunks(options.batch_size).take(n_batches).enumerate() {
+        for (step, indices) in batches.iter().take(n_batches).enumerate() {
             ctx.check_cancelled()?;
             match options.rotate {
                 true => batch.fill_rotated(train, indices, &mut shuffle),
@@ -324,6 +349,31 @@ mod tests {
         let first = losses[..3].iter().sum::<f64>() / 3.0;
         let last = losses[losses.len() - 3..].iter().sum::<f64>() / 3.0;
         assert!(last < 0.6 * first, "{preset:?}: loss {first} -> {last} ({losses:?})");
+    }
+
+    #[test]
+    fn bucketed_batches_cover_the_epoch_once_with_similar_agent_counts() {
+        let root = fixtures::dataset_root("buckets");
+        let set = fixtures::load(&root, Part::Train);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let order = epoch_order(set.len(), &mut rng);
+        let batches = bucketed_batches(&set, &order, 4, &mut rng);
+        let mut seen: Vec<usize> = batches.iter().flatten().copied().collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..set.len()).collect::<Vec<_>>());
+        assert_eq!(batches.len(), set.len().div_ceil(4));
+        // One bucket holds the whole (small) epoch: batches partition it by agent count.
+        let spans: Vec<(usize, usize)> = batches
+            .iter()
+            .map(|batch| {
+                let counts = batch.iter().map(|&i| set.window(i).n_agents());
+                (counts.clone().min().expect("non-empty"), counts.max().expect("non-empty"))
+            })
+            .collect();
+        for (a, b) in spans.iter().flat_map(|a| spans.iter().map(move |b| (a, b))) {
+            assert!(a.1 <= b.0 || b.1 <= a.0 || a == b, "batches {a:?} and {b:?} overlap in agent counts");
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
     }
 
     #[test]
