@@ -132,6 +132,22 @@ impl JobContext {
         })
     }
 
+    /// The same context with another seed, for randomness that must not follow the
+    /// run's seed (a dataset shared by every seed of a sweep, say).
+    pub fn reseeded(&self, seed: u64) -> Self {
+        Self {
+            seed,
+            attempt: self.attempt,
+            pool: self.pool.clone(),
+            metrics: self.metrics.clone(),
+            artifacts: self.artifacts.clone(),
+            cancel: self.cancel.clone(),
+            progress: self.progress.clone(),
+            data_dir: self.data_dir.clone(),
+            cache_dir: self.cache_dir.clone(),
+        }
+    }
+
     /// The run's seed, as recorded with the run.
     pub fn seed(&self) -> u64 {
         self.seed

@@ -111,6 +111,8 @@ impl Registry {
         let mut registry = Self::default();
         registry.register::<crate::sim::dataset::CrowdDatasetKind>();
         registry.register::<crate::sim::eval::NavEvalKind>();
+        registry.register::<crate::predict::kinds::TrainKind>();
+        registry.register::<crate::predict::kinds::EvalKind>();
         registry
     }
 
