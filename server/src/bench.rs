@@ -5,8 +5,10 @@
 //! workers on loopback. `table`: `GET table` latency on a database of 10,000 runs
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
 //! `sim`: environment steps per second of the crowd simulator (issue 3).
+//! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4).
 
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
@@ -23,7 +25,7 @@ use serde_json::json;
 /// Which benchmark.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// queue, table or sim.
+    /// queue, table, sim or predict.
     name: String,
     /// Concurrent workers (queue).
     #[arg(long, default_value_t = 8)]
@@ -34,6 +36,12 @@ pub struct BenchArgs {
     /// Table requests to time (table).
     #[arg(long, default_value_t = 200)]
     requests: usize,
+    /// Root of the real datasets (predict: ETH-UCY eth).
+    #[arg(long, env = "RELNAV_DATA", default_value = "../shared/data")]
+    data: PathBuf,
+    /// Compute threads (predict).
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
 }
 
 /// Runs the named benchmark.
@@ -42,7 +50,11 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
         "queue" => queue(&args).await,
         "table" => table(&args).await,
         "sim" => tokio::task::spawn_blocking(sim).await?,
-        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim"),
+        "predict" => {
+            let (data, threads) = (args.data.clone(), args.threads);
+            tokio::task::spawn_blocking(move || predict(data, threads)).await?
+        }
+        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim, predict"),
     }
 }
 
@@ -237,6 +249,25 @@ fn sim() -> anyhow::Result<()> {
         report.n_envs, report.threads, report.vec_env_steps_per_s
     );
     println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+/// Training samples per second of the full model on ETH-UCY eth (issue 4).
+fn predict(data: PathBuf, threads: usize) -> anyhow::Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
+    let options = relnav_worker::predict::bench::BenchOptions::default();
+    let figures = relnav_worker::predict::bench::bench_train(&data, &pool, &options)
+        .with_context(|| format!("ETH-UCY under {}", data.display()))?;
+    println!(
+        "predict: full model, ETH-UCY eth train, batch {}, {} threads: {:.1} samples/s overall, {:.0} ms/step median (p10 {:.0}, p90 {:.0})",
+        figures.batch_size,
+        figures.threads,
+        figures.samples_per_second,
+        figures.ms_per_step_median,
+        figures.ms_per_step_p10,
+        figures.ms_per_step_p90
+    );
+    println!("{}", serde_json::to_string(&figures)?);
     Ok(())
 }
 
