@@ -427,14 +427,9 @@ impl Queue {
                 _ => Err(QueueError::StaleLease { run_id }),
             };
         }
-        let attempt_id: i64 = sqlx::query_scalar(queries::END_ATTEMPT)
-            .bind(run_id)
-            .bind(token)
-            .bind("succeeded")
-            .bind(None::<String>)
-            .bind(now)
-            .fetch_one(&mut *tx)
-            .await?;
+        let attempt_id = end_attempt(&mut tx, run_id, token, "succeeded", None, now)
+            .await?
+            .expect("a held lease has a running attempt");
         sqlx::query(queries::INSERT_RESULT)
             .bind(run_id)
             .bind(attempt_id)
@@ -469,14 +464,7 @@ impl Queue {
             _ => "failed",
         };
         end_lease(&mut tx, run_id, token, status, not_before, Some(&failure.error), false, now).await?;
-        sqlx::query(queries::END_ATTEMPT)
-            .bind(run_id)
-            .bind(token)
-            .bind(outcome)
-            .bind(&failure.error)
-            .bind(now)
-            .execute(&mut *tx)
-            .await?;
+        end_attempt(&mut tx, run_id, token, outcome, Some(&failure.error), now).await?;
         fail_orphans(&mut tx, now).await?;
         tx.commit().await?;
         self.wakeup.notify_waiters();
@@ -493,14 +481,7 @@ impl Queue {
             false => RunStatus::Queued,
         };
         end_lease(&mut tx, run_id, token, status, 0, Some("lease released by a stopping worker"), true, now).await?;
-        sqlx::query(queries::END_ATTEMPT)
-            .bind(run_id)
-            .bind(token)
-            .bind("released")
-            .bind("worker stopped")
-            .bind(now)
-            .execute(&mut *tx)
-            .await?;
+        end_attempt(&mut tx, run_id, token, "released", Some("worker stopped"), now).await?;
         fail_orphans(&mut tx, now).await?;
         tx.commit().await?;
         self.wakeup.notify_waiters();
@@ -524,14 +505,7 @@ impl Queue {
             };
             let error = format!("lease expired: attempt {attempts} lost");
             end_lease(&mut tx, run_id, &token, status, now, Some(&error), false, now).await?;
-            sqlx::query(queries::END_ATTEMPT)
-                .bind(run_id)
-                .bind(&token)
-                .bind("lost")
-                .bind(&error)
-                .bind(now)
-                .execute(&mut *tx)
-                .await?;
+            end_attempt(&mut tx, run_id, &token, "lost", Some(&error), now).await?;
         }
         fail_orphans(&mut tx, now).await?;
         tx.commit().await?;
@@ -639,6 +613,26 @@ async fn end_lease(
         .execute(&mut **tx)
         .await?;
     Ok(())
+}
+
+/// Closes the running attempt of a lease with `outcome`; returns its id.
+async fn end_attempt(
+    tx: &mut WriteTx,
+    run_id: i64,
+    token: &str,
+    outcome: &str,
+    error: Option<&str>,
+    now: i64,
+) -> Result<Option<i64>> {
+    let attempt_id = sqlx::query_scalar(queries::END_ATTEMPT)
+        .bind(run_id)
+        .bind(token)
+        .bind(outcome)
+        .bind(error)
+        .bind(now)
+        .fetch_optional(&mut **tx)
+        .await?;
+    Ok(attempt_id)
 }
 
 /// Fails queued runs whose dependencies ended without success, until none is

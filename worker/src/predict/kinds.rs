@@ -138,12 +138,7 @@ impl JobKind for TrainKind {
             .pool()
             .install(|| train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx))?;
         ctx.check_cancelled()?;
-        let options = EvalOptions {
-            samples: config.eval.samples,
-            batch_size: config.eval.batch_size,
-            max_batches: config.eval.max_batches,
-            difficult: Some(config.dataset.difficult),
-        };
+        let options = eval_options(&config.eval, &config.dataset);
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
         let device = train::training_device().inner();
         let scores = ctx.pool().install(|| evaluate(&trained.best, &test_set, &options, &device, &mut noise));
@@ -193,17 +188,22 @@ impl JobKind for EvalKind {
         };
         let set = config.dataset.load(&root, part).map_err(super::PredictError::from)?;
         check_protocol(&restored.header.model, &set)?;
-        let options = EvalOptions {
-            samples: config.eval.samples,
-            batch_size: config.eval.batch_size,
-            max_batches: config.eval.max_batches,
-            difficult: Some(config.dataset.difficult),
-        };
+        let options = eval_options(&config.eval, &config.dataset);
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
         let scores = ctx.pool().install(|| evaluate(&restored.model, &set, &options, &device, &mut noise));
         let mut output = report(&scores, part.name());
         output.details = serde_json::json!({ "model": restored.header.model, part.name(): details(&scores) });
         Ok(output)
+    }
+}
+
+/// How the final scoring samples and batches, with the dataset's difficult-subset rule.
+fn eval_options(eval: &EvalConfig, dataset: &DatasetConfig) -> EvalOptions {
+    EvalOptions {
+        samples: eval.samples,
+        batch_size: eval.batch_size,
+        max_batches: eval.max_batches,
+        difficult: Some(dataset.difficult),
     }
 }
 
