@@ -6,6 +6,7 @@
 
 use crate::job::JobError;
 use crate::predict::data::DataError;
+use crate::predict::inference::{InferenceError, RequestError};
 
 /// Why training, evaluation or a benchmark could not proceed.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +26,12 @@ pub enum PredictError {
     /// The loss became NaN or infinite.
     #[error("training diverged: {0}")]
     Diverged(String),
+    /// A prediction request was refused by the model's limits.
+    #[error("prediction request: {0}")]
+    Request(#[from] RequestError),
+    /// A model failed while predicting.
+    #[error(transparent)]
+    Inference(#[from] InferenceError),
     /// The job layer refused (cancellation, artifact storage).
     #[error(transparent)]
     Job(#[from] JobError),
@@ -35,10 +42,12 @@ impl From<PredictError> for JobError {
         match err {
             PredictError::Job(inner) => inner,
             PredictError::Data(DataError::Io { .. }) => JobError::Failed(err.to_string()),
-            PredictError::Data(_) | PredictError::Checkpoint(_) | PredictError::Empty(_) => {
+            PredictError::Data(_) | PredictError::Checkpoint(_) | PredictError::Empty(_) | PredictError::Request(_) => {
                 JobError::Input(err.to_string())
             }
-            PredictError::Record(_) | PredictError::Diverged(_) => JobError::Failed(err.to_string()),
+            PredictError::Record(_) | PredictError::Diverged(_) | PredictError::Inference(_) => {
+                JobError::Failed(err.to_string())
+            }
         }
     }
 }

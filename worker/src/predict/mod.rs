@@ -40,6 +40,8 @@ pub mod loss;
 pub mod model;
 /// MLPs, the split pair MLP, Gumbel-softmax, the stacked GRU.
 pub mod nn;
+/// Serving a trained checkpoint through the prediction endpoint's model trait, and its latency bench.
+pub mod serving;
 /// The training loop and checkpoints of a run.
 pub mod train;
 

@@ -45,6 +45,10 @@ pub struct Rollout {
     pub hyperedge_probs: Vec<Tensor<3>>,
     /// Membership probabilities I_PIM of the first step, `[batch, n, M]`.
     pub membership: Option<Tensor<3>>,
+    /// The sampled incidence matrix f_im of each relational step at which the
+    /// group branch was inferred (the same steps as `hyperedge_probs`),
+    /// `[k * batch, n, M]`, zero on padded agents.
+    pub incidences: Vec<Tensor<3>>,
     /// The first step's edge mask, `[k * batch, n, n]`.
     pub edge_mask: Tensor<3>,
 }
@@ -106,7 +110,7 @@ impl Predictor {
 
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
-        let (mut edge_probs, mut hyperedge_probs) = (Vec::new(), Vec::new());
+        let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
         let (mut cg_state, mut hg_state) = (None, None);
         let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
             (None, None);
@@ -154,6 +158,7 @@ impl Predictor {
                         _ => logits,
                     };
                     hyperedge_probs.push(softmax(logits.clone(), 2));
+                    incidences.push(incidence.clone());
                     let sample = (incidence, gumbel_softmax(logits, tau, hard, noise));
                     if matches!(group, Inference::Static) {
                         static_hyperedges = Some(sample.clone());
@@ -170,7 +175,7 @@ impl Predictor {
             means.push(future.clone());
             track = Tensor::cat(vec![track, future], 2);
         }
-        Rollout { means: Tensor::cat(means, 2), edge_probs, hyperedge_probs, membership, edge_mask }
+        Rollout { means: Tensor::cat(means, 2), edge_probs, hyperedge_probs, membership, incidences, edge_mask }
     }
 
     /// I_PIM: the probability of each node being in each hyperedge.
@@ -247,6 +252,10 @@ mod tests {
             let edge_steps = if config.pairwise.is_on() { steps } else { 0 };
             let hyper_steps = if config.group.is_on() { steps } else { 0 };
             assert_eq!((rollout.edge_probs.len(), rollout.hyperedge_probs.len()), (edge_steps, hyper_steps));
+            assert_eq!(rollout.incidences.len(), hyper_steps);
+            for incidence in &rollout.incidences {
+                assert_eq!(incidence.dims(), [k * b, n, config.max_hyperedges]);
+            }
             for q in &rollout.edge_probs {
                 assert_eq!(q.dims(), [k * b, n, n, config.edge_types]);
             }
