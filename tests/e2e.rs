@@ -391,3 +391,55 @@ async fn the_prediction_endpoint_serves_checks_and_reflects() {
     assert_eq!(written["shape"], json!([20, 2, 12, 2]));
     assert_eq!(written["samples"][0][1][0], json!([1.0, 1.8]));
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_trained_predictor_is_served_by_run_id() {
+    use relnav_proto::v1::predictor_client::PredictorClient;
+    use relnav_proto::v1::{AgentHistory, GetModelRequest, PredictRequest};
+
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let cache = dir.path().join("cache");
+    let _worker = Worker::start(&server.grpc, &["--cache", cache.to_str().unwrap()]);
+    let config = json!({
+        "dataset": { "name": "synthetic" },
+        "generate": { "crowd": { "train_cases": 8, "val_cases": 4, "test_cases": 4 } },
+        "model": { "preset": "full", "hidden": 16, "gru_hidden": 16 },
+        "train": { "epochs": 1, "max_batches_per_epoch": 2, "max_val_batches": 1, "batch_size": 4 },
+        "eval": { "samples": 2, "max_batches": 1 },
+    });
+    let submitted = submit(&server, json!({ "name": "tiny-train", "kind": "predict.train", "base": config })).await;
+    let sweep_id = submitted["sweep_id"].as_i64().unwrap();
+    let run_id = submitted["run_ids"][0].as_i64().unwrap();
+    eventually("the run to end", Duration::from_secs(600), || async {
+        let counts = sweep_counts(&server, sweep_id).await;
+        (counts["succeeded"] == 1 || counts["dead"] == 1 || counts["failed"] == 1).then_some(())
+    })
+    .await;
+    let detail = run(&server, run_id).await;
+    assert_eq!(detail["status"], "succeeded", "{detail}");
+    assert!(detail["artifacts"].as_array().unwrap().contains(&json!("checkpoint.best.bpk")), "{detail}");
+
+    let mut client = PredictorClient::connect(server.grpc.clone()).await.unwrap();
+    let info = client.get_model(GetModelRequest { model: run_id.to_string() }).await.unwrap().into_inner();
+    assert_eq!(info.run_id, run_id);
+    let steps = info.history_len as usize;
+    let agents: Vec<AgentHistory> =
+        (0..3).map(|i| AgentHistory { xy: (0..steps).flat_map(|t| [0.3 * t as f32, i as f32]).collect() }).collect();
+    let request = PredictRequest {
+        model: run_id.to_string(),
+        agents,
+        agent_types: vec![],
+        num_samples: 4,
+        horizon: info.max_horizon.min(12),
+        seed: 1,
+    };
+    let reply = client.predict(request.clone()).await.unwrap().into_inner();
+    assert_eq!(reply.samples.len(), 4 * 3 * request.horizon as usize * 2);
+    assert!(reply.samples.iter().all(|v| v.is_finite()));
+    assert!(!reply.relations.is_empty(), "the full model reports its relations");
+    assert_eq!(reply.relations[0].edge_type_probs.len(), 3 * 3 * reply.relations[0].num_edge_types as usize);
+    assert_eq!(client.predict(request).await.unwrap().into_inner().samples, reply.samples, "seeded");
+    let missing = client.get_model(GetModelRequest { model: "999".into() }).await.unwrap_err();
+    assert_eq!(missing.code(), tonic::Code::NotFound);
+}

@@ -6,6 +6,7 @@
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
 //! `sim`: environment steps per second of the crowd simulator (issue 3).
 //! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4).
+//! `serve`: Predict latency for N = 20, K = 20 through the serving model (issue 4).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -25,7 +26,7 @@ use serde_json::json;
 /// Which benchmark.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// queue, table, sim or predict.
+    /// queue, table, sim, predict or serve.
     name: String,
     /// Concurrent workers (queue).
     #[arg(long, default_value_t = 8)]
@@ -42,6 +43,9 @@ pub struct BenchArgs {
     /// Compute threads (predict).
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
 }
 
 /// Runs the named benchmark.
@@ -54,7 +58,11 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
             let (data, threads) = (args.data.clone(), args.threads);
             tokio::task::spawn_blocking(move || predict(data, threads)).await?
         }
-        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim, predict"),
+        "serve" => {
+            let checkpoint = args.checkpoint.clone();
+            tokio::task::spawn_blocking(move || serve(checkpoint)).await?
+        }
+        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim, predict, serve"),
     }
 }
 
@@ -266,6 +274,23 @@ fn predict(data: PathBuf, threads: usize) -> anyhow::Result<()> {
         figures.ms_per_step_median,
         figures.ms_per_step_p10,
         figures.ms_per_step_p90
+    );
+    println!("{}", serde_json::to_string(&figures)?);
+    Ok(())
+}
+
+/// Predict latency of the serving path for N = 20 agents and K = 20 samples (issue 4).
+fn serve(checkpoint: Option<PathBuf>) -> anyhow::Result<()> {
+    use relnav_worker::predict::serving::{BENCH_AGENTS, BENCH_SAMPLES, bench_predict, load_trained, untrained};
+    let model = match &checkpoint {
+        Some(path) => load_trained(&std::fs::read(path).with_context(|| format!("reading {}", path.display()))?)?,
+        None => untrained(relnav_worker::predict::config::Preset::Full, 8, 12)?,
+    };
+    let figures = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 50, 0)?;
+    let what = checkpoint.map_or("untrained full model (ETH-UCY size)".to_owned(), |path| path.display().to_string());
+    println!(
+        "serve: {what}, N = {}, K = {}, horizon {}: p50 {:.1} ms, p99 {:.1} ms",
+        figures.n_agents, figures.num_samples, figures.horizon, figures.p50_ms, figures.p99_ms
     );
     println!("{}", serde_json::to_string(&figures)?);
     Ok(())

@@ -12,7 +12,15 @@ use relnav_proto::v1::{
     GetModelRequest, ListModelsReply, ListModelsRequest, ModelInfo, PredictReply, PredictRequest, RelationalStep,
 };
 use relnav_worker::predict::inference::{ConstantVelocityModel, PredictionRequest, TrajectoryModel};
-use tokio::sync::Semaphore;
+use relnav_worker::predict::serving::load_trained;
+use tokio::sync::{Mutex, Semaphore};
+
+use crate::queue::{Queue, RunStatus};
+
+/// The artifact of a `predict.train` run that is served.
+pub const CHECKPOINT: &str = "checkpoint.best.bpk";
+/// Trained runs listed by ListModels at most.
+const MAX_LISTED: usize = 100;
 use tonic::{Request, Response, Status};
 
 /// A model with its listing.
@@ -22,16 +30,19 @@ struct Served {
     model: Arc<dyn TrajectoryModel>,
 }
 
-/// The service: the servable models and a bound on concurrent inference.
+/// The service: the built-in models, trained runs loaded on first use, and a
+/// bound on concurrent inference.
 pub struct PredictorService {
     models: BTreeMap<String, Served>,
+    trained: Mutex<BTreeMap<i64, Served>>,
+    queue: Queue,
     permits: Arc<Semaphore>,
 }
 
 impl PredictorService {
     /// A service with the built-in models, running at most `concurrency`
     /// predictions at once on tokio's blocking pool.
-    pub fn new(concurrency: usize) -> Self {
+    pub fn new(queue: Queue, concurrency: usize) -> Self {
         let mut models = BTreeMap::new();
         let constant_velocity = ConstantVelocityModel::default();
         let limits = constant_velocity.limits();
@@ -51,30 +62,89 @@ impl PredictorService {
                 model: Arc::new(constant_velocity),
             },
         );
-        Self { models, permits: Arc::new(Semaphore::new(concurrency.max(1))) }
+        Self { models, trained: Mutex::default(), queue, permits: Arc::new(Semaphore::new(concurrency.max(1))) }
     }
 
-    fn find(&self, name: &str) -> Result<&Served, Status> {
-        self.models.get(name).ok_or_else(|| {
+    /// A built-in model by alias, or a succeeded `predict.train` run by id.
+    async fn find(&self, name: &str) -> Result<Served, Status> {
+        if let Some(served) = self.models.get(name) {
+            return Ok(served.clone());
+        }
+        let not_found = || {
             let known: Vec<&str> = self.models.keys().map(String::as_str).collect();
-            Status::not_found(format!("model `{name}` not found; known: {}", known.join(", ")))
-        })
+            Status::not_found(format!(
+                "model `{name}` not found: give a predict.train run id or one of {}",
+                known.join(", ")
+            ))
+        };
+        let run_id: i64 = name.parse().map_err(|_| not_found())?;
+        if let Some(served) = self.trained.lock().await.get(&run_id) {
+            return Ok(served.clone());
+        }
+        let run = self.queue.run(run_id).await.map_err(|_| not_found())?;
+        if run.run.kind != "predict.train" || run.run.status != RunStatus::Succeeded {
+            return Err(Status::not_found(format!("run {run_id} is not a succeeded predict.train run")));
+        }
+        let artifact = self
+            .queue
+            .artifact(run_id, CHECKPOINT)
+            .await
+            .map_err(|_| Status::not_found(format!("run {run_id} has no {CHECKPOINT}")))?;
+        let model = tokio::task::spawn_blocking(move || load_trained(&artifact.data))
+            .await
+            .map_err(|err| Status::internal(format!("loading panicked: {err}")))?
+            .map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
+        let limits = model.limits();
+        let metrics =
+            run.result.as_ref().and_then(|result| result["metrics"].as_object()).map(|metrics| {
+                metrics.iter().filter_map(|(name, value)| Some((name.clone(), value.as_f64()?))).collect()
+            });
+        let preset = run.config["model"]["preset"].as_str().unwrap_or("?").to_owned();
+        let served = Served {
+            info: ModelInfo {
+                name: run_id.to_string(),
+                run_id,
+                description: format!("predict.train run {run_id}, preset {preset}"),
+                history_len: limits.history_len as u32,
+                max_agents: limits.max_agents as u32,
+                max_horizon: limits.max_horizon as u32,
+                config_json: run.config.to_string(),
+                metrics: metrics.unwrap_or_default(),
+            },
+            model: Arc::new(model),
+        };
+        self.trained.lock().await.insert(run_id, served.clone());
+        Ok(served)
     }
 }
 
 #[tonic::async_trait]
 impl Predictor for PredictorService {
     async fn list_models(&self, _: Request<ListModelsRequest>) -> Result<Response<ListModelsReply>, Status> {
-        Ok(Response::new(ListModelsReply { models: self.models.values().map(|served| served.info.clone()).collect() }))
+        let mut models: Vec<ModelInfo> = self.models.values().map(|served| served.info.clone()).collect();
+        let filter = crate::queue::RunFilter {
+            status: Some(RunStatus::Succeeded),
+            kind: Some("predict.train".into()),
+            limit: MAX_LISTED as u32,
+            ..Default::default()
+        };
+        let page = self.queue.runs(&filter).await.map_err(|err| Status::internal(err.to_string()))?;
+        for run in page.runs {
+            match self.find(&run.id.to_string()).await {
+                Ok(served) => models.push(served.info),
+                Err(status) => tracing::warn!(run = run.id, "not servable: {}", status.message()),
+            }
+        }
+        Ok(Response::new(ListModelsReply { models }))
     }
 
     async fn get_model(&self, request: Request<GetModelRequest>) -> Result<Response<ModelInfo>, Status> {
-        Ok(Response::new(self.find(&request.into_inner().model)?.info.clone()))
+        Ok(Response::new(self.find(&request.into_inner().model).await?.info))
     }
 
     async fn predict(&self, request: Request<PredictRequest>) -> Result<Response<PredictReply>, Status> {
         let request = request.into_inner();
-        let served = self.find(&request.model)?.clone();
+        let served = self.find(&request.model).await?;
         let mut histories = Vec::with_capacity(request.agents.len());
         for (agent, history) in request.agents.iter().enumerate() {
             if history.xy.len() % 2 == 1 {

@@ -318,6 +318,24 @@ fn straight_lines(n_agents: usize, len: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<
         .collect()
 }
 
+/// An untrained model of `preset` for ETH-UCY's protocol (`obs_len` / `pred_len`),
+/// round-tripped through a checkpoint as served models are: for timing the endpoint
+/// without a training run (`relnav bench serve`).
+pub fn untrained(preset: Preset, obs_len: usize, pred_len: usize) -> Result<TrainedModel, PredictError> {
+    let config =
+        super::config::ModelSection::preset(preset).resolve(super::data::DatasetName::EthUcy, obs_len, pred_len);
+    let model = Predictor::new(&config, &Device::flex());
+    let header = checkpoint::CheckpointHeader {
+        model: config,
+        epochs_done: 0,
+        best_val: None,
+        val_curve: Vec::new(),
+        train_seconds: 0.0,
+    };
+    let bytes = checkpoint::encode(&header, &model, None)?;
+    load_trained(&bytes)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -463,30 +481,5 @@ mod tests {
         assert!(bench.p99_ms <= bench.max_ms && 0.0 < bench.requests_per_second);
         assert!(bench_predict(&model, 5, 3, 0, 0).is_err());
         assert!(bench_predict(&model, MAX_AGENTS + 1, 3, 1, 0).is_err(), "too many agents is an error, not a panic");
-    }
-
-    /// Prints the standard serving bench (N = 20, K = 20) for a full model of
-    /// ETH-UCY size (width 128, 8 observed, 12 predicted, untrained weights):
-    /// `cargo test -p relnav-worker --release -- --ignored serving_bench --nocapture`.
-    #[test]
-    #[ignore = "a timing, not a check"]
-    fn serving_bench() {
-        use crate::predict::config::ModelSection;
-        use crate::predict::data::DatasetName;
-        for preset in [Preset::Full, Preset::Scg] {
-            let config = ModelSection::preset(preset).resolve(DatasetName::EthUcy, 8, 12);
-            let model = Predictor::new(&config, &Device::flex());
-            let header = CheckpointHeader {
-                model: config,
-                epochs_done: 0,
-                best_val: None,
-                val_curve: Vec::new(),
-                train_seconds: 0.0,
-            };
-            let bytes = checkpoint::encode(&header, &model, None).expect("encodes");
-            let model = load_trained(&bytes).expect("loads");
-            let bench = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 20, 0).expect("runs");
-            println!("{}", serde_json::to_string(&bench).expect("json"));
-        }
     }
 }
