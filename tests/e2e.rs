@@ -399,8 +399,8 @@ async fn a_trained_predictor_is_served_by_run_id() {
 
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
-    let cache = dir.path().join("cache");
-    let _worker = Worker::start(&server.grpc, &["--cache", cache.to_str().unwrap()]);
+    // A relative cache folder, as the worker's default is.
+    let _worker = Worker::start_in(dir.path(), &server.grpc, &["--cache", "cache"]);
     let config = json!({
         "dataset": { "name": "synthetic" },
         "generate": { "crowd": { "train_cases": 8, "val_cases": 4, "test_cases": 4 } },

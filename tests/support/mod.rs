@@ -131,7 +131,13 @@ pub struct Worker {
 impl Worker {
     /// Starts a worker against `grpc` with the test kinds.
     pub fn start(grpc: &str, extra: &[&str]) -> Self {
+        Self::start_in(Path::new("."), grpc, extra)
+    }
+
+    /// Starts a worker in the folder `cwd`.
+    pub fn start_in(cwd: &Path, grpc: &str, extra: &[&str]) -> Self {
         let child = relnav()
+            .current_dir(cwd)
             .args(["worker", "--test-kinds", "--threads", "1", "--coordinator", grpc])
             .args(extra)
             .env("RELNAV_LOG", "warn")

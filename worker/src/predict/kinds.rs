@@ -127,6 +127,8 @@ impl JobKind for TrainKind {
         let (dataset, root) = match &config.generate {
             Some(generate) => {
                 let (dir, _) = crate::sim::dataset::write_dataset(&generate.crowd, &ctx.reseeded(generate.seed))?;
+                // The cache may be given relative to the worker's folder; the loader needs it whole.
+                let dir = std::path::absolute(&dir)?;
                 let dataset = DatasetConfig { split: Some(dir.display().to_string()), ..config.dataset.clone() };
                 (dataset, PathBuf::from("/"))
             }
