@@ -23,6 +23,11 @@ use relnav_server::runtime::{WorkerConfig, run_worker};
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
 
+// burn-flex allocates and frees large tensors every step; mimalloc reuses that memory
+// instead of glibc's mmap/munmap and page faults (STACK.md: 10-35 % of a training step).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(name = "relnav", version = relnav_server::CODE_VERSION, about = "relnav: relational reasoning for social robot navigation, as an experiment server")]
 struct Cli {

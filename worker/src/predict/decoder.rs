@@ -55,40 +55,53 @@ impl Decoder {
 
     /// Displacement means dx for the next `period` frames of every agent.
     ///
+    /// The per-type edge functions read `pairs`: `code` itself, or, where `code`'s
+    /// rows are K sample-major copies of one encoding (the first relational step of
+    /// an evaluation), that encoding's `batch` rows, so the O(N^2) functions run
+    /// once for all K samples and only the sampled edge types differ per sample.
+    ///
     /// # Shapes
-    /// - `code`: the encoder's output for `batch` rows
-    /// - output: `[batch, n, period, 2]`
-    pub fn forward(&self, code: &PairwiseCode, relations: &Relations) -> Tensor<4> {
-        let [batch, n, h] = code.v_self.dims();
+    /// - `code`: the encoder's output for `k * batch` rows; `pairs`: for `batch` rows
+    /// - output: `[k * batch, n, period, 2]`
+    ///
+    /// # Panics
+    /// If `code`'s rows are not a multiple of `pairs`' rows.
+    pub fn forward(&self, code: &PairwiseCode, pairs: &PairwiseCode, relations: &Relations) -> Tensor<4> {
+        let [rows, n, h] = code.v_self.dims();
+        let batch = pairs.v1.dims()[0];
+        assert_eq!(rows % batch, 0, "{rows} rows are not copies of {batch}");
+        let k = rows / batch;
         let device = code.v_self.device();
-        // sum_{j != i} e~_CG,ij with e~_CG,ij = sum_l z_ij,l f~^l_CG,e([v^1_i, v^1_j]).
+        // sum_{j != i} e~_CG,ij with e~_CG,ij = sum_l z_ij,l f~^l_CG,e([v^1_i, v^1_j]), as one
+        // matmul over (j, l): [k, (j, l)] weights times [(j, l), h] messages for each (row, i).
         let edge_messages = match &relations.edges {
             Some(z) => {
-                let mut sum = Tensor::<4>::zeros([batch, n, n, h], &device);
-                for (index, f) in self.edge_fns.iter().enumerate() {
-                    let weight = z.clone().narrow(3, index + 1, 1); // [batch, n, n, 1]
-                    sum = sum + f.forward(code.v1.clone(), code.v1.clone(), None, None) * weight; // [batch, n, n, h]
-                }
-                let sum = sum.div_scalar(self.edge_fns.len() as f64) * code.edge_mask.clone().unsqueeze_dim::<4>(3);
-                sum.sum_dim(2).reshape([batch, n, h]) // [batch, n, h]
+                let types = self.edge_fns.len();
+                let messages: Vec<Tensor<4>> =
+                    self.edge_fns.iter().map(|f| f.forward(pairs.v1.clone(), pairs.v1.clone(), None, None)).collect();
+                let messages = Tensor::stack::<5>(messages, 3).reshape([batch * n, n * types, h]); // [batch n, n L, h]
+                let weights = z.clone().narrow(3, 1, types) * code.edge_mask.clone().unsqueeze_dim::<4>(3); // [k batch, n, n, L]
+                let weights = weights.reshape([k, batch * n, n * types]).swap_dims(0, 1); // [batch n, k, n L]
+                let sum = weights.matmul(messages).swap_dims(0, 1).reshape([rows, n, h]); // [k batch, n, h]
+                sum.div_scalar(types as f64)
             }
-            None => Tensor::zeros([batch, n, h], &device),
+            None => Tensor::zeros([rows, n, h], &device),
         };
         // sum_{m: i in H_m} e~_HG,m with e~_HG,m = sum_l' z_m,l' f~^l'_HG,e(sum_{i in H_m} v^1_i).
         let hyperedge_messages = match &relations.hyperedges {
             Some((incidence, z)) => {
-                let members = incidence.clone().swap_dims(1, 2).matmul(code.v1.clone()); // [batch, M, 2h]
+                let members = incidence.clone().swap_dims(1, 2).matmul(code.v1.clone()); // [k batch, M, 2h]
                 let m = members.dims()[1];
-                let mut sum = Tensor::<3>::zeros([batch, m, h], &device);
+                let mut sum = Tensor::<3>::zeros([rows, m, h], &device);
                 for (index, f) in self.hyperedge_fns.iter().enumerate() {
-                    let weight = z.clone().narrow(2, index + 1, 1); // [batch, M, 1]
-                    sum = sum + f.forward(members.clone()) * weight; // [batch, M, h]
+                    let weight = z.clone().narrow(2, index + 1, 1); // [k batch, M, 1]
+                    sum = sum + f.forward(members.clone()) * weight; // [k batch, M, h]
                 }
-                incidence.clone().matmul(sum.div_scalar(self.hyperedge_fns.len() as f64)) // [batch, n, h]
+                incidence.clone().matmul(sum.div_scalar(self.hyperedge_fns.len() as f64)) // [k batch, n, h]
             }
-            None => Tensor::zeros([batch, n, h], &device),
+            None => Tensor::zeros([rows, n, h], &device),
         };
-        let v = self.node.forward(Tensor::cat(vec![code.v_self.clone(), edge_messages, hyperedge_messages], 2)); // [batch, n, h]
-        self.output.forward(v).reshape([batch, n, self.period, 2]) // [batch, n, period, 2]
+        let v = self.node.forward(Tensor::cat(vec![code.v_self.clone(), edge_messages, hyperedge_messages], 2)); // [k batch, n, h]
+        self.output.forward(v).reshape([rows, n, self.period, 2]) // [k batch, n, period, 2]
     }
 }

@@ -107,6 +107,8 @@ impl Predictor {
         let membership = variant.group.is_on().then(|| self.membership_probs(first.membership_logits.clone()));
         let mut code = first.repeat(k);
         let edge_mask = code.edge_mask.clone();
+        // Repeats beta = 0's batch rows for the K samples (sample-major), a no-op for k = 1.
+        let repeat = |t: Tensor<2>| if 1 < k { t.repeat_dim(0, k) } else { t };
 
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
@@ -126,17 +128,23 @@ impl Predictor {
                 (Inference::Static, Some(z)) => Some(z.clone()),
                 (Inference::Static, None) => {
                     edge_probs.push(softmax(code.edge_logits.clone(), 3));
-                    let z = gumbel_softmax(code.edge_logits.clone(), tau, hard, noise);
+                    let z = gumbel_softmax(code.edge_logits.clone(), tau, hard, noise); // [k batch, n, n, L_CG]
                     static_edges = Some(z.clone());
                     Some(z)
                 }
                 (Inference::Dynamic, _) => {
-                    // GRU-CG over q(z_CG,beta): rows are the k batch n n edges.
-                    let [rows_b, _, _, types] = code.edge_logits.dims();
-                    let q = softmax(code.edge_logits.clone(), 3).reshape([rows_b * n * n, types]);
+                    // GRU-CG over q(z_CG,beta): rows are the edges. At beta = 0 every sample
+                    // has the same q, so the GRU steps once on the batch's edges.
+                    let source = if beta == 0 { &first } else { &code };
+                    let [rows, _, _, types] = source.edge_logits.dims();
+                    let q = softmax(source.edge_logits.clone(), 3).reshape([rows * n * n, types]);
                     let (logits, state) = self.gru_cg.step(q, cg_state.take());
+                    let (logits, state) = match beta {
+                        0 => (repeat(logits), state.into_iter().map(repeat).collect()),
+                        _ => (logits, state),
+                    };
                     cg_state = Some(state);
-                    let logits = logits.reshape([rows_b, n, n, types]); // [k batch, n, n, L_CG]
+                    let logits = logits.reshape([code.edge_logits.dims()[0], n, n, types]); // [k batch, n, n, L_CG]
                     edge_probs.push(softmax(logits.clone(), 3));
                     Some(gumbel_softmax(logits, tau, hard, noise))
                 }
@@ -167,7 +175,8 @@ impl Predictor {
                 }
             };
             // mu_{t+1} = x_t + dx_t, iterated over the period.
-            let displacement = self.decoder.forward(&code, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
+            let pairs = if beta == 0 { &first } else { &code };
+            let displacement = self.decoder.forward(&code, pairs, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
             let len = track.dims()[2];
             let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
@@ -329,5 +338,34 @@ mod tests {
             }
         }
         std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
+    #[test]
+    fn decoding_from_shared_pairs_matches_decoding_every_copy() {
+        use burn::tensor::{Distribution, TensorData};
+
+        use crate::predict::decoder::Relations;
+        use crate::predict::nn::gumbel_softmax;
+
+        let device = Device::flex();
+        device.seed(3);
+        let config = fixtures::model_config(Preset::Full);
+        let model = Predictor::new(&config, &device);
+        let (b, n, k) = (2, 5, 3);
+        let window = Tensor::<4>::random([b, n, config.encoding_horizon, 2], Distribution::Default, &device);
+        let mask = vec![1.0f32, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0];
+        let first = model.encoder.pairwise(window, Tensor::<2>::from_data(TensorData::new(mask, [b, n]), &device));
+        let code = first.repeat(k);
+        let edges = gumbel_softmax(code.edge_logits.clone(), config.tau, true, &mut noise(4));
+        let relations = Relations { edges: Some(edges), hyperedges: None };
+        let shared: Vec<f32> = model.decoder.forward(&code, &first, &relations).into_data().try_to_vec().expect("f32");
+        let each: Vec<f32> = model.decoder.forward(&code, &code, &relations).into_data().try_to_vec().expect("f32");
+        assert_eq!(shared.len(), k * b * n * config.period() * 2);
+        for (index, (a, b)) in shared.iter().zip(&each).enumerate() {
+            assert!((a - b).abs() < 1e-5, "value {index}: {a} shared vs {b} per copy");
+        }
+        // The K copies got different edge samples, so their displacements differ.
+        let per_sample = b * n * config.period() * 2;
+        assert!(shared[..per_sample] != shared[per_sample..2 * per_sample], "samples differ");
     }
 }
