@@ -393,9 +393,9 @@ async fn the_prediction_endpoint_serves_checks_and_reflects() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn a_trained_predictor_is_served_by_run_id() {
+async fn a_trained_predictor_is_served_by_run_id_and_by_alias() {
     use relnav_proto::v1::predictor_client::PredictorClient;
-    use relnav_proto::v1::{AgentHistory, GetModelRequest, PredictRequest};
+    use relnav_proto::v1::{AgentHistory, GetModelRequest, ListModelsRequest, PredictRequest};
 
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
@@ -439,7 +439,38 @@ async fn a_trained_predictor_is_served_by_run_id() {
     assert!(reply.samples.iter().all(|v| v.is_finite()));
     assert!(!reply.relations.is_empty(), "the full model reports its relations");
     assert_eq!(reply.relations[0].edge_type_probs.len(), 3 * 3 * reply.relations[0].num_edge_types as usize);
-    assert_eq!(client.predict(request).await.unwrap().into_inner().samples, reply.samples, "seeded");
+    assert_eq!(client.predict(request.clone()).await.unwrap().into_inner().samples, reply.samples, "seeded");
     let missing = client.get_model(GetModelRequest { model: "999".into() }).await.unwrap_err();
     assert_eq!(missing.code(), tonic::Code::NotFound);
+
+    // An alias, set with the CLI, serves the same model under its name.
+    let alias = |args: &[&str]| {
+        let out = relnav().arg("alias").args(args).args(["--server", &server.rest]).output().unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    let (ok, text) = alias(&["set", "tiny-full", &run_id.to_string()]);
+    assert!(ok, "{text}");
+    assert!(text.contains(&format!("tiny-full -> run {run_id}")), "{text}");
+    let (ok, text) = alias(&["set", "7up", &run_id.to_string()]);
+    assert!(!ok && text.contains("name") && text.contains("must start with a letter"), "{text}");
+    let (ok, text) = alias(&["list"]);
+    assert!(ok && text.contains("tiny-full"), "{text}");
+    let info = client.get_model(GetModelRequest { model: "tiny-full".into() }).await.unwrap().into_inner();
+    assert_eq!((info.name.as_str(), info.run_id), ("tiny-full", run_id));
+    let listed = client.list_models(ListModelsRequest {}).await.unwrap().into_inner().models;
+    let names: Vec<(&str, i64)> = listed.iter().map(|m| (m.name.as_str(), m.run_id)).collect();
+    let by_id = run_id.to_string();
+    for expected in [("constant-velocity", 0), ("tiny-full", run_id), (by_id.as_str(), run_id)] {
+        assert!(names.contains(&expected), "{expected:?} in {names:?}");
+    }
+    let by_alias = client.predict(PredictRequest { model: "tiny-full".into(), ..request.clone() }).await.unwrap();
+    assert_eq!(by_alias.into_inner().samples, reply.samples, "the alias serves the same run");
+    let (ok, text) = alias(&["rm", "tiny-full"]);
+    assert!(ok, "{text}");
+    let gone = client.get_model(GetModelRequest { model: "tiny-full".into() }).await.unwrap_err();
+    assert_eq!(gone.code(), tonic::Code::NotFound);
+    assert!(client.get_model(GetModelRequest { model: run_id.to_string() }).await.is_ok(), "the run stays");
 }

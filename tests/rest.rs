@@ -247,3 +247,109 @@ fn every_experiment_file_validates_against_the_standard_kinds() {
     }
     assert!(0 < checked, "no sweep found under {}", folder.display());
 }
+
+fn put_json(uri: &str, body: &str) -> Request<Body> {
+    Request::put(uri).header(header::CONTENT_TYPE, "application/json").body(Body::from(body.to_owned())).unwrap()
+}
+
+/// The error's status and named field, checking the body is the JSON error shape.
+async fn refused(router: &Router, request: Request<Body>) -> (StatusCode, Option<String>, String) {
+    let (status, text) = call(router, request).await;
+    let error: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("not JSON: {text}"));
+    (status, error["field"].as_str().map(str::to_owned), error["error"].as_str().unwrap_or_default().to_owned())
+}
+
+#[tokio::test]
+async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
+    let (router, queue, _dir) = router(None).await;
+    let train =
+        "name: t\nkind: predict.train\nbase: { dataset: { name: synthetic }, train: { epochs: 1 } }\nseeds: [0, 1]";
+    let trained = queue.submit(&support::spec(train)).await.unwrap().run_ids;
+    let other =
+        queue.submit(&support::spec("name: s\nkind: test.sleep\nbase: { sleep_ms: 1 }")).await.unwrap().run_ids[0];
+    let worker_id = queue.register_worker("t", 2, "t", &["predict.train".into(), "test.sleep".into()]).await.unwrap();
+
+    // Not succeeded yet: 409, and nothing is stored.
+    let (status, _, error) =
+        refused(&router, put_json("/v1/aliases/eth-full", &format!("{{\"run_id\": {}}}", trained[0]))).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{error}");
+    assert!(error.contains("queued"), "{error}");
+    while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+        if lease.kind == "predict.train" {
+            queue.put_artifact(lease.run_id, &lease.token, "checkpoint.best.bpk", b"weights").await.unwrap();
+        }
+        queue.complete(lease.run_id, &lease.token, &JobOutput::default()).await.unwrap();
+    }
+    let (status, text) =
+        call(&router, put_json("/v1/aliases/eth-full", &format!("{{\"run_id\": {}}}", trained[0]))).await;
+    assert_eq!(status, StatusCode::OK, "{text}");
+    let first: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!((first["name"].as_str(), first["run_id"].as_i64()), (Some("eth-full"), Some(trained[0])));
+
+    let cases: Vec<(String, String, StatusCode, Option<&str>, &str)> = vec![
+        (
+            "42".into(),
+            format!("{{\"run_id\": {}}}", trained[1]),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("name"),
+            "start with a letter",
+        ),
+        (
+            "constant-velocity".into(),
+            format!("{{\"run_id\": {}}}", trained[1]),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("name"),
+            "built-in",
+        ),
+        (
+            "a%20b".into(),
+            format!("{{\"run_id\": {}}}", trained[1]),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("name"),
+            "only letters",
+        ),
+        (
+            "x".repeat(65),
+            format!("{{\"run_id\": {}}}", trained[1]),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("name"),
+            "1 to 64",
+        ),
+        (
+            "eth-full".into(),
+            format!("{{\"run_id\": {other}}}"),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            Some("run_id"),
+            "test.sleep",
+        ),
+        ("eth-full".into(), "{\"run_id\": 999}".into(), StatusCode::NOT_FOUND, None, "run 999 not found"),
+        ("eth-full".into(), "{\"run_id\": \"one\"}".into(), StatusCode::BAD_REQUEST, Some("run_id"), "invalid type"),
+        ("eth-full".into(), "{\"run\": 1}".into(), StatusCode::BAD_REQUEST, Some("run"), "unknown field `run`"),
+        ("eth-full".into(), "{".into(), StatusCode::BAD_REQUEST, None, "body"),
+    ];
+    for (name, body, expected, field, needle) in cases {
+        let (status, got_field, error) = refused(&router, put_json(&format!("/v1/aliases/{name}"), &body)).await;
+        assert_eq!((status, got_field.as_deref()), (expected, field), "{name} {body}: {error}");
+        assert!(error.contains(needle), "{name} {body}: {error}");
+    }
+    // Every refusal left the alias where it was.
+    let (_, text) = call(&router, get("/v1/aliases")).await;
+    let listed: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(listed.as_array().map(Vec::len), Some(1), "{text}");
+    assert_eq!(listed[0]["run_id"].as_i64(), Some(trained[0]), "{text}");
+
+    // Moving it keeps its creation time; removing it leaves the run.
+    let (status, text) =
+        call(&router, put_json("/v1/aliases/eth-full", &format!("{{\"run_id\": {}}}", trained[1]))).await;
+    assert_eq!(status, StatusCode::OK, "{text}");
+    let moved: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(moved["run_id"].as_i64(), Some(trained[1]));
+    assert_eq!(moved["created_at_ms"], first["created_at_ms"]);
+    let (_, text) = call(&router, get("/v1/aliases/eth-full")).await;
+    assert_eq!(serde_json::from_str::<Value>(&text).unwrap()["run_id"].as_i64(), Some(trained[1]), "{text}");
+    let delete = || Request::delete("/v1/aliases/eth-full").body(Body::empty()).unwrap();
+    assert_eq!(call(&router, delete()).await.0, StatusCode::NO_CONTENT);
+    assert_eq!(refused(&router, delete()).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(refused(&router, get("/v1/aliases/eth-full")).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(call(&router, get(&format!("/v1/runs/{}", trained[1]))).await.0, StatusCode::OK);
+}

@@ -92,6 +92,23 @@ impl ApiClient {
         self.send_text(self.request(reqwest::Method::GET, &format!("/v1/sweeps/{id}/table")).query(&query)).await
     }
 
+    /// Points the alias `name` at a succeeded `predict.train` run.
+    pub async fn set_alias(&self, name: &str, run_id: i64) -> anyhow::Result<Value> {
+        let path = format!("/v1/aliases/{}", encode_segment(name));
+        self.send(self.request(reqwest::Method::PUT, &path).json(&serde_json::json!({ "run_id": run_id }))).await
+    }
+
+    /// Every alias.
+    pub async fn aliases(&self) -> anyhow::Result<Value> {
+        self.send(self.request(reqwest::Method::GET, "/v1/aliases")).await
+    }
+
+    /// Removes the alias `name`.
+    pub async fn remove_alias(&self, name: &str) -> anyhow::Result<()> {
+        let path = format!("/v1/aliases/{}", encode_segment(name));
+        self.send_text(self.request(reqwest::Method::DELETE, &path)).await.map(drop)
+    }
+
     /// GETs any path under the API and returns the JSON reply.
     pub async fn get_json(&self, path: &str) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, path)).await
@@ -109,4 +126,14 @@ pub fn sweep_documents(text: &str) -> anyhow::Result<Vec<Value>> {
         }
     }
     Ok(documents)
+}
+
+/// `text` as one URL path segment: every byte outside `A-Za-z0-9._-` percent-encoded.
+fn encode_segment(text: &str) -> String {
+    text.bytes()
+        .map(|byte| match byte {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'.' | b'_' | b'-' => char::from(byte).to_string(),
+            _ => format!("%{byte:02X}"),
+        })
+        .collect()
 }

@@ -47,6 +47,8 @@ enum Command {
     Status(StatusArgs),
     /// Prints a sweep's result table.
     Table(TableArgs),
+    /// Names trained predictors for the prediction endpoint: set, list, rm.
+    Alias(AliasArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
     Quickstart(quickstart::QuickstartArgs),
     /// Calls the prediction endpoint with histories from a JSON file (the reference client).
@@ -183,6 +185,37 @@ struct TableArgs {
     server: ServerUrl,
 }
 
+#[derive(Args)]
+struct AliasArgs {
+    #[command(subcommand)]
+    action: AliasAction,
+}
+
+#[derive(Subcommand)]
+enum AliasAction {
+    /// Points NAME at a succeeded predict.train run (creating or moving it).
+    Set {
+        /// The alias: a letter, then letters, digits, '.', '_' or '-'.
+        name: String,
+        /// The predict.train run.
+        run_id: i64,
+        #[command(flatten)]
+        server: ServerUrl,
+    },
+    /// Lists every alias.
+    List {
+        #[command(flatten)]
+        server: ServerUrl,
+    },
+    /// Removes an alias (the run and its checkpoint stay).
+    Rm {
+        /// The alias.
+        name: String,
+        #[command(flatten)]
+        server: ServerUrl,
+    },
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     tracing_subscriber::fmt()
@@ -223,6 +256,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Submit(args) => submit(args).await,
         Command::Status(args) => status(args).await,
         Command::Table(args) => table(args).await,
+        Command::Alias(args) => alias(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
         Command::Predict(args) => predict::run(args).await,
         Command::Run(args) => tokio::task::spawn_blocking(move || local::run(args)).await?,
@@ -351,6 +385,26 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
             sweep["kind"].as_str().unwrap_or(""),
             sweep["total"]
         );
+    }
+    Ok(())
+}
+
+async fn alias(args: AliasArgs) -> anyhow::Result<()> {
+    match args.action {
+        AliasAction::Set { name, run_id, server } => {
+            let alias = client(server)?.set_alias(&name, run_id).await?;
+            println!("{} -> run {}", alias["name"].as_str().unwrap_or(&name), alias["run_id"]);
+        }
+        AliasAction::List { server } => {
+            println!("{:<24} {:>6}", "alias", "run");
+            for alias in client(server)?.aliases().await?.as_array().into_iter().flatten() {
+                println!("{:<24} {:>6}", alias["name"].as_str().unwrap_or(""), alias["run_id"]);
+            }
+        }
+        AliasAction::Rm { name, server } => {
+            client(server)?.remove_alias(&name).await?;
+            println!("removed {name}");
+        }
     }
     Ok(())
 }

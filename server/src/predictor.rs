@@ -1,7 +1,9 @@
 //! The `relnav.v1.Predictor` gRPC service (issue 4, point 7): lists the servable
 //! models and samples futures for a scene on a bounded blocking pool.
 //!
-//! Bad requests (empty, ragged, non-finite, too many agents, K or horizon out of
+//! A model name is looked up as a built-in model, then as an alias (the
+//! `model_aliases` table, read on every call so a moved alias takes effect at
+//! once), then as a `predict.train` run id. Bad requests (empty, ragged, non-finite, too many agents, K or horizon out of
 //! range) are INVALID_ARGUMENT; unknown models are NOT_FOUND.
 
 use std::collections::BTreeMap;
@@ -15,13 +17,18 @@ use relnav_worker::predict::inference::{ConstantVelocityModel, PredictionRequest
 use relnav_worker::predict::serving::load_trained;
 use tokio::sync::{Mutex, Semaphore};
 
-use crate::queue::{Queue, RunStatus};
+use tonic::{Request, Response, Status};
+
+use crate::queue::{Queue, RunStatus, SERVED_KIND};
 
 /// The artifact of a `predict.train` run that is served.
-pub const CHECKPOINT: &str = "checkpoint.best.bpk";
+pub use relnav_worker::predict::train::BEST_CHECKPOINT as CHECKPOINT;
+/// The built-in models' names (no alias may take one).
+pub const BUILTIN_MODELS: &[&str] = &[CONSTANT_VELOCITY];
+/// The built-in constant-velocity model.
+const CONSTANT_VELOCITY: &str = "constant-velocity";
 /// Trained runs listed by ListModels at most.
 const MAX_LISTED: usize = 100;
-use tonic::{Request, Response, Status};
 
 /// A model with its listing.
 #[derive(Clone)]
@@ -47,10 +54,10 @@ impl PredictorService {
         let constant_velocity = ConstantVelocityModel::default();
         let limits = constant_velocity.limits();
         models.insert(
-            "constant-velocity".to_owned(),
+            CONSTANT_VELOCITY.to_owned(),
             Served {
                 info: ModelInfo {
-                    name: "constant-velocity".into(),
+                    name: CONSTANT_VELOCITY.into(),
                     run_id: 0,
                     description: "constant velocity: extends each agent's last displacement (built in)".into(),
                     history_len: limits.history_len as u32,
@@ -65,25 +72,37 @@ impl PredictorService {
         Self { models, trained: Mutex::default(), queue, permits: Arc::new(Semaphore::new(concurrency.max(1))) }
     }
 
-    /// A built-in model by alias, or a succeeded `predict.train` run by id.
+    /// A built-in model, an aliased run, or a succeeded `predict.train` run by id;
+    /// the reply's `name` is the name asked for.
     async fn find(&self, name: &str) -> Result<Served, Status> {
         if let Some(served) = self.models.get(name) {
             return Ok(served.clone());
         }
-        let not_found = || {
-            let known: Vec<&str> = self.models.keys().map(String::as_str).collect();
-            Status::not_found(format!(
-                "model `{name}` not found: give a predict.train run id or one of {}",
-                known.join(", ")
-            ))
+        let alias = self.queue.alias(name).await.map_err(|err| Status::internal(err.to_string()))?;
+        let run_id = match alias {
+            Some(alias) => alias.run_id,
+            None => name.parse().map_err(|_| {
+                let known: Vec<&str> = self.models.keys().map(String::as_str).collect();
+                Status::not_found(format!(
+                    "model `{name}` not found: give an alias, a {SERVED_KIND} run id or one of {}",
+                    known.join(", ")
+                ))
+            })?,
         };
-        let run_id: i64 = name.parse().map_err(|_| not_found())?;
+        let mut served = self.trained_run(run_id).await?;
+        served.info.name = name.to_owned();
+        Ok(served)
+    }
+
+    /// A succeeded `predict.train` run, its checkpoint loaded on first use and cached.
+    async fn trained_run(&self, run_id: i64) -> Result<Served, Status> {
+        let not_found = || Status::not_found(format!("model `{run_id}` not found: no run {run_id}"));
         if let Some(served) = self.trained.lock().await.get(&run_id) {
             return Ok(served.clone());
         }
         let run = self.queue.run(run_id).await.map_err(|_| not_found())?;
-        if run.run.kind != "predict.train" || run.run.status != RunStatus::Succeeded {
-            return Err(Status::not_found(format!("run {run_id} is not a succeeded predict.train run")));
+        if run.run.kind != SERVED_KIND || run.run.status != RunStatus::Succeeded {
+            return Err(Status::not_found(format!("run {run_id} is not a succeeded {SERVED_KIND} run")));
         }
         let artifact = self
             .queue
@@ -124,15 +143,17 @@ impl Predictor for PredictorService {
         let mut models: Vec<ModelInfo> = self.models.values().map(|served| served.info.clone()).collect();
         let filter = crate::queue::RunFilter {
             status: Some(RunStatus::Succeeded),
-            kind: Some("predict.train".into()),
+            kind: Some(SERVED_KIND.into()),
             limit: MAX_LISTED as u32,
             ..Default::default()
         };
         let page = self.queue.runs(&filter).await.map_err(|err| Status::internal(err.to_string()))?;
-        for run in page.runs {
-            match self.find(&run.id.to_string()).await {
-                Ok(served) => models.push(served.info),
-                Err(status) => tracing::warn!(run = run.id, "not servable: {}", status.message()),
+        let aliases = self.queue.aliases().await.map_err(|err| Status::internal(err.to_string()))?;
+        let runs = aliases.iter().map(|alias| (alias.name.clone(), alias.run_id));
+        for (name, run_id) in runs.chain(page.runs.iter().map(|run| (run.id.to_string(), run.id))) {
+            match self.trained_run(run_id).await {
+                Ok(served) => models.push(ModelInfo { name, ..served.info }),
+                Err(status) => tracing::warn!(run = run_id, "not servable: {}", status.message()),
             }
         }
         Ok(Response::new(ListModelsReply { models }))

@@ -114,7 +114,8 @@ pub struct SpecError {
 }
 
 impl SpecError {
-    fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+    /// A 422-class error naming `field`.
+    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Self { field: Some(field.into()), message: message.into(), malformed: false }
     }
 }

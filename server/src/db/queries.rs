@@ -2,6 +2,8 @@
 //!
 //! Each file's own comment says what the statement does and why it is safe.
 
+/// `queries/alias_target.sql`.
+pub const ALIAS_TARGET: &str = include_str!("queries/alias_target.sql");
 /// `queries/attempt_outcome.sql`.
 pub const ATTEMPT_OUTCOME: &str = include_str!("queries/attempt_outcome.sql");
 /// `queries/cancel_queued.sql`.
@@ -12,6 +14,8 @@ pub const CANCELLABLE_SWEEP_RUNS: &str = include_str!("queries/cancellable_sweep
 pub const CLAIM: &str = include_str!("queries/claim.sql");
 /// `queries/complete_run.sql`.
 pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
+/// `queries/delete_alias.sql`.
+pub const DELETE_ALIAS: &str = include_str!("queries/delete_alias.sql");
 /// `queries/end_attempt.sql`.
 pub const END_ATTEMPT: &str = include_str!("queries/end_attempt.sql");
 /// `queries/end_lease.sql`.
@@ -22,6 +26,8 @@ pub const EXPIRED_LEASES: &str = include_str!("queries/expired_leases.sql");
 pub const FAIL_ORPHANS: &str = include_str!("queries/fail_orphans.sql");
 /// `queries/find_reusable_run.sql`.
 pub const FIND_REUSABLE_RUN: &str = include_str!("queries/find_reusable_run.sql");
+/// `queries/get_alias.sql`.
+pub const GET_ALIAS: &str = include_str!("queries/get_alias.sql");
 /// `queries/get_artifact.sql`.
 pub const GET_ARTIFACT: &str = include_str!("queries/get_artifact.sql");
 /// `queries/heartbeat.sql`.
@@ -44,6 +50,8 @@ pub const INSERT_SWEEP_RUN: &str = include_str!("queries/insert_sweep_run.sql");
 pub const INSERT_WORKER: &str = include_str!("queries/insert_worker.sql");
 /// `queries/lease_holder.sql`.
 pub const LEASE_HOLDER: &str = include_str!("queries/lease_holder.sql");
+/// `queries/list_aliases.sql`.
+pub const LIST_ALIASES: &str = include_str!("queries/list_aliases.sql");
 /// `queries/mark_sweep_cancelled.sql`.
 pub const MARK_SWEEP_CANCELLED: &str = include_str!("queries/mark_sweep_cancelled.sql");
 /// `queries/request_cancel.sql`.
@@ -56,5 +64,7 @@ pub const RUN_EXISTS: &str = include_str!("queries/run_exists.sql");
 pub const SWEEP_RUN_IDS: &str = include_str!("queries/sweep_run_ids.sql");
 /// `queries/touch_worker.sql`.
 pub const TOUCH_WORKER: &str = include_str!("queries/touch_worker.sql");
+/// `queries/upsert_alias.sql`.
+pub const UPSERT_ALIAS: &str = include_str!("queries/upsert_alias.sql");
 /// `queries/upsert_artifact.sql`.
 pub const UPSERT_ARTIFACT: &str = include_str!("queries/upsert_artifact.sql");

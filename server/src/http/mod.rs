@@ -1,9 +1,10 @@
-//! The REST API: sweeps, runs, metrics, artifacts and result tables under `/v1`,
+//! The REST API: sweeps, runs, metrics, artifacts, result tables and model aliases under `/v1`,
 //! the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
 //!
 //! Handlers stay thin: extract, call one queue function, map the error through
 //! [`ApiError`]. `app` builds the router apart from serving, so tests need no socket.
 
+mod aliases;
 mod error;
 mod openapi;
 mod runs;
@@ -44,6 +45,8 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .route("/runs/{id}/retry", post(runs::retry))
         .route("/runs/{id}/cancel", post(runs::cancel))
         .route("/runs/{id}/artifacts/{name}", get(runs::artifact))
+        .route("/aliases", get(aliases::list))
+        .route("/aliases/{name}", get(aliases::get).put(aliases::set).delete(aliases::remove))
         .route("/kinds", get(sweeps::kinds))
         .route("/openapi.json", get(openapi::document));
     Router::new()

@@ -6,7 +6,7 @@
 use axum::Json;
 use utoipa::OpenApi;
 
-use super::{runs, sweeps};
+use super::{aliases, runs, sweeps};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -24,6 +24,10 @@ use super::{runs, sweeps};
         runs::retry,
         runs::cancel,
         runs::artifact,
+        aliases::list,
+        aliases::get,
+        aliases::set,
+        aliases::remove,
     )
 )]
 struct ApiDoc;

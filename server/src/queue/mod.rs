@@ -5,9 +5,11 @@
 //! Every write is one `BEGIN IMMEDIATE` transaction. A lease token is the fencing
 //! token of one attempt: a call carrying any other token changes nothing.
 
+mod aliases;
 mod read;
 mod status;
 
+pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use read::{
     ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, StatusCounts, SweepView,
 };

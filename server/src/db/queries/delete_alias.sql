@@ -1,0 +1,2 @@
+-- Removes an alias; the run it named and its artifacts are untouched.
+DELETE FROM model_aliases WHERE name = ?1
