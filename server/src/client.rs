@@ -109,6 +109,21 @@ impl ApiClient {
         self.send_text(self.request(reqwest::Method::DELETE, &path)).await.map(drop)
     }
 
+    /// GETs a binary reply (an artifact's bytes).
+    pub async fn get_bytes(&self, path: &str) -> anyhow::Result<Vec<u8>> {
+        let response = self
+            .request(reqwest::Method::GET, path)
+            .send()
+            .await
+            .with_context(|| format!("cannot reach the coordinator at {}", self.base))?;
+        let status = response.status();
+        let bytes = response.bytes().await.context("reading the reply")?;
+        match status.is_success() {
+            true => Ok(bytes.to_vec()),
+            false => bail!("{status}: {}", String::from_utf8_lossy(&bytes)),
+        }
+    }
+
     /// GETs any path under the API and returns the JSON reply.
     pub async fn get_json(&self, path: &str) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, path)).await

@@ -5,6 +5,7 @@
 
 mod bench;
 mod local;
+mod plot;
 mod predict;
 mod quickstart;
 
@@ -53,6 +54,8 @@ enum Command {
     Quickstart(quickstart::QuickstartArgs),
     /// Calls the prediction endpoint with histories from a JSON file (the reference client).
     Predict(predict::PredictArgs),
+    /// Draws the figures of stored predict.train runs (curves, heat maps, scenes) as PNG and SVG.
+    Plot(plot::PlotArgs),
     /// Runs one job of a kind in this process, without a coordinator.
     Run(local::RunArgs),
     /// Draws one navigation episode: a PNG of the paths and an animated GIF.
@@ -259,6 +262,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Alias(args) => alias(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
         Command::Predict(args) => predict::run(args).await,
+        Command::Plot(args) => plot::run(args).await,
         Command::Run(args) => tokio::task::spawn_blocking(move || local::run(args)).await?,
         Command::Render(args) => tokio::task::spawn_blocking(move || local::render(args)).await?,
         Command::Bench(args) => bench::run(args).await,

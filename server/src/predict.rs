@@ -124,7 +124,16 @@ fn to_json(reply: &PredictReply) -> Value {
             })
         })
         .collect();
-    json!({ "model": reply.model, "shape": [k, n, t, 2], "samples": samples, "relations": relations })
+    let hyperedges = reply.relations.first().map_or(1, |step| step.num_hyperedges.max(1) as usize);
+    let membership: Vec<Vec<f64>> =
+        reply.membership_probs.chunks(hyperedges).map(|row| row.iter().copied().map(widen).collect()).collect();
+    json!({
+        "model": reply.model,
+        "shape": [k, n, t, 2],
+        "samples": samples,
+        "relations": relations,
+        "membership_probs": membership,
+    })
 }
 
 /// An `f32` as the `f64` with the same shortest decimal form (1.8f32 -> 1.8).

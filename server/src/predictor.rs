@@ -211,6 +211,7 @@ impl Predictor for PredictorService {
                     hyperedge_type_probs: step.hyperedge_type_probs,
                 })
                 .collect(),
+            membership_probs: prediction.membership_probs,
         }))
     }
 }

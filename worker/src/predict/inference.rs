@@ -214,6 +214,9 @@ pub struct Prediction {
     pub samples: Vec<f32>,
     /// Inferred relations, one entry per relational step (none for models without).
     pub relations: Vec<RelationalStep>,
+    /// I_PIM, the probability of each agent belonging to each hyperedge, inferred
+    /// from the history, `[n_agents, n_hyperedges]`; empty without a group branch.
+    pub membership_probs: Vec<f32>,
 }
 
 /// A failure while predicting.
@@ -281,7 +284,7 @@ impl TrajectoryModel for ConstantVelocityModel {
                 }
             }
         }
-        Ok(Prediction { samples, relations: Vec::new() })
+        Ok(Prediction { samples, relations: Vec::new(), membership_probs: Vec::new() })
     }
 }
 

@@ -124,18 +124,8 @@ impl JobKind for TrainKind {
 
     fn run(config: TrainJobConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let model_config = config.model_config();
-        let (dataset, root) = match &config.generate {
-            Some(generate) => {
-                let (dir, _) = crate::sim::dataset::write_dataset(&generate.crowd, &ctx.reseeded(generate.seed))?;
-                // The cache may be given relative to the worker's folder; the loader needs it whole.
-                let dir = std::path::absolute(&dir)?;
-                let dataset = DatasetConfig { split: Some(dir.display().to_string()), ..config.dataset.clone() };
-                (dataset, PathBuf::from("/"))
-            }
-            None => (config.dataset.clone(), data_root(&config.dataset, ctx)?),
-        };
-        let load = |part| dataset.load(&root, part).map_err(super::PredictError::from);
-        let (train_set, val_set, test_set) = (load(Part::Train)?, load(Part::Val)?, load(Part::Test)?);
+        let (train_set, val_set, test_set) =
+            (config.load(Part::Train, ctx)?, config.load(Part::Val, ctx)?, config.load(Part::Test, ctx)?);
         let trained = ctx
             .pool()
             .install(|| train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx))?;
@@ -196,6 +186,24 @@ impl JobKind for EvalKind {
         let mut output = report(&scores, part.name());
         output.details = serde_json::json!({ "model": restored.header.model, part.name(): details(&scores) });
         Ok(output)
+    }
+}
+
+impl TrainJobConfig {
+    /// Loads `part` of the run's dataset: from the data root, or for a run with a
+    /// `generate` section from the synthetic crowds it writes (or finds) in the cache.
+    pub fn load(&self, part: Part, ctx: &JobContext) -> Result<WindowSet, JobError> {
+        let (dataset, root) = match &self.generate {
+            Some(generate) => {
+                let (dir, _) = crate::sim::dataset::write_dataset(&generate.crowd, &ctx.reseeded(generate.seed))?;
+                // The cache may be given relative to the worker's folder; the loader needs it whole.
+                let dir = std::path::absolute(&dir)?;
+                let dataset = DatasetConfig { split: Some(dir.display().to_string()), ..self.dataset.clone() };
+                (dataset, PathBuf::from("/"))
+            }
+            None => (self.dataset.clone(), data_root(&self.dataset, ctx)?),
+        };
+        Ok(dataset.load(&root, part).map_err(super::PredictError::from)?)
     }
 }
 

@@ -32,6 +32,8 @@ pub mod encoder;
 mod error;
 /// Evaluation: minADE / minFDE overall, difficult, by horizon; ARI.
 pub mod evaluate;
+/// The figures of stored runs: curves, incidence heat maps, scenes (Fig. 7-9).
+pub mod figures;
 /// The job kinds.
 pub mod kinds;
 /// The loss terms.
@@ -40,6 +42,8 @@ pub mod loss;
 pub mod model;
 /// MLPs, the split pair MLP, Gumbel-softmax, the stacked GRU.
 pub mod nn;
+/// Figures of trained predictors, PNG and SVG (the paper's Fig. 7-9).
+pub mod plots;
 /// Serving a trained checkpoint through the prediction endpoint's model trait, and its latency bench.
 pub mod serving;
 /// The training loop and checkpoints of a run.

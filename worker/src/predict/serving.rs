@@ -201,7 +201,11 @@ impl TrajectoryModel for TrainedModel {
                 hyperedge_type_probs,
             });
         }
-        Ok(Prediction { samples, relations })
+        let membership_probs = match rollout.membership {
+            Some(probs) => host(probs, "membership probabilities")?, // [n, M]
+            None => Vec::new(),
+        };
+        Ok(Prediction { samples, relations, membership_probs })
     }
 }
 
