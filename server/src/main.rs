@@ -29,6 +29,20 @@ use tokio::sync::watch;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `mi_option_purge_delay`: the 16th `mi_option_e` of mimalloc.h (v2 and
+/// v3); libmimalloc-sys names no constant for it. A test checks its v3 default (1000 ms).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Keeps freed memory mapped instead of returning it to the OS a second later: every
+/// training step and Predict call frees and reallocates the same large tensors, and
+/// re-faulting them (the kernel zeroing pages) cost 10 % of a step. The process keeps
+/// its peak memory instead (measured: `relnav bench serve` p50 270 -> 218 ms).
+fn keep_freed_memory() {
+    // SAFETY: mi_option_set is not thread safe; this runs first thing in main, before
+    // any other thread of this process exists.
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+}
+
 #[derive(Parser)]
 #[command(name = "relnav", version = relnav_server::CODE_VERSION, about = "relnav: relational reasoning for social robot navigation, as an experiment server")]
 struct Cli {
@@ -220,6 +234,7 @@ enum AliasAction {
 }
 
 fn main() -> ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -424,4 +439,18 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
     let text = client(args.server)?.table(args.sweep, &request).await?;
     print!("{text}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_purge_delay_option_is_the_one_mimalloc_documents() {
+        // Its neighbours' defaults differ (eager_commit_delay 1, use_numa_nodes 0), so a
+        // renumbered header would show here (mimalloc v3's options.c: purge_delay 1000). The test binary never calls main.
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+            assert_eq!(unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) }, 1000);
+        }
+    }
 }
