@@ -10,3 +10,23 @@ seeds: [0, 1, 2]
 table:
   rows: [policy]
   metrics: [sr_pct, cr_pct, obstacle_cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct]
+---
+# The predictor's two ends of Table II on the synthetic group crowds this project
+# generates itself (60 / 10 / 20 cases): SCG (static pairwise graph) against the full
+# model (DCG + DHG + SM + SH + SP). Quickstart scale, about two minutes on two cores:
+# MLP and GRU widths 32 instead of the paper's 128, 20 epochs of at most 12 batches, a
+# prediction period of 4 frames instead of the synthetic preset's 1 (3 re-inferences
+# per rollout instead of 12), validation on 2 batches. Figures are not the paper's.
+name: predictor-synthetic
+kind: predict.train
+base:
+  dataset: { name: synthetic }
+  generate: { crowd: { train_cases: 60, val_cases: 10, test_cases: 20 } }
+  model: { hidden: 32, gru_hidden: 32, prediction_period: 4 }
+  train: { epochs: 20, max_batches_per_epoch: 12, max_val_batches: 2 }
+  eval: { max_batches: 10 }
+grid: { model.preset: [scg, full] }
+seeds: [0]
+table:
+  rows: [model.preset]
+  metrics: [test_min_ade, test_min_fde, test_joint_min_ade, ari, train_seconds]

@@ -442,6 +442,13 @@ async fn a_trained_predictor_is_served_by_run_id_and_by_alias() {
     assert_eq!(client.predict(request.clone()).await.unwrap().into_inner().samples, reply.samples, "seeded");
     let missing = client.get_model(GetModelRequest { model: "999".into() }).await.unwrap_err();
     assert_eq!(missing.code(), tonic::Code::NotFound);
+    // A deadline shorter than the work: the server gives up (tonic's grpc-timeout
+    // handling answers CANCELLED "Timeout expired"), and then serves the next call.
+    let mut hurried = tonic::Request::new(PredictRequest { num_samples: 100, ..request.clone() });
+    hurried.set_timeout(Duration::from_micros(1));
+    let expired = client.predict(hurried).await.unwrap_err();
+    assert!(matches!(expired.code(), tonic::Code::Cancelled | tonic::Code::DeadlineExceeded), "{expired:?}");
+    assert!(client.predict(request.clone()).await.is_ok(), "served after a missed deadline");
 
     // An alias, set with the CLI, serves the same model under its name.
     let alias = |args: &[&str]| {
