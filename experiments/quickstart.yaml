@@ -14,16 +14,19 @@ table:
 # The predictor's two ends of Table II on the synthetic group crowds this project
 # generates itself (60 / 10 / 20 cases): SCG (static pairwise graph) against the full
 # model (DCG + DHG + SM + SH + SP). Quickstart scale, about two minutes on two cores:
-# MLP and GRU widths 32 instead of the paper's 128, 20 epochs of at most 12 batches, a
-# prediction period of 4 frames instead of the synthetic preset's 1 (3 re-inferences
-# per rollout instead of 12), validation on 2 batches. Figures are not the paper's.
+# MLP and GRU widths 32 instead of the paper's 128, 20 epochs of at most 12 batches
+# with the learning rate decayed by 0.97 per epoch instead of 0.85 (the epochs are
+# short), a prediction period of 4 frames instead of the synthetic preset's 1 (3
+# re-inferences per rollout instead of 12), validation on 2 batches. At this scale
+# the full model's dynamic parts have too few steps to pay off: figures are not the
+# paper's (see BENCHMARKS.md).
 name: predictor-synthetic
 kind: predict.train
 base:
   dataset: { name: synthetic }
   generate: { crowd: { train_cases: 60, val_cases: 10, test_cases: 20 } }
   model: { hidden: 32, gru_hidden: 32, prediction_period: 4 }
-  train: { epochs: 20, max_batches_per_epoch: 12, max_val_batches: 2 }
+  train: { epochs: 20, max_batches_per_epoch: 12, max_val_batches: 2, lr_decay: 0.97 }
   eval: { max_batches: 10 }
 grid: { model.preset: [scg, full] }
 seeds: [0]
