@@ -3,11 +3,13 @@
 //!
 //! A request's histories are centred on the centroid of its agents at the last
 //! observed frame, exactly as training batches are ([`Batch`](super::data::Batch)
-//! without rotation), run through one [`Predictor::rollout`] with hard relation
+//! without rotation), run through [`Predictor::rollout`] with hard relation
 //! samples (the encoder's first step once for all K samples, as
 //! [`evaluate`](super::evaluate::evaluate) does), and mapped back to the request's
-//! units. The Gumbel noise comes from `ChaCha8Rng::seed_from_u64(request.seed())`,
-//! so a request always gets the same answer.
+//! units. The K samples are drawn in two rollouts of K/2 (run side by side on a
+//! pool of two threads), whose Gumbel noise comes from
+//! `ChaCha8Rng::seed_from_u64(request.seed())` on streams 0 and 1, so a request always
+//! gets the same answer, whatever the thread count.
 
 use std::time::Instant;
 
@@ -144,10 +146,30 @@ impl TrajectoryModel for TrainedModel {
             mask: Tensor::<2>::ones([1, n], &self.device),
         };
         let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
-        let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(request.seed()));
-        let rollout = self.model.rollout(&input, &variant, k, true, &mut noise);
+        // The K samples are drawn in SAMPLE_CHUNKS independent rollouts, each with its
+        // own noise stream, side by side when the pool has threads to spare: burn-flex
+        // runs element-wise ops (the GRUs' sigmoid and tanh) on one thread, so this is
+        // what uses the second core. The answer does not depend on the thread count.
+        let chunks = sample_chunks(k);
+        let rollout_chunk = |chunk: usize| {
+            let mut rng = ChaCha8Rng::seed_from_u64(request.seed());
+            rng.set_stream(chunk as u64);
+            self.model.rollout(&input, &variant, chunks[chunk], true, &mut Noise::new(rng))
+        };
+        let (rollout, rest) = match chunks.len() {
+            1 => (rollout_chunk(0), None),
+            _ if rayon::current_num_threads() < 2 => (rollout_chunk(0), Some(rollout_chunk(1))),
+            _ => {
+                let (first, second) = rayon::join(|| rollout_chunk(0), || rollout_chunk(1));
+                (first, Some(second))
+            }
+        };
+        let means = match rest {
+            Some(second) => Tensor::cat(vec![rollout.means.clone(), second.means], 0),
+            None => rollout.means.clone(),
+        };
 
-        let mut samples = host(rollout.means, "samples")?; // [k, n, horizon, 2]
+        let mut samples = host(means, "samples")?; // [k, n, horizon, 2]
         if samples.len() != k * n * horizon * 2 {
             return Err(InferenceError(format!("{} sample values for [{k}, {n}, {horizon}, 2]", samples.len())));
         }
@@ -207,6 +229,15 @@ impl TrajectoryModel for TrainedModel {
         };
         Ok(Prediction { samples, relations, membership_probs })
     }
+}
+
+/// Rollouts one prediction's samples are split into (at most).
+pub const SAMPLE_CHUNKS: usize = 2;
+
+/// The samples of each rollout: `k` split as evenly as [`SAMPLE_CHUNKS`] allows, larger first.
+fn sample_chunks(k: usize) -> Vec<usize> {
+    let chunks = SAMPLE_CHUNKS.min(k).max(1);
+    (0..chunks).map(|chunk| k / chunks + usize::from(chunk < k % chunks)).collect()
 }
 
 /// A tensor's values on the host.
@@ -435,6 +466,23 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_answer_does_not_depend_on_the_thread_count() {
+        let model = trained(Preset::Full);
+        let predict_with = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            pool.install(|| model.predict(&request(&model, &scene(0.0), 3)).expect("predicts"))
+        };
+        let (one, two) = (predict_with(1), predict_with(2));
+        assert_eq!(one, two, "the sample chunks run side by side or one after the other alike");
+        // The chunks draw different noise: the two halves of K are not copies.
+        let half = one.samples.len() / 2;
+        assert_ne!(one.samples[..half], one.samples[half..]);
+        assert_eq!(sample_chunks(1), [1]);
+        assert_eq!(sample_chunks(5), [3, 2]);
+        assert_eq!(sample_chunks(20), [10, 10]);
     }
 
     #[test]
