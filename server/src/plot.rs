@@ -8,14 +8,13 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use anyhow::Context as _;
 use relnav_server::auth::Auth;
 use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
-use relnav_worker::job::{CancelFlag, ContextParts, JobContext, MemoryArtifacts, MemoryMetrics, Progress};
+use relnav_worker::job::JobContext;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
     RunRecord, busiest_windows, horizon_curves, loss_curves, val_curves, window_figures,
@@ -99,7 +98,7 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
         let (windows, samples, noise_seed) = (args.windows, args.samples, args.seed);
         let files = tokio::task::spawn_blocking(move || -> anyhow::Result<Vec<PathBuf>> {
             let model = load_trained(&bytes).context("decoding the checkpoint")?;
-            let ctx = local_context(seed, data, cache);
+            let ctx = JobContext::local_in(seed, 1, Some(data), cache);
             let test = config.load(Part::Test, &ctx).context("loading the test split")?;
             let indices = busiest_windows(&test, windows);
             let figures = window_figures(&model, &test, &indices, samples, noise_seed, &label)?;
@@ -123,22 +122,6 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
         println!("{}", path.display());
     }
     Ok(())
-}
-
-/// A context for loading a run's data here: its seed, this machine's folders.
-fn local_context(seed: u64, data: PathBuf, cache: PathBuf) -> JobContext {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("the OS provides a thread");
-    JobContext::new(ContextParts {
-        seed,
-        attempt: 1,
-        pool: Arc::new(pool),
-        metrics: Arc::new(MemoryMetrics::default()),
-        artifacts: Arc::new(MemoryArtifacts::default()),
-        cancel: CancelFlag::default(),
-        progress: Progress::default(),
-        data_dir: Some(data),
-        cache_dir: cache,
-    })
 }
 
 /// A succeeded `predict.train` run's config, curves and result from the coordinator.

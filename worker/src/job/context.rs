@@ -115,6 +115,16 @@ impl JobContext {
     /// # Panics
     /// If the thread pool cannot be built (the OS refuses threads).
     pub fn local_with_threads(seed: u64, threads: usize) -> Self {
+        let data_dir = std::env::var_os("RELNAV_DATA").map(PathBuf::from);
+        Self::local_in(seed, threads, data_dir, std::env::temp_dir().join("relnav-cache"))
+    }
+
+    /// [`JobContext::local_with_threads`] reading data under `data_dir` and caching
+    /// under `cache_dir`.
+    ///
+    /// # Panics
+    /// If the thread pool cannot be built (the OS refuses threads).
+    pub fn local_in(seed: u64, threads: usize, data_dir: Option<PathBuf>, cache_dir: PathBuf) -> Self {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads.max(1))
             .build()
@@ -127,8 +137,8 @@ impl JobContext {
             artifacts: Arc::new(MemoryArtifacts::default()),
             cancel: CancelFlag::default(),
             progress: Progress::default(),
-            data_dir: std::env::var_os("RELNAV_DATA").map(PathBuf::from),
-            cache_dir: std::env::temp_dir().join("relnav-cache"),
+            data_dir,
+            cache_dir,
         })
     }
 

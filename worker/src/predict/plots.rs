@@ -13,6 +13,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::palette::colour;
+
 /// Why a figure could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
@@ -38,24 +40,6 @@ fn register_font() -> Result<(), String> {
                 .map_err(|_| "DejaVu Sans could not be loaded".to_owned())
         })
         .clone()
-}
-
-/// Colours of series, agents and hyperedges (matplotlib's tab10).
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
-fn colour(index: usize) -> RGBColor {
-    PALETTE[index % PALETTE.len()]
 }
 
 /// Something [`save`] can draw on any plotters backend.

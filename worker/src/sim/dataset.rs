@@ -288,24 +288,11 @@ fn sorted_json(value: &Value) -> String {
 
 #[cfg(test)]
 mod tests {
-    use std::sync::Arc;
-
     use super::*;
-    use crate::job::{ContextParts, MemoryArtifacts, MemoryMetrics, Registry};
+    use crate::job::Registry;
 
     fn context(seed: u64, threads: usize, cache: &Path) -> JobContext {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("threads");
-        JobContext::new(ContextParts {
-            seed,
-            attempt: 1,
-            pool: Arc::new(pool),
-            metrics: Arc::new(MemoryMetrics::default()),
-            artifacts: Arc::new(MemoryArtifacts::default()),
-            cancel: Default::default(),
-            progress: Default::default(),
-            data_dir: None,
-            cache_dir: cache.to_path_buf(),
-        })
+        JobContext::local_in(seed, threads, None, cache.to_path_buf())
     }
 
     fn small() -> CrowdDatasetConfig {

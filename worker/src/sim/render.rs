@@ -131,19 +131,8 @@ fn draw_error(err: impl std::fmt::Display) -> RenderError {
     RenderError::Draw(err.to_string())
 }
 
-const GROUP_COLOURS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-];
-
 fn group_colour(group: usize) -> RGBColor {
-    GROUP_COLOURS[group % GROUP_COLOURS.len()]
+    crate::palette::colour(group)
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
