@@ -415,8 +415,9 @@ async fn alias(args: AliasArgs) -> anyhow::Result<()> {
             println!("{} -> run {}", alias["name"].as_str().unwrap_or(&name), alias["run_id"]);
         }
         AliasAction::List { server } => {
+            let aliases = client(server)?.aliases().await?;
             println!("{:<24} {:>6}", "alias", "run");
-            for alias in client(server)?.aliases().await?.as_array().into_iter().flatten() {
+            for alias in aliases.as_array().into_iter().flatten() {
                 println!("{:<24} {:>6}", alias["name"].as_str().unwrap_or(""), alias["run_id"]);
             }
         }
