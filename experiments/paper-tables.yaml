@@ -1,5 +1,7 @@
-# The paper's Tables I-V as sweeps, one document each. Table I (and Table II, the difficult subset, from the same runs): every
-# ablation on the five ETH-UCY leave-one-scene-out splits, three seeds each.
+# The paper's Tables I-V as sweeps, one document each.
+#
+# Table I (and Table II, the difficult subset, from the same runs): every ablation on
+# the five ETH-UCY leave-one-scene-out splits, three seeds each.
 # 8 presets x 5 splits x 3 seeds = 120 runs. At the speed measured in BENCHMARKS.md
 # (a full-model epoch on eth is about 4 minutes on 2 threads) this is days of worker
 # time: run it on many workers, or cut `train.epochs` / `seeds` for a first look.
