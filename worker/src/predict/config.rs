@@ -341,9 +341,14 @@ pub struct TrainConfig {
     /// Adam's initial learning rate (1e-3).
     #[serde(default = "TrainConfig::default_lr")]
     pub lr: f64,
-    /// The learning rate is multiplied by this after every epoch (0.85).
+    /// The learning rate is multiplied by this every `lr_step_epochs` epochs (0.85).
     #[serde(default = "TrainConfig::default_lr_decay")]
     pub lr_decay: f64,
+    /// Epochs between two decays of the step scheduler. Left out: 1. The paper gives
+    /// only "a step scheduler with a decay rate of 0.85" over 10k epochs, which cannot
+    /// mean every epoch there; it is silent on the step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lr_step_epochs: Option<usize>,
     /// Epochs of the warm-up stage, which trains the static pairwise parts only.
     /// Left out: min(20, epochs / 4) (NOTES.md: about 20 epochs); 0 disables it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -387,6 +392,12 @@ impl TrainConfig {
         true
     }
 
+    /// The learning rate of 0-based `epoch`: `lr * lr_decay^(epoch / lr_step_epochs)`.
+    pub fn lr_at(&self, epoch: usize) -> f64 {
+        let steps = epoch / self.lr_step_epochs.unwrap_or(1).max(1);
+        self.lr * self.lr_decay.powi(i32::try_from(steps).unwrap_or(i32::MAX))
+    }
+
     /// The warm-up epochs in effect.
     pub fn warmup(&self) -> usize {
         self.warmup_epochs.unwrap_or((self.epochs / 4).min(20))
@@ -406,6 +417,9 @@ impl TrainConfig {
         if !(self.lr_decay.is_finite() && 0.0 < self.lr_decay && self.lr_decay <= 1.0) {
             return Err(ConfigError::field("lr_decay", "must be in (0, 1]"));
         }
+        if self.lr_step_epochs == Some(0) {
+            return Err(ConfigError::field("lr_step_epochs", "must be at least 1"));
+        }
         if !(self.grad_clip.is_finite() && 0.0 <= self.grad_clip) {
             return Err(ConfigError::field("grad_clip", "must be finite and not negative"));
         }
@@ -423,6 +437,7 @@ impl Default for TrainConfig {
             batch_size: Self::default_batch_size(),
             lr: Self::default_lr(),
             lr_decay: Self::default_lr_decay(),
+            lr_step_epochs: None,
             warmup_epochs: None,
             grad_clip: Self::default_grad_clip(),
             rotate: Self::default_rotate(),
@@ -532,6 +547,12 @@ mod tests {
         assert_eq!(config.validate().expect_err("nothing on").field.as_deref(), Some("group"));
         let train = TrainConfig { epochs: 2, warmup_epochs: Some(3), ..TrainConfig::default() };
         assert_eq!(train.validate().expect_err("warm-up too long").field.as_deref(), Some("warmup_epochs"));
+        let train = TrainConfig { lr_step_epochs: Some(0), ..TrainConfig::default() };
+        assert_eq!(train.validate().expect_err("step 0").field.as_deref(), Some("lr_step_epochs"));
+        let every = TrainConfig { lr: 1.0, lr_decay: 0.5, ..TrainConfig::default() };
+        assert_eq!((every.lr_at(0), every.lr_at(1), every.lr_at(3)), (1.0, 0.5, 0.125));
+        let stepped = TrainConfig { lr_step_epochs: Some(2), ..every };
+        assert_eq!((stepped.lr_at(1), stepped.lr_at(2), stepped.lr_at(5)), (1.0, 0.5, 0.25));
         assert_eq!(TrainConfig { epochs: 1, ..TrainConfig::default() }.warmup(), 0);
         assert_eq!(TrainConfig::default().warmup(), 12);
     }

@@ -2,9 +2,9 @@
 //! Implements Section IV-F's training strategy with NOTES.md section 1's hyperparameters; resumable from artifacts.
 //!
 //! Each epoch shuffles the training windows with its own random stream, runs the
-//! model with soft Gumbel samples on batches (optionally rotated), steps Adam
-//! at `lr * lr_decay^epoch` with per-parameter gradient-norm clipping, then
-//! scores the validation split with K hard samples. Every epoch reports its
+//! model with soft Gumbel samples on batches (optionally rotated), steps Adam at
+//! `lr * lr_decay^(epoch / lr_step_epochs)` with per-parameter gradient-norm
+//! clipping, then scores the validation split with K hard samples. Every epoch reports its
 //! loss terms, learning rate, validation minADE/minFDE and relation statistics
 //! through the job context. Two artifacts are kept: `checkpoint.best.bpk`
 //! (the best-validation model and its config) and `checkpoint.last.bpk` (model,
@@ -232,7 +232,7 @@ pub fn train(
     let mut batch = Batch::default();
     for epoch in header.epochs_done..options.epochs {
         let epoch_started = Instant::now();
-        let lr = options.lr * options.lr_decay.powi(epoch as i32);
+        let lr = options.lr_at(epoch);
         let variant = match epoch < warmup {
             true => config.warm_up(),
             false => config.clone(),
