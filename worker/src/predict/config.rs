@@ -460,6 +460,12 @@ pub struct EvalConfig {
     /// At most this many test batches (0: all), for quick runs.
     #[serde(default)]
     pub max_batches: usize,
+    /// Draws each sample's positions from the predicted Gaussian N(mu, sigma^2 I)
+    /// with this sigma (in the data's unit, per step, fed back into the sliding
+    /// window). Left out: the samples are the means, as NRI evaluates, and differ only
+    /// by their sampled relations; the model's own sigma^2 (5e-5) would change nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_sigma: Option<f64>,
 }
 
 impl EvalConfig {
@@ -479,13 +485,21 @@ impl EvalConfig {
         if self.batch_size < 1 {
             return Err(ConfigError::field("batch_size", "must be at least 1"));
         }
+        if self.output_sigma.is_some_and(|sigma| !(sigma.is_finite() && 0.0 < sigma)) {
+            return Err(ConfigError::field("output_sigma", "must be finite and positive"));
+        }
         Ok(())
     }
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { samples: Self::default_samples(), batch_size: Self::default_batch_size(), max_batches: 0 }
+        Self {
+            samples: Self::default_samples(),
+            batch_size: Self::default_batch_size(),
+            max_batches: 0,
+            output_sigma: None,
+        }
     }
 }
 
@@ -547,6 +561,10 @@ mod tests {
         assert_eq!(config.validate().expect_err("nothing on").field.as_deref(), Some("group"));
         let train = TrainConfig { epochs: 2, warmup_epochs: Some(3), ..TrainConfig::default() };
         assert_eq!(train.validate().expect_err("warm-up too long").field.as_deref(), Some("warmup_epochs"));
+        for sigma in [0.0, -1.0, f64::NAN] {
+            let eval = EvalConfig { output_sigma: Some(sigma), ..EvalConfig::default() };
+            assert_eq!(eval.validate().expect_err("bad sigma").field.as_deref(), Some("output_sigma"));
+        }
         let train = TrainConfig { lr_step_epochs: Some(0), ..TrainConfig::default() };
         assert_eq!(train.validate().expect_err("step 0").field.as_deref(), Some("lr_step_epochs"));
         let every = TrainConfig { lr: 1.0, lr_decay: 0.5, ..TrainConfig::default() };

@@ -30,6 +30,8 @@ pub struct EvalOptions {
     pub max_batches: usize,
     /// The difficult subset's rule, when it should be scored.
     pub difficult: Option<DifficultRule>,
+    /// Noise of the drawn positions ([`EvalConfig::output_sigma`](super::config::EvalConfig)).
+    pub output_sigma: Option<f64>,
 }
 
 /// The scores of one evaluation.
@@ -81,7 +83,8 @@ pub fn evaluate(
         }
         batch.fill(set, chunk);
         let (observed, _, mask) = batch_tensors(&batch, device);
-        let rollout = model.rollout(&RolloutInput { observed, mask: mask.clone() }, config, k, true, noise);
+        let input = RolloutInput { observed, mask: mask.clone(), output_sigma: options.output_sigma };
+        let rollout = model.rollout(&input, config, k, true, noise);
         stats.push(RelationStats::of(&rollout, &mask));
         let [_, n, t, _] = rollout.means.dims();
         let b = batch.batch_size;

@@ -214,6 +214,7 @@ fn eval_options(eval: &EvalConfig, dataset: &DatasetConfig) -> EvalOptions {
         batch_size: eval.batch_size,
         max_batches: eval.max_batches,
         difficult: Some(dataset.difficult),
+        output_sigma: eval.output_sigma,
     }
 }
 

@@ -60,6 +60,10 @@ pub struct RolloutInput {
     pub observed: Tensor<4>,
     /// 1 for real agents, `[batch, n]`.
     pub mask: Tensor<2>,
+    /// When set, every predicted displacement gets N(0, sigma^2) noise, so each
+    /// sample is drawn from the predicted Gaussian (and the sliding window reads the
+    /// drawn positions); `None`: the means.
+    pub output_sigma: Option<f64>,
 }
 
 impl Predictor {
@@ -180,7 +184,12 @@ impl Predictor {
             let len = track.dims()[2];
             let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
-            let future = displacement.narrow(2, 0, steps).cumsum(2) + last; // [k batch, n, steps, 2]
+            let mut displacement = displacement.narrow(2, 0, steps); // [k batch, n, steps, 2]
+            if let Some(sigma) = input.output_sigma {
+                let rows = displacement.dims()[0];
+                displacement = displacement + noise.normal([rows, n, steps, 2], &track.device()).mul_scalar(sigma);
+            }
+            let future = displacement.cumsum(2) + last; // [k batch, n, steps, 2]
             means.push(future.clone());
             track = Tensor::cat(vec![track, future], 2);
         }
@@ -254,7 +263,7 @@ mod tests {
             let config = fixtures::model_config(preset);
             let model = Predictor::new(&config, &device);
             let k = 3;
-            let input = RolloutInput { observed: observed.clone(), mask: mask.clone() };
+            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None };
             let rollout = model.rollout(&input, &config, k, true, &mut noise(1));
             assert_eq!(rollout.means.dims(), [k * b, n, fixtures::PRED, 2], "{preset:?}");
             let steps = if config.is_dynamic() { config.n_periods() } else { 1 };
@@ -295,7 +304,8 @@ mod tests {
         }
         let predict = |batch: &Batch| {
             let (observed, _, mask) = batch_tensors(batch, &device);
-            let rollout = model.rollout(&RolloutInput { observed, mask }, &config, 2, true, &mut noise(9));
+            let input = RolloutInput { observed, mask, output_sigma: None };
+            let rollout = model.rollout(&input, &config, 2, true, &mut noise(9));
             let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
             values
         };
@@ -367,5 +377,34 @@ mod tests {
         // The K copies got different edge samples, so their displacements differ.
         let per_sample = b * n * config.period() * 2;
         assert!(shared[..per_sample] != shared[per_sample..2 * per_sample], "samples differ");
+    }
+
+    #[test]
+    fn output_noise_draws_samples_around_the_means() {
+        let root = fixtures::dataset_root("output-noise");
+        let set = fixtures::load(&root, Part::Train);
+        let batch = Batch::assemble(&set, &mixed_windows(&set));
+        let device = Device::flex();
+        let (observed, _, mask) = batch_tensors(&batch, &device);
+        let config = fixtures::model_config(Preset::Scg);
+        let model = Predictor::new(&config, &device);
+        let k = 4;
+        let spread = |sigma: Option<f64>| -> f64 {
+            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: sigma };
+            let values: Vec<f32> =
+                model.rollout(&input, &config, k, true, &mut noise(2)).means.into_data().try_to_vec().expect("f32");
+            let per_sample = values.len() / k;
+            // Mean squared distance of samples 1.. from sample 0.
+            (1..k)
+                .map(|s| {
+                    let (a, b) = (&values[..per_sample], &values[s * per_sample..(s + 1) * per_sample]);
+                    a.iter().zip(b).map(|(x, y)| f64::from(x - y).powi(2)).sum::<f64>() / per_sample as f64
+                })
+                .sum::<f64>()
+                / (k - 1) as f64
+        };
+        let (means, drawn) = (spread(None), spread(Some(0.5)));
+        assert!(drawn.is_finite() && means * 10.0 + 0.01 < drawn, "spread {means} without noise, {drawn} with");
+        std::fs::remove_dir_all(&root).expect("clean up");
     }
 }

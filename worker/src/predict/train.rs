@@ -143,7 +143,8 @@ pub fn train_step(
 ) -> Result<(Predictor, StepLosses), PredictError> {
     let device = training_device();
     let (observed, future, mask) = batch_tensors(batch, &device);
-    let rollout = model.rollout(&RolloutInput { observed, mask: mask.clone() }, variant, 1, false, noise);
+    let input = RolloutInput { observed, mask: mask.clone(), output_sigma: None };
+    let rollout = model.rollout(&input, variant, 1, false, noise);
     let terms = loss(&rollout, future, mask, variant);
     let scalar = |t: &burn::tensor::Tensor<1>| f64::from(t.clone().into_scalar::<f32>());
     let losses = StepLosses {
@@ -221,6 +222,7 @@ pub fn train(
         batch_size: eval.batch_size,
         max_batches: options.max_val_batches,
         difficult: None,
+        output_sigma: eval.output_sigma,
     };
     let n_batches = {
         let all = train.len().div_ceil(options.batch_size);
