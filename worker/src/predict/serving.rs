@@ -16,6 +16,7 @@ use std::time::Instant;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::PredictError;
 use super::checkpoint;
@@ -23,7 +24,7 @@ use super::config::{ModelConfig, Preset};
 use super::inference::{
     InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, TrajectoryModel,
 };
-use super::model::{Predictor, RolloutInput};
+use super::model::{Predictor, Rollout, RolloutInput};
 use super::nn::Noise;
 
 /// The most agents one request may have (the pairwise part costs `O(N^2)` per sample).
@@ -157,18 +158,9 @@ impl TrajectoryModel for TrainedModel {
             rng.set_stream(chunk as u64);
             self.model.rollout(&input, &variant, chunks[chunk], true, &mut Noise::new(rng))
         };
-        let (rollout, rest) = match chunks.len() {
-            1 => (rollout_chunk(0), None),
-            _ if rayon::current_num_threads() < 2 => (rollout_chunk(0), Some(rollout_chunk(1))),
-            _ => {
-                let (first, second) = rayon::join(|| rollout_chunk(0), || rollout_chunk(1));
-                (first, Some(second))
-            }
-        };
-        let means = match rest {
-            Some(second) => Tensor::cat(vec![rollout.means.clone(), second.means], 0),
-            None => rollout.means.clone(),
-        };
+        let mut rollouts: Vec<Rollout> = (0..chunks.len()).into_par_iter().map(rollout_chunk).collect();
+        let means = Tensor::cat(rollouts.iter().map(|rollout| rollout.means.clone()).collect(), 0);
+        let rollout = rollouts.swap_remove(0); // sample 0's, for the relations
 
         let mut samples = host(means, "samples")?; // [k, n, horizon, 2]
         if samples.len() != k * n * horizon * 2 {
