@@ -127,6 +127,9 @@ impl Predictor {
                 let len = track.dims()[2];
                 code = self.encoder.pairwise(track.clone().narrow(2, len - horizon, horizon), mask_k.clone());
             }
+            // What GRU-CG and the decoder's pair functions read: at beta = 0 every sample has
+            // the same window, so they run once on the batch's rows (`code` repeats them).
+            let shared = if beta == 0 { &first } else { &code };
             let edges = match (variant.pairwise, &static_edges) {
                 (Inference::None, _) => None,
                 (Inference::Static, Some(z)) => Some(z.clone()),
@@ -137,11 +140,9 @@ impl Predictor {
                     Some(z)
                 }
                 (Inference::Dynamic, _) => {
-                    // GRU-CG over q(z_CG,beta): rows are the edges. At beta = 0 every sample
-                    // has the same q, so the GRU steps once on the batch's edges.
-                    let source = if beta == 0 { &first } else { &code };
-                    let [rows, _, _, types] = source.edge_logits.dims();
-                    let q = softmax(source.edge_logits.clone(), 3).reshape([rows * n * n, types]);
+                    // GRU-CG over q(z_CG,beta): rows are the edges of `shared`.
+                    let [rows, _, _, types] = shared.edge_logits.dims();
+                    let q = softmax(shared.edge_logits.clone(), 3).reshape([rows * n * n, types]);
                     let (logits, state) = self.gru_cg.step(q, cg_state.take());
                     let (logits, state) = match beta {
                         0 => (repeat(logits), state.into_iter().map(repeat).collect()),
@@ -179,8 +180,7 @@ impl Predictor {
                 }
             };
             // mu_{t+1} = x_t + dx_t, iterated over the period.
-            let pairs = if beta == 0 { &first } else { &code };
-            let displacement = self.decoder.forward(&code, pairs, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
+            let displacement = self.decoder.forward(&code, shared, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
             let len = track.dims()[2];
             let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
