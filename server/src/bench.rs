@@ -286,13 +286,20 @@ fn serve(checkpoint: Option<PathBuf>) -> anyhow::Result<()> {
         Some(path) => load_trained(&std::fs::read(path).with_context(|| format!("reading {}", path.display()))?)?,
         None => untrained(relnav_worker::predict::config::Preset::Full, 8, 12)?,
     };
-    let figures = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 50, 0)?;
     let what = checkpoint.map_or("untrained full model (ETH-UCY size)".to_owned(), |path| path.display().to_string());
+    let figures = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 50, 0)?;
     println!(
         "serve: {what}, N = {}, K = {}, horizon {}: p50 {:.1} ms, p99 {:.1} ms",
         figures.n_agents, figures.num_samples, figures.horizon, figures.p50_ms, figures.p99_ms
     );
-    println!("{}", serde_json::to_string(&figures)?);
+    // The same calls with GRU-CG / GRU-HG on burn's ops instead of the host kernel.
+    let model = model.with_host_kernels(false);
+    let reference = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 50, 0)?;
+    println!("  with burn's ops for the GRUs: p50 {:.1} ms, p99 {:.1} ms", reference.p50_ms, reference.p99_ms);
+    let mut json = serde_json::to_value(&figures)?;
+    json["burn_gru_p50_ms"] = reference.p50_ms.into();
+    json["burn_gru_p99_ms"] = reference.p99_ms.into();
+    println!("{json}");
     Ok(())
 }
 

@@ -83,7 +83,8 @@ pub fn evaluate(
         }
         batch.fill(set, chunk);
         let (observed, _, mask) = batch_tensors(&batch, device);
-        let input = RolloutInput { observed, mask: mask.clone(), output_sigma: options.output_sigma };
+        let input =
+            RolloutInput { observed, mask: mask.clone(), output_sigma: options.output_sigma, host_kernels: true };
         let rollout = model.rollout(&input, config, k, true, noise);
         stats.push(RelationStats::of(&rollout, &mask));
         let [_, n, t, _] = rollout.means.dims();

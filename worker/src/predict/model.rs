@@ -16,7 +16,7 @@ use burn::tensor::{Device, Tensor};
 use super::config::{Inference, Membership, ModelConfig};
 use super::decoder::{Decoder, Relations};
 use super::encoder::{Encoder, PairwiseCode};
-use super::nn::{Noise, StackedGru, gumbel_softmax};
+use super::nn::{Evolution, Noise, StackedGru, gumbel_softmax};
 
 /// The relational trajectory predictor. Should be created with [`Predictor::new`].
 #[derive(Module, Debug)]
@@ -64,6 +64,10 @@ pub struct RolloutInput {
     /// sample is drawn from the predicted Gaussian (and the sliding window reads the
     /// drawn positions); `None`: the means.
     pub output_sigma: Option<f64>,
+    /// Runs GRU-CG / GRU-HG on the fused host kernel when the tensors are on
+    /// burn-flex without autodiff (evaluation, serving); false, or any other device:
+    /// burn's ops, which differentiate (the same values either way).
+    pub host_kernels: bool,
 }
 
 impl Predictor {
@@ -117,7 +121,8 @@ impl Predictor {
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
         let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
-        let (mut cg_state, mut hg_state) = (None, None);
+        let host = input.host_kernels && input.observed.device() == Device::flex();
+        let (mut gru_cg, mut gru_hg) = (Evolution::new(&self.gru_cg, host), Evolution::new(&self.gru_hg, host));
         let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
             (None, None);
         let n_periods = pred_len.div_ceil(period);
@@ -143,12 +148,14 @@ impl Predictor {
                     // GRU-CG over q(z_CG,beta): rows are the edges of `shared`.
                     let [rows, _, _, types] = shared.edge_logits.dims();
                     let q = softmax(shared.edge_logits.clone(), 3).reshape([rows * n * n, types]);
-                    let (logits, state) = self.gru_cg.step(q, cg_state.take());
-                    let (logits, state) = match beta {
-                        0 => (repeat(logits), state.into_iter().map(repeat).collect()),
-                        _ => (logits, state),
+                    let logits = gru_cg.step(q);
+                    let logits = match beta {
+                        0 => {
+                            gru_cg.share(k);
+                            repeat(logits)
+                        }
+                        _ => logits,
                     };
-                    cg_state = Some(state);
                     let logits = logits.reshape([code.edge_logits.dims()[0], n, n, types]); // [k batch, n, n, L_CG]
                     edge_probs.push(softmax(logits.clone(), 3));
                     Some(gumbel_softmax(logits, tau, hard, noise))
@@ -164,9 +171,7 @@ impl Predictor {
                         Inference::Dynamic => {
                             let [rows_b, m, types] = logits.dims();
                             let q = softmax(logits, 2).reshape([rows_b * m, types]);
-                            let (logits, state) = self.gru_hg.step(q, hg_state.take());
-                            hg_state = Some(state);
-                            logits.reshape([rows_b, m, types])
+                            gru_hg.step(q).reshape([rows_b, m, types])
                         }
                         _ => logits,
                     };
@@ -263,7 +268,8 @@ mod tests {
             let config = fixtures::model_config(preset);
             let model = Predictor::new(&config, &device);
             let k = 3;
-            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None };
+            let input =
+                RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, host_kernels: true };
             let rollout = model.rollout(&input, &config, k, true, &mut noise(1));
             assert_eq!(rollout.means.dims(), [k * b, n, fixtures::PRED, 2], "{preset:?}");
             let steps = if config.is_dynamic() { config.n_periods() } else { 1 };
@@ -304,7 +310,7 @@ mod tests {
         }
         let predict = |batch: &Batch| {
             let (observed, _, mask) = batch_tensors(batch, &device);
-            let input = RolloutInput { observed, mask, output_sigma: None };
+            let input = RolloutInput { observed, mask, output_sigma: None, host_kernels: true };
             let rollout = model.rollout(&input, &config, 2, true, &mut noise(9));
             let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
             values
@@ -380,6 +386,29 @@ mod tests {
     }
 
     #[test]
+    fn the_host_kernels_give_the_rollout_of_burns_ops() {
+        let root = fixtures::dataset_root("host-kernels");
+        let set = fixtures::load(&root, Part::Train);
+        let batch = Batch::assemble(&set, &mixed_windows(&set));
+        let device = Device::flex();
+        device.seed(5);
+        let (observed, _, mask) = batch_tensors(&batch, &device);
+        let config = fixtures::model_config(Preset::Full);
+        assert!(config.is_dynamic() && 1 < config.n_periods(), "GRU-CG and GRU-HG step more than once");
+        let model = Predictor::new(&config, &device);
+        let means = |host_kernels: bool| -> Vec<f32> {
+            let input =
+                RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, host_kernels };
+            model.rollout(&input, &config, 3, true, &mut noise(8)).means.into_data().try_to_vec().expect("f32")
+        };
+        let (host, burn) = (means(true), means(false));
+        for (index, (a, b)) in host.iter().zip(&burn).enumerate() {
+            assert!((a - b).abs() < 1e-4, "value {index}: host kernels {a}, burn ops {b}");
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
+    #[test]
     fn output_noise_draws_samples_around_the_means() {
         let root = fixtures::dataset_root("output-noise");
         let set = fixtures::load(&root, Part::Train);
@@ -390,7 +419,12 @@ mod tests {
         let model = Predictor::new(&config, &device);
         let k = 4;
         let spread = |sigma: Option<f64>| -> f64 {
-            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: sigma };
+            let input = RolloutInput {
+                observed: observed.clone(),
+                mask: mask.clone(),
+                output_sigma: sigma,
+                host_kernels: true,
+            };
             let values: Vec<f32> =
                 model.rollout(&input, &config, k, true, &mut noise(2)).means.into_data().try_to_vec().expect("f32");
             let per_sample = values.len() / k;

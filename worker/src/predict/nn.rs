@@ -13,6 +13,8 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use super::host::{HostGru, HostGruState};
+
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
 pub const GUMBEL_EPS: f64 = 1e-10;
 
@@ -168,6 +170,66 @@ impl StackedGru {
             input = h;
         }
         (self.head.forward(input), next)
+    }
+}
+
+/// A [`StackedGru`] stepped through the relational steps of one rollout, with its
+/// state: on burn's ops, or on the fused [`HostGru`] kernel where no gradient is
+/// needed on the CPU (the same values; `host` tests check them against each other).
+#[derive(Debug)]
+pub struct Evolution<'a> {
+    gru: &'a StackedGru,
+    engine: Engine,
+}
+
+#[derive(Debug)]
+enum Engine {
+    Tensor(Option<Vec<Tensor<2>>>),
+    Host(Box<HostGru>, Option<HostGruState>),
+}
+
+impl<'a> Evolution<'a> {
+    /// Starts from zeros; `host` picks the host kernel (only for tensors on
+    /// burn-flex without autodiff: it reads and writes host memory and has no gradient).
+    pub fn new(gru: &'a StackedGru, host: bool) -> Self {
+        let engine = match host.then(|| HostGru::new(&gru.layers, &gru.head)) {
+            Some(Ok(kernel)) => Engine::Host(Box::new(kernel), None),
+            _ => Engine::Tensor(None),
+        };
+        Self { gru, engine }
+    }
+
+    /// One step on `x` (`[rows, d_input]`), returning the head's logits `[rows, d_output]`.
+    ///
+    /// # Panics
+    /// On the host kernel, if `x` is not f32 or the state's rows do not divide `rows`.
+    pub fn step(&mut self, x: Tensor<2>) -> Tensor<2> {
+        match &mut self.engine {
+            Engine::Tensor(state) => {
+                let (logits, next) = self.gru.step(x, state.take());
+                *state = Some(next);
+                logits
+            }
+            Engine::Host(kernel, state) => {
+                let [rows, _] = x.dims();
+                let device = x.device();
+                let values = x.into_data().try_to_vec::<f32>().expect("GRU inputs are f32");
+                let (logits, next) = kernel.step(&values, rows, state.as_ref());
+                *state = Some(next);
+                Tensor::from_data(TensorData::new(logits, [rows, kernel.d_output()]), &device)
+            }
+        }
+    }
+
+    /// Makes the state that of `copies` sample-major copies of its rows (row
+    /// `s * rows + r` is copy s of row r): burn's state is repeated, the host
+    /// kernel's is read by row modulo and stays as it is.
+    pub fn share(&mut self, copies: usize) {
+        if let (Engine::Tensor(Some(state)), true) = (&mut self.engine, 1 < copies) {
+            for layer in state.iter_mut() {
+                *layer = layer.clone().repeat_dim(0, copies);
+            }
+        }
     }
 }
 

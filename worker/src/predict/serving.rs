@@ -45,6 +45,7 @@ pub struct TrainedModel {
     model: Predictor,
     config: ModelConfig,
     device: Device,
+    host_kernels: bool,
 }
 
 impl std::fmt::Debug for TrainedModel {
@@ -58,13 +59,21 @@ impl std::fmt::Debug for TrainedModel {
 pub fn load_trained(checkpoint: &[u8]) -> Result<TrainedModel, PredictError> {
     let device = Device::flex();
     let decoded = checkpoint::decode(checkpoint, &device)?;
-    Ok(TrainedModel { model: decoded.model, config: decoded.header.model, device })
+    Ok(TrainedModel { model: decoded.model, config: decoded.header.model, device, host_kernels: true })
 }
 
 impl TrainedModel {
     /// The model's resolved config (from the checkpoint's header).
     pub fn config(&self) -> &ModelConfig {
         &self.config
+    }
+
+    /// Whether GRU-CG / GRU-HG run on the fused host kernel (the default) or on
+    /// burn's ops; the answer is the same, only the speed differs (`relnav bench serve`
+    /// times both).
+    #[must_use]
+    pub fn with_host_kernels(self, host_kernels: bool) -> Self {
+        Self { host_kernels, ..self }
     }
 
     /// Relational steps a rollout of `horizon` frames runs: one per period for
@@ -146,6 +155,7 @@ impl TrajectoryModel for TrainedModel {
             observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, obs, 2]), &self.device),
             mask: Tensor::<2>::ones([1, n], &self.device),
             output_sigma: None,
+            host_kernels: self.host_kernels,
         };
         let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
         // The K samples are drawn in SAMPLE_CHUNKS independent rollouts, each with its
