@@ -292,13 +292,13 @@ fn serve(checkpoint: Option<PathBuf>) -> anyhow::Result<()> {
         "serve: {what}, N = {}, K = {}, horizon {}: p50 {:.1} ms, p99 {:.1} ms",
         figures.n_agents, figures.num_samples, figures.horizon, figures.p50_ms, figures.p99_ms
     );
-    // The same calls with GRU-CG / GRU-HG on burn's ops instead of the host kernel.
+    // The same calls on burn's ops alone, without the host kernels.
     let model = model.with_host_kernels(false);
     let reference = bench_predict(&model, BENCH_AGENTS, BENCH_SAMPLES, 50, 0)?;
-    println!("  with burn's ops for the GRUs: p50 {:.1} ms, p99 {:.1} ms", reference.p50_ms, reference.p99_ms);
+    println!("  on burn's ops alone (no host kernels): p50 {:.1} ms, p99 {:.1} ms", reference.p50_ms, reference.p99_ms);
     let mut json = serde_json::to_value(&figures)?;
-    json["burn_gru_p50_ms"] = reference.p50_ms.into();
-    json["burn_gru_p99_ms"] = reference.p99_ms.into();
+    json["burn_ops_p50_ms"] = reference.p50_ms.into();
+    json["burn_ops_p99_ms"] = reference.p99_ms.into();
     println!("{json}");
     Ok(())
 }

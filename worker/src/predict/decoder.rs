@@ -8,10 +8,11 @@
 //! to, as eq. agg writes them.
 
 use burn::module::Module;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 
 use super::config::ModelConfig;
 use super::encoder::PairwiseCode;
+use super::host::{HostError, HostPairMlp, to_host};
 use super::nn::{Mlp, PairMlp};
 
 /// The decoder's modules. Should be created with [`Decoder::new`].
@@ -53,6 +54,11 @@ impl Decoder {
         }
     }
 
+    /// The per-type edge functions copied to the host for [`Decoder::forward`]'s sparse path.
+    pub fn host_edge_fns(&self) -> Result<HostEdgeFns, HostError> {
+        Ok(HostEdgeFns { fns: self.edge_fns.iter().map(HostPairMlp::new).collect::<Result<_, _>>()? })
+    }
+
     /// Displacement means dx for the next `period` frames of every agent.
     ///
     /// The per-type edge functions read `pairs`: `code` itself, or, where `code`'s
@@ -65,8 +71,21 @@ impl Decoder {
     /// - output: `[k * batch, n, period, 2]`
     ///
     /// # Panics
+    /// With `host` (burn-flex without autodiff only: it reads the tensors on the
+    /// host), each edge-type function runs only on the edges whose sample has
+    /// weight on that type, once per distinct (window, i, j): with hard samples
+    /// (evaluation) that is one function per edge instead of all L_CG - 1 of them,
+    /// and none for "no relation". The result is the same (types with weight 0 add 0).
+    ///
+    /// # Panics
     /// If `code`'s rows are not a multiple of `pairs`' rows.
-    pub fn forward(&self, code: &PairwiseCode, pairs: &PairwiseCode, relations: &Relations) -> Tensor<4> {
+    pub fn forward(
+        &self,
+        code: &PairwiseCode,
+        pairs: &PairwiseCode,
+        relations: &Relations,
+        host: Option<&HostEdgeFns>,
+    ) -> Tensor<4> {
         let [rows, n, h] = code.v_self.dims();
         let batch = pairs.v1.dims()[0];
         assert_eq!(rows % batch, 0, "{rows} rows are not copies of {batch}");
@@ -74,8 +93,9 @@ impl Decoder {
         let device = code.v_self.device();
         // sum_{j != i} e~_CG,ij with e~_CG,ij = sum_l z_ij,l f~^l_CG,e([v^1_i, v^1_j]), as one
         // matmul over (j, l): [k, (j, l)] weights times [(j, l), h] messages for each (row, i).
-        let edge_messages = match &relations.edges {
-            Some(z) => {
+        let edge_messages = match (&relations.edges, host) {
+            (Some(z), Some(host)) => host.messages(z, code, pairs),
+            (Some(z), None) => {
                 let types = self.edge_fns.len();
                 let messages: Vec<Tensor<4>> =
                     self.edge_fns.iter().map(|f| f.forward(pairs.v1.clone(), pairs.v1.clone(), None, None)).collect();
@@ -85,7 +105,7 @@ impl Decoder {
                 let sum = weights.matmul(messages).swap_dims(0, 1).reshape([rows, n, h]); // [k batch, n, h]
                 sum.div_scalar(types as f64)
             }
-            None => Tensor::zeros([rows, n, h], &device),
+            (None, _) => Tensor::zeros([rows, n, h], &device),
         };
         // sum_{m: i in H_m} e~_HG,m with e~_HG,m = sum_l' z_m,l' f~^l'_HG,e(sum_{i in H_m} v^1_i).
         let hyperedge_messages = match &relations.hyperedges {
@@ -103,5 +123,70 @@ impl Decoder {
         };
         let v = self.node.forward(Tensor::cat(vec![code.v_self.clone(), edge_messages, hyperedge_messages], 2)); // [k batch, n, h]
         self.output.forward(v).reshape([rows, n, self.period, 2]) // [k batch, n, period, 2]
+    }
+}
+
+/// [`Decoder::edge_fns`] on the host: the decoder's edge messages computed only
+/// where the sampled edge types have weight. Should be created with [`Decoder::host_edge_fns`].
+#[derive(Debug, Clone)]
+pub struct HostEdgeFns {
+    fns: Vec<HostPairMlp>,
+}
+
+impl HostEdgeFns {
+    /// `sum_{j != i} sum_{l >= 1} z_ij,l f~^l([v^1_i, v^1_j]) / (L_CG - 1)` for every row
+    /// of `code`, with the functions read on `pairs`' rows (row r of `code` is a copy of
+    /// row r mod batch of `pairs`).
+    ///
+    /// # Shapes
+    /// - `z`: `[rows, n, n, edge_types]`; output: `[rows, n, h]`
+    fn messages(&self, z: &Tensor<4>, code: &PairwiseCode, pairs: &PairwiseCode) -> Tensor<3> {
+        let [rows, n, _, types] = z.dims();
+        let batch = pairs.v1.dims()[0];
+        let z_host = to_host(z.clone());
+        let mask = to_host(code.edge_mask.clone());
+        let v1 = to_host(pairs.v1.clone());
+        let h = self.fns.first().map_or(0, HostPairMlp::d_output);
+        let mut sum = vec![0.0f32; rows * n * h];
+        let mut index = vec![u32::MAX; batch * n * n];
+        let (mut unique, mut uses, mut messages) = (Vec::new(), Vec::new(), Vec::new());
+        for (offset, f) in self.fns.iter().enumerate() {
+            let l = offset + 1; // type 0, "no relation", has no function
+            index.fill(u32::MAX);
+            unique.clear();
+            uses.clear();
+            for r in 0..rows {
+                let b = r % batch;
+                for i in 0..n {
+                    for j in 0..n {
+                        let edge = (r * n + i) * n + j;
+                        let weight = z_host[edge * types + l] * mask[edge];
+                        if weight == 0.0 {
+                            continue;
+                        }
+                        let key = (b * n + i) * n + j;
+                        if index[key] == u32::MAX {
+                            index[key] = unique.len() as u32;
+                            unique.push((b * n + i, b * n + j));
+                        }
+                        uses.push((r * n + i, index[key] as usize, weight));
+                    }
+                }
+            }
+            if unique.is_empty() {
+                continue;
+            }
+            let projected = f.project(&v1, batch * n, &v1, batch * n);
+            f.forward(&projected, &unique, &mut messages); // [unique, h]
+            for &(receiver, message, weight) in &uses {
+                let target = &mut sum[receiver * h..(receiver + 1) * h];
+                for (t, m) in target.iter_mut().zip(&messages[message * h..(message + 1) * h]) {
+                    *t += weight * m;
+                }
+            }
+        }
+        let scale = 1.0 / self.fns.len().max(1) as f32;
+        sum.iter_mut().for_each(|v| *v *= scale);
+        Tensor::from_data(TensorData::new(sum, [rows, n, h]), &z.device())
     }
 }

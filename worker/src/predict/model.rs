@@ -123,6 +123,7 @@ impl Predictor {
         let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
         let host = input.host_kernels && input.observed.device() == Device::flex();
         let (mut gru_cg, mut gru_hg) = (Evolution::new(&self.gru_cg, host), Evolution::new(&self.gru_hg, host));
+        let edge_fns = if host { self.decoder.host_edge_fns().ok() } else { None };
         let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
             (None, None);
         let n_periods = pred_len.div_ceil(period);
@@ -185,7 +186,8 @@ impl Predictor {
                 }
             };
             // mu_{t+1} = x_t + dx_t, iterated over the period.
-            let displacement = self.decoder.forward(&code, shared, &Relations { edges, hyperedges }); // [k batch, n, period, 2]
+            let relations = Relations { edges, hyperedges };
+            let displacement = self.decoder.forward(&code, shared, &relations, edge_fns.as_ref()); // [k batch, n, period, 2]
             let len = track.dims()[2];
             let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
@@ -374,11 +376,32 @@ mod tests {
         let code = first.repeat(k);
         let edges = gumbel_softmax(code.edge_logits.clone(), config.tau, true, &mut noise(4));
         let relations = Relations { edges: Some(edges), hyperedges: None };
-        let shared: Vec<f32> = model.decoder.forward(&code, &first, &relations).into_data().try_to_vec().expect("f32");
-        let each: Vec<f32> = model.decoder.forward(&code, &code, &relations).into_data().try_to_vec().expect("f32");
+        let decode = |pairs: &PairwiseCode, host: Option<&crate::predict::decoder::HostEdgeFns>| -> Vec<f32> {
+            model.decoder.forward(&code, pairs, &relations, host).into_data().try_to_vec().expect("f32")
+        };
+        let host = model.decoder.host_edge_fns().expect("f32 weights");
+        let (shared, each) = (decode(&first, None), decode(&code, None));
         assert_eq!(shared.len(), k * b * n * config.period() * 2);
+        let (host_shared, host_each) = (decode(&first, Some(&host)), decode(&code, Some(&host)));
         for (index, (a, b)) in shared.iter().zip(&each).enumerate() {
             assert!((a - b).abs() < 1e-5, "value {index}: {a} shared vs {b} per copy");
+            let (c, d) = (host_shared[index], host_each[index]);
+            assert!(
+                (a - c).abs() < 1e-5 && (a - d).abs() < 1e-5,
+                "value {index}: {a} on burn, {c} and {d} on the host"
+            );
+        }
+        // Soft samples weigh every type: the host path then runs them all and still agrees.
+        let soft = Relations {
+            edges: Some(gumbel_softmax(code.edge_logits.clone(), config.tau, false, &mut noise(6))),
+            hyperedges: None,
+        };
+        let burn_soft: Vec<f32> =
+            model.decoder.forward(&code, &first, &soft, None).into_data().try_to_vec().expect("f32");
+        let host_soft: Vec<f32> =
+            model.decoder.forward(&code, &first, &soft, Some(&host)).into_data().try_to_vec().expect("f32");
+        for (index, (a, c)) in burn_soft.iter().zip(&host_soft).enumerate() {
+            assert!((a - c).abs() < 1e-5, "soft value {index}: {a} on burn, {c} on the host");
         }
         // The K copies got different edge samples, so their displacements differ.
         let per_sample = b * n * config.period() * 2;

@@ -13,7 +13,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::host::{HostGru, HostGruState};
+use super::host::{HostGru, HostGruState, to_host};
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
 pub const GUMBEL_EPS: f64 = 1e-10;
@@ -213,8 +213,7 @@ impl<'a> Evolution<'a> {
             Engine::Host(kernel, state) => {
                 let [rows, _] = x.dims();
                 let device = x.device();
-                let values = x.into_data().try_to_vec::<f32>().expect("GRU inputs are f32");
-                let (logits, next) = kernel.step(&values, rows, state.as_ref());
+                let (logits, next) = kernel.step(&to_host(x), rows, state.as_ref());
                 *state = Some(next);
                 Tensor::from_data(TensorData::new(logits, [rows, kernel.d_output()]), &device)
             }
