@@ -12,6 +12,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use super::config::ModelConfig;
 use super::encoder::PairwiseCode;
+use super::host::pairs::Pair;
 use super::host::{HostError, HostPairMlp, to_host};
 use super::nn::{Mlp, PairMlp};
 
@@ -167,7 +168,7 @@ impl HostEdgeFns {
                         let key = (b * n + i) * n + j;
                         if index[key] == u32::MAX {
                             index[key] = unique.len() as u32;
-                            unique.push((b * n + i, b * n + j));
+                            unique.push(Pair::new(b * n + i, b * n + j));
                         }
                         uses.push((r * n + i, index[key] as usize, weight));
                     }

@@ -19,9 +19,9 @@ use super::config::{Attention, ModelConfig};
 use super::nn::{Mlp, PairMlp, weighted_softmax};
 
 /// Negative slope of the GAT LeakyReLU (GAT's value; the paper gives none).
-const LEAKY_SLOPE: f64 = 0.2;
+pub(crate) const LEAKY_SLOPE: f64 = 0.2;
 /// Guards divisions by attention sums and member counts.
-const EPS: f64 = 1e-10;
+pub(crate) const EPS: f64 = 1e-10;
 
 /// The encoder's modules. Should be created with [`Encoder::new`].
 #[derive(Module, Debug)]

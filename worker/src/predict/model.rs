@@ -16,6 +16,7 @@ use burn::tensor::{Device, Tensor};
 use super::config::{Inference, Membership, ModelConfig};
 use super::decoder::{Decoder, Relations};
 use super::encoder::{Encoder, PairwiseCode};
+use super::host::HostEncoder;
 use super::nn::{Evolution, Noise, StackedGru, gumbel_softmax};
 
 /// The relational trajectory predictor. Should be created with [`Predictor::new`].
@@ -109,9 +110,14 @@ impl Predictor {
         let tau = variant.tau;
         let mask_k = input.mask.clone().repeat_dim(0, k); // [k batch, n]
 
+        let host = input.host_kernels && input.observed.device() == Device::flex();
+        let host_encoder = if host { HostEncoder::new(&self.encoder).ok() } else { None };
+        let encode = |window: Tensor<4>, mask: Tensor<2>| match &host_encoder {
+            Some(encoder) => encoder.pairwise(window, mask),
+            None => self.encoder.pairwise(window, mask),
+        };
         // Beta = 0 reads only ground truth: encode once, then repeat for the K samples.
-        let first =
-            self.encoder.pairwise(input.observed.clone().narrow(2, obs_len - horizon, horizon), input.mask.clone());
+        let first = encode(input.observed.clone().narrow(2, obs_len - horizon, horizon), input.mask.clone());
         let membership = variant.group.is_on().then(|| self.membership_probs(first.membership_logits.clone()));
         let mut code = first.repeat(k);
         let edge_mask = code.edge_mask.clone();
@@ -121,7 +127,6 @@ impl Predictor {
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
         let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
-        let host = input.host_kernels && input.observed.device() == Device::flex();
         let (mut gru_cg, mut gru_hg) = (Evolution::new(&self.gru_cg, host), Evolution::new(&self.gru_hg, host));
         let edge_fns = if host { self.decoder.host_edge_fns().ok() } else { None };
         let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
@@ -131,7 +136,7 @@ impl Predictor {
             if 0 < beta {
                 // The window slides over the model's own predicted means.
                 let len = track.dims()[2];
-                code = self.encoder.pairwise(track.clone().narrow(2, len - horizon, horizon), mask_k.clone());
+                code = encode(track.clone().narrow(2, len - horizon, horizon), mask_k.clone());
             }
             // What GRU-CG and the decoder's pair functions read: at beta = 0 every sample has
             // the same window, so they run once on the batch's rows (`code` repeats them).

@@ -11,13 +11,18 @@
 mod activation;
 /// `y = x W + b` on host buffers, and the gemm call under it.
 pub mod dense;
+/// The encoder's deterministic part (eq. graph_attention and the second edge round).
+pub mod encoder;
 /// The stacked GRU.
 pub mod gru;
+/// The MLPs.
+pub mod mlp;
 /// The split pair MLP on chosen pairs.
 pub mod pairs;
 
 use burn::tensor::Tensor;
 
+pub use encoder::HostEncoder;
 pub use gru::{HostGru, HostGruState};
 pub use pairs::HostPairMlp;
 
