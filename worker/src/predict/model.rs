@@ -154,7 +154,8 @@ impl Predictor {
                     // GRU-CG over q(z_CG,beta): rows are the edges of `shared`.
                     let [rows, _, _, types] = shared.edge_logits.dims();
                     let q = softmax(shared.edge_logits.clone(), 3).reshape([rows * n * n, types]);
-                    let logits = gru_cg.step(q);
+                    let real = shared.edge_mask.clone().reshape([rows * n * n]); // self-loops and padding are never read
+                    let logits = gru_cg.step(q, Some(real));
                     let logits = match beta {
                         0 => {
                             gru_cg.share(k);
@@ -177,7 +178,7 @@ impl Predictor {
                         Inference::Dynamic => {
                             let [rows_b, m, types] = logits.dims();
                             let q = softmax(logits, 2).reshape([rows_b * m, types]);
-                            gru_hg.step(q).reshape([rows_b, m, types])
+                            gru_hg.step(q, None).reshape([rows_b, m, types])
                         }
                         _ => logits,
                     };

@@ -201,9 +201,14 @@ impl<'a> Evolution<'a> {
 
     /// One step on `x` (`[rows, d_input]`), returning the head's logits `[rows, d_output]`.
     ///
+    /// `keep` (`[rows]`, 0 or 1) names the rows anything downstream reads: the host
+    /// kernel steps only those (their logits are 0 elsewhere) and keeps their state
+    /// alone, so every step of one evolution must keep the same rows of each copy;
+    /// burn's ops step every row.
+    ///
     /// # Panics
-    /// On the host kernel, if `x` is not f32 or the state's rows do not divide `rows`.
-    pub fn step(&mut self, x: Tensor<2>) -> Tensor<2> {
+    /// On the host kernel, if `x` is not f32 or the kept rows do not match the state's.
+    pub fn step(&mut self, x: Tensor<2>, keep: Option<Tensor<1>>) -> Tensor<2> {
         match &mut self.engine {
             Engine::Tensor(state) => {
                 let (logits, next) = self.gru.step(x, state.take());
@@ -211,11 +216,30 @@ impl<'a> Evolution<'a> {
                 logits
             }
             Engine::Host(kernel, state) => {
-                let [rows, _] = x.dims();
+                let [rows, d_in] = x.dims();
                 let device = x.device();
-                let (logits, next) = kernel.step(&to_host(x), rows, state.as_ref());
-                *state = Some(next);
-                Tensor::from_data(TensorData::new(logits, [rows, kernel.d_output()]), &device)
+                let values = to_host(x);
+                let d_out = kernel.d_output();
+                let logits = match keep.map(to_host) {
+                    None => {
+                        let (logits, next) = kernel.step(&values, rows, state.as_ref());
+                        *state = Some(next);
+                        logits
+                    }
+                    Some(keep) => {
+                        let kept: Vec<usize> = (0..rows).filter(|&row| keep[row] != 0.0).collect();
+                        let compact: Vec<f32> =
+                            kept.iter().flat_map(|&row| values[row * d_in..(row + 1) * d_in].iter().copied()).collect();
+                        let (compact_logits, next) = kernel.step(&compact, kept.len(), state.as_ref());
+                        *state = Some(next);
+                        let mut logits = vec![0.0f32; rows * d_out];
+                        for (&row, values) in kept.iter().zip(compact_logits.chunks_exact(d_out)) {
+                            logits[row * d_out..(row + 1) * d_out].copy_from_slice(values);
+                        }
+                        logits
+                    }
+                };
+                Tensor::from_data(TensorData::new(logits, [rows, d_out]), &device)
             }
         }
     }

@@ -111,10 +111,13 @@ pub fn matmul(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usiz
     }
 }
 
-/// `x = max(x, 0)` in place.
-pub fn relu_in_place(x: &mut [f32]) {
-    for v in x {
-        *v = v.max(0.0);
+/// Adds `bias` to every row of `x` (`[rows, bias.len()]`), then applies a ReLU when `relu`.
+pub fn add_bias(x: &mut [f32], bias: &[f32], relu: bool) {
+    for row in x.chunks_exact_mut(bias.len()) {
+        match relu {
+            true => row.iter_mut().zip(bias).for_each(|(v, b)| *v = (*v + b).max(0.0)),
+            false => row.iter_mut().zip(bias).for_each(|(v, b)| *v += b),
+        }
     }
 }
 

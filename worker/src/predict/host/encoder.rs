@@ -45,7 +45,10 @@ impl HostEncoder {
         })
     }
 
-    /// What [`Encoder::pairwise`] computes, with the same shapes, on the tensors' device.
+    /// What [`Encoder::pairwise`] computes, with the same shapes, on the tensors' device,
+    /// except that the edge logits of masked edges (self-loops, padding), which
+    /// nothing downstream reads (the decoder and the relation statistics weigh edges
+    /// by `edge_mask`), are 0 instead of computed.
     ///
     /// # Panics
     /// If the window's horizon differs from the encoder's, or the tensors are not f32.
@@ -86,26 +89,30 @@ impl HostEncoder {
         let alpha = self.attention(&v_self, &edge_mask, batch, n);
 
         // e^1_ij on the attention-shared halves, then v^social_i = f^1_CG,v(sum_j alpha_ij e^1_ij).
+        // Only real edges: alpha_ij is exactly 0 on the others, so they add nothing.
         let mut pairs = Vec::with_capacity(nodes * n);
+        let mut edges = Vec::with_capacity(nodes * n);
         for b in 0..batch {
             for i in 0..n {
                 for j in 0..n {
-                    let (a_ij, a_ji) = (alpha[(b * n + i) * n + j], alpha[(b * n + j) * n + i]);
+                    let edge = (b * n + i) * n + j;
+                    if edge_mask[edge] == 0.0 {
+                        continue;
+                    }
+                    let (a_ij, a_ji) = (alpha[edge], alpha[(b * n + j) * n + i]);
                     let total = a_ij + a_ji + EPS as f32;
                     pairs.push(Pair { a: b * n + i, b: b * n + j, scale_a: a_ij / total, scale_b: a_ji / total });
+                    edges.push(edge);
                 }
             }
         }
         let projected = self.edge1.project(&v_self, nodes, &v_self, nodes);
         let mut e1 = Vec::new();
-        self.edge1.forward(&projected, &pairs, &mut e1); // [nodes n, h]
+        self.edge1.forward(&projected, &pairs, &mut e1); // [real edges, h]
         let mut aggregated = vec![0.0f32; nodes * h];
-        for (node, sum) in aggregated.chunks_exact_mut(h).enumerate() {
-            for j in 0..n {
-                let weight = alpha[node * n + j];
-                let edge = &e1[(node * n + j) * h..(node * n + j + 1) * h];
-                sum.iter_mut().zip(edge).for_each(|(s, e)| *s += weight * e);
-            }
+        for ((pair, &edge), e) in pairs.iter().zip(&edges).zip(e1.chunks_exact(h)) {
+            let weight = alpha[edge];
+            aggregated[pair.a * h..(pair.a + 1) * h].iter_mut().zip(e).for_each(|(s, e)| *s += weight * e);
         }
         let mut v_social = Vec::new();
         self.node1.forward(&mut aggregated, nodes, &mut v_social);
@@ -121,8 +128,13 @@ impl HostEncoder {
         let d1 = h + d_social;
         let projected = self.edge2.project(&v1, nodes, &v1, nodes);
         pairs.iter_mut().for_each(|pair| (pair.scale_a, pair.scale_b) = (1.0, 1.0));
-        let mut edge_logits = Vec::new();
-        self.edge2.forward(&projected, &pairs, &mut edge_logits);
+        let mut real_logits = Vec::new();
+        self.edge2.forward(&projected, &pairs, &mut real_logits);
+        let types = self.edge2.d_output();
+        let mut edge_logits = vec![0.0f32; nodes * n * types];
+        for (&edge, logits) in edges.iter().zip(real_logits.chunks_exact(types)) {
+            edge_logits[edge * types..(edge + 1) * types].copy_from_slice(logits);
+        }
         let mut membership_logits = Vec::new();
         self.incidence.forward(&mut v1.clone(), nodes, &mut membership_logits);
 
@@ -220,7 +232,14 @@ mod tests {
             close(to_host(got.v_self), to_host(want.v_self), "v_self");
             close(to_host(got.v1), to_host(want.v1), "v1");
             close(to_host(got.alpha), to_host(want.alpha), "alpha");
-            close(to_host(got.edge_logits), to_host(want.edge_logits), "edge_logits");
+            let real = to_host(want.edge_mask.clone());
+            let types = config.edge_types;
+            let on_real = |logits: Vec<f32>| -> Vec<f32> {
+                logits.chunks_exact(types).zip(&real).flat_map(|(l, &m)| l.iter().map(move |v| v * m)).collect()
+            };
+            let got_logits = to_host(got.edge_logits);
+            assert!(got_logits.chunks_exact(types).zip(&real).all(|(l, &m)| m == 1.0 || l.iter().all(|v| *v == 0.0)));
+            close(on_real(got_logits), on_real(to_host(want.edge_logits)), "edge_logits on real edges");
             close(to_host(got.membership_logits), to_host(want.membership_logits), "membership_logits");
             close(to_host(got.edge_mask), to_host(want.edge_mask), "edge_mask");
         }

@@ -2,7 +2,7 @@
 //! ReLU between layers, the last layer linear, as [`Mlp`](crate::predict::nn::Mlp).
 
 use super::HostError;
-use super::dense::{Dense, relu_in_place};
+use super::dense::{Dense, add_bias};
 use crate::predict::nn::Mlp;
 
 /// An [`Mlp`]'s weights on the host.
@@ -32,9 +32,10 @@ impl HostMlp {
     pub fn forward(&self, x: &mut Vec<f32>, rows: usize, out: &mut Vec<f32>) {
         let last = self.layers.len().saturating_sub(1);
         for (index, layer) in self.layers.iter().enumerate() {
-            layer.apply(x, rows, out);
+            // The product, then bias and ReLU in one pass over it.
+            layer.product(x, rows, out);
+            add_bias(out, &layer.bias, index < last);
             if index < last {
-                relu_in_place(out);
                 std::mem::swap(x, out);
             }
         }
