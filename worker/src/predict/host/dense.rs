@@ -1,6 +1,8 @@
 //! `y = x W + b` on host buffers for the inference kernels (the linear layers of every MLP of Section IV).
 //! Weights are copied from burn's `Linear` (row-major `[d_in, d_out]`); products go through `gemm` on the calling thread.
 
+use std::mem::MaybeUninit;
+
 use burn::nn::Linear;
 use burn::tensor::Tensor;
 
@@ -62,8 +64,12 @@ impl Dense {
     /// same values (`out` is resized).
     pub fn product(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
         assert_eq!(x.len(), rows * self.d_in, "input of {} values for [{rows}, {}]", x.len(), self.d_in);
-        out.resize(rows * self.d_out, 0.0);
-        matmul(x, &self.weight, out, rows, self.d_in, self.d_out, false);
+        let len = rows * self.d_out;
+        out.clear();
+        out.reserve(len);
+        matmul_into(x, &self.weight, &mut out.spare_capacity_mut()[..len], rows, self.d_in, self.d_out);
+        // SAFETY: `matmul_into` wrote all `len` elements of the spare capacity.
+        unsafe { out.set_len(len) };
     }
 }
 
@@ -111,6 +117,51 @@ pub fn matmul(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usiz
     }
 }
 
+/// `out = a b` into uninitialised memory (no zero-fill first) for row-major `a`
+/// `[m, k]`, `b` `[k, n]`, `out` `[m, n]`, on this thread; every element is written.
+///
+/// # Panics
+/// If a slice's length does not match its shape.
+pub fn matmul_into(a: &[f32], b: &[f32], out: &mut [MaybeUninit<f32>], m: usize, k: usize, n: usize) {
+    assert_eq!(a.len(), m * k, "lhs of {} values for [{m}, {k}]", a.len());
+    assert_eq!(b.len(), k * n, "rhs of {} values for [{k}, {n}]", b.len());
+    assert_eq!(out.len(), m * n, "output of {} values for [{m}, {n}]", out.len());
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        out.fill(MaybeUninit::new(0.0));
+        return;
+    }
+    let (k_i, n_i) = (k as isize, n as isize);
+    // SAFETY: as in `matmul`; with `read_dst = false` gemm only writes `out` (dst :=
+    // lhs rhs, every element), so no uninitialised value is read, and `MaybeUninit<f32>`
+    // has the layout of `f32`.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            out.as_mut_ptr().cast::<f32>(),
+            1,
+            n_i,
+            false,
+            a.as_ptr(),
+            1,
+            k_i,
+            b.as_ptr(),
+            1,
+            n_i,
+            0.0f32,
+            1.0f32,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
 /// Adds `bias` to every row of `x` (`[rows, bias.len()]`), then applies a ReLU when `relu`.
 pub fn add_bias(x: &mut [f32], bias: &[f32], relu: bool) {
     for row in x.chunks_exact_mut(bias.len()) {
@@ -134,5 +185,11 @@ mod tests {
         assert_eq!(out, [14.0, 25.0, 40.0, 51.0]);
         matmul(&a, &b, &mut out, 2, 3, 2, false);
         assert_eq!(out, [4.0, 5.0, 10.0, 11.0]);
+        let dense = Dense { d_in: 3, d_out: 2, weight: b.to_vec(), bias: vec![0.5, -0.5] };
+        let mut written = vec![7.0f32; 1]; // reused scratch of another size
+        dense.product(&a, 2, &mut written);
+        assert_eq!(written, [4.0, 5.0, 10.0, 11.0]);
+        dense.apply(&a, 2, &mut written);
+        assert_eq!(written, [4.5, 4.5, 10.5, 10.5]);
     }
 }
