@@ -9,6 +9,7 @@
 //! with the adjusted Rand index, averaged over windows.
 
 use std::collections::HashSet;
+use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor, TensorData};
 
@@ -16,7 +17,7 @@ use super::ari::adjusted_rand_index;
 use super::data::{Batch, DifficultRule, WindowSet};
 use super::loss::RelationStats;
 use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
-use super::model::{Predictor, RolloutInput};
+use super::model::{Kernels, Predictor, RolloutInput};
 use super::nn::Noise;
 
 /// How to evaluate.
@@ -77,6 +78,11 @@ pub fn evaluate(
     let mut batch = Batch::default();
     let indices: Vec<usize> = (0..set.len()).collect();
     let k = options.samples;
+    // The host kernels, copied once for every batch (unused off burn-flex).
+    let kernels = match model.host_kernels() {
+        Ok(kernels) => Kernels::Prepared(Arc::new(kernels)),
+        Err(_) => Kernels::Host,
+    };
     for (number, chunk) in indices.chunks(options.batch_size.max(1)).enumerate() {
         if 0 < options.max_batches && options.max_batches <= number {
             break;
@@ -84,7 +90,7 @@ pub fn evaluate(
         batch.fill(set, chunk);
         let (observed, _, mask) = batch_tensors(&batch, device);
         let input =
-            RolloutInput { observed, mask: mask.clone(), output_sigma: options.output_sigma, host_kernels: true };
+            RolloutInput { observed, mask: mask.clone(), output_sigma: options.output_sigma, kernels: kernels.clone() };
         let rollout = model.rollout(&input, config, k, true, noise);
         stats.push(RelationStats::of(&rollout, &mask));
         let [_, n, t, _] = rollout.means.dims();

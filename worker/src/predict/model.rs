@@ -9,14 +9,16 @@
 //! beta = 0 and keeps that sample. Static variants decode the whole future at
 //! once. The encoder's first step runs once for all K samples.
 
+use std::sync::Arc;
+
 use burn::module::Module;
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Tensor};
 
 use super::config::{Inference, Membership, ModelConfig};
-use super::decoder::{Decoder, Relations};
+use super::decoder::{Decoder, HostEdgeFns, Relations};
 use super::encoder::{Encoder, PairwiseCode};
-use super::host::HostEncoder;
+use super::host::{HostEncoder, HostError, HostGru};
 use super::nn::{Evolution, Noise, StackedGru, gumbel_softmax};
 
 /// The relational trajectory predictor. Should be created with [`Predictor::new`].
@@ -65,10 +67,34 @@ pub struct RolloutInput {
     /// sample is drawn from the predicted Gaussian (and the sliding window reads the
     /// drawn positions); `None`: the means.
     pub output_sigma: Option<f64>,
-    /// Runs GRU-CG / GRU-HG on the fused host kernel when the tensors are on
-    /// burn-flex without autodiff (evaluation, serving); false, or any other device:
-    /// burn's ops, which differentiate (the same values either way).
-    pub host_kernels: bool,
+    /// Which code runs the encoder's pairwise part, GRU-CG / GRU-HG and the decoder's
+    /// edge functions (the same values either way).
+    pub kernels: Kernels,
+}
+
+/// Which code runs a rollout's hot spots.
+#[derive(Debug, Clone, Default)]
+pub enum Kernels {
+    /// burn's ops, on any device and differentiable (training).
+    #[default]
+    Burn,
+    /// The host kernels of [`host`](super::host), copied from the model for this
+    /// rollout; used only on burn-flex without autodiff, burn's ops elsewhere.
+    Host,
+    /// The host kernels copied once by the caller ([`Predictor::host_kernels`]), for
+    /// many rollouts of the same model; used as [`Kernels::Host`] is.
+    Prepared(Arc<HostKernels>),
+}
+
+/// The modules the host kernels replace, copied to the host: the encoder's pairwise
+/// part, the decoder's edge functions, GRU-CG and GRU-HG. Should be created with
+/// [`Predictor::host_kernels`].
+#[derive(Debug, Clone)]
+pub struct HostKernels {
+    encoder: HostEncoder,
+    edge_fns: HostEdgeFns,
+    gru_cg: HostGru,
+    gru_hg: HostGru,
 }
 
 impl Predictor {
@@ -82,6 +108,16 @@ impl Predictor {
             gru_hg: gru(config.hyperedge_types),
             config: config.clone(),
         }
+    }
+
+    /// Copies the modules the host kernels replace to the host.
+    pub fn host_kernels(&self) -> Result<HostKernels, HostError> {
+        Ok(HostKernels {
+            encoder: HostEncoder::new(&self.encoder)?,
+            edge_fns: self.decoder.host_edge_fns()?,
+            gru_cg: HostGru::new(&self.gru_cg.layers, &self.gru_cg.head)?,
+            gru_hg: HostGru::new(&self.gru_hg.layers, &self.gru_hg.head)?,
+        })
     }
 
     /// Predicts the future `k` times per window with the relations sampled by
@@ -110,10 +146,19 @@ impl Predictor {
         let tau = variant.tau;
         let mask_k = input.mask.clone().repeat_dim(0, k); // [k batch, n]
 
-        let host = input.host_kernels && input.observed.device() == Device::flex();
-        let host_encoder = if host { HostEncoder::new(&self.encoder).ok() } else { None };
-        let encode = |window: Tensor<4>, mask: Tensor<2>| match &host_encoder {
-            Some(encoder) => encoder.pairwise(window, mask),
+        // The host kernels read and write host memory and have no gradient: burn-flex without autodiff only.
+        let on_host = input.observed.device() == Device::flex();
+        let built;
+        let kernels = match &input.kernels {
+            Kernels::Prepared(kernels) if on_host => Some(kernels.as_ref()),
+            Kernels::Host if on_host => {
+                built = self.host_kernels().ok();
+                built.as_ref()
+            }
+            _ => None,
+        };
+        let encode = |window: Tensor<4>, mask: Tensor<2>| match kernels {
+            Some(kernels) => kernels.encoder.pairwise(window, mask),
             None => self.encoder.pairwise(window, mask),
         };
         // Beta = 0 reads only ground truth: encode once, then repeat for the K samples.
@@ -127,8 +172,9 @@ impl Predictor {
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
         let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
-        let (mut gru_cg, mut gru_hg) = (Evolution::new(&self.gru_cg, host), Evolution::new(&self.gru_hg, host));
-        let edge_fns = if host { self.decoder.host_edge_fns().ok() } else { None };
+        let mut gru_cg = Evolution::new(&self.gru_cg, kernels.map(|kernels| &kernels.gru_cg));
+        let mut gru_hg = Evolution::new(&self.gru_hg, kernels.map(|kernels| &kernels.gru_hg));
+        let edge_fns = kernels.map(|kernels| &kernels.edge_fns);
         let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
             (None, None);
         let n_periods = pred_len.div_ceil(period);
@@ -193,7 +239,7 @@ impl Predictor {
             };
             // mu_{t+1} = x_t + dx_t, iterated over the period.
             let relations = Relations { edges, hyperedges };
-            let displacement = self.decoder.forward(&code, shared, &relations, edge_fns.as_ref()); // [k batch, n, period, 2]
+            let displacement = self.decoder.forward(&code, shared, &relations, edge_fns); // [k batch, n, period, 2]
             let len = track.dims()[2];
             let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
@@ -276,8 +322,12 @@ mod tests {
             let config = fixtures::model_config(preset);
             let model = Predictor::new(&config, &device);
             let k = 3;
-            let input =
-                RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, host_kernels: true };
+            let input = RolloutInput {
+                observed: observed.clone(),
+                mask: mask.clone(),
+                output_sigma: None,
+                kernels: Kernels::Host,
+            };
             let rollout = model.rollout(&input, &config, k, true, &mut noise(1));
             assert_eq!(rollout.means.dims(), [k * b, n, fixtures::PRED, 2], "{preset:?}");
             let steps = if config.is_dynamic() { config.n_periods() } else { 1 };
@@ -318,7 +368,7 @@ mod tests {
         }
         let predict = |batch: &Batch| {
             let (observed, _, mask) = batch_tensors(batch, &device);
-            let input = RolloutInput { observed, mask, output_sigma: None, host_kernels: true };
+            let input = RolloutInput { observed, mask, output_sigma: None, kernels: Kernels::Host };
             let rollout = model.rollout(&input, &config, 2, true, &mut noise(9));
             let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
             values
@@ -425,12 +475,13 @@ mod tests {
         let config = fixtures::model_config(Preset::Full);
         assert!(config.is_dynamic() && 1 < config.n_periods(), "GRU-CG and GRU-HG step more than once");
         let model = Predictor::new(&config, &device);
-        let means = |host_kernels: bool| -> Vec<f32> {
-            let input =
-                RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, host_kernels };
+        let means = |kernels: Kernels| -> Vec<f32> {
+            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, kernels };
             model.rollout(&input, &config, 3, true, &mut noise(8)).means.into_data().try_to_vec().expect("f32")
         };
-        let (host, burn) = (means(true), means(false));
+        let prepared = Kernels::Prepared(Arc::new(model.host_kernels().expect("f32 weights")));
+        let (host, shared, burn) = (means(Kernels::Host), means(prepared), means(Kernels::Burn));
+        assert_eq!(host, shared, "kernels copied per rollout or once give the same rollout");
         for (index, (a, b)) in host.iter().zip(&burn).enumerate() {
             assert!((a - b).abs() < 1e-4, "value {index}: host kernels {a}, burn ops {b}");
         }
@@ -452,7 +503,7 @@ mod tests {
                 observed: observed.clone(),
                 mask: mask.clone(),
                 output_sigma: sigma,
-                host_kernels: true,
+                kernels: Kernels::Host,
             };
             let values: Vec<f32> =
                 model.rollout(&input, &config, k, true, &mut noise(2)).means.into_data().try_to_vec().expect("f32");

@@ -179,22 +179,23 @@ impl StackedGru {
 #[derive(Debug)]
 pub struct Evolution<'a> {
     gru: &'a StackedGru,
-    engine: Engine,
+    engine: Engine<'a>,
 }
 
 #[derive(Debug)]
-enum Engine {
+enum Engine<'a> {
     Tensor(Option<Vec<Tensor<2>>>),
-    Host(Box<HostGru>, Option<HostGruState>),
+    Host(&'a HostGru, Option<HostGruState>),
 }
 
 impl<'a> Evolution<'a> {
-    /// Starts from zeros; `host` picks the host kernel (only for tensors on
-    /// burn-flex without autodiff: it reads and writes host memory and has no gradient).
-    pub fn new(gru: &'a StackedGru, host: bool) -> Self {
-        let engine = match host.then(|| HostGru::new(&gru.layers, &gru.head)) {
-            Some(Ok(kernel)) => Engine::Host(Box::new(kernel), None),
-            _ => Engine::Tensor(None),
+    /// Starts from zeros; with `host` (`gru`'s weights on the host, for tensors on
+    /// burn-flex without autodiff only: it reads and writes host memory and has no
+    /// gradient) the steps run on the host kernel.
+    pub fn new(gru: &'a StackedGru, host: Option<&'a HostGru>) -> Self {
+        let engine = match host {
+            Some(kernel) => Engine::Host(kernel, None),
+            None => Engine::Tensor(None),
         };
         Self { gru, engine }
     }

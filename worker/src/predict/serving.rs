@@ -11,6 +11,7 @@
 //! `ChaCha8Rng::seed_from_u64(request.seed())` on streams 0 and 1, so a request always
 //! gets the same answer, whatever the thread count.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use burn::tensor::{Device, Tensor, TensorData};
@@ -24,7 +25,7 @@ use super::config::{ModelConfig, Preset};
 use super::inference::{
     InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, TrajectoryModel,
 };
-use super::model::{Predictor, Rollout, RolloutInput};
+use super::model::{HostKernels, Kernels, Predictor, Rollout, RolloutInput};
 use super::nn::Noise;
 
 /// The most agents one request may have (the pairwise part costs `O(N^2)` per sample).
@@ -45,7 +46,8 @@ pub struct TrainedModel {
     model: Predictor,
     config: ModelConfig,
     device: Device,
-    host_kernels: bool,
+    /// The host kernels, copied once at load (`None`: burn's ops).
+    kernels: Option<Arc<HostKernels>>,
 }
 
 impl std::fmt::Debug for TrainedModel {
@@ -59,7 +61,8 @@ impl std::fmt::Debug for TrainedModel {
 pub fn load_trained(checkpoint: &[u8]) -> Result<TrainedModel, PredictError> {
     let device = Device::flex();
     let decoded = checkpoint::decode(checkpoint, &device)?;
-    Ok(TrainedModel { model: decoded.model, config: decoded.header.model, device, host_kernels: true })
+    let kernels = decoded.model.host_kernels().ok().map(Arc::new);
+    Ok(TrainedModel { model: decoded.model, config: decoded.header.model, device, kernels })
 }
 
 impl TrainedModel {
@@ -73,7 +76,11 @@ impl TrainedModel {
     /// times both).
     #[must_use]
     pub fn with_host_kernels(self, host_kernels: bool) -> Self {
-        Self { host_kernels, ..self }
+        let kernels = match host_kernels {
+            true => self.kernels.or_else(|| self.model.host_kernels().ok().map(Arc::new)),
+            false => None,
+        };
+        Self { kernels, ..self }
     }
 
     /// Relational steps a rollout of `horizon` frames runs: one per period for
@@ -155,7 +162,7 @@ impl TrajectoryModel for TrainedModel {
             observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, obs, 2]), &self.device),
             mask: Tensor::<2>::ones([1, n], &self.device),
             output_sigma: None,
-            host_kernels: self.host_kernels,
+            kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Prepared),
         };
         let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
         // The K samples are drawn in SAMPLE_CHUNKS independent rollouts, each with its

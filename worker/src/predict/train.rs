@@ -25,7 +25,7 @@ use super::config::{EvalConfig, ModelConfig, TrainConfig};
 use super::data::{Batch, WindowSet, epoch_order};
 use super::evaluate::{EvalOptions, batch_tensors, evaluate};
 use super::loss::loss;
-use super::model::{Predictor, RolloutInput};
+use super::model::{Kernels, Predictor, RolloutInput};
 use super::nn::Noise;
 use crate::job::JobContext;
 
@@ -143,7 +143,7 @@ pub fn train_step(
 ) -> Result<(Predictor, StepLosses), PredictError> {
     let device = training_device();
     let (observed, future, mask) = batch_tensors(batch, &device);
-    let input = RolloutInput { observed, mask: mask.clone(), output_sigma: None, host_kernels: false };
+    let input = RolloutInput { observed, mask: mask.clone(), output_sigma: None, kernels: Kernels::Burn };
     let rollout = model.rollout(&input, variant, 1, false, noise);
     let terms = loss(&rollout, future, mask, variant);
     let scalar = |t: &burn::tensor::Tensor<1>| f64::from(t.clone().into_scalar::<f32>());
