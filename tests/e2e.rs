@@ -421,8 +421,11 @@ async fn a_trained_predictor_is_served_by_run_id_and_by_alias() {
     assert!(detail["artifacts"].as_array().unwrap().contains(&json!("checkpoint.best.bpk")), "{detail}");
 
     let mut client = PredictorClient::connect(server.grpc.clone()).await.unwrap();
+    // Listed before it is ever loaded (from its checkpoint's header), as loaded after.
+    let listed_first = client.list_models(ListModelsRequest {}).await.unwrap().into_inner().models;
     let info = client.get_model(GetModelRequest { model: run_id.to_string() }).await.unwrap().into_inner();
     assert_eq!(info.run_id, run_id);
+    assert!(listed_first.contains(&info), "{info:?} in {listed_first:?}");
     let steps = info.history_len as usize;
     let agents: Vec<AgentHistory> =
         (0..3).map(|i| AgentHistory { xy: (0..steps).flat_map(|t| [0.3 * t as f32, i as f32]).collect() }).collect();

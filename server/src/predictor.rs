@@ -13,13 +13,14 @@ use relnav_proto::v1::predictor_server::Predictor;
 use relnav_proto::v1::{
     GetModelRequest, ListModelsReply, ListModelsRequest, ModelInfo, PredictReply, PredictRequest, RelationalStep,
 };
-use relnav_worker::predict::inference::{ConstantVelocityModel, PredictionRequest, TrajectoryModel};
-use relnav_worker::predict::serving::load_trained;
+use relnav_worker::predict::checkpoint;
+use relnav_worker::predict::inference::{ConstantVelocityModel, ModelLimits, PredictionRequest, TrajectoryModel};
+use relnav_worker::predict::serving::{limits_of, load_trained};
 use tokio::sync::{Mutex, Semaphore};
 
 use tonic::{Request, Response, Status};
 
-use crate::queue::{Queue, RunStatus, SERVED_KIND};
+use crate::queue::{ArtifactBytes, Queue, RunDetail, RunStatus, SERVED_KIND};
 
 /// The artifact of a `predict.train` run that is served.
 pub use relnav_worker::predict::train::BEST_CHECKPOINT as CHECKPOINT;
@@ -42,6 +43,8 @@ struct Served {
 pub struct PredictorService {
     models: BTreeMap<String, Served>,
     trained: Mutex<BTreeMap<i64, Served>>,
+    /// Listings of trained runs read from their checkpoints' headers (ListModels).
+    listed: Mutex<BTreeMap<i64, ModelInfo>>,
     queue: Queue,
     permits: Arc<Semaphore>,
 }
@@ -69,7 +72,13 @@ impl PredictorService {
                 model: Arc::new(constant_velocity),
             },
         );
-        Self { models, trained: Mutex::default(), queue, permits: Arc::new(Semaphore::new(concurrency.max(1))) }
+        Self {
+            models,
+            trained: Mutex::default(),
+            listed: Mutex::default(),
+            queue,
+            permits: Arc::new(Semaphore::new(concurrency.max(1))),
+        }
     }
 
     /// A built-in model, an aliased run, or a succeeded `predict.train` run by id;
@@ -96,10 +105,39 @@ impl PredictorService {
 
     /// A succeeded `predict.train` run, its checkpoint loaded on first use and cached.
     async fn trained_run(&self, run_id: i64) -> Result<Served, Status> {
-        let not_found = || Status::not_found(format!("model `{run_id}` not found: no run {run_id}"));
         if let Some(served) = self.trained.lock().await.get(&run_id) {
             return Ok(served.clone());
         }
+        let (run, artifact) = self.servable_run(run_id).await?;
+        let model = tokio::task::spawn_blocking(move || load_trained(&artifact.data))
+            .await
+            .map_err(|err| Status::internal(format!("loading panicked: {err}")))?
+            .map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
+        let served = Served { info: run_info(&run, model.limits()), model: Arc::new(model) };
+        self.trained.lock().await.insert(run_id, served.clone());
+        Ok(served)
+    }
+
+    /// A trained run's listing: from the loaded model when it is loaded, else from its
+    /// checkpoint's header alone (no model is decoded or kept for ListModels), cached.
+    async fn listing(&self, run_id: i64) -> Result<ModelInfo, Status> {
+        if let Some(served) = self.trained.lock().await.get(&run_id) {
+            return Ok(served.info.clone());
+        }
+        if let Some(info) = self.listed.lock().await.get(&run_id) {
+            return Ok(info.clone());
+        }
+        let (run, artifact) = self.servable_run(run_id).await?;
+        let header =
+            checkpoint::header(&artifact.data).map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
+        let info = run_info(&run, limits_of(&header.model));
+        self.listed.lock().await.insert(run_id, info.clone());
+        Ok(info)
+    }
+
+    /// A succeeded `predict.train` run and its checkpoint artifact.
+    async fn servable_run(&self, run_id: i64) -> Result<(RunDetail, ArtifactBytes), Status> {
+        let not_found = || Status::not_found(format!("model `{run_id}` not found: no run {run_id}"));
         let run = self.queue.run(run_id).await.map_err(|_| not_found())?;
         if run.run.kind != SERVED_KIND || run.run.status != RunStatus::Succeeded {
             return Err(Status::not_found(format!("run {run_id} is not a succeeded {SERVED_KIND} run")));
@@ -109,31 +147,28 @@ impl PredictorService {
             .artifact(run_id, CHECKPOINT)
             .await
             .map_err(|_| Status::not_found(format!("run {run_id} has no {CHECKPOINT}")))?;
-        let model = tokio::task::spawn_blocking(move || load_trained(&artifact.data))
-            .await
-            .map_err(|err| Status::internal(format!("loading panicked: {err}")))?
-            .map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
-        let limits = model.limits();
-        let metrics =
-            run.result.as_ref().and_then(|result| result["metrics"].as_object()).map(|metrics| {
-                metrics.iter().filter_map(|(name, value)| Some((name.clone(), value.as_f64()?))).collect()
-            });
-        let preset = run.config["model"]["preset"].as_str().unwrap_or("?").to_owned();
-        let served = Served {
-            info: ModelInfo {
-                name: run_id.to_string(),
-                run_id,
-                description: format!("predict.train run {run_id}, preset {preset}"),
-                history_len: limits.history_len as u32,
-                max_agents: limits.max_agents as u32,
-                max_horizon: limits.max_horizon as u32,
-                config_json: run.config.to_string(),
-                metrics: metrics.unwrap_or_default(),
-            },
-            model: Arc::new(model),
-        };
-        self.trained.lock().await.insert(run_id, served.clone());
-        Ok(served)
+        Ok((run, artifact))
+    }
+}
+
+/// A trained run's listing with its limits.
+fn run_info(run: &RunDetail, limits: ModelLimits) -> ModelInfo {
+    let run_id = run.run.id;
+    let metrics = run
+        .result
+        .as_ref()
+        .and_then(|result| result["metrics"].as_object())
+        .map(|metrics| metrics.iter().filter_map(|(name, value)| Some((name.clone(), value.as_f64()?))).collect());
+    let preset = run.config["model"]["preset"].as_str().unwrap_or("?").to_owned();
+    ModelInfo {
+        name: run_id.to_string(),
+        run_id,
+        description: format!("predict.train run {run_id}, preset {preset}"),
+        history_len: limits.history_len as u32,
+        max_agents: limits.max_agents as u32,
+        max_horizon: limits.max_horizon as u32,
+        config_json: run.config.to_string(),
+        metrics: metrics.unwrap_or_default(),
     }
 }
 
@@ -151,8 +186,8 @@ impl Predictor for PredictorService {
         let aliases = self.queue.aliases().await.map_err(|err| Status::internal(err.to_string()))?;
         let runs = aliases.iter().map(|alias| (alias.name.clone(), alias.run_id));
         for (name, run_id) in runs.chain(page.runs.iter().map(|run| (run.id.to_string(), run.id))) {
-            match self.trained_run(run_id).await {
-                Ok(served) => models.push(ModelInfo { name, ..served.info }),
+            match self.listing(run_id).await {
+                Ok(info) => models.push(ModelInfo { name, ..info }),
                 Err(status) => tracing::warn!(run = run_id, "not servable: {}", status.message()),
             }
         }

@@ -69,11 +69,33 @@ pub fn encode(
 
 /// Decodes a checkpoint onto `device` (an autodiff device to continue training).
 pub fn decode(bytes: &[u8], device: &Device) -> Result<Checkpoint, PredictError> {
+    let (blocks, rest) = split_blocks(bytes, 3)?;
+    if !rest.is_empty() {
+        return Err(PredictError::Checkpoint("trailing bytes after the optimizer record".into()));
+    }
+    let header = parse_header(blocks[0])?;
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(blocks[1].to_vec()))
+        .map_err(|err| PredictError::Record(err.to_string()))?;
+    let model = Predictor::new(&header.model, device)
+        .try_load_record(record)
+        .map_err(|err| PredictError::Record(err.to_string()))?;
+    let optimizer = (!blocks[2].is_empty()).then(|| blocks[2].to_vec());
+    Ok(Checkpoint { header, model, optimizer })
+}
+
+/// Reads only a checkpoint's header (what the model is and how it was trained),
+/// without decoding its records.
+pub fn header(bytes: &[u8]) -> Result<CheckpointHeader, PredictError> {
+    let (blocks, _) = split_blocks(bytes, 1)?;
+    parse_header(blocks[0])
+}
+
+/// The first `count` length-prefixed blocks after the magic, and what follows them.
+fn split_blocks(bytes: &[u8], count: usize) -> Result<(Vec<&[u8]>, &[u8]), PredictError> {
     let bad = |message: &str| PredictError::Checkpoint(message.to_owned());
-    let rest = bytes.strip_prefix(MAGIC).ok_or_else(|| bad("not a relnav checkpoint (bad magic)"))?;
-    let mut blocks = Vec::with_capacity(3);
-    let mut rest = rest;
-    for name in ["header", "model record", "optimizer record"] {
+    let mut rest = bytes.strip_prefix(MAGIC).ok_or_else(|| bad("not a relnav checkpoint (bad magic)"))?;
+    let mut blocks = Vec::with_capacity(count);
+    for name in ["header", "model record", "optimizer record"].into_iter().take(count) {
         let (len, tail) = rest.split_first_chunk::<8>().ok_or_else(|| bad(&format!("truncated before the {name}")))?;
         let len = usize::try_from(u64::from_le_bytes(*len)).map_err(|_| bad("block length overflows"))?;
         if tail.len() < len {
@@ -82,19 +104,15 @@ pub fn decode(bytes: &[u8], device: &Device) -> Result<Checkpoint, PredictError>
         blocks.push(&tail[..len]);
         rest = &tail[len..];
     }
-    if !rest.is_empty() {
-        return Err(bad("trailing bytes after the optimizer record"));
-    }
+    Ok((blocks, rest))
+}
+
+/// The JSON header block, its model config validated.
+fn parse_header(block: &[u8]) -> Result<CheckpointHeader, PredictError> {
     let header: CheckpointHeader =
-        serde_json::from_slice(blocks[0]).map_err(|err| PredictError::Checkpoint(format!("header: {err}")))?;
+        serde_json::from_slice(block).map_err(|err| PredictError::Checkpoint(format!("header: {err}")))?;
     header.model.validate().map_err(|err| PredictError::Checkpoint(format!("model config: {err}")))?;
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(blocks[1].to_vec()))
-        .map_err(|err| PredictError::Record(err.to_string()))?;
-    let model = Predictor::new(&header.model, device)
-        .try_load_record(record)
-        .map_err(|err| PredictError::Record(err.to_string()))?;
-    let optimizer = (!blocks[2].is_empty()).then(|| blocks[2].to_vec());
-    Ok(Checkpoint { header, model, optimizer })
+    Ok(header)
 }
 
 /// The trainer's optimizer: Adam, with per-parameter gradient-norm clipping when `clip > 0`.

@@ -38,6 +38,14 @@ pub const MAX_AGENTS: usize = 128;
 /// static variants decode their whole trained future at once and stop there.
 pub const DYNAMIC_HORIZON_FACTOR: usize = 2;
 
+/// What a served model of `config` accepts: its observed length, [`MAX_AGENTS`], and
+/// its prediction length, times [`DYNAMIC_HORIZON_FACTOR`] for dynamic variants. The
+/// same as [`TrainedModel::limits`], from a checkpoint's header alone.
+pub fn limits_of(config: &ModelConfig) -> ModelLimits {
+    let factor = if config.is_dynamic() { DYNAMIC_HORIZON_FACTOR } else { 1 };
+    ModelLimits { history_len: config.obs_len, max_agents: MAX_AGENTS, max_horizon: config.pred_len * factor }
+}
+
 /// A trained predictor on burn-flex (CPU, no autodiff), ready to serve.
 ///
 /// burn's modules are `Sync`, so concurrent requests share the one model
@@ -97,12 +105,7 @@ impl TrajectoryModel for TrainedModel {
     /// `history_len` is the model's observed length; `max_horizon` its prediction
     /// length, times [`DYNAMIC_HORIZON_FACTOR`] for dynamic variants.
     fn limits(&self) -> ModelLimits {
-        let factor = if self.config.is_dynamic() { DYNAMIC_HORIZON_FACTOR } else { 1 };
-        ModelLimits {
-            history_len: self.config.obs_len,
-            max_agents: MAX_AGENTS,
-            max_horizon: self.config.pred_len * factor,
-        }
+        limits_of(&self.config)
     }
 
     /// Predicts K futures; agent types are not read (the model has no type input).
@@ -428,6 +431,21 @@ mod tests {
         assert_eq!(scg.limits(), expected);
         assert_eq!(full.limits(), ModelLimits { max_horizon: fixtures::PRED * DYNAMIC_HORIZON_FACTOR, ..expected });
         assert!(load_trained(b"not a checkpoint").is_err());
+        // The header alone gives the same limits.
+        for preset in [Preset::Scg, Preset::Full] {
+            let model = trained(preset);
+            let header = CheckpointHeader {
+                model: model.config().clone(),
+                epochs_done: 0,
+                best_val: None,
+                val_curve: Vec::new(),
+                train_seconds: 0.0,
+            };
+            let bytes = checkpoint::encode(&header, &model.model, None).expect("encodes");
+            let read = checkpoint::header(&bytes).expect("a header");
+            assert_eq!((limits_of(&read.model), &read), (model.limits(), &header));
+            assert!(checkpoint::header(&bytes[..20]).is_err(), "a truncated header is an error");
+        }
     }
 
     #[test]
