@@ -79,10 +79,7 @@ pub fn evaluate(
     let indices: Vec<usize> = (0..set.len()).collect();
     let k = options.samples;
     // The host kernels, copied once for every batch (unused off burn-flex).
-    let kernels = match model.host_kernels() {
-        Ok(kernels) => Kernels::Prepared(Arc::new(kernels)),
-        Err(_) => Kernels::Host,
-    };
+    let kernels = model.host_kernels().map_or(Kernels::Burn, |kernels| Kernels::Host(Arc::new(kernels)));
     for (number, chunk) in indices.chunks(options.batch_size.max(1)).enumerate() {
         if 0 < options.max_batches && options.max_batches <= number {
             break;

@@ -78,12 +78,10 @@ pub enum Kernels {
     /// burn's ops, on any device and differentiable (training).
     #[default]
     Burn,
-    /// The host kernels of [`host`](super::host), copied from the model for this
-    /// rollout; used only on burn-flex without autodiff, burn's ops elsewhere.
-    Host,
-    /// The host kernels copied once by the caller ([`Predictor::host_kernels`]), for
-    /// many rollouts of the same model; used as [`Kernels::Host`] is.
-    Prepared(Arc<HostKernels>),
+    /// The host kernels of [`host`](super::host) with the model's weights
+    /// ([`Predictor::host_kernels`], copied once for many rollouts); used only on
+    /// burn-flex without autodiff, burn's ops elsewhere.
+    Host(Arc<HostKernels>),
 }
 
 /// The modules the host kernels replace, copied to the host: the encoder's pairwise
@@ -147,14 +145,8 @@ impl Predictor {
         let mask_k = input.mask.clone().repeat_dim(0, k); // [k batch, n]
 
         // The host kernels read and write host memory and have no gradient: burn-flex without autodiff only.
-        let on_host = input.observed.device() == Device::flex();
-        let built;
         let kernels = match &input.kernels {
-            Kernels::Prepared(kernels) if on_host => Some(kernels.as_ref()),
-            Kernels::Host if on_host => {
-                built = self.host_kernels().ok();
-                built.as_ref()
-            }
+            Kernels::Host(kernels) if input.observed.device() == Device::flex() => Some(kernels.as_ref()),
             _ => None,
         };
         let encode = |window: Tensor<4>, mask: Tensor<2>| match kernels {
@@ -301,6 +293,10 @@ mod tests {
         Noise::new(ChaCha8Rng::seed_from_u64(seed))
     }
 
+    fn host_kernels(model: &Predictor) -> Kernels {
+        Kernels::Host(Arc::new(model.host_kernels().expect("f32 weights")))
+    }
+
     /// Indices of fixture windows with different agent counts, largest last.
     fn mixed_windows(set: &crate::predict::data::WindowSet) -> Vec<usize> {
         let mut by_count: Vec<(usize, usize)> = (0..set.len()).map(|i| (set.window(i).n_agents(), i)).collect();
@@ -326,7 +322,7 @@ mod tests {
                 observed: observed.clone(),
                 mask: mask.clone(),
                 output_sigma: None,
-                kernels: Kernels::Host,
+                kernels: host_kernels(&model),
             };
             let rollout = model.rollout(&input, &config, k, true, &mut noise(1));
             assert_eq!(rollout.means.dims(), [k * b, n, fixtures::PRED, 2], "{preset:?}");
@@ -368,7 +364,7 @@ mod tests {
         }
         let predict = |batch: &Batch| {
             let (observed, _, mask) = batch_tensors(batch, &device);
-            let input = RolloutInput { observed, mask, output_sigma: None, kernels: Kernels::Host };
+            let input = RolloutInput { observed, mask, output_sigma: None, kernels: host_kernels(&model) };
             let rollout = model.rollout(&input, &config, 2, true, &mut noise(9));
             let values: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
             values
@@ -479,9 +475,7 @@ mod tests {
             let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, kernels };
             model.rollout(&input, &config, 3, true, &mut noise(8)).means.into_data().try_to_vec().expect("f32")
         };
-        let prepared = Kernels::Prepared(Arc::new(model.host_kernels().expect("f32 weights")));
-        let (host, shared, burn) = (means(Kernels::Host), means(prepared), means(Kernels::Burn));
-        assert_eq!(host, shared, "kernels copied per rollout or once give the same rollout");
+        let (host, burn) = (means(host_kernels(&model)), means(Kernels::Burn));
         for (index, (a, b)) in host.iter().zip(&burn).enumerate() {
             assert!((a - b).abs() < 1e-4, "value {index}: host kernels {a}, burn ops {b}");
         }
@@ -503,7 +497,7 @@ mod tests {
                 observed: observed.clone(),
                 mask: mask.clone(),
                 output_sigma: sigma,
-                kernels: Kernels::Host,
+                kernels: host_kernels(&model),
             };
             let values: Vec<f32> =
                 model.rollout(&input, &config, k, true, &mut noise(2)).means.into_data().try_to_vec().expect("f32");

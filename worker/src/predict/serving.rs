@@ -165,7 +165,7 @@ impl TrajectoryModel for TrainedModel {
             observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, obs, 2]), &self.device),
             mask: Tensor::<2>::ones([1, n], &self.device),
             output_sigma: None,
-            kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Prepared),
+            kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Host),
         };
         let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
         // The K samples are drawn in SAMPLE_CHUNKS independent rollouts, each with its

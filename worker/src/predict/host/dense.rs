@@ -51,13 +51,8 @@ impl Dense {
 
     /// `out = x W + b` for `rows` rows of `x` (`out` is resized).
     pub fn apply(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
-        assert_eq!(x.len(), rows * self.d_in, "input of {} values for [{rows}, {}]", x.len(), self.d_in);
-        out.clear();
-        out.reserve(rows * self.d_out);
-        for _ in 0..rows {
-            out.extend_from_slice(&self.bias);
-        }
-        matmul(x, &self.weight, out, rows, self.d_in, self.d_out, true);
+        self.product(x, rows, out);
+        add_bias(out, &self.bias, false);
     }
 
     /// `out = x W` without the bias, for kernels that add it in a later pass over the

@@ -71,7 +71,7 @@ impl HostEncoder {
             }
         }
         let mut v_self = Vec::new();
-        self.history.forward(&mut features, nodes, &mut v_self);
+        self.history.forward(&features, nodes, &mut v_self);
         let h = self.history.d_output();
         scale_rows(&mut v_self, h, &mask);
 
@@ -115,7 +115,7 @@ impl HostEncoder {
             aggregated[pair.a * h..(pair.a + 1) * h].iter_mut().zip(e).for_each(|(s, e)| *s += weight * e);
         }
         let mut v_social = Vec::new();
-        self.node1.forward(&mut aggregated, nodes, &mut v_social);
+        self.node1.forward(&aggregated, nodes, &mut v_social);
 
         // v^1 = [v^self, v^social] on real agents; e^2_CG on all pairs; f_PIM.
         let d_social = self.node1.d_output();
@@ -136,7 +136,7 @@ impl HostEncoder {
             edge_logits[edge * types..(edge + 1) * types].copy_from_slice(logits);
         }
         let mut membership_logits = Vec::new();
-        self.incidence.forward(&mut v1.clone(), nodes, &mut membership_logits);
+        self.incidence.forward(&v1, nodes, &mut membership_logits);
 
         let tensor3 =
             |values: Vec<f32>, last: usize| Tensor::<3>::from_data(TensorData::new(values, [batch, n, last]), &device);

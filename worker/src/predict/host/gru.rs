@@ -164,10 +164,13 @@ impl Layer {
     /// and h are the input and recurrent products; their biases are added here.
     fn gates(&self, gates_in: &[f32], previous: Previous<'_>, out: &mut [f32]) {
         let h = self.hidden;
-        let zeros = vec![0.0f32; 3 * h];
+        let zeros;
         // (state, products, state rows, first global row): row r reads (first + r) mod state rows.
         let previous = match previous {
-            Previous::Zero => (&zeros[..h], zeros.as_slice(), 1, 0),
+            Previous::Zero => {
+                zeros = vec![0.0f32; 3 * h];
+                (&zeros[..h], zeros.as_slice(), 1, 0)
+            }
             Previous::Rows { state, products } => (state, products, out.len() / h, 0),
             Previous::Shared { state, products, rows, first } => (state, products, rows, first),
         };

@@ -28,15 +28,16 @@ impl HostMlp {
     }
 
     /// The MLP on `rows` rows of `x` (`[rows, d_input]`), written to `out` as
-    /// `[rows, d_output]` (`out` is resized; `x` is used as scratch and left unspecified).
-    pub fn forward(&self, x: &mut Vec<f32>, rows: usize, out: &mut Vec<f32>) {
+    /// `[rows, d_output]` (`out` is resized).
+    pub fn forward(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
         let last = self.layers.len().saturating_sub(1);
+        let mut hidden = Vec::new();
         for (index, layer) in self.layers.iter().enumerate() {
             // The product, then bias and ReLU in one pass over it.
-            layer.product(x, rows, out);
+            layer.product(if index == 0 { x } else { &hidden }, rows, out);
             add_bias(out, &layer.bias, index < last);
             if index < last {
-                std::mem::swap(x, out);
+                std::mem::swap(&mut hidden, out);
             }
         }
     }

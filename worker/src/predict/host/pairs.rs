@@ -90,7 +90,7 @@ impl HostPairMlp {
             let (s, t) = (pair.scale_a, pair.scale_b);
             hidden.extend(a.iter().zip(b).zip(bias).map(|((x, y), c)| (s * x + t * y + c).max(0.0)));
         }
-        self.rest.forward(&mut hidden, pairs.len(), out);
+        self.rest.forward(&hidden, pairs.len(), out);
     }
 }
 
