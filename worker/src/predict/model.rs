@@ -468,17 +468,21 @@ mod tests {
         let device = Device::flex();
         device.seed(5);
         let (observed, _, mask) = batch_tensors(&batch, &device);
-        let config = fixtures::model_config(Preset::Full);
-        assert!(config.is_dynamic() && 1 < config.n_periods(), "GRU-CG and GRU-HG step more than once");
-        let model = Predictor::new(&config, &device);
-        let means = |kernels: Kernels| -> Vec<f32> {
-            let input = RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, kernels };
-            model.rollout(&input, &config, 3, true, &mut noise(8)).means.into_data().try_to_vec().expect("f32")
-        };
-        let (host, burn) = (means(host_kernels(&model)), means(Kernels::Burn));
-        for (index, (a, b)) in host.iter().zip(&burn).enumerate() {
-            assert!((a - b).abs() < 1e-4, "value {index}: host kernels {a}, burn ops {b}");
+        for preset in [Preset::Full, Preset::Scg, Preset::Shg, Preset::ScgShg, Preset::EqualAttention] {
+            let config = fixtures::model_config(preset);
+            let model = Predictor::new(&config, &device);
+            let means = |kernels: Kernels| -> Vec<f32> {
+                let input =
+                    RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, kernels };
+                model.rollout(&input, &config, 3, true, &mut noise(8)).means.into_data().try_to_vec().expect("f32")
+            };
+            let (host, burn) = (means(host_kernels(&model)), means(Kernels::Burn));
+            for (index, (a, b)) in host.iter().zip(&burn).enumerate() {
+                assert!((a - b).abs() < 1e-4, "{preset:?} value {index}: host kernels {a}, burn ops {b}");
+            }
         }
+        let full = fixtures::model_config(Preset::Full);
+        assert!(full.is_dynamic() && 1 < full.n_periods(), "GRU-CG and GRU-HG step more than once");
         std::fs::remove_dir_all(&root).expect("clean up");
     }
 

@@ -449,6 +449,23 @@ mod tests {
     }
 
     #[test]
+    fn a_single_agent_has_no_edges_and_is_still_predicted() {
+        for preset in [Preset::Full, Preset::Scg] {
+            let model = trained(preset);
+            let one = &scene(0.0)[..1];
+            let prediction = model.predict(&request(&model, one, 2)).expect("predicts");
+            assert_eq!(prediction.samples.len(), 4 * fixtures::PRED * 2, "{preset:?}");
+            assert!(prediction.samples.iter().all(|v| v.is_finite()), "{preset:?}");
+            // The burn path agrees.
+            let limits = request(&model, one, 2);
+            let burn = model.with_host_kernels(false).predict(&limits).expect("predicts");
+            for (a, b) in prediction.samples.iter().zip(&burn.samples) {
+                assert!((a - b).abs() < 1e-4, "{preset:?}: host {a}, burn {b}");
+            }
+        }
+    }
+
+    #[test]
     fn predictions_have_the_documented_shapes_and_repeat_for_a_seed() {
         for preset in [Preset::Full, Preset::Scg] {
             let model = trained(preset);

@@ -91,7 +91,9 @@ impl HostGru {
     pub fn step(&self, x: &[f32], rows: usize, state: Option<&HostGruState>) -> (Vec<f32>, HostGruState) {
         assert_eq!(x.len(), rows * self.d_input(), "input of {} values for {rows} rows", x.len());
         if let Some(state) = state {
-            assert!(0 < state.rows && rows.is_multiple_of(state.rows), "{rows} rows on a state of {}", state.rows);
+            // Copies of the state's rows, or the same rows (none at all for a scene without edges).
+            let copies = state.rows == rows || (0 < state.rows && rows.is_multiple_of(state.rows));
+            assert!(copies, "{rows} rows on a state of {}", state.rows);
         }
         // A state shared by copies of its rows: its recurrent products once, on its own rows.
         let shared: Vec<Option<Vec<f32>>> = self
