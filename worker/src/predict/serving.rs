@@ -79,8 +79,9 @@ impl TrainedModel {
         &self.config
     }
 
-    /// Whether GRU-CG / GRU-HG run on the fused host kernel (the default) or on
-    /// burn's ops; the answer is the same, only the speed differs (`relnav bench serve`
+    /// Whether predictions run on the host kernels (the default: the encoder's
+    /// pairwise part, the decoder's edge functions, GRU-CG / GRU-HG) or on burn's ops
+    /// alone; the answer is the same, only the speed differs (`relnav bench serve`
     /// times both).
     #[must_use]
     pub fn with_host_kernels(self, host_kernels: bool) -> Self {
