@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
 
+use super::metrics::spread_summary;
 use super::scenario::{ScenarioConfig, generate};
 use super::world::WorldConfig;
 use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput};
@@ -36,8 +37,11 @@ pub enum CaseSplit {
     Test,
     /// Navigation training episodes (RL).
     NavTrain,
-    /// Navigation evaluation episodes (`nav.eval`).
+    /// Navigation test episodes (`nav.eval`'s reported cases, the paper's 500).
     NavTest,
+    /// Navigation validation episodes: tuning baselines and settings, never reported
+    /// as results (disjoint from `NavTest`).
+    NavVal,
 }
 
 impl CaseSplit {
@@ -49,6 +53,7 @@ impl CaseSplit {
             Self::Test => 3,
             Self::NavTrain => 4,
             Self::NavTest => 5,
+            Self::NavVal => 6,
         };
         (tag << 40) | case
     }
@@ -118,6 +123,7 @@ impl JobKind for CrowdDatasetKind {
         if config.world.dt.is_nan() || config.world.dt <= 0.0 {
             return Err(ConfigError::field("world.dt", "must be positive"));
         }
+        config.world.groups.validate().map_err(|err| err.within("world.groups"))?;
         Ok(())
     }
 
@@ -132,10 +138,20 @@ impl JobKind for CrowdDatasetKind {
                 let value = meta["counts"][split][count].as_f64().unwrap_or(0.0);
                 output.metrics.insert(format!("{split}_{count}"), value);
             }
+            for (stat, name) in [("mean", "group_spread_mean_m"), ("p95", "group_spread_p95_m")] {
+                if let Some(value) = meta["counts"][split]["group_spread_m"][stat].as_f64() {
+                    output.metrics.insert(format!("{split}_{name}"), value);
+                }
+            }
         }
         output.metrics.insert("cached".into(), f64::from(u8::from(cached)));
         output.metrics.insert("seconds".into(), started.elapsed().as_secs_f64());
-        output.details = json!({ "dir": dir.display().to_string(), "format": FORMAT_VERSION, "cached": cached });
+        output.details = json!({
+            "dir": dir.display().to_string(),
+            "format": FORMAT_VERSION,
+            "cached": cached,
+            "counts": meta["counts"],
+        });
         Ok(output)
     }
 }
@@ -198,26 +214,29 @@ fn write_splits(config: &CrowdDatasetConfig, ctx: &JobContext, dir: &Path) -> Re
         let file = std::fs::File::create(dir.join(format!("{name}.tsv")))?;
         let mut out = std::io::BufWriter::new(file);
         writeln!(out, "# {FORMAT_VERSION} dt={frame_dt}")?;
-        let (mut rows, mut humans) = (0u64, 0u64);
+        let (mut rows, mut humans, mut spreads) = (0u64, 0u64, Vec::new());
         let mut start = 0;
         while start < n_cases {
             ctx.check_cancelled()?;
             let end = (start + BATCH).min(n_cases);
-            let texts: Vec<Result<(String, u64, u64), JobError>> = ctx
+            let cases: Vec<Result<SimulatedCase, JobError>> = ctx
                 .pool()
                 .install(|| (start..end).into_par_iter().map(|case| simulate_case(config, ctx, split, case)).collect());
-            for text in texts {
-                let (text, case_rows, case_humans) = text?;
-                out.write_all(text.as_bytes())?;
-                rows += case_rows;
-                humans += case_humans;
+            for case in cases {
+                let case = case?;
+                out.write_all(case.text.as_bytes())?;
+                rows += case.rows;
+                humans += case.humans;
+                spreads.extend(case.group_spreads);
             }
             done += end - start;
             ctx.set_progress(done, total_cases);
             start = end;
         }
         out.flush()?;
-        counts.insert(name.into(), json!({ "cases": n_cases, "rows": rows, "humans": humans }));
+        let spread = spread_summary(spreads.into_iter()).map(|(mean, p95)| json!({ "mean": mean, "p95": p95 }));
+        counts
+            .insert(name.into(), json!({ "cases": n_cases, "rows": rows, "humans": humans, "group_spread_m": spread }));
     }
     let meta = json!({
         "format": FORMAT_VERSION,
@@ -232,13 +251,24 @@ fn write_splits(config: &CrowdDatasetConfig, ctx: &JobContext, dir: &Path) -> Re
     Ok(())
 }
 
-/// One case's rows, with its row and human counts.
+/// One simulated case.
+struct SimulatedCase {
+    /// Its TSV rows.
+    text: String,
+    /// Rows written.
+    rows: u64,
+    /// Humans in the case.
+    humans: u64,
+    /// Group spreads at the recorded frames (groups of two or more).
+    group_spreads: Vec<f64>,
+}
+
 fn simulate_case(
     config: &CrowdDatasetConfig,
     ctx: &JobContext,
     split: CaseSplit,
     case: u64,
-) -> Result<(String, u64, u64), JobError> {
+) -> Result<SimulatedCase, JobError> {
     let mut rng = ctx.rng(split.stream(case));
     let scenario = generate(&config.scenario, &mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     let world_seed: u64 = rng.random();
@@ -246,7 +276,7 @@ fn simulate_case(
     let n_humans = world.humans.len() as u64;
     let mut text =
         String::with_capacity((config.steps_per_case / config.record_stride + 1) as usize * 40 * world.humans.len());
-    let mut rows = 0;
+    let (mut rows, mut group_spreads) = (0, Vec::new());
     for step in 0..=config.steps_per_case {
         if step > 0 {
             // The robot is parked out of the way: the dataset records humans only.
@@ -256,6 +286,7 @@ fn simulate_case(
             continue;
         }
         let frame = step / config.record_stride;
+        world.group_spreads(&mut group_spreads);
         for (agent, human) in world.humans.iter().enumerate() {
             let (x, y) = (human.position.x, human.position.y);
             writeln!(text, "{case}\t{frame}\t{agent}\t{x:.4}\t{y:.4}\t{}", human.group)
@@ -263,7 +294,7 @@ fn simulate_case(
             rows += 1;
         }
     }
-    Ok((text, rows, n_humans))
+    Ok(SimulatedCase { text, rows, humans: n_humans, group_spreads })
 }
 
 /// Compact JSON with keys sorted at every level, independent of serde_json's map features.

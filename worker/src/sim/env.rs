@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::geometry::{DiscHull, Vec2};
+use super::geometry::{GroupHull, HullShape, Vec2};
 use super::predictor::{HistoryView, Predictor};
 use super::reward::{RewardConfig, RewardTerms, goal_term, group_term, obstacle_distance_term, prediction_term};
 use super::scenario::{ScenarioConfig, ScenarioError, generate};
@@ -43,6 +43,10 @@ pub struct EnvConfig {
     /// Steps the predictor looks ahead (5, as CrowdNav++).
     #[serde(default = "EnvConfig::default_predict_steps")]
     pub predict_steps: usize,
+    /// The hull GI is measured on ([`StepInfo::in_group_hull`]): the paper's H(G) of the
+    /// members' positions, grown by the robot's radius by default (see [`HullShape`]).
+    #[serde(default)]
+    pub gi_hull: HullShape,
 }
 
 impl EnvConfig {
@@ -67,6 +71,10 @@ impl EnvConfig {
         }
         if self.time_limit.is_nan() || self.time_limit <= 0.0 {
             return Err(ConfigError::field("time_limit", "must be positive"));
+        }
+        self.world.groups.validate().map_err(|err| err.within("world.groups"))?;
+        for (section, shape) in [("gi_hull", &self.gi_hull), ("reward.group_hull", &self.reward.group_hull)] {
+            shape.validate().map_err(|(field, message)| ConfigError::field(field, message).within(section))?;
         }
         if self.history_len < 2 {
             return Err(ConfigError::field("history_len", "must be at least 2 (a velocity needs two positions)"));
@@ -192,7 +200,8 @@ pub struct NavEnv {
     previous_goal_distance: f64,
     done: bool,
     hull_scratch: Vec<Vec2>,
-    hulls: Vec<DiscHull>,
+    hulls: Vec<GroupHull>,
+    reward_hulls: Vec<GroupHull>,
     hull_counts: Vec<bool>,
     history: Vec<Vec2>,
     history_visible: Vec<bool>,
@@ -211,6 +220,7 @@ impl NavEnv {
             done: true,
             hull_scratch: Vec::new(),
             hulls: Vec::new(),
+            reward_hulls: Vec::new(),
             hull_counts: Vec::new(),
             history: Vec::new(),
             history_visible: Vec::new(),
@@ -303,9 +313,8 @@ impl NavEnv {
         let goal_distance = (robot.goal - robot.position).length();
         let time = world.time();
 
-        // Group hulls over members' discs, and which groups the robot can see.
+        // Group hulls (for GI and, if shaped otherwise, for r_group), and which groups the robot can see.
         let n_groups = world.groups.len();
-        self.hulls.resize_with(n_groups, DiscHull::default);
         self.hull_counts.clear();
         self.hull_counts.resize(n_groups, !self.config.reward.group_visible_only);
         let last = self.history_visible.len().saturating_sub(n);
@@ -314,11 +323,12 @@ impl NavEnv {
                 self.hull_counts[human.group] = true;
             }
         }
-        for (g, hull) in self.hulls.iter_mut().enumerate() {
-            let members = world.humans.iter().filter(|h| h.group == g).map(|h| (h.position, h.radius));
-            hull.rebuild(members, self.config.reward.hull_samples, &mut self.hull_scratch);
-        }
+        rebuild_hulls(&mut self.hulls, self.config.gi_hull, &world, &mut self.hull_scratch);
         let in_group_hull = self.hulls.iter().any(|h| h.contains(robot.position));
+        let separate_reward_hulls = self.config.reward.group_hull != self.config.gi_hull;
+        if separate_reward_hulls {
+            rebuild_hulls(&mut self.reward_hulls, self.config.reward.group_hull, &world, &mut self.hull_scratch);
+        }
 
         self.predict(&world);
         let reward_config = &self.config.reward;
@@ -343,7 +353,8 @@ impl NavEnv {
             terms.prediction = prediction_term(reward_config, robot.position, &self.predicted, last_visible);
             terms.obstacle_distance =
                 obstacle_distance_term(reward_config, robot.position, robot.radius, &world.obstacles, dt);
-            terms.group = group_term_counted(reward_config, robot.position, &self.hulls, &self.hull_counts);
+            let reward_hulls = if separate_reward_hulls { &self.reward_hulls } else { &self.hulls };
+            terms.group = group_term_counted(reward_config, robot.position, reward_hulls, &self.hull_counts);
             Outcome::Running
         };
         self.previous_goal_distance = goal_distance;
@@ -396,9 +407,18 @@ impl NavEnv {
     }
 }
 
+/// Rebuilds one hull per group of `world` in `shape`, reusing the buffers.
+fn rebuild_hulls(hulls: &mut Vec<GroupHull>, shape: HullShape, world: &World, scratch: &mut Vec<Vec2>) {
+    hulls.resize_with(world.groups.len(), GroupHull::default);
+    for (g, hull) in hulls.iter_mut().enumerate() {
+        let members = world.humans.iter().filter(|h| h.group == g).map(|h| (h.position, h.radius));
+        hull.rebuild(shape, members, scratch);
+    }
+}
+
 /// [`group_term`] over the hulls whose flag in `counts` is set, without collecting them.
-fn group_term_counted(config: &RewardConfig, robot: Vec2, hulls: &[DiscHull], counts: &[bool]) -> f64 {
-    let mut best: Option<&DiscHull> = None;
+fn group_term_counted(config: &RewardConfig, robot: Vec2, hulls: &[GroupHull], counts: &[bool]) -> f64 {
+    let mut best: Option<&GroupHull> = None;
     let mut best_distance = f64::INFINITY;
     for (hull, &counts) in hulls.iter().zip(counts) {
         let d = hull.signed_distance(robot).abs();
@@ -490,14 +510,15 @@ mod tests {
     /// A world with the robot at `robot`, heading for `goal`, humans `(x, y, vx, group)`, and obstacles.
     fn world(robot: Vec2, goal: Vec2, humans: &[(f64, f64, f64, usize)], obstacles: &[(f64, f64, f64)]) -> World {
         let n_groups = humans.iter().map(|h| h.3 + 1).max().unwrap_or(0);
-        let groups = (0..n_groups).map(|_| Group { goal: Vec2::new(0.0, -6.0), goal_side: 0, speed: 1.0 }).collect();
+        // Groups standing still: speed 0 and their goal at the origin.
+        let groups = (0..n_groups).map(|_| Group::new(Vec2::ZERO, 0, 0.0, Vec2::ZERO)).collect();
         let humans = humans
             .iter()
             .map(|&(x, y, vx, group)| Human {
                 position: Vec2::new(x, y),
                 velocity: Vec2::new(vx, 0.0),
                 radius: 0.3,
-                preferred_speed: 0.0,
+                slot: Vec2::ZERO,
                 goal: Vec2::new(x, y),
                 group,
             })
@@ -572,9 +593,7 @@ mod tests {
         let mut env = env();
         // A human 2 m ahead walking toward the robot at 1 m/s (0.25 m per step); the robot stands.
         let mut w = world(Vec2::ZERO, Vec2::new(0.0, 5.0), &[(2.0, 0.0, -1.0, 0)], &[]);
-        w.humans[0].preferred_speed = 1.0;
-        w.humans[0].goal = Vec2::new(-6.0, 0.0);
-        w.groups[0].goal = Vec2::new(-6.0, 0.0);
+        w.groups[0] = Group::new(Vec2::new(-6.0, 0.0), 3, 1.0, Vec2::new(2.0, 0.0));
         env.reset_world(w);
         // After step 1 the human is at 1.75 (history: 2.0 -> 1.75): predictions 1.5, 1.25, 1.0, 0.75, 0.5.
         let out = env.step(Vec2::ZERO).unwrap();

@@ -1,8 +1,9 @@
 //! The `nav.eval` job kind: runs a robot policy on seeded test cases and reports the
 //! paper's eight navigation metrics overall and per episode (Table VI; metrics of Section VI-B).
 //!
-//! Episode i draws its case from `ctx.rng(CaseSplit::NavTest.stream(i))`; episodes run in
-//! parallel on `ctx.pool()` and are gathered in index order, so threads never change results.
+//! Episode i draws its case from `ctx.rng(CaseSplit::NavTest.stream(i))` (or `NavVal`
+//! with `cases: val`, for tuning); episodes run in parallel on `ctx.pool()` and are
+//! gathered in index order, so threads never change results.
 
 use std::sync::Arc;
 
@@ -13,9 +14,9 @@ use serde_json::json;
 use super::dataset::CaseSplit;
 use super::env::{EnvConfig, NavEnv, Outcome};
 use super::metrics::{
-    EpisodeRecord, IntrusionRule, collision_rate_pct, group_intrusion_pct, intrusion_metrics, intrusions,
-    mean_path_length_m, navigation_time_s, obstacle_collision_rate_pct, path_length_m, success_rate_pct,
-    timeout_rate_pct,
+    EpisodeRecord, IntrusionRule, collision_rate_pct, group_intrusion_pct, human_collision_rate_pct, intrusion_metrics,
+    intrusions, mean_path_length_m, navigation_time_s, obstacle_collision_rate_pct, path_length_m, spread_summary,
+    success_rate_pct, timeout_rate_pct,
 };
 use super::orca::OrcaParams;
 use super::policy::{DsoaConfig, DsoaPolicy, OrcaPolicy, Policy, PolicyName};
@@ -29,6 +30,9 @@ pub struct NavEvalConfig {
     /// The baseline to run.
     #[serde(default = "NavEvalConfig::default_policy")]
     pub policy: PolicyName,
+    /// Which stream of cases: `test` (reported) or `val` (for tuning).
+    #[serde(default)]
+    pub cases: EvalCases,
     /// Test episodes (the paper: 500).
     #[serde(default = "NavEvalConfig::default_episodes")]
     pub episodes: u64,
@@ -68,6 +72,27 @@ impl NavEvalConfig {
         match self.policy {
             PolicyName::Orca => Box::new(OrcaPolicy::new(self.orca, self.env.world.dt)),
             PolicyName::Dsoa => Box::new(DsoaPolicy::new(self.dsoa, self.env.world.dt)),
+        }
+    }
+}
+
+/// The cases `nav.eval` plays.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalCases {
+    /// [`CaseSplit::NavTest`]: the cases results are reported on.
+    #[default]
+    Test,
+    /// [`CaseSplit::NavVal`]: the cases settings are chosen on.
+    Val,
+}
+
+impl EvalCases {
+    /// The case stream of episode `index`.
+    pub fn stream(self, index: u64) -> u64 {
+        match self {
+            Self::Test => CaseSplit::NavTest.stream(index),
+            Self::Val => CaseSplit::NavVal.stream(index),
         }
     }
 }
@@ -116,7 +141,7 @@ pub fn run_episode(config: &NavEvalConfig, ctx: &JobContext, index: u64) -> Resu
     let mut env =
         NavEnv::new(config.env.clone(), Arc::new(ConstantVelocity)).map_err(|err| JobError::Input(err.to_string()))?;
     let mut policy = config.make_policy();
-    let mut rng = ctx.rng(CaseSplit::NavTest.stream(index));
+    let mut rng = ctx.rng(config.cases.stream(index));
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     record_episode(&mut env, policy.as_mut(), observation).map_err(|err| JobError::Failed(err.to_string()))
 }
@@ -133,6 +158,7 @@ pub fn record_episode(
     let mut robot_positions = vec![world.robot.position];
     let mut human_positions: Vec<_> = world.humans.iter().map(|h| h.position).collect();
     let mut entered = false;
+    let mut group_spreads = Vec::new();
     let mut outcome = super::env::StepOutcome { observation, ..Default::default() };
     let mut ret = 0.0;
     loop {
@@ -142,6 +168,7 @@ pub fn record_episode(
         let world = env.world().ok_or(super::env::EnvError::NotReset)?;
         robot_positions.push(world.robot.position);
         human_positions.extend(world.humans.iter().map(|h| h.position));
+        world.group_spreads(&mut group_spreads);
         entered |= outcome.info.in_group_hull;
         if outcome.done {
             break;
@@ -154,6 +181,7 @@ pub fn record_episode(
         n_humans,
         human_positions,
         entered_group_hull: entered,
+        group_spreads,
     };
     Ok((record, ret))
 }
@@ -170,6 +198,7 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
     metrics.insert("episodes".into(), records.len() as f64);
     metrics.insert("sr_pct".into(), success_rate_pct(&outcomes));
     metrics.insert("cr_pct".into(), collision_rate_pct(&outcomes));
+    metrics.insert("human_cr_pct".into(), human_collision_rate_pct(&outcomes));
     metrics.insert("obstacle_cr_pct".into(), obstacle_collision_rate_pct(&outcomes));
     metrics.insert("tr_pct".into(), timeout_rate_pct(&outcomes));
     if let Some(nt) = navigation_time_s(&timed) {
@@ -182,6 +211,10 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
     }
     metrics.insert("gi_pct".into(), group_intrusion_pct(&entered));
     metrics.insert("mean_return".into(), returns.iter().sum::<f64>() / returns.len().max(1) as f64);
+    if let Some((mean, p95)) = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied())) {
+        metrics.insert("group_spread_mean_m".into(), mean);
+        metrics.insert("group_spread_p95_m".into(), p95);
+    }
     for (name, value) in output.metrics.iter() {
         ctx.metric(records.len() as u64, name, *value);
     }
@@ -203,11 +236,18 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
                 "itr_pct": 100.0 * distances.len() as f64 / steps.max(1) as f64,
                 "sd_m": sd,
                 "group_intrusion": r.entered_group_hull,
+                "group_spread_mean_m": spread_summary(r.group_spreads.iter().copied()).map(|s| s.0),
                 "return": ret,
             })
         })
         .collect();
-    output.details = json!({ "policy": config.policy, "episodes": episodes });
+    let spread = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied()));
+    output.details = json!({
+        "policy": config.policy,
+        "cases": config.cases,
+        "group_spread_m": spread.map(|(mean, p95)| json!({ "mean": mean, "p95": p95 })),
+        "episodes": episodes,
+    });
     output
 }
 
@@ -228,13 +268,42 @@ mod tests {
         let one = run(json!({ "policy": "dsoa", "episodes": 6 }), 1);
         let two = run(json!({ "policy": "dsoa", "episodes": 6 }), 2);
         assert_eq!(one, two);
-        for name in ["sr_pct", "cr_pct", "obstacle_cr_pct", "tr_pct", "pl_m", "itr_pct", "gi_pct", "episodes"] {
+        for name in [
+            "sr_pct",
+            "cr_pct",
+            "human_cr_pct",
+            "obstacle_cr_pct",
+            "tr_pct",
+            "pl_m",
+            "itr_pct",
+            "gi_pct",
+            "episodes",
+            "group_spread_mean_m",
+            "group_spread_p95_m",
+        ] {
             assert!(one.metrics.contains_key(name), "{name} missing: {:?}", one.metrics);
         }
-        let rates =
-            one.metrics["sr_pct"] + one.metrics["cr_pct"] + one.metrics["obstacle_cr_pct"] + one.metrics["tr_pct"];
-        assert!((rates - 100.0).abs() < 1e-9);
+        let m = &one.metrics;
+        assert!((m["sr_pct"] + m["cr_pct"] + m["tr_pct"] - 100.0).abs() < 1e-9, "SR + CR + TR: {m:?}");
+        assert!((m["human_cr_pct"] + m["obstacle_cr_pct"] - m["cr_pct"]).abs() < 1e-9);
+        assert!(m["group_spread_mean_m"] <= m["group_spread_p95_m"]);
         assert_eq!(one.details["episodes"].as_array().map(Vec::len), Some(6));
+    }
+
+    #[test]
+    fn validation_and_test_cases_never_share_a_case() {
+        use crate::sim::scenario::generate;
+        let ctx = JobContext::local(0);
+        let scenario = crate::sim::scenario::ScenarioConfig::default();
+        let draw = |cases: EvalCases, i: u64| {
+            let case = generate(&scenario, &mut ctx.rng(cases.stream(i))).expect("places");
+            (case.robot.position.x.to_bits(), case.robot.position.y.to_bits(), case.robot.goal.x.to_bits())
+        };
+        let test: std::collections::HashSet<_> = (0..500).map(|i| draw(EvalCases::Test, i)).collect();
+        assert_eq!(test.len(), 500, "test cases repeat");
+        let shared = (0..500).filter(|&i| test.contains(&draw(EvalCases::Val, i))).count();
+        assert_eq!(shared, 0, "validation cases among the test cases");
+        assert_ne!(EvalCases::Val.stream(0), EvalCases::Test.stream(0));
     }
 
     #[test]
@@ -243,6 +312,7 @@ mod tests {
         let prepared = registry.get("nav.eval").unwrap().prepare(&json!({})).unwrap();
         assert_eq!(prepared.canonical["episodes"], 500);
         assert_eq!(prepared.canonical["policy"], "orca");
+        assert_eq!(prepared.canonical["cases"], "test");
         assert_eq!(prepared.canonical["env"]["time_limit"], 50.0);
         let err = registry.get("nav.eval").unwrap().prepare(&json!({ "policy": "rrt" })).unwrap_err();
         assert_eq!(err.field.as_deref(), Some("policy"));

@@ -1,8 +1,10 @@
-//! The paper's eight navigation metrics (Section VI-B): SR, CR (obstacle collisions
-//! apart), TR, NT, PL, ITR, SD and GI, over recorded evaluation episodes.
+//! The paper's eight navigation metrics (Section VI-B): SR, CR, TR, NT, PL, ITR, SD and
+//! GI, over recorded evaluation episodes, and the crowd's cohesion (group spread).
 //!
 //! Definitions follow CrowdNav++'s `rl/evaluation.py` (NOTES.md section 3): NT over
-//! successful episodes, PL over all, ITR per episode then averaged, SD over all intrusion steps.
+//! successful episodes, PL over all, ITR per episode then averaged, SD over all intrusion
+//! steps. CR counts every collision, with humans or obstacles, so SR + CR + TR = 100 as in
+//! the paper's Table VI; the human-only and obstacle-only rates are reported beside it.
 
 use super::env::Outcome;
 use super::geometry::Vec2;
@@ -22,6 +24,9 @@ pub struct EpisodeRecord {
     pub human_positions: Vec<Vec2>,
     /// Whether the robot's centre was inside some group's hull at some state.
     pub entered_group_hull: bool,
+    /// Group spreads at states 1..=T, one value per group of two or more members and
+    /// state ([`World::group_spreads`](crate::sim::world::World::group_spreads)).
+    pub group_spreads: Vec<f64>,
 }
 
 /// Intrusion settings: a ground-truth human position up to `horizon` steps ahead
@@ -53,12 +58,17 @@ pub fn success_rate_pct(outcomes: &[Outcome]) -> f64 {
     outcome_rate_pct(outcomes, Outcome::Success)
 }
 
-/// CR: percent of episodes ending in a human collision.
+/// CR: percent of episodes ending in a collision with a human or an obstacle.
 pub fn collision_rate_pct(outcomes: &[Outcome]) -> f64 {
+    human_collision_rate_pct(outcomes) + obstacle_collision_rate_pct(outcomes)
+}
+
+/// Percent of episodes ending in a human collision (part of CR).
+pub fn human_collision_rate_pct(outcomes: &[Outcome]) -> f64 {
     outcome_rate_pct(outcomes, Outcome::HumanCollision)
 }
 
-/// Percent of episodes ending in an obstacle collision (counted apart from CR).
+/// Percent of episodes ending in an obstacle collision (part of CR).
 pub fn obstacle_collision_rate_pct(outcomes: &[Outcome]) -> f64 {
     outcome_rate_pct(outcomes, Outcome::ObstacleCollision)
 }
@@ -140,6 +150,19 @@ pub fn group_intrusion_pct(entered: &[bool]) -> f64 {
     }
 }
 
+/// Mean and 95th percentile (nearest rank) of group spreads pooled over episodes,
+/// metres; `None` without a group of two.
+pub fn spread_summary(spreads: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let mut all: Vec<f64> = spreads.collect();
+    if all.is_empty() {
+        return None;
+    }
+    all.sort_by(f64::total_cmp);
+    let mean = all.iter().sum::<f64>() / all.len() as f64;
+    let rank = (0.95 * all.len() as f64).ceil() as usize;
+    Some((mean, all[rank.clamp(1, all.len()) - 1]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,13 +170,38 @@ mod tests {
     use Outcome::*;
 
     #[test]
-    fn rates_count_each_outcome_apart() {
-        let outcomes = [Success, Success, HumanCollision, ObstacleCollision, Timeout, Success, Success, Success];
-        assert_eq!(success_rate_pct(&outcomes), 62.5);
-        assert_eq!(collision_rate_pct(&outcomes), 12.5);
-        assert_eq!(obstacle_collision_rate_pct(&outcomes), 12.5);
-        assert_eq!(timeout_rate_pct(&outcomes), 12.5);
-        assert_eq!(success_rate_pct(&[]), 0.0);
+    fn rates_count_each_outcome_and_cr_counts_every_collision() {
+        // (outcomes, [SR, CR, human CR, obstacle CR, TR]).
+        let cases: [(&[Outcome], [f64; 5]); 4] = [
+            (
+                &[Success, Success, HumanCollision, ObstacleCollision, Timeout, Success, Success, Success],
+                [62.5, 25.0, 12.5, 12.5, 12.5],
+            ),
+            (&[ObstacleCollision, ObstacleCollision, Success, Timeout], [25.0, 50.0, 0.0, 50.0, 25.0]),
+            (&[HumanCollision], [0.0, 100.0, 100.0, 0.0, 0.0]),
+            (&[], [0.0; 5]),
+        ];
+        for (outcomes, expect) in cases {
+            let got = [
+                success_rate_pct(outcomes),
+                collision_rate_pct(outcomes),
+                human_collision_rate_pct(outcomes),
+                obstacle_collision_rate_pct(outcomes),
+                timeout_rate_pct(outcomes),
+            ];
+            assert_eq!(got, expect, "{outcomes:?}");
+            if !outcomes.is_empty() {
+                assert_eq!(got[0] + got[1] + got[4], 100.0, "SR + CR + TR for {outcomes:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn spread_summary_is_the_pooled_mean_and_nearest_rank_p95() {
+        assert_eq!(spread_summary(std::iter::empty()), None);
+        assert_eq!(spread_summary([2.0].into_iter()), Some((2.0, 2.0)));
+        // 1..=20: mean 10.5, the 95th percentile is the 19th value.
+        assert_eq!(spread_summary((1..=20).rev().map(f64::from)), Some((10.5, 19.0)));
     }
 
     #[test]
@@ -178,6 +226,7 @@ mod tests {
             n_humans: 1,
             human_positions: humans.iter().map(|&(x, y)| Vec2::new(x, y)).collect(),
             entered_group_hull: entered,
+            group_spreads: Vec::new(),
         }
     }
 

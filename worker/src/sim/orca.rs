@@ -33,6 +33,12 @@ pub struct OrcaParams {
     /// Share of the avoidance an agent takes on against another agent (RVO2: 0.5).
     #[serde(default = "OrcaParams::default_reciprocity")]
     pub reciprocity: f64,
+    /// Time horizon between members of one group, seconds. Our choice, 1 s: members
+    /// coordinate and walk side by side, so they close gaps that ORCA's 5 s horizon
+    /// would let shrink only with a time constant of about 5 s (a split group then
+    /// takes over 10 s to re-form). Strangers keep `time_horizon`.
+    #[serde(default = "OrcaParams::default_group_time_horizon")]
+    pub group_time_horizon: f64,
 }
 
 impl OrcaParams {
@@ -51,6 +57,9 @@ impl OrcaParams {
     fn default_reciprocity() -> f64 {
         0.5
     }
+    fn default_group_time_horizon() -> f64 {
+        1.0
+    }
 }
 
 impl Default for OrcaParams {
@@ -62,6 +71,7 @@ impl Default for OrcaParams {
             time_horizon_obst: Self::default_time_horizon(),
             safety_space: Self::default_safety_space(),
             reciprocity: Self::default_reciprocity(),
+            group_time_horizon: Self::default_group_time_horizon(),
         }
     }
 }
@@ -75,6 +85,8 @@ pub struct OrcaAgent {
     pub velocity: Vec2,
     /// Radius, metres.
     pub radius: f64,
+    /// The agent's group, if any: agents of one group use `group_time_horizon` between them.
+    pub group: Option<usize>,
 }
 
 /// A directed line; the permitted half-plane lies to its left (RVO2's `Line`).
@@ -122,7 +134,7 @@ impl OrcaSolver {
             if surface_distance >= obstacle_range {
                 continue;
             }
-            let other = OrcaAgent { position: center, velocity: Vec2::ZERO, radius: obstacle_radius };
+            let other = OrcaAgent { position: center, velocity: Vec2::ZERO, radius: obstacle_radius, group: None };
             let line = agent_line(me, radius, &other, obstacle_radius, params.time_horizon_obst, time_step, 1.0);
             self.lines.push(line);
         }
@@ -157,12 +169,16 @@ impl OrcaSolver {
         }
         for &(_, index) in &self.neighbours {
             let other = &others[index];
+            let time_horizon = match me.group.is_some() && me.group == other.group {
+                true => params.group_time_horizon,
+                false => params.time_horizon,
+            };
             let line = agent_line(
                 me,
                 radius,
                 other,
                 other.radius + params.safety_space,
-                params.time_horizon,
+                time_horizon,
                 time_step,
                 params.reciprocity,
             );
@@ -375,7 +391,12 @@ mod tests {
         let mut agents: Vec<OrcaAgent> = starts
             .iter()
             .zip(goals)
-            .map(|(&position, &goal)| OrcaAgent { position, velocity: (goal - position).normalize() * speed, radius })
+            .map(|(&position, &goal)| OrcaAgent {
+                position,
+                velocity: (goal - position).normalize() * speed,
+                radius,
+                group: None,
+            })
             .collect();
         let mut paths: Vec<Vec<Vec2>> = starts.iter().map(|&p| vec![p]).collect();
         let mut solver = OrcaSolver::default();
@@ -446,7 +467,7 @@ mod tests {
     fn static_disc_is_avoided_with_full_responsibility() {
         let params = OrcaParams::default();
         let mut solver = OrcaSolver::default();
-        let mut me = OrcaAgent { position: Vec2::new(-4.0, 0.05), velocity: Vec2::ZERO, radius: 0.3 };
+        let mut me = OrcaAgent { position: Vec2::new(-4.0, 0.05), velocity: Vec2::ZERO, radius: 0.3, group: None };
         let obstacle = [(Vec2::ZERO, 1.0)];
         let mut min_gap = f64::INFINITY;
         for _ in 0..60 {
@@ -464,10 +485,10 @@ mod tests {
     fn neighbour_search_keeps_the_nearest() {
         let params = OrcaParams { max_neighbors: 2, ..OrcaParams::default() };
         let mut solver = OrcaSolver::default();
-        let me = OrcaAgent { position: Vec2::ZERO, velocity: Vec2::ZERO, radius: 0.3 };
+        let me = OrcaAgent { position: Vec2::ZERO, velocity: Vec2::ZERO, radius: 0.3, group: None };
         let others: Vec<OrcaAgent> = [5.0, 2.0, 9.0, 3.0, 11.0]
             .iter()
-            .map(|&x| OrcaAgent { position: Vec2::new(x, 0.0), velocity: Vec2::ZERO, radius: 0.3 })
+            .map(|&x| OrcaAgent { position: Vec2::new(x, 0.0), velocity: Vec2::ZERO, radius: 0.3, group: None })
             .collect();
         solver.compute_velocity(&params, &me, 1.0, Vec2::X, &others, None, &[], 0.25);
         let picked: Vec<usize> = solver.neighbours.iter().map(|&(_, i)| i).collect();

@@ -68,12 +68,13 @@ impl Policy for OrcaPolicy {
                     position: observation.human_positions[i],
                     velocity: observation.human_velocities[i],
                     radius: observation.human_radii[i],
+                    group: None,
                 });
             }
         }
         self.obstacles.clear();
         self.obstacles.extend(observation.obstacles.iter().map(|o| (o.position, o.radius)));
-        let me = OrcaAgent { position: robot.position, velocity: robot.velocity, radius: robot.radius };
+        let me = OrcaAgent { position: robot.position, velocity: robot.velocity, radius: robot.radius, group: None };
         let pref = goal_velocity(observation, self.dt);
         self.solver.compute_velocity(&self.params, &me, robot.v_max, pref, &self.agents, None, &self.obstacles, self.dt)
     }

@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::env::{NavEnv, Outcome};
 use super::eval::{NavEvalConfig, record_episode};
-use super::geometry::{DiscHull, Vec2};
+use super::geometry::{GroupHull, HullShape, Vec2};
 use super::predictor::ConstantVelocity;
 use super::world::Obstacle;
 use crate::job::{JobContext, JobError};
@@ -173,7 +173,7 @@ fn draw_frame(
         for g in 0..n_groups {
             let members =
                 (0..trace.groups.len()).filter(|&i| trace.groups[i] == g).map(|i| (humans[i], trace.human_radii[i]));
-            let hull = DiscHull::new(members, 12, &mut scratch);
+            let hull = GroupHull::new(HullShape::MemberDiscs { samples: 12 }, members, &mut scratch);
             if hull.vertices.len() < 3 {
                 continue;
             }

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::geometry::{DiscHull, Vec2};
+use super::geometry::{GroupHull, HullShape, Vec2};
 use super::world::Obstacle;
 
 /// Every weight of the reward.
@@ -63,9 +63,10 @@ pub struct RewardConfig {
     /// Only groups with a member in sensor range count (the robot cannot see others).
     #[serde(default = "RewardConfig::default_true")]
     pub group_visible_only: bool,
-    /// Points sampled on each member's circle for the hull.
-    #[serde(default = "RewardConfig::default_hull_samples")]
-    pub hull_samples: usize,
+    /// The hull H(G) of r_group (the paper's: the members' positions, grown by the
+    /// robot's radius so that pairs have an inside; see [`HullShape`]).
+    #[serde(default)]
+    pub group_hull: HullShape,
 }
 
 impl RewardConfig {
@@ -101,9 +102,6 @@ impl RewardConfig {
     }
     fn default_group_distance_cap() -> f64 {
         1.0
-    }
-    fn default_hull_samples() -> usize {
-        12
     }
 }
 
@@ -190,7 +188,7 @@ pub fn obstacle_distance_term(
 
 /// r_group against the nearest of `hulls` (those that count): positive outside,
 /// negative inside, each normalised by the hull's area. Zero when no hull counts.
-pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&DiscHull]) -> f64 {
+pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&GroupHull]) -> f64 {
     if !config.use_group {
         return 0.0;
     }
@@ -212,6 +210,8 @@ pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&DiscHull]) -> f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const DISCS: HullShape = HullShape::MemberDiscs { samples: 64 };
 
     fn config() -> RewardConfig {
         RewardConfig::default()
@@ -254,7 +254,7 @@ mod tests {
     fn group_term_is_positive_outside_and_negative_inside_normalised_by_area() {
         let mut scratch = Vec::new();
         let hull =
-            DiscHull::new([(Vec2::new(0.0, 0.0), 0.5), (Vec2::new(2.0, 0.0), 0.5)].into_iter(), 64, &mut scratch);
+            GroupHull::new(DISCS, [(Vec2::new(0.0, 0.0), 0.5), (Vec2::new(2.0, 0.0), 0.5)].into_iter(), &mut scratch);
         let area = hull.area;
         // Outside, 0.5 m above the stadium's flat side.
         let outside = group_term(&config(), Vec2::new(1.0, 1.0), &[&hull]);
@@ -272,8 +272,9 @@ mod tests {
     fn nearest_hull_decides_the_group_term() {
         let mut scratch = Vec::new();
         let small =
-            DiscHull::new([(Vec2::new(0.0, 0.0), 0.3), (Vec2::new(0.6, 0.0), 0.3)].into_iter(), 64, &mut scratch);
-        let big = DiscHull::new([(Vec2::new(5.0, 0.0), 0.5), (Vec2::new(8.0, 0.0), 0.5)].into_iter(), 64, &mut scratch);
+            GroupHull::new(DISCS, [(Vec2::new(0.0, 0.0), 0.3), (Vec2::new(0.6, 0.0), 0.3)].into_iter(), &mut scratch);
+        let big =
+            GroupHull::new(DISCS, [(Vec2::new(5.0, 0.0), 0.5), (Vec2::new(8.0, 0.0), 0.5)].into_iter(), &mut scratch);
         // The robot sits inside the big hull: the inside (negative) term wins even though
         // the small hull's area is smaller.
         let r = group_term(&config(), Vec2::new(6.5, 0.0), &[&small, &big]);

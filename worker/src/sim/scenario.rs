@@ -3,12 +3,14 @@
 //!
 //! Groups start in a circle touching one boundary and head for a random point on the
 //! neighbouring or opposite boundary (our reading of "along the neighboring or the opposite boundary").
+//! Members start in a compact copy of their walking formation ([`formation_slots`]),
+//! centred in the circle and facing the goal.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
-use super::groups::{Group, next_side, point_on_side};
+use super::groups::{Group, formation_slots, next_side, point_on_side};
 use super::world::{Human, Obstacle, Robot, World, WorldConfig};
 use crate::job::ConfigError;
 
@@ -28,12 +30,22 @@ pub struct ScenarioConfig {
     /// Largest group.
     #[serde(default = "ScenarioConfig::default_group_size_max")]
     pub group_size_max: usize,
-    /// Radius of each group's start circle, metres (members' discs lie inside it).
+    /// Radius of each group's start circle, metres (members' discs lie inside it; start
+    /// circles are disjoint, so groups start apart).
     #[serde(default = "ScenarioConfig::default_group_circle_radius")]
     pub group_circle_radius: f64,
-    /// Smallest gap between members' discs at the start, metres.
+    /// Gap between neighbouring members' discs in the compact start formation, metres.
     #[serde(default = "ScenarioConfig::default_member_gap")]
     pub member_gap: f64,
+    /// Most members walking abreast in one row of a formation (3: Moussaïd et al. 2010
+    /// see pairs and triples abreast at low density; larger groups here walk in rows).
+    #[serde(default = "ScenarioConfig::default_formation_row_width")]
+    pub formation_row_width: usize,
+    /// Gap between neighbouring members' discs in the walking formation, metres: ORCA's
+    /// safety space on both discs (2 x 0.15 m) plus 0.1 m of our choice, so that keeping
+    /// formation never conflicts with collision avoidance.
+    #[serde(default = "ScenarioConfig::default_formation_gap")]
+    pub formation_gap: f64,
     /// Lower bound of a group's speed, m/s.
     #[serde(default = "ScenarioConfig::default_speed_min")]
     pub speed_min: f64,
@@ -100,6 +112,12 @@ impl ScenarioConfig {
     fn default_member_gap() -> f64 {
         0.05
     }
+    fn default_formation_row_width() -> usize {
+        3
+    }
+    fn default_formation_gap() -> f64 {
+        0.4
+    }
     fn default_speed_min() -> f64 {
         0.5
     }
@@ -143,7 +161,7 @@ impl ScenarioConfig {
     /// Checks ranges and that a case can be placed at all.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let half = self.square_size / 2.0;
-        let checks: [(&str, bool, &str); 10] = [
+        let checks: [(&str, bool, &str); 13] = [
             ("square_size", self.square_size > 0.0, "must be positive"),
             ("n_groups", self.n_groups >= 1, "must be at least 1"),
             ("group_size_min", self.group_size_min >= 1, "must be at least 1"),
@@ -165,6 +183,9 @@ impl ScenarioConfig {
                 self.human_radius_max < self.group_circle_radius && self.group_circle_radius < half,
                 "must exceed human_radius_max and fit in the square",
             ),
+            ("member_gap", self.member_gap.is_finite() && self.member_gap >= 0.0, "must be >= 0"),
+            ("formation_gap", self.formation_gap.is_finite() && self.formation_gap >= 0.0, "must be >= 0"),
+            ("formation_row_width", self.formation_row_width >= 1, "must be at least 1"),
             (
                 "robot_min_travel",
                 self.robot_min_travel < (self.square_size - 2.0 * self.robot_radius) * std::f64::consts::SQRT_2,
@@ -176,7 +197,23 @@ impl ScenarioConfig {
                 return Err(ConfigError::field(field, message));
             }
         }
+        if self.largest_start_extent() > self.group_circle_radius + 1e-9 {
+            return Err(ConfigError::field(
+                "group_circle_radius",
+                "too small for the start formation of group_size_max members of human_radius_max",
+            ));
+        }
         Ok(())
+    }
+
+    /// How far from its centre the largest start formation reaches (members of
+    /// `human_radius_max`, `group_size_max` of them), metres.
+    pub fn largest_start_extent(&self) -> f64 {
+        let radii = vec![self.human_radius_max; self.group_size_max];
+        formation_slots(&radii, self.formation_row_width, self.member_gap)
+            .iter()
+            .map(|slot| slot.length() + self.human_radius_max)
+            .fold(0.0, f64::max)
     }
 }
 
@@ -256,7 +293,8 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
         start_sides.push(placed.1);
     }
 
-    // Groups: size, shared speed, goal on a neighbouring or opposite side; members in the circle.
+    // Groups: size, shared speed, goal on a neighbouring or opposite side; members in a
+    // compact formation facing the goal, each with its walking slot.
     let mut groups = Vec::with_capacity(config.n_groups);
     let mut humans = Vec::new();
     for (g, (&(center, _), &side)) in start_circles.iter().zip(&start_sides).enumerate() {
@@ -264,19 +302,17 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
         let speed = rng.random_range(config.speed_min..=config.speed_max);
         let goal_side = next_side(side, rng);
         let goal = point_on_side(goal_side, half, 1.0, rng);
-        groups.push(Group { goal, goal_side, speed });
-        let first = humans.len();
-        for _ in 0..size {
-            let radius = rng.random_range(config.human_radius_min..=config.human_radius_max);
-            let position = (0..PLACE_TRIES).find_map(|_| {
-                let p = center + uniform_in_disc(circle_r - radius, rng);
-                let free = humans[first..]
-                    .iter()
-                    .all(|h: &Human| (h.position - p).length() >= h.radius + radius + config.member_gap);
-                free.then_some(p)
-            })?;
-            humans.push(Human { position, velocity: Vec2::ZERO, radius, preferred_speed: speed, goal, group: g });
+        let group = Group::new(goal, goal_side, speed, center);
+        let radii: Vec<f64> =
+            (0..size).map(|_| rng.random_range(config.human_radius_min..=config.human_radius_max)).collect();
+        let start = formation_slots(&radii, config.formation_row_width, config.member_gap);
+        let walking = formation_slots(&radii, config.formation_row_width, config.formation_gap);
+        for ((&radius, &start), &slot) in radii.iter().zip(&start).zip(&walking) {
+            let position = center + group.heading.rotate(start);
+            let goal = group.goal + group.heading.rotate(slot);
+            humans.push(Human { position, velocity: Vec2::ZERO, radius, slot, goal, group: g });
         }
+        groups.push(group);
     }
 
     // Obstacles: inside the centred circle, clear of start circles and of each other.
@@ -351,7 +387,7 @@ mod tests {
             for (g, group) in s.groups.iter().enumerate() {
                 let members: Vec<&Human> = s.humans.iter().filter(|h| h.group == g).collect();
                 sizes[members.len()] += 1;
-                assert!(members.iter().all(|h| h.preferred_speed == group.speed && h.goal == group.goal));
+                assert!(members.iter().all(|h| (h.goal - group.goal - group.heading.rotate(h.slot)).length() < 1e-9));
                 speed_lo = speed_lo.min(group.speed);
                 speed_hi = speed_hi.max(group.speed);
                 let (center, r) = s.start_circles[g];

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
-use super::groups::{Group, GroupBehaviour, next_side, point_on_side};
+use super::groups::{Group, GroupBehaviour, next_side, point_on_side, spread};
 use super::orca::{OrcaAgent, OrcaParams, OrcaSolver};
 
 /// Dynamics settings of the world (CrowdNav++ defaults, NOTES.md section 3).
@@ -56,9 +56,10 @@ pub struct Human {
     pub velocity: Vec2,
     /// Radius, metres.
     pub radius: f64,
-    /// Preferred (and maximum) speed, m/s: the group's shared speed.
-    pub preferred_speed: f64,
-    /// Current destination: the group's goal.
+    /// The human's slot in its group's walking formation: an offset from the group's
+    /// centroid in the group's frame (x along its heading), metres.
+    pub slot: Vec2,
+    /// The human's own destination: its slot around the group's goal.
     pub goal: Vec2,
     /// Index of the human's group in [`World::groups`]: the ground-truth hyperedge.
     pub group: usize,
@@ -109,6 +110,8 @@ pub struct World {
     agents: Vec<OrcaAgent>,
     obstacle_discs: Vec<(Vec2, f64)>,
     centroids: Vec<(Vec2, usize)>,
+    mean_slots: Vec<Vec2>,
+    group_velocities: Vec<Vec2>,
     new_velocities: Vec<Vec2>,
     solver: OrcaSolver,
 }
@@ -139,6 +142,8 @@ impl World {
             agents: Vec::with_capacity(n_humans + 1),
             obstacle_discs,
             centroids: Vec::with_capacity(n_groups),
+            mean_slots: Vec::with_capacity(n_groups),
+            group_velocities: Vec::with_capacity(n_groups),
             new_velocities: Vec::with_capacity(n_humans),
             solver: OrcaSolver::default(),
         }
@@ -149,36 +154,44 @@ impl World {
         self.step_index as f64 * self.config.dt
     }
 
-    /// Advances the world by one step: humans by ORCA toward their group-blended
+    /// Advances the world by one step: humans by ORCA toward their formation-keeping
     /// preferred velocities, the robot by `robot_velocity` (clipped to `v_max`).
     pub fn step(&mut self, robot_velocity: Vec2) {
         let dt = self.config.dt;
         self.compute_centroids();
         self.update_group_goals();
+        self.update_group_motion();
 
         self.agents.clear();
         self.agents.extend(self.humans.iter().map(|h| OrcaAgent {
             position: h.position,
             velocity: h.velocity,
             radius: h.radius,
+            group: Some(h.group),
         }));
         if self.config.robot_visible {
             self.agents.push(OrcaAgent {
                 position: self.robot.position,
                 velocity: self.robot.velocity,
                 radius: self.robot.radius,
+                group: None,
             });
         }
 
         self.new_velocities.clear();
+        let behaviour = &self.config.groups;
         for (index, human) in self.humans.iter().enumerate() {
             let group = &self.groups[human.group];
             let centroid = self.centroids[human.group].0;
-            let pref = self.config.groups.preferred_velocity(human.position, centroid, group, dt);
+            let group_velocity = self.group_velocities[human.group];
+            // Slots are taken relative to their group's mean, so the centroid moves at the
+            // group's velocity even in hand-built worlds whose slots do not average to zero.
+            let slot = human.slot - self.mean_slots[human.group];
+            let pref = behaviour.preferred_velocity(human.position, slot, centroid, group, group_velocity);
             let velocity = self.solver.compute_velocity(
                 &self.config.orca,
                 &self.agents[index],
-                human.preferred_speed,
+                behaviour.max_speed(group),
                 pref,
                 &self.agents,
                 Some(index),
@@ -211,17 +224,32 @@ impl World {
         })
     }
 
+    /// Each group's spread (mean distance of its members to their centroid, metres),
+    /// for groups of at least two members, appended to `out` in group order.
+    pub fn group_spreads(&self, out: &mut Vec<f64>) {
+        for g in 0..self.groups.len() {
+            let members = self.humans.iter().filter(move |h| h.group == g).map(|h| h.position);
+            if members.clone().nth(1).is_some() {
+                out.push(spread(members));
+            }
+        }
+    }
+
     fn compute_centroids(&mut self) {
         self.centroids.clear();
         self.centroids.resize(self.groups.len(), (Vec2::ZERO, 0));
+        self.mean_slots.clear();
+        self.mean_slots.resize(self.groups.len(), Vec2::ZERO);
         for human in &self.humans {
             let entry = &mut self.centroids[human.group];
             entry.0 += human.position;
             entry.1 += 1;
+            self.mean_slots[human.group] += human.slot;
         }
-        for entry in &mut self.centroids {
+        for (entry, mean_slot) in self.centroids.iter_mut().zip(&mut self.mean_slots) {
             if entry.1 > 0 {
                 entry.0 /= entry.1 as f64;
+                *mean_slot /= entry.1 as f64;
             }
         }
     }
@@ -238,8 +266,19 @@ impl World {
             group.goal_side = next_side(group.goal_side, &mut self.rng);
             group.goal = point_on_side(group.goal_side, self.half_size, 1.0, &mut self.rng);
         }
+    }
+
+    /// Headings, group velocities and each member's own goal (its slot around the group's goal).
+    fn update_group_motion(&mut self) {
+        let behaviour = self.config.groups;
+        self.group_velocities.clear();
+        for (group, &(centroid, _)) in self.groups.iter_mut().zip(&self.centroids) {
+            behaviour.update_heading(group, centroid);
+            self.group_velocities.push(behaviour.group_velocity(group, centroid));
+        }
         for human in &mut self.humans {
-            human.goal = self.groups[human.group].goal;
+            let group = &self.groups[human.group];
+            human.goal = group.goal + group.heading.rotate(human.slot);
         }
     }
 }
@@ -258,18 +297,20 @@ mod tests {
         }
     }
 
+    /// A pair abreast at x = -4 in its formation (slots 0.5 m either side, ORCA's safety
+    /// space and the 0.4 m formation gap), heading for x = 6.
     fn pair_world(robot_visible: bool) -> World {
-        let group = Group { goal: Vec2::new(6.0, 0.0), goal_side: 1, speed: 1.0 };
+        let group = Group::new(Vec2::new(6.0, 0.0), 1, 1.0, Vec2::new(-4.0, 0.0));
         let human = |x: f64, y: f64| Human {
             position: Vec2::new(x, y),
             velocity: Vec2::ZERO,
             radius: 0.3,
-            preferred_speed: 1.0,
+            slot: Vec2::new(0.0, y),
             goal: group.goal,
             group: 0,
         };
         let config = WorldConfig { robot_visible, ..WorldConfig::default() };
-        World::new(config, 6.0, vec![human(-4.0, 0.4), human(-4.0, -0.4)], vec![group], vec![], robot(), 1)
+        World::new(config, 6.0, vec![human(-4.0, 0.5), human(-4.0, -0.5)], vec![group], vec![], robot(), 1)
     }
 
     #[test]
@@ -287,8 +328,9 @@ mod tests {
         for _ in 0..20 {
             world.step(Vec2::ZERO);
         }
-        let gap = (world.humans[0].position - world.humans[1].position).length();
-        assert!(gap < 1.6, "members drifted apart: {gap}");
+        // They keep their slots abreast, 1 m apart.
+        let offset = world.humans[0].position - world.humans[1].position;
+        assert!((offset - Vec2::new(0.0, 1.0)).length() < 0.05, "members left their slots: {offset}");
         assert!(world.humans.iter().all(|h| h.position.x > -0.5), "{:?}", world.humans);
     }
 
@@ -313,10 +355,26 @@ mod tests {
     #[test]
     fn arrived_group_gets_a_new_goal_on_another_side() {
         let mut world = pair_world(false);
+        world.config.groups.regoal = true;
         world.groups[0].goal = Vec2::new(-4.0, 0.0);
         world.step(Vec2::ZERO);
         assert_ne!(world.groups[0].goal_side, 1);
-        assert_eq!(world.humans[0].goal, world.groups[0].goal);
+        let group = world.groups[0];
+        assert_eq!(world.humans[0].goal, group.goal + group.heading.rotate(world.humans[0].slot));
+    }
+
+    #[test]
+    fn arrived_group_stays_by_default_with_members_beside_the_goal() {
+        let mut world = pair_world(false);
+        for _ in 0..60 {
+            world.step(Vec2::ZERO);
+        }
+        // 15 s at 1 m/s for a 10 m walk: arrived, each on its own goal 0.5 m from the group's.
+        assert_eq!(world.groups[0].goal, Vec2::new(6.0, 0.0));
+        for human in &world.humans {
+            assert!((human.position - human.goal).length() < 0.05, "{human:?}");
+            assert!(((human.goal - world.groups[0].goal).length() - 0.5).abs() < 1e-9);
+        }
     }
 }
 #[cfg(test)]
@@ -357,30 +415,103 @@ mod cohesion_tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    use crate::sim::groups::{formation_slots, spread};
     use crate::sim::scenario::{ScenarioConfig, generate};
 
     use super::*;
 
+    /// How far a group's spread may exceed its formation's own: one body width of the
+    /// largest human (2 x 0.5 m). When a stranger passes between two members, or a group
+    /// is squeezed between an obstacle and another group, the members must open a gap of
+    /// about one body; anything wider means the group does not hold together.
+    const SQUEEZE_SLACK: f64 = 1.0;
+
+    /// The spread of a group standing in its walking formation.
+    fn formation_spread(radii: &[f64], config: &ScenarioConfig) -> f64 {
+        spread(formation_slots(radii, config.formation_row_width, config.formation_gap).into_iter())
+    }
+
+    fn percentile(values: &mut [f64], pct: usize) -> f64 {
+        values.sort_by(f64::total_cmp);
+        values[(values.len() - 1) * pct / 100]
+    }
+
     #[test]
-    fn groups_walk_as_groups() {
-        let mut spreads = Vec::new();
+    fn groups_keep_their_formation_in_paper_crowds() {
+        let config = ScenarioConfig::default();
+        let (mut excess, mut spreads) = (Vec::new(), Vec::new());
         for seed in 0..20 {
-            let scenario = generate(&ScenarioConfig::default(), &mut ChaCha8Rng::seed_from_u64(seed)).expect("places");
+            let scenario = generate(&config, &mut ChaCha8Rng::seed_from_u64(seed)).expect("places");
             let mut world = scenario.into_world(WorldConfig::default(), seed);
+            let own: Vec<f64> = (0..world.groups.len())
+                .map(|g| {
+                    let radii: Vec<f64> = world.humans.iter().filter(|h| h.group == g).map(|h| h.radius).collect();
+                    formation_spread(&radii, &config)
+                })
+                .collect();
+            // 30 s: every group crosses the arena and meets others on the way.
             for _ in 0..120 {
                 world.step(Vec2::ZERO);
-                let centroids: Vec<Vec2> = world.group_centroids().collect();
-                for h in &world.humans {
-                    spreads.push((h.position - centroids[h.group]).length());
+                for (g, &own) in own.iter().enumerate() {
+                    let members = world.humans.iter().filter(|h| h.group == g).map(|h| h.position);
+                    let value = spread(members);
+                    excess.push(value - own);
+                    spreads.push(value);
                 }
             }
         }
-        spreads.sort_by(f64::total_cmp);
-        let median = spreads[spreads.len() / 2];
-        let p95 = spreads[spreads.len() * 95 / 100];
-        // Members of 2-5 people of radius 0.3-0.5 stay about a metre from their centroid;
-        // they spread when squeezing past others (measured: median 1.10 m, 95 % 2.86 m).
-        assert!(median < 1.5, "median distance to the centroid {median}");
-        assert!(p95 < 3.5, "95th percentile distance to the centroid {p95}");
+        // The largest formation (5 members of 0.5 m) bounds every group's own spread.
+        let largest = formation_spread(&[config.human_radius_max; 5], &config);
+        let p95_excess = percentile(&mut excess, 95);
+        let p95 = percentile(&mut spreads, 95);
+        assert!(p95_excess <= SQUEEZE_SLACK, "95th percentile spread beyond the formation's: {p95_excess} m");
+        assert!(p95 <= largest + SQUEEZE_SLACK, "95th percentile spread {p95} m, bound {}", largest + SQUEEZE_SLACK);
+    }
+
+    #[test]
+    fn group_split_by_an_obstacle_re_forms() {
+        // A pair abreast (slots 0.5 m either side) walks at 1 m/s into a disc on its midline.
+        let group = Group::new(Vec2::new(6.0, 0.0), 1, 1.0, Vec2::new(-4.0, 0.0));
+        let human = |y: f64| Human {
+            position: Vec2::new(-4.0, y),
+            velocity: Vec2::ZERO,
+            radius: 0.3,
+            slot: Vec2::new(0.0, y),
+            goal: group.goal,
+            group: 0,
+        };
+        let obstacle = Obstacle { position: Vec2::ZERO, radius: 0.8 };
+        let robot =
+            Robot { position: Vec2::new(0.0, -5.5), velocity: Vec2::ZERO, radius: 0.3, v_max: 1.0, goal: Vec2::ZERO };
+        let mut world = World::new(
+            WorldConfig::default(),
+            6.0,
+            vec![human(0.5), human(-0.5)],
+            vec![group],
+            vec![obstacle],
+            robot,
+            0,
+        );
+        let own = 0.5;
+        let (mut widest, mut passed_at, mut re_formed_at) = (0.0f64, None, None);
+        for _ in 0..60 {
+            world.step(Vec2::ZERO);
+            let value = spread(world.humans.iter().map(|h| h.position));
+            widest = widest.max(value);
+            let behind = world.humans.iter().all(|h| h.position.x > obstacle.position.x + obstacle.radius + h.radius);
+            if passed_at.is_none() && behind {
+                passed_at = Some(world.time());
+            }
+            if passed_at.is_some() && re_formed_at.is_none() && value <= own + 0.05 {
+                re_formed_at = Some(world.time());
+            }
+        }
+        // Each went round its own side (the pair split) ...
+        assert!(widest > own + 0.3, "the obstacle never split the pair: widest spread {widest}");
+        // ... and it is back within 5 cm of its formation within 3 s (six relaxation
+        // times) of both members clearing the disc.
+        let passed = passed_at.expect("both members pass the obstacle");
+        let re_formed = re_formed_at.expect("the pair re-forms");
+        assert!(re_formed - passed <= 3.0, "re-formed {} s after passing", re_formed - passed);
     }
 }
