@@ -62,6 +62,7 @@ impl EnvConfig {
     /// Checks what serde cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.scenario.validate().map_err(|err| err.within("scenario"))?;
+        self.reward.validate().map_err(|err| err.within("reward"))?;
         if self.world.dt.is_nan() || self.world.dt <= 0.0 {
             return Err(ConfigError::field("world.dt", "must be positive"));
         }
@@ -481,6 +482,7 @@ mod tests {
     use super::*;
     use crate::sim::groups::Group;
     use crate::sim::predictor::ConstantVelocity;
+    use crate::sim::reward::{GoalReward, PredictionReward};
     use crate::sim::world::{Human, Robot};
 
     fn env() -> NavEnv {
@@ -519,6 +521,31 @@ mod tests {
         assert!(!out.done);
         assert!((out.reward_terms.goal - 0.5).abs() < 1e-12);
         assert_eq!(out.reward, out.reward_terms.total());
+    }
+
+    #[test]
+    fn paper_goal_form_costs_alpha_times_the_distance_each_step() {
+        let mut config = EnvConfig::default();
+        config.reward.goal = GoalReward::Distance { factor: 0.1 };
+        let mut env = NavEnv::new(config, Arc::new(ConstantVelocity)).expect("valid");
+        env.reset_world(world(Vec2::ZERO, Vec2::new(5.0, 0.0), &[], &[]));
+        // 0.25 m closer: -0.1 * 4.75, whatever the progress.
+        let out = env.step(Vec2::new(1.0, 0.0)).unwrap();
+        assert!((out.reward_terms.goal + 0.475).abs() < 1e-12, "{:?}", out.reward_terms);
+        // Standing still costs the same again.
+        let out = env.step(Vec2::ZERO).unwrap();
+        assert!((out.reward_terms.goal + 0.475).abs() < 1e-12, "{:?}", out.reward_terms);
+        assert_eq!(out.reward, out.reward_terms.total());
+    }
+
+    #[test]
+    fn invalid_reward_is_rejected_naming_the_field() {
+        let mut config = EnvConfig::default();
+        config.reward.prediction = PredictionReward::Distance { weight: 2.5, cap: -1.0, steps: 5 };
+        let Err(EnvError::Config(err)) = NavEnv::new(config, Arc::new(ConstantVelocity)) else {
+            panic!("a negative cap is accepted");
+        };
+        assert_eq!(err.field.as_deref(), Some("reward.prediction.cap"));
     }
 
     #[test]

@@ -1,13 +1,181 @@
 //! The paper's overall reward (Section V, Eq. "overall reward"): success, human and
-//! obstacle collisions, the potential goal term, prediction proximity, obstacle distance, groups.
+//! obstacle collisions, the goal term, prediction proximity, obstacle distance, groups.
 //!
 //! Weights the paper omits come from CrowdNav++ (NOTES.md section 3); where the paper's
 //! form is vague the lineage reading is used, each choice commented and configurable.
+//!
+//! Three dense terms come in two forms each, chosen by `form` in the config:
+//!
+//! | term | default (CrowdNav++) | the paper as written |
+//! |---|---|---|
+//! | r_goal | `potential_difference`: `alpha * (d_{t-1} - d_t)` | `distance`: `-alpha * d_t` |
+//! | r_pred_h | `stepwise`: `penalty / 2^(k+1)` within `radius` | `distance`: `beta_1 * (min(d, cap) - cap)` |
+//! | r_dist_o | `discomfort`: `factor * dt * (d - d_min)` under `d_min` | `distance`: `beta_2 * (min(d, cap) - cap)` |
+//!
+//! The paper writes r_pred_h and r_dist_o as `beta * min d`, a reward growing without
+//! bound with the distance (it would pay the robot to flee); its text calls them
+//! penalties for proximity, so the `distance` forms read them as one: zero beyond
+//! `cap`, linearly more negative as the robot gets closer, with the paper's slope `beta`.
+//! The paper gives no values for alpha, beta_1, beta_2 or the caps; the defaults of the
+//! `distance` forms are our choice (documented at each).
 
 use serde::{Deserialize, Serialize};
 
 use super::geometry::{DiscHull, Vec2};
 use super::world::Obstacle;
+use crate::job::ConfigError;
+
+/// The form of r_goal, with its alpha.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "form", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GoalReward {
+    /// CrowdNav++'s potential shaping `factor * (d_{t-1} - d_t)` (the default).
+    PotentialDifference {
+        /// alpha (CrowdNav++: 2).
+        #[serde(default = "GoalReward::default_potential_factor")]
+        factor: f64,
+    },
+    /// The paper's formula as written: `-factor * d_t`, a per-step penalty proportional
+    /// to the distance to the goal (the literal "potential").
+    Distance {
+        /// alpha, per metre and step; 0.01 is our choice: standing still for the whole
+        /// 200-step episode 10 m away (the shortest start-goal distance) costs -20, no
+        /// more than a human collision, so the term never makes crashing pay over waiting.
+        #[serde(default = "GoalReward::default_distance_factor")]
+        factor: f64,
+    },
+}
+
+impl GoalReward {
+    fn default_potential_factor() -> f64 {
+        2.0
+    }
+    fn default_distance_factor() -> f64 {
+        0.01
+    }
+}
+
+impl Default for GoalReward {
+    fn default() -> Self {
+        Self::PotentialDifference { factor: Self::default_potential_factor() }
+    }
+}
+
+/// The form of r_pred_h. Both look at the visible humans' predicted positions
+/// 1..=`steps` ahead and measure centre distances from the robot's current position
+/// (the paper's `||x_R - p||`; CrowdNav++ does the same).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "form", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PredictionReward {
+    /// CrowdNav++'s reading (the default): a prediction k = 1..=`steps` steps ahead
+    /// within `radius` of the robot costs `penalty / 2^(k+1)`; the most negative applies.
+    Stepwise {
+        /// The penalty before halving, <= 0 (CrowdNav++: the collision reward, -20).
+        #[serde(default = "PredictionReward::default_penalty")]
+        penalty: f64,
+        /// Centre distance under which a predicted position counts as intruded, metres (0.6).
+        #[serde(default = "PredictionReward::default_radius")]
+        radius: f64,
+        /// Future steps looked at (5; at most the environment's `predict_steps` exist).
+        #[serde(default = "PredictionReward::default_steps")]
+        steps: usize,
+    },
+    /// The paper's `beta_1 * min_p ||x_R - p||` read as a proximity penalty:
+    /// `weight * (min(d, cap) - cap)` with d the smallest centre distance.
+    Distance {
+        /// beta_1, per metre, >= 0; 2.5 is our choice: the slope of CrowdNav's human
+        /// discomfort term (10 * dt at dt = 0.25 s).
+        #[serde(default = "PredictionReward::default_weight")]
+        weight: f64,
+        /// Centre distance beyond which the term is zero, metres; 1.0 is our choice: the
+        /// intrusion radius 0.6 m plus a margin, so the slope starts before an intrusion.
+        #[serde(default = "PredictionReward::default_cap")]
+        cap: f64,
+        /// Future steps looked at (5; at most the environment's `predict_steps` exist).
+        #[serde(default = "PredictionReward::default_steps")]
+        steps: usize,
+    },
+}
+
+impl PredictionReward {
+    fn default_penalty() -> f64 {
+        -20.0
+    }
+    fn default_radius() -> f64 {
+        0.6
+    }
+    fn default_steps() -> usize {
+        5
+    }
+    fn default_weight() -> f64 {
+        2.5
+    }
+    fn default_cap() -> f64 {
+        1.0
+    }
+}
+
+impl Default for PredictionReward {
+    fn default() -> Self {
+        Self::Stepwise {
+            penalty: Self::default_penalty(),
+            radius: Self::default_radius(),
+            steps: Self::default_steps(),
+        }
+    }
+}
+
+/// The form of r_dist_o. Both measure d as the surface gap between the robot's disc and
+/// the nearest obstacle's (`||x_R - o_k|| - r_o - r_R`; the paper's `o_k` has a radius,
+/// and the gap is 0 at contact).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "form", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ObstacleDistanceReward {
+    /// CrowdNav's discomfort term (the default): `factor * dt * (d - discomfort_dist)`
+    /// while d is under `discomfort_dist`.
+    Discomfort {
+        /// Per metre and second, >= 0; half of CrowdNav's human factor 10, since the
+        /// paper weights obstacles lower.
+        #[serde(default = "ObstacleDistanceReward::default_factor")]
+        factor: f64,
+        /// d_min, metres (CrowdNav's discomfort distance 0.25).
+        #[serde(default = "ObstacleDistanceReward::default_discomfort_dist")]
+        discomfort_dist: f64,
+    },
+    /// The paper's `beta_2 * min_k ||x_R - o_k||` read as a proximity penalty:
+    /// `weight * (min(d, cap) - cap)`.
+    Distance {
+        /// beta_2, per metre, >= 0; 1.0 is our choice, lower than the prediction
+        /// form's 2.5 as the paper weights obstacles below humans.
+        #[serde(default = "ObstacleDistanceReward::default_weight")]
+        weight: f64,
+        /// Gap beyond which the term is zero, metres; 0.5 is our choice (twice
+        /// CrowdNav's discomfort distance).
+        #[serde(default = "ObstacleDistanceReward::default_cap")]
+        cap: f64,
+    },
+}
+
+impl ObstacleDistanceReward {
+    fn default_factor() -> f64 {
+        5.0
+    }
+    fn default_discomfort_dist() -> f64 {
+        0.25
+    }
+    fn default_weight() -> f64 {
+        1.0
+    }
+    fn default_cap() -> f64 {
+        0.5
+    }
+}
+
+impl Default for ObstacleDistanceReward {
+    fn default() -> Self {
+        Self::Discomfort { factor: Self::default_factor(), discomfort_dist: Self::default_discomfort_dist() }
+    }
+}
 
 /// Every weight of the reward.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -26,30 +194,22 @@ pub struct RewardConfig {
     /// Reward of the step that hits the time limit (CrowdNav++: 0).
     #[serde(default)]
     pub timeout: f64,
-    /// alpha of r_goal; applied as potential shaping alpha * (d_{t-1} - d_t) (CrowdNav++: 2).
-    #[serde(default = "RewardConfig::default_goal_factor")]
-    pub goal_factor: f64,
+    /// r_goal: `{"form": "potential_difference", "factor": 2}` (default) or
+    /// `{"form": "distance", "factor": 0.01}` (the paper as written); given an object,
+    /// `form` is required and the other fields default per form.
+    #[serde(default)]
+    pub goal: GoalReward,
     /// Whether r_pred_h is used (the paper's RL without prediction drops it).
     #[serde(default = "RewardConfig::default_true")]
     pub use_prediction: bool,
-    /// CrowdNav++'s reading of r_pred_h: a prediction k steps ahead within
-    /// `prediction_radius` of the robot costs `prediction_penalty / 2^(k+1)`; the most negative applies.
-    #[serde(default = "RewardConfig::default_human_collision")]
-    pub prediction_penalty: f64,
-    /// Centre distance under which a predicted position counts as intruded, metres (0.6).
-    #[serde(default = "RewardConfig::default_prediction_radius")]
-    pub prediction_radius: f64,
-    /// Future steps the prediction term looks at (5).
-    #[serde(default = "RewardConfig::default_prediction_steps")]
-    pub prediction_steps: usize,
-    /// beta_2 of r_dist_o, read like CrowdNav's discomfort term: `factor * dt * (d - d_min)`
-    /// while the gap d to the nearest obstacle is under `obstacle_discomfort_dist`.
-    /// Half of CrowdNav's human factor 10, since the paper weights obstacles lower.
-    #[serde(default = "RewardConfig::default_obstacle_distance_factor")]
-    pub obstacle_distance_factor: f64,
-    /// d_min of r_dist_o: surface gap, metres (CrowdNav's discomfort distance 0.25).
-    #[serde(default = "RewardConfig::default_obstacle_discomfort_dist")]
-    pub obstacle_discomfort_dist: f64,
+    /// r_pred_h: `{"form": "stepwise", "penalty": -20, "radius": 0.6, "steps": 5}`
+    /// (default) or `{"form": "distance", "weight": 2.5, "cap": 1.0, "steps": 5}`.
+    #[serde(default)]
+    pub prediction: PredictionReward,
+    /// r_dist_o: `{"form": "discomfort", "factor": 5, "discomfort_dist": 0.25}`
+    /// (default) or `{"form": "distance", "weight": 1.0, "cap": 0.5}`.
+    #[serde(default)]
+    pub obstacle_distance: ObstacleDistanceReward,
     /// Whether r_group is used.
     #[serde(default = "RewardConfig::default_true")]
     pub use_group: bool,
@@ -78,23 +238,8 @@ impl RewardConfig {
     fn default_obstacle_collision() -> f64 {
         -10.0
     }
-    fn default_goal_factor() -> f64 {
-        2.0
-    }
     fn default_true() -> bool {
         true
-    }
-    fn default_prediction_radius() -> f64 {
-        0.6
-    }
-    fn default_prediction_steps() -> usize {
-        5
-    }
-    fn default_obstacle_distance_factor() -> f64 {
-        5.0
-    }
-    fn default_obstacle_discomfort_dist() -> f64 {
-        0.25
     }
     fn default_group_weight() -> f64 {
         0.5
@@ -113,6 +258,65 @@ impl Default for RewardConfig {
     }
 }
 
+impl RewardConfig {
+    /// Checks what serde cannot: finite terminal rewards, non-negative finite weights
+    /// and distances, a non-positive prediction penalty. Fields are named as in the
+    /// JSON, e.g. `prediction.cap`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, value) in [
+            ("success", self.success),
+            ("human_collision", self.human_collision),
+            ("obstacle_collision", self.obstacle_collision),
+            ("timeout", self.timeout),
+        ] {
+            finite(name, value)?;
+        }
+        match self.goal {
+            GoalReward::PotentialDifference { factor } | GoalReward::Distance { factor } => {
+                non_negative("goal.factor", factor)?
+            }
+        }
+        match self.prediction {
+            PredictionReward::Stepwise { penalty, radius, .. } => {
+                finite("prediction.penalty", penalty)?;
+                if penalty > 0.0 {
+                    return Err(ConfigError::field("prediction.penalty", "must not be positive (it is a penalty)"));
+                }
+                non_negative("prediction.radius", radius)?;
+            }
+            PredictionReward::Distance { weight, cap, .. } => {
+                non_negative("prediction.weight", weight)?;
+                non_negative("prediction.cap", cap)?;
+            }
+        }
+        match self.obstacle_distance {
+            ObstacleDistanceReward::Discomfort { factor, discomfort_dist } => {
+                non_negative("obstacle_distance.factor", factor)?;
+                non_negative("obstacle_distance.discomfort_dist", discomfort_dist)?;
+            }
+            ObstacleDistanceReward::Distance { weight, cap } => {
+                non_negative("obstacle_distance.weight", weight)?;
+                non_negative("obstacle_distance.cap", cap)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn finite(name: &str, value: f64) -> Result<(), ConfigError> {
+    match value.is_finite() {
+        true => Ok(()),
+        false => Err(ConfigError::field(name, "must be a finite number")),
+    }
+}
+
+fn non_negative(name: &str, value: f64) -> Result<(), ConfigError> {
+    match value.is_finite() && value >= 0.0 {
+        true => Ok(()),
+        false => Err(ConfigError::field(name, "must be finite and non-negative")),
+    }
+}
+
 /// The terms of one step's reward; at most one terminal term is non-zero, and then
 /// the dense terms are zero (the paper's case split).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -125,7 +329,7 @@ pub struct RewardTerms {
     pub obstacle_collision: f64,
     /// The timeout reward.
     pub timeout: f64,
-    /// r_goal (potential difference).
+    /// r_goal (in the configured form).
     pub goal: f64,
     /// r_pred_h.
     pub prediction: f64,
@@ -149,9 +353,12 @@ impl RewardTerms {
     }
 }
 
-/// r_goal as potential shaping: `alpha * (d_{t-1} - d_t)`.
+/// r_goal: `alpha * (d_{t-1} - d_t)` or, in the paper's form, `-alpha * d_t`.
 pub fn goal_term(config: &RewardConfig, previous_distance: f64, distance: f64) -> f64 {
-    config.goal_factor * (previous_distance - distance)
+    match config.goal {
+        GoalReward::PotentialDifference { factor } => factor * (previous_distance - distance),
+        GoalReward::Distance { factor } => -factor * distance,
+    }
 }
 
 /// r_pred_h: `predicted` is `[horizon, n_humans]`, `visible` masks the slots.
@@ -160,16 +367,30 @@ pub fn prediction_term(config: &RewardConfig, robot: Vec2, predicted: &[Vec2], v
     if n == 0 || !config.use_prediction {
         return 0.0;
     }
-    let horizon = (predicted.len() / n).min(config.prediction_steps);
-    let mut worst: f64 = 0.0;
-    for k in 0..horizon {
-        let intruded = (0..n).any(|i| visible[i] && (predicted[k * n + i] - robot).length() < config.prediction_radius);
-        if intruded {
-            // Step k + 1 ahead costs penalty / 2^(k + 2).
-            worst = worst.min(config.prediction_penalty / 2f64.powi(k as i32 + 2));
+    let steps = match config.prediction {
+        PredictionReward::Stepwise { steps, .. } | PredictionReward::Distance { steps, .. } => steps,
+    };
+    let horizon = (predicted.len() / n).min(steps);
+    let distance_at = |k: usize, i: usize| (predicted[k * n + i] - robot).length();
+    match config.prediction {
+        PredictionReward::Stepwise { penalty, radius, .. } => {
+            let mut worst: f64 = 0.0;
+            for k in 0..horizon {
+                if (0..n).any(|i| visible[i] && distance_at(k, i) < radius) {
+                    // Step k + 1 ahead costs penalty / 2^(k + 2).
+                    worst = worst.min(penalty / 2f64.powi(k as i32 + 2));
+                }
+            }
+            worst
+        }
+        PredictionReward::Distance { weight, cap, .. } => {
+            let nearest = (0..horizon)
+                .flat_map(|k| (0..n).filter(|&i| visible[i]).map(move |i| (k, i)))
+                .map(|(k, i)| distance_at(k, i))
+                .fold(f64::INFINITY, f64::min);
+            proximity_penalty(weight, cap, nearest)
         }
     }
-    worst
 }
 
 /// r_dist_o from the robot disc `(centre, radius)` to the nearest obstacle's surface.
@@ -182,10 +403,19 @@ pub fn obstacle_distance_term(
 ) -> f64 {
     let gap =
         obstacles.iter().map(|o| (o.position - robot).length() - o.radius - robot_radius).fold(f64::INFINITY, f64::min);
-    match gap < config.obstacle_discomfort_dist {
-        true => config.obstacle_distance_factor * dt * (gap - config.obstacle_discomfort_dist),
-        false => 0.0,
+    match config.obstacle_distance {
+        ObstacleDistanceReward::Discomfort { factor, discomfort_dist } => match gap < discomfort_dist {
+            true => factor * dt * (gap - discomfort_dist),
+            false => 0.0,
+        },
+        ObstacleDistanceReward::Distance { weight, cap } => proximity_penalty(weight, cap, gap),
     }
+}
+
+/// The paper's `beta * d` read as a proximity penalty: `beta * (min(d, cap) - cap)`,
+/// zero from `cap` on (and for no neighbour, d = inf), the paper's slope below it.
+fn proximity_penalty(weight: f64, cap: f64, distance: f64) -> f64 {
+    weight * (distance.min(cap) - cap)
 }
 
 /// r_group against the nearest of `hulls` (those that count): positive outside,
@@ -248,6 +478,188 @@ mod tests {
         // Gap 0.1: 5 * 0.25 * (0.1 - 0.25) = -0.1875.
         let r = obstacle_distance_term(&config(), Vec2::new(0.6, 0.0), 0.3, &obstacle, 0.25);
         assert!((r + 0.1875).abs() < 1e-12, "{r}");
+    }
+
+    fn with(json: serde_json::Value) -> RewardConfig {
+        serde_json::from_value(json).expect("a valid reward config")
+    }
+
+    fn close(actual: f64, expected: f64) -> bool {
+        (actual - expected).abs() < 1e-12
+    }
+
+    #[test]
+    fn goal_term_in_either_form() {
+        // (goal config, d_{t-1}, d_t, r_goal)
+        let cases = [
+            (serde_json::json!({ "form": "potential_difference" }), 5.0, 4.75, 0.5),
+            (serde_json::json!({ "form": "potential_difference", "factor": 4.0 }), 5.0, 5.25, -1.0),
+            // The paper's form: -alpha * d_t whatever the previous distance; alpha 0.01 by default.
+            (serde_json::json!({ "form": "distance" }), 5.0, 4.75, -0.0475),
+            (serde_json::json!({ "form": "distance", "factor": 0.2 }), 3.0, 4.0, -0.8),
+            (serde_json::json!({ "form": "distance", "factor": 0.2 }), 0.5, 0.0, 0.0),
+        ];
+        for (goal, previous, distance, expected) in cases {
+            let config = with(serde_json::json!({ "goal": goal }));
+            let r = goal_term(&config, previous, distance);
+            assert!(close(r, expected), "{goal}: {r} != {expected}");
+        }
+    }
+
+    #[test]
+    fn prediction_distance_form_penalises_the_nearest_visible_prediction_under_the_cap() {
+        let config =
+            with(serde_json::json!({ "prediction": { "form": "distance", "weight": 2.0, "cap": 1.0, "steps": 2 } }));
+        let robot = Vec2::new(1.0, 1.0);
+        let at = |x: f64, y: f64| robot + Vec2::new(x, y);
+        // (predicted `[steps, 2 humans]`, visible, r_pred_h); centre distances from the robot.
+        let cases = [
+            // Nearest 0.4 m (human 1 at k = 2): 2 * (0.4 - 1).
+            (vec![at(3.0, 0.0), at(0.0, 0.8), at(2.0, 0.0), at(0.0, 0.4)], [true, true], -1.2),
+            // Human 1 hidden: its 0.4 m does not count, human 0's nearest is 0.5 m.
+            (vec![at(0.5, 0.0), at(0.0, 0.2), at(2.0, 0.0), at(0.0, 0.4)], [true, false], -1.0),
+            // Everything at or beyond the cap: zero.
+            (vec![at(1.0, 0.0), at(0.0, 3.0), at(0.0, -1.5), at(4.0, 0.0)], [true, true], 0.0),
+            // Only the first `steps` (2) of a longer prediction count: k = 3's 0.1 m is ignored.
+            (
+                vec![at(3.0, 0.0), at(3.0, 0.0), at(0.0, 0.7), at(3.0, 0.0), at(0.1, 0.0), at(0.0, 0.0)],
+                [true, true],
+                -0.6,
+            ),
+            // Nobody visible: zero.
+            (vec![at(0.1, 0.0), at(0.0, 0.1), at(0.1, 0.0), at(0.0, 0.1)], [false, false], 0.0),
+            // Touching a prediction: the whole cap, -2 * 1.
+            (vec![at(0.0, 0.0), at(3.0, 0.0), at(3.0, 0.0), at(3.0, 0.0)], [true, true], -2.0),
+        ];
+        for (predicted, visible, expected) in &cases {
+            let r = prediction_term(&config, robot, predicted, visible);
+            assert!(close(r, *expected), "{predicted:?} {visible:?}: {r} != {expected}");
+        }
+        let off = RewardConfig { use_prediction: false, ..config };
+        assert_eq!(prediction_term(&off, robot, &cases[0].0, &cases[0].1), 0.0);
+        // The distance form's defaults: weight 2.5, cap 1 m, 5 steps.
+        let defaults = with(serde_json::json!({ "prediction": { "form": "distance" } }));
+        assert_eq!(defaults.prediction, PredictionReward::Distance { weight: 2.5, cap: 1.0, steps: 5 });
+        assert!(close(prediction_term(&defaults, robot, &[at(0.0, 0.6)], &[true]), -1.0));
+    }
+
+    #[test]
+    fn obstacle_distance_forms_use_the_gap_to_the_nearest_obstacle() {
+        // Robot radius 0.3 at the origin; gaps 2 - 1 - 0.3 = 0.7, 0.8 - 0.4 - 0.3 = 0.1 and 3 - 0.5 - 0.3 = 2.2.
+        let obstacles = [
+            Obstacle { position: Vec2::new(2.0, 0.0), radius: 1.0 },
+            Obstacle { position: Vec2::new(0.0, -0.8), radius: 0.4 },
+            Obstacle { position: Vec2::new(-3.0, 0.0), radius: 0.5 },
+        ];
+        let discomfort = serde_json::json!({ "form": "discomfort" });
+        let paper = serde_json::json!({ "form": "distance", "weight": 2.0, "cap": 0.5 });
+        // (form, obstacles, r_dist_o) at dt = 0.25.
+        let cases = [
+            // The nearest gap 0.1: 5 * 0.25 * (0.1 - 0.25), and 2 * (0.1 - 0.5).
+            (&discomfort, &obstacles[..], -0.1875),
+            (&paper, &obstacles[..], -0.8),
+            // Without the near one, the nearest gap is 0.7: beyond both.
+            (&discomfort, &obstacles[..1], 0.0),
+            (&paper, &obstacles[..1], 0.0),
+            (&paper, &obstacles[2..], 0.0),
+            (&paper, &[][..], 0.0),
+        ];
+        for (form, obstacles, expected) in cases {
+            let config = with(serde_json::json!({ "obstacle_distance": form }));
+            let r = obstacle_distance_term(&config, Vec2::ZERO, 0.3, obstacles, 0.25);
+            assert!(close(r, expected), "{form} {obstacles:?}: {r} != {expected}");
+        }
+        // The distance form's defaults (weight 1, cap 0.5 m), below the prediction form's 2.5.
+        let defaults = with(serde_json::json!({ "obstacle_distance": { "form": "distance" } }));
+        assert_eq!(defaults.obstacle_distance, ObstacleDistanceReward::Distance { weight: 1.0, cap: 0.5 });
+        assert!(close(obstacle_distance_term(&defaults, Vec2::ZERO, 0.3, &obstacles, 0.25), -0.4));
+    }
+
+    #[test]
+    fn default_config_is_crowdnav_and_serialises_with_its_forms() {
+        let config = config();
+        assert_eq!(config.goal, GoalReward::PotentialDifference { factor: 2.0 });
+        assert_eq!(config.prediction, PredictionReward::Stepwise { penalty: -20.0, radius: 0.6, steps: 5 });
+        assert_eq!(config.obstacle_distance, ObstacleDistanceReward::Discomfort { factor: 5.0, discomfort_dist: 0.25 });
+        let json = serde_json::to_value(config).unwrap();
+        assert_eq!(json["goal"], serde_json::json!({ "form": "potential_difference", "factor": 2.0 }));
+        assert_eq!(
+            json["prediction"],
+            serde_json::json!({ "form": "stepwise", "penalty": -20.0, "radius": 0.6, "steps": 5 })
+        );
+        assert_eq!(
+            json["obstacle_distance"],
+            serde_json::json!({ "form": "discomfort", "factor": 5.0, "discomfort_dist": 0.25 })
+        );
+        assert_eq!(serde_json::from_value::<RewardConfig>(json).unwrap(), config);
+        assert!(config.validate().is_ok());
+    }
+
+    #[test]
+    fn parameters_of_another_form_and_unknown_forms_are_rejected() {
+        for json in [
+            serde_json::json!({ "goal": { "form": "distance", "radius": 1.0 } }),
+            serde_json::json!({ "prediction": { "form": "distance", "penalty": -20.0 } }),
+            // The form is required.
+            serde_json::json!({ "prediction": { "cap": 1.0 } }),
+            serde_json::json!({ "obstacle_distance": { "form": "discomfort", "cap": 0.5 } }),
+            serde_json::json!({ "obstacle_distance": { "form": "potential" } }),
+            // The flat fields before the forms.
+            serde_json::json!({ "goal_factor": 2.0 }),
+        ] {
+            assert!(serde_json::from_value::<RewardConfig>(json.clone()).is_err(), "{json} parsed");
+        }
+    }
+
+    #[test]
+    fn validate_names_the_offending_field() {
+        let cases = [
+            (serde_json::json!({ "goal": { "form": "potential_difference", "factor": -1.0 } }), "goal.factor"),
+            (serde_json::json!({ "goal": { "form": "distance", "factor": -0.01 } }), "goal.factor"),
+            (serde_json::json!({ "prediction": { "form": "stepwise", "penalty": 20.0 } }), "prediction.penalty"),
+            (serde_json::json!({ "prediction": { "form": "stepwise", "radius": -0.6 } }), "prediction.radius"),
+            (serde_json::json!({ "prediction": { "form": "distance", "weight": -2.5 } }), "prediction.weight"),
+            (serde_json::json!({ "prediction": { "form": "distance", "cap": -1.0 } }), "prediction.cap"),
+            (
+                serde_json::json!({ "obstacle_distance": { "form": "discomfort", "factor": -5.0 } }),
+                "obstacle_distance.factor",
+            ),
+            (
+                serde_json::json!({ "obstacle_distance": { "form": "discomfort", "discomfort_dist": -0.25 } }),
+                "obstacle_distance.discomfort_dist",
+            ),
+            (
+                serde_json::json!({ "obstacle_distance": { "form": "distance", "weight": -1.0 } }),
+                "obstacle_distance.weight",
+            ),
+            (serde_json::json!({ "obstacle_distance": { "form": "distance", "cap": -0.5 } }), "obstacle_distance.cap"),
+        ];
+        for (json, field) in cases {
+            let err = with(json.clone()).validate().expect_err("invalid");
+            assert_eq!(err.field.as_deref(), Some(field), "{json}");
+        }
+        // NaN and infinities cannot come through JSON; set them directly.
+        for (config, field) in [
+            (RewardConfig { goal: GoalReward::Distance { factor: f64::NAN }, ..config() }, "goal.factor"),
+            (
+                RewardConfig {
+                    prediction: PredictionReward::Distance { weight: 1.0, cap: f64::NAN, steps: 5 },
+                    ..config()
+                },
+                "prediction.cap",
+            ),
+            (
+                RewardConfig {
+                    obstacle_distance: ObstacleDistanceReward::Distance { weight: f64::NAN, cap: 0.5 },
+                    ..config()
+                },
+                "obstacle_distance.weight",
+            ),
+            (RewardConfig { timeout: f64::NAN, ..config() }, "timeout"),
+            (RewardConfig { success: f64::INFINITY, ..config() }, "success"),
+        ] {
+            assert_eq!(config.validate().expect_err("NaN").field.as_deref(), Some(field));
+        }
     }
 
     #[test]
