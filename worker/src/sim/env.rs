@@ -66,6 +66,7 @@ impl EnvConfig {
     /// Checks what serde cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.scenario.validate().map_err(|err| err.within("scenario"))?;
+        self.reward.validate().map_err(|err| err.within("reward"))?;
         if self.world.dt.is_nan() || self.world.dt <= 0.0 {
             return Err(ConfigError::field("world.dt", "must be positive"));
         }
@@ -73,9 +74,7 @@ impl EnvConfig {
             return Err(ConfigError::field("time_limit", "must be positive"));
         }
         self.world.groups.validate().map_err(|err| err.within("world.groups"))?;
-        for (section, shape) in [("gi_hull", &self.gi_hull), ("reward.group_hull", &self.reward.group_hull)] {
-            shape.validate().map_err(|(field, message)| ConfigError::field(field, message).within(section))?;
-        }
+        self.gi_hull.validate().map_err(|(field, message)| ConfigError::field(field, message).within("gi_hull"))?;
         if self.history_len < 2 {
             return Err(ConfigError::field("history_len", "must be at least 2 (a velocity needs two positions)"));
         }
@@ -501,6 +500,7 @@ mod tests {
     use super::*;
     use crate::sim::groups::Group;
     use crate::sim::predictor::ConstantVelocity;
+    use crate::sim::reward::{GoalReward, PredictionReward};
     use crate::sim::world::{Human, Robot};
 
     fn env() -> NavEnv {
@@ -540,6 +540,31 @@ mod tests {
         assert!(!out.done);
         assert!((out.reward_terms.goal - 0.5).abs() < 1e-12);
         assert_eq!(out.reward, out.reward_terms.total());
+    }
+
+    #[test]
+    fn paper_goal_form_costs_alpha_times_the_distance_each_step() {
+        let mut config = EnvConfig::default();
+        config.reward.goal = GoalReward::Distance { factor: 0.1 };
+        let mut env = NavEnv::new(config, Arc::new(ConstantVelocity)).expect("valid");
+        env.reset_world(world(Vec2::ZERO, Vec2::new(5.0, 0.0), &[], &[]));
+        // 0.25 m closer: -0.1 * 4.75, whatever the progress.
+        let out = env.step(Vec2::new(1.0, 0.0)).unwrap();
+        assert!((out.reward_terms.goal + 0.475).abs() < 1e-12, "{:?}", out.reward_terms);
+        // Standing still costs the same again.
+        let out = env.step(Vec2::ZERO).unwrap();
+        assert!((out.reward_terms.goal + 0.475).abs() < 1e-12, "{:?}", out.reward_terms);
+        assert_eq!(out.reward, out.reward_terms.total());
+    }
+
+    #[test]
+    fn invalid_reward_is_rejected_naming_the_field() {
+        let mut config = EnvConfig::default();
+        config.reward.prediction = PredictionReward::Distance { weight: 2.5, cap: -1.0, steps: 5 };
+        let Err(EnvError::Config(err)) = NavEnv::new(config, Arc::new(ConstantVelocity)) else {
+            panic!("a negative cap is accepted");
+        };
+        assert_eq!(err.field.as_deref(), Some("reward.prediction.cap"));
     }
 
     #[test]

@@ -291,6 +291,34 @@ mod tests {
     }
 
     #[test]
+    fn bad_crowd_and_metric_settings_are_refused_naming_the_field() {
+        let registry = Registry::standard();
+        let kind = registry.get("nav.eval").expect("registered");
+        let cases = [
+            (json!({ "env": { "gi_hull": { "shape": "positions", "buffer": -0.1 } } }), "env.gi_hull.buffer"),
+            (json!({ "env": { "gi_hull": { "shape": "member_discs", "samples": 2 } } }), "env.gi_hull.samples"),
+            (
+                json!({ "env": { "reward": { "group_hull": { "shape": "positions", "buffer": -1.0 } } } }),
+                "env.reward.group_hull.buffer",
+            ),
+            (json!({ "env": { "reward": { "group_weight": -0.5 } } }), "env.reward.group_weight"),
+            (json!({ "env": { "world": { "groups": { "catch_up_ratio": 0.8 } } } }), "env.world.groups.catch_up_ratio"),
+            (
+                json!({ "env": { "world": { "groups": { "relaxation_time": 0.0 } } } }),
+                "env.world.groups.relaxation_time",
+            ),
+            (json!({ "env": { "scenario": { "formation_gap": -0.2 } } }), "env.scenario.formation_gap"),
+            (json!({ "env": { "scenario": { "formation_row_width": 0 } } }), "env.scenario.formation_row_width"),
+            (json!({ "env": { "scenario": { "group_circle_radius": 0.9 } } }), "env.scenario.group_circle_radius"),
+            (json!({ "cases": "train" }), "cases"),
+        ];
+        for (config, field) in cases {
+            let err = kind.prepare(&config).expect_err(field);
+            assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");
+        }
+    }
+
+    #[test]
     fn validation_and_test_cases_never_share_a_case() {
         use crate::sim::scenario::generate;
         let ctx = JobContext::local(0);
