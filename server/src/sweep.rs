@@ -321,6 +321,31 @@ mod tests {
     }
 
     #[test]
+    fn every_sweep_in_experiments_expands_with_the_standard_kinds() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).expect("experiments/ exists") {
+            let path = entry.expect("listable").path();
+            if path.extension().and_then(|e| e.to_str()) != Some("yaml") {
+                continue;
+            }
+            files += 1;
+            let text = std::fs::read_to_string(&path).expect("readable");
+            let documents = crate::client::sweep_documents(&text).expect("YAML documents");
+            assert!(!documents.is_empty(), "{}: no sweep", path.display());
+            for document in documents {
+                let body = serde_json::to_vec(&document).expect("serializes");
+                let expanded =
+                    SweepSpec::parse(&body, Format::Json).and_then(|s| s.expand(&Registry::standard(), 100_000));
+                if let Err(err) = expanded {
+                    panic!("{}: sweep {}: {err:?}", path.display(), document["name"]);
+                }
+            }
+        }
+        assert!(files >= 4, "only {files} sweep files found");
+    }
+
+    #[test]
     fn grid_times_seeds_expands_in_order() {
         let runs = spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2], steps: [1, 2, 3] }\nseeds: [5, 6]").unwrap();
         assert_eq!(runs.len(), 12);

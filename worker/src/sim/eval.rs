@@ -36,8 +36,10 @@ pub struct NavEvalConfig {
     /// Test episodes (the paper: 500).
     #[serde(default = "NavEvalConfig::default_episodes")]
     pub episodes: u64,
-    /// The robot's ORCA settings (policy `orca`).
-    #[serde(default)]
+    /// The robot's ORCA settings (policy `orca`): the humans' (CrowdNav++'s) but a
+    /// safety space of 0.3 m, the best SR of `experiments/nav-tuning.yaml` on the
+    /// validation cases (75.6 % against 74.8 % with 0.15 m; see BENCHMARKS.md).
+    #[serde(default = "NavEvalConfig::default_robot_orca")]
     pub orca: OrcaParams,
     /// DSOA settings (policy `dsoa`).
     #[serde(default)]
@@ -56,6 +58,9 @@ pub struct NavEvalConfig {
 impl NavEvalConfig {
     fn default_policy() -> PolicyName {
         PolicyName::Orca
+    }
+    fn default_robot_orca() -> OrcaParams {
+        OrcaParams { safety_space: 0.3, ..OrcaParams::default() }
     }
     fn default_episodes() -> u64 {
         500

@@ -95,13 +95,16 @@ pub struct Group {
     pub speed: f64,
     /// Unit direction of the formation's x axis: toward the goal, frozen on arrival.
     pub heading: Vec2,
+    /// How far beyond its boundary point the group's goal lies, metres: the formation's
+    /// radius when groups leave the arena, else 0 (kept for new goals).
+    pub exit_margin: f64,
 }
 
 impl Group {
-    /// A group heading from `centroid` to `goal`.
+    /// A group heading from `centroid` to `goal`, with no exit margin.
     pub fn new(goal: Vec2, goal_side: u8, speed: f64, centroid: Vec2) -> Self {
         let heading = (goal - centroid).try_normalize().unwrap_or(Vec2::X);
-        Self { goal, goal_side, speed, heading }
+        Self { goal, goal_side, speed, heading, exit_margin: 0.0 }
     }
 }
 
@@ -200,6 +203,22 @@ pub fn point_on_side(side: u8, half: f64, inset: f64, rng: &mut impl Rng) -> Vec
         1 => Vec2::new(half, along),
         2 => Vec2::new(along, half),
         _ => Vec2::new(-half, along),
+    }
+}
+
+/// A goal for a group leaving through side `side`: a uniformly random point on it, kept
+/// 1 m from the corners, moved `exit_margin` metres outward.
+pub fn exit_goal(side: u8, half: f64, exit_margin: f64, rng: &mut impl Rng) -> Vec2 {
+    point_on_side(side, half, 1.0, rng) + exit_margin * outward_normal(side)
+}
+
+/// The unit normal of boundary `side` pointing out of the square.
+pub fn outward_normal(side: u8) -> Vec2 {
+    match side % 4 {
+        0 => Vec2::new(0.0, -1.0),
+        1 => Vec2::new(1.0, 0.0),
+        2 => Vec2::new(0.0, 1.0),
+        _ => Vec2::new(-1.0, 0.0),
     }
 }
 

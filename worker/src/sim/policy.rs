@@ -90,7 +90,8 @@ pub struct DsoaConfig {
     /// p: obstacle weights are (1 / (Gamma - 1))^p, normalised.
     #[serde(default = "DsoaConfig::default_weight_power")]
     pub weight_power: f64,
-    /// Margin added to the sum of radii in Gamma, metres (0.3: best SR of 0.1-0.5 on 500 cases).
+    /// Margin added to the sum of radii in Gamma, metres (0.3: the best SR of 0.1-0.5 on
+    /// the 500 validation cases of `experiments/nav-tuning.yaml`).
     #[serde(default = "DsoaConfig::default_margin")]
     pub margin: f64,
     /// How the modulations of several discs combine.
@@ -128,10 +129,11 @@ pub enum DsoaCombination {
     /// Huber et al.'s code: weights (1 / (Gamma - 1))^p, normalised; directional weighted
     /// sum of the modulated relative velocities and weighted mean of their magnitudes.
     /// In our 0.25 s steps among humans blind to the robot, the nearest disc's weight
-    /// swamps the rest and the robot is pinched: 500 cases gave SR 34.6 %, CR 51.0 %.
+    /// swamps the rest and the robot is pinched: SR 40-43 % on the validation cases.
     Weighted,
     /// Khansari-Zadeh and Billard (2012): the modulations applied one after another, the
-    /// nearest disc last. The default: 500 cases gave SR 83.2 %, CR 9.4 % (paper: 90.25, 4.20).
+    /// nearest disc last. The default: SR 85.0 % with margin 0.3 on the validation cases
+    /// (BENCHMARKS.md has the sweep and the test figures).
     #[default]
     Product,
 }

@@ -10,7 +10,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
-use super::groups::{Group, formation_slots, next_side, point_on_side};
+use super::groups::{Group, exit_goal, formation_slots, next_side, outward_normal, point_on_side};
 use super::world::{Human, Obstacle, Robot, World, WorldConfig};
 use crate::job::ConfigError;
 
@@ -46,6 +46,13 @@ pub struct ScenarioConfig {
     /// formation never conflicts with collision avoidance.
     #[serde(default = "ScenarioConfig::default_formation_gap")]
     pub formation_gap: f64,
+    /// Whether groups leave the arena: a group's goal lies beyond its boundary point by
+    /// its formation's radius, so an arrived group stands outside the square, as
+    /// pedestrians leave a scene where they reach its edge (true, our reading of a
+    /// destination "along the boundary"). False: the centroid stops on the boundary
+    /// point, and arrived groups stand inside the square, where they block robot goals.
+    #[serde(default = "ScenarioConfig::default_true")]
+    pub groups_leave_arena: bool,
     /// Lower bound of a group's speed, m/s.
     #[serde(default = "ScenarioConfig::default_speed_min")]
     pub speed_min: f64,
@@ -111,6 +118,9 @@ impl ScenarioConfig {
     }
     fn default_member_gap() -> f64 {
         0.05
+    }
+    fn default_true() -> bool {
+        true
     }
     fn default_formation_row_width() -> usize {
         3
@@ -300,13 +310,17 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
     for (g, (&(center, _), &side)) in start_circles.iter().zip(&start_sides).enumerate() {
         let size = rng.random_range(config.group_size_min..=config.group_size_max);
         let speed = rng.random_range(config.speed_min..=config.speed_max);
-        let goal_side = next_side(side, rng);
-        let goal = point_on_side(goal_side, half, 1.0, rng);
-        let group = Group::new(goal, goal_side, speed, center);
         let radii: Vec<f64> =
             (0..size).map(|_| rng.random_range(config.human_radius_min..=config.human_radius_max)).collect();
         let start = formation_slots(&radii, config.formation_row_width, config.member_gap);
         let walking = formation_slots(&radii, config.formation_row_width, config.formation_gap);
+        let exit_margin = match config.groups_leave_arena {
+            true => walking.iter().zip(&radii).map(|(slot, r)| slot.length() + r).fold(0.0, f64::max),
+            false => 0.0,
+        };
+        let goal_side = next_side(side, rng);
+        let goal = exit_goal(goal_side, half, exit_margin, rng);
+        let group = Group { exit_margin, ..Group::new(goal, goal_side, speed, center) };
         for ((&radius, &start), &slot) in radii.iter().zip(&start).zip(&walking) {
             let position = center + group.heading.rotate(start);
             let goal = group.goal + group.heading.rotate(slot);
@@ -345,15 +359,6 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
     let robot =
         Robot { position: start, velocity: Vec2::ZERO, radius: config.robot_radius, v_max: config.robot_v_max, goal };
     Some(Scenario { half_size: half, humans, groups, start_circles, obstacles, robot })
-}
-
-fn outward_normal(side: u8) -> Vec2 {
-    match side % 4 {
-        0 => Vec2::new(0.0, -1.0),
-        1 => Vec2::new(1.0, 0.0),
-        2 => Vec2::new(0.0, 1.0),
-        _ => Vec2::new(-1.0, 0.0),
-    }
 }
 
 fn uniform_in_disc(radius: f64, rng: &mut impl Rng) -> Vec2 {
@@ -398,8 +403,13 @@ mod tests {
                         assert!((a.position - b.position).length() >= a.radius + b.radius, "members overlap");
                     }
                 }
-                // Goal on a boundary.
-                assert!((group.goal.x.abs() - 6.0).abs() < 1e-9 || (group.goal.y.abs() - 6.0).abs() < 1e-9);
+                // Goal beyond a boundary point by the formation's radius: the arrived group stands outside.
+                let boundary_point = group.goal - group.exit_margin * outward_normal(group.goal_side);
+                assert!((boundary_point.x.abs() - 6.0).abs() < 1e-9 || (boundary_point.y.abs() - 6.0).abs() < 1e-9);
+                for h in &members {
+                    let standing = group.goal + group.heading.rotate(h.slot);
+                    assert!(standing.abs().max_element() >= 6.0 + h.radius - 1e-9, "stands inside the square");
+                }
                 // Start side: where the circle touches; the goal side is never that one.
                 let start_side =
                     (0..4u8).find(|&side| (center + r * outward_normal(side)).abs().max_element() >= 6.0 - 1e-9);

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
-use super::groups::{Group, GroupBehaviour, next_side, point_on_side, spread};
+use super::groups::{Group, GroupBehaviour, exit_goal, next_side, spread};
 use super::orca::{OrcaAgent, OrcaParams, OrcaSolver};
 
 /// Dynamics settings of the world (CrowdNav++ defaults, NOTES.md section 3).
@@ -264,7 +264,7 @@ impl World {
                 continue;
             }
             group.goal_side = next_side(group.goal_side, &mut self.rng);
-            group.goal = point_on_side(group.goal_side, self.half_size, 1.0, &mut self.rng);
+            group.goal = exit_goal(group.goal_side, self.half_size, group.exit_margin, &mut self.rng);
         }
     }
 
