@@ -21,6 +21,8 @@
 /// Job kinds, their registry, and the context a running job sees.
 pub mod job;
 
+/// The font of every figure.
+pub mod fonts;
 /// The colours of every figure.
 pub mod palette;
 /// The relational trajectory predictor's data loaders and metrics (Section VI-B).

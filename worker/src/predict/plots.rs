@@ -7,12 +7,12 @@
 //! compiled into the binary (the `dejavu` crate), so no system fonts are needed.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::fonts::{FONT, register_font};
 use crate::palette::colour;
 
 /// Why a figure could not be written.
@@ -26,20 +26,6 @@ pub enum PlotError {
         /// What failed.
         message: String,
     },
-}
-
-/// The font family registered for every figure.
-const FONT: &str = "sans-serif";
-
-/// Registers DejaVu Sans once per process.
-fn register_font() -> Result<(), String> {
-    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
-    REGISTERED
-        .get_or_init(|| {
-            plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "DejaVu Sans could not be loaded".to_owned())
-        })
-        .clone()
 }
 
 /// Something [`save`] can draw on any plotters backend.
