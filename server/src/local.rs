@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use relnav_worker::job::{JobContext, Registry};
 use relnav_worker::sim::eval::NavEvalConfig;
-use relnav_worker::sim::render::{RenderOptions, render_episode, trace_episode};
+use relnav_worker::sim::render::{RenderOptions, episode_title, render_episode, trace_episode};
 use serde_json::Value;
 
 /// Options of `relnav run`.
@@ -78,7 +78,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Draws one `nav.eval` episode as a PNG of the paths and an animated GIF.
+/// Draws one `nav.eval` episode as a PNG of the paths and an animated GIF, and prints
+/// the pictures' title (outcome and metrics) and paths.
 pub fn render(args: RenderArgs) -> anyhow::Result<()> {
     let mut config = read_config(args.config.as_deref())?;
     if let Some(policy) = &args.policy {
@@ -96,9 +97,10 @@ pub fn render(args: RenderArgs) -> anyhow::Result<()> {
     let gif = (!args.no_gif).then(|| args.out.join(format!("{stem}.gif")));
     let options = RenderOptions { pixels: args.pixels, ..RenderOptions::default() };
     render_episode(&trace, &png, gif.as_deref(), &options)?;
-    println!("{:?}: {}", trace.outcome, png.display());
+    println!("{}", episode_title(&trace).replace('\n', "; "));
+    println!("{}", png.display());
     if let Some(gif) = gif {
-        println!("{:?}: {}", trace.outcome, gif.display());
+        println!("{}", gif.display());
     }
     Ok(())
 }

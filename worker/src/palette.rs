@@ -3,6 +3,11 @@
 
 use plotters::style::RGBColor;
 
+/// The robot, its path and goal, and the arena's boundary.
+pub const ROBOT: RGBColor = RGBColor(0, 0, 0);
+/// Static obstacles: darker than tab10's grey, so a grey group stays apart.
+pub const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
+
 /// matplotlib's tab10, in its order.
 pub const TAB10: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
