@@ -9,7 +9,7 @@ grid: { policy: [orca, dsoa] }
 seeds: [0, 1, 2]
 table:
   rows: [policy]
-  metrics: [sr_pct, cr_pct, obstacle_cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct]
+  metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct, human_cr_pct, obstacle_cr_pct]
 ---
 # The predictor's two ends of Table II on the synthetic group crowds this project
 # generates itself (60 / 10 / 20 cases): SCG (static pairwise graph) against the full
