@@ -23,6 +23,8 @@ pub mod job;
 
 /// The font of every figure.
 pub mod fonts;
+/// The learned navigator's core: observation features, GAE and rollout storage (Section V).
+pub mod nav;
 /// The colours of every figure.
 pub mod palette;
 /// The relational trajectory predictor's data loaders and metrics (Section VI-B).
