@@ -23,6 +23,8 @@ pub mod job;
 
 /// The font of every figure.
 pub mod fonts;
+/// The learned navigation policy (Section V): attention network, Gaussian actions, PPO loss.
+pub mod nav;
 /// The colours of every figure.
 pub mod palette;
 /// The relational trajectory predictor's data loaders and metrics (Section VI-B).
