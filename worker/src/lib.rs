@@ -23,7 +23,7 @@ pub mod job;
 
 /// The font of every figure.
 pub mod fonts;
-/// The learned navigator's core: observation features, GAE and rollout storage (Section V).
+/// The learned navigator (Section V): features, attention network, Gaussian actions, recurrent PPO.
 pub mod nav;
 /// The colours of every figure.
 pub mod palette;

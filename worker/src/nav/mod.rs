@@ -1,9 +1,20 @@
 //! The reinforcement-learning navigator of the paper's Section V: observation features,
-//! recurrent PPO (GAE, rollout storage) and, beside them, the policy network.
+//! the attention policy network, its Gaussian actions, and recurrent PPO (GAE, rollouts, loss).
+//!
+//! Reading order: [`features`] (an observation as network inputs and masks),
+//! [`network`] (human-human/obstacle and robot-human/obstacle attention, GRU, heads),
+//! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
+//! [`loss`] (the clipped PPO objective). Where the paper is silent, CrowdNav++ (RL.md).
 
+/// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
+pub mod distribution;
 /// Observation features and attention masks, for one environment and in batches.
 pub mod features;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
+/// The PPO loss: clipped surrogate, clipped value loss, entropy, approx_kl, clip fraction.
+pub mod loss;
+/// The policy network: attention over entities, robot-entity attention, GRU, actor and critic.
+pub mod network;
 /// Rollout storage and minibatches of whole environment sequences.
 pub mod rollout;
