@@ -381,6 +381,11 @@ mod tests {
         assert!(rows.iter().all(|r| r.5 < 5 && r.3.abs() < 8.0 && r.4.abs() < 8.0));
         let meta: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
         assert_eq!(meta["counts"]["train"]["rows"].as_u64(), Some(rows.len() as u64));
+        // The crowd's cohesion is recorded with the data: groups of 2-5 stand within a
+        // few metres of their centroid, never spread over the 12 m arena.
+        let spread = &meta["counts"]["train"]["group_spread_m"];
+        let (mean, p95) = (spread["mean"].as_f64().expect("mean"), spread["p95"].as_f64().expect("p95"));
+        assert!(0.0 < mean && mean <= p95 && p95 < 3.0, "{spread}");
         assert_eq!(meta["seed"].as_u64(), Some(1));
         let _ = std::fs::remove_dir_all(&cache);
     }
