@@ -4,7 +4,7 @@
 //! Reading order: [`features`] (an observation as network inputs and masks),
 //! [`network`] (human-human/obstacle and robot-human/obstacle attention, GRU, heads),
 //! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
-//! [`loss`] (the clipped PPO objective). Where the paper is silent, CrowdNav++ (RL.md).
+//! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`train`] (the training loop). Where the paper is silent, CrowdNav++ (RL.md).
 
 /// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
 pub mod distribution;
@@ -16,5 +16,9 @@ pub mod gae;
 pub mod loss;
 /// The policy network: attention over entities, robot-entity attention, GRU, actor and critic.
 pub mod network;
+/// Recurrent PPO's update: minibatches of sequences, global gradient clipping, Adam.
+pub mod ppo;
 /// Rollout storage and minibatches of whole environment sequences.
 pub mod rollout;
+/// The training loop: rollouts on a VecEnv, GAE, PPO updates, per-update reports.
+pub mod train;

@@ -21,7 +21,7 @@ pub struct ScenarioConfig {
     /// Side of the square arena, metres.
     #[serde(default = "ScenarioConfig::default_square_size")]
     pub square_size: f64,
-    /// Number of groups.
+    /// Number of groups (0: no humans, for easy test tasks).
     #[serde(default = "ScenarioConfig::default_n_groups")]
     pub n_groups: usize,
     /// Smallest group.
@@ -173,7 +173,7 @@ impl ScenarioConfig {
         let half = self.square_size / 2.0;
         let checks: [(&str, bool, &str); 13] = [
             ("square_size", self.square_size > 0.0, "must be positive"),
-            ("n_groups", self.n_groups >= 1, "must be at least 1"),
+            ("n_groups", self.n_groups <= 1000, "must be at most 1000 (0: no humans)"),
             ("group_size_min", self.group_size_min >= 1, "must be at least 1"),
             ("group_size_max", self.group_size_min <= self.group_size_max, "must be >= group_size_min"),
             ("speed_max", 0.0 < self.speed_min && self.speed_min <= self.speed_max, "need 0 < speed_min <= speed_max"),
@@ -373,6 +373,24 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::*;
+
+    #[test]
+    fn a_case_without_groups_has_no_humans_and_steps() {
+        use std::sync::Arc;
+
+        let config = ScenarioConfig { n_groups: 0, obstacles_min: 0, obstacles_max: 0, ..ScenarioConfig::default() };
+        assert!(config.validate().is_ok(), "n_groups 0 (no humans) is allowed");
+        let scenario = generate(&config, &mut ChaCha8Rng::seed_from_u64(1)).expect("places");
+        assert!(scenario.humans.is_empty() && scenario.groups.is_empty() && scenario.obstacles.is_empty());
+        let env_config = crate::sim::env::EnvConfig { scenario: config, ..Default::default() };
+        let mut env =
+            crate::sim::env::NavEnv::new(env_config, Arc::new(crate::sim::predictor::ConstantVelocity)).expect("valid");
+        let observation = env.reset(3).expect("resets");
+        assert_eq!(observation.n_humans, 0);
+        let toward_goal = observation.robot.goal - observation.robot.position;
+        let outcome = env.step(toward_goal * (1.0 / toward_goal.length())).expect("steps");
+        assert!(outcome.reward > 0.0, "progress toward the goal pays: {}", outcome.reward);
+    }
 
     fn draw(seed: u64) -> Scenario {
         generate(&ScenarioConfig::default(), &mut ChaCha8Rng::seed_from_u64(seed)).expect("default cases place")

@@ -1,0 +1,438 @@
+//! Recurrent PPO's update: epochs of minibatches of whole environment sequences, the clipped loss, a global gradient-norm clip and Adam.
+//! Section V trains the navigator with PPO as CrowdNav++ does; these are its conventions (RL.md), said where CleanRL differs.
+//!
+//! One [`Ppo::update`] on a [`Rollout`] whose advantages are computed:
+//! for each of `epochs` epochs, the environments are shuffled (the update's own seeded
+//! stream) and cut into `minibatches` groups; each group's `n_steps` sequences are replayed
+//! with [`PolicyNet::forward_sequence`] from the GRU state stored at rollout step 0, with
+//! the state zeroed before every step that follows an episode end; [`ppo_loss`] is
+//! differentiated, the gradient is scaled so that its norm over ALL parameters together is
+//! at most `max_grad_norm` (torch's `clip_grad_norm_`, as CrowdNav++ and CleanRL; burn's
+//! `GradientClipping::Norm` clips each parameter's tensor on its own, which is not the
+//! same, so it is not used), and Adam steps.
+//!
+//! Conventions (CrowdNav++'s, where CleanRL differs): advantages are normalised once over
+//! the whole `n_steps x n_envs` batch ([`Rollout::compute_advantages`] with `normalize`,
+//! called by the trainer), not per minibatch; no observation or reward normalisation; no
+//! learning-rate annealing; timeouts are terminal. The diagnostics (approx_kl, clip
+//! fraction, explained variance) are CleanRL's.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Bool, Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::distribution::{entropy, log_prob};
+use super::features::FeatureBatch;
+use super::loss::{PpoInputs, PpoLossConfig, ppo_loss};
+use super::network::PolicyNet;
+use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutError};
+use crate::job::ConfigError;
+
+/// Why an update failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PpoError {
+    /// The config is invalid.
+    #[error("invalid ppo config: {0}")]
+    Config(#[from] ConfigError),
+    /// The rollout could not be cut into minibatches.
+    #[error(transparent)]
+    Rollout(#[from] RolloutError),
+    /// The rollout's sizes are not the config's.
+    #[error("the rollout has {got_envs} envs x {got_steps} steps, the ppo config {n_envs} x {n_steps}")]
+    Sizes {
+        /// The rollout's environments.
+        got_envs: usize,
+        /// The rollout's steps.
+        got_steps: usize,
+        /// The config's environments.
+        n_envs: usize,
+        /// The config's steps.
+        n_steps: usize,
+    },
+    /// A loss or gradient norm was not finite.
+    #[error("the update diverged: {0}")]
+    Diverged(String),
+}
+
+/// PPO's hyperparameters (defaults: CrowdNav++'s, RL.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Environments stepped together per rollout (16).
+    pub n_envs: usize,
+    /// Steps per environment per rollout (30).
+    pub n_steps: usize,
+    /// Passes over the rollout per update (5).
+    pub epochs: usize,
+    /// Minibatches per epoch, each of `n_envs / minibatches` whole sequences; must divide
+    /// `n_envs` (2).
+    pub minibatches: usize,
+    /// Adam's learning rate, constant (4e-5).
+    pub lr: f64,
+    /// Adam's epsilon (1e-5; burn's default is 1e-8).
+    pub adam_eps: f64,
+    /// Discount (0.99).
+    pub gamma: f64,
+    /// GAE's lambda (0.95).
+    pub lambda: f64,
+    /// Clip range of the probability ratio (0.2).
+    pub clip: f64,
+    /// Clip range of the value around the rollout's value (0.2); `null` for none.
+    pub value_clip: Option<f64>,
+    /// Weight of the value loss (0.5).
+    pub value_coef: f64,
+    /// Weight of the entropy bonus (0).
+    pub entropy_coef: f64,
+    /// Largest global gradient norm over all parameters (0.5).
+    pub max_grad_norm: f64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            n_envs: 16,
+            n_steps: 30,
+            epochs: 5,
+            minibatches: 2,
+            lr: 4e-5,
+            adam_eps: 1e-5,
+            gamma: 0.99,
+            lambda: 0.95,
+            clip: 0.2,
+            value_clip: Some(0.2),
+            value_coef: 0.5,
+            entropy_coef: 0.0,
+            max_grad_norm: 0.5,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, value, max) in [
+            ("n_envs", self.n_envs, 4096),
+            ("n_steps", self.n_steps, 100_000),
+            ("epochs", self.epochs, 1000),
+            ("minibatches", self.minibatches, 4096),
+        ] {
+            if value == 0 || max < value {
+                return Err(ConfigError::field(name, format!("must be in [1, {max}]")));
+            }
+        }
+        if !self.n_envs.is_multiple_of(self.minibatches) {
+            return Err(ConfigError::field("minibatches", "must divide n_envs"));
+        }
+        let positive = [("lr", self.lr), ("adam_eps", self.adam_eps), ("max_grad_norm", self.max_grad_norm)];
+        for (name, value) in positive {
+            if !(value.is_finite() && 0.0 < value) {
+                return Err(ConfigError::field(name, "must be positive and finite"));
+            }
+        }
+        for (name, value) in [("gamma", self.gamma), ("lambda", self.lambda)] {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(ConfigError::field(name, "must be in [0, 1]"));
+            }
+        }
+        self.loss().validate()
+    }
+
+    /// The loss's part of the config.
+    pub fn loss(&self) -> PpoLossConfig {
+        PpoLossConfig {
+            clip: self.clip,
+            value_clip: self.value_clip,
+            value_coef: self.value_coef,
+            entropy_coef: self.entropy_coef,
+        }
+    }
+}
+
+/// What one update did, averaged over its `epochs x minibatches` steps (explained
+/// variance: over the whole rollout, before the update).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct UpdateStats {
+    /// The clipped surrogate loss.
+    pub policy_loss: f64,
+    /// The (clipped) value loss, with its factor 0.5.
+    pub value_loss: f64,
+    /// The policy's entropy.
+    pub entropy: f64,
+    /// CleanRL's `mean((ratio - 1) - log ratio)`.
+    pub approx_kl: f64,
+    /// Share of samples with `|ratio - 1| > clip`.
+    pub clip_fraction: f64,
+    /// `1 - Var(returns - values) / Var(returns)` of the rollout's values.
+    pub explained_variance: f64,
+    /// The global gradient norm before clipping.
+    pub grad_norm: f64,
+}
+
+impl UpdateStats {
+    fn add(&mut self, other: &Self, weight: f64) {
+        self.policy_loss += weight * other.policy_loss;
+        self.value_loss += weight * other.value_loss;
+        self.entropy += weight * other.entropy;
+        self.approx_kl += weight * other.approx_kl;
+        self.clip_fraction += weight * other.clip_fraction;
+        self.grad_norm += weight * other.grad_norm;
+    }
+}
+
+/// The learner: the network on the autodiff device, Adam, and the shuffling stream.
+pub struct Ppo {
+    config: PpoConfig,
+    net: PolicyNet,
+    optimizer: ModuleOptimizer,
+    rng: ChaCha8Rng,
+    device: Device,
+}
+
+impl Ppo {
+    /// A learner for `net` (on an autodiff `device`), shuffling minibatches from `seed`.
+    pub fn new(config: PpoConfig, net: PolicyNet, device: Device, seed: u64) -> Result<Self, PpoError> {
+        config.validate()?;
+        let optimizer = AdamConfig::new().with_epsilon(config.adam_eps as f32).init();
+        Ok(Self { config, net, optimizer, rng: ChaCha8Rng::seed_from_u64(seed), device })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &PpoConfig {
+        &self.config
+    }
+
+    /// The network being trained (autodiff device; `.valid()` for acting).
+    pub fn net(&self) -> &PolicyNet {
+        &self.net
+    }
+
+    /// One PPO update on `rollout` (its advantages computed, normalised if wanted).
+    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats, PpoError> {
+        let sizes = rollout.config();
+        if (sizes.n_envs, sizes.n_steps) != (self.config.n_envs, self.config.n_steps) {
+            return Err(PpoError::Sizes {
+                got_envs: sizes.n_envs,
+                got_steps: sizes.n_steps,
+                n_envs: self.config.n_envs,
+                n_steps: self.config.n_steps,
+            });
+        }
+        let mut stats = UpdateStats::default();
+        let weight = 1.0 / (self.config.epochs * self.config.minibatches) as f64;
+        for _ in 0..self.config.epochs {
+            for minibatch in rollout.minibatches(self.config.minibatches, &mut self.rng)? {
+                let step = self.step(&minibatch, sizes.n_steps)?;
+                stats.add(&step, weight);
+            }
+        }
+        stats.explained_variance = explained_variance(rollout.values(), rollout.returns());
+        Ok(stats)
+    }
+
+    /// One gradient step on one minibatch; its stats.
+    fn step(&mut self, minibatch: &Minibatch, steps: usize) -> Result<UpdateStats, PpoError> {
+        let device = &self.device;
+        let m = minibatch.envs.len();
+        let rows = steps * m;
+        let input = SequenceInput::new(&minibatch.features, steps, m, device);
+        let hidden = tensor2(&minibatch.initial_hidden, [m, self.net.config.gru_hidden], device);
+        let reset: Vec<f32> = minibatch.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
+        let reset = tensor2(&reset, [steps, m], device);
+        let (mean, log_std, value, _) =
+            self.net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+        let actions = tensor2(&minibatch.actions, [rows, ACTION_DIM], device);
+        let inputs = PpoInputs {
+            log_prob: log_prob(actions, mean.reshape([rows, ACTION_DIM]), log_std.clone()),
+            old_log_prob: tensor1(&minibatch.old_log_probs, device),
+            advantages: tensor1(&minibatch.advantages, device),
+            value: value.reshape([rows]),
+            old_value: tensor1(&minibatch.old_values, device),
+            returns: tensor1(&minibatch.returns, device),
+            entropy: entropy(log_std),
+        };
+        let loss = ppo_loss(&self.config.loss(), inputs);
+        let terms = loss.stats();
+        if !terms.total.is_finite() {
+            return Err(PpoError::Diverged(format!("loss {terms:?}")));
+        }
+        let mut grads = GradientsParams::from_grads(loss.total.backward(), &self.net);
+        let grad_norm = clip_global_norm(&self.net, &mut grads, self.config.max_grad_norm);
+        if !grad_norm.is_finite() {
+            return Err(PpoError::Diverged(format!("gradient norm {grad_norm}")));
+        }
+        self.net = self.optimizer.step(self.config.lr, self.net.clone(), grads);
+        Ok(UpdateStats {
+            policy_loss: terms.policy,
+            value_loss: terms.value,
+            entropy: terms.entropy,
+            approx_kl: terms.approx_kl,
+            clip_fraction: terms.clip_fraction,
+            explained_variance: 0.0,
+            grad_norm,
+        })
+    }
+}
+
+/// A [`FeatureBatch`] of `steps * batch` rows (row `t * batch + j`) as the network's
+/// time-major inputs.
+pub struct SequenceInput {
+    /// `[T, b, 7]`.
+    pub robot: Tensor<3>,
+    /// `[T, b, n, f]`.
+    pub entities: Tensor<4>,
+    /// `[T, b, n]`.
+    pub mask: Tensor<3, Bool>,
+    /// `[T, b, n, n]`.
+    pub pair_mask: Tensor<4, Bool>,
+}
+
+impl SequenceInput {
+    /// Tensors on `device` from `features` of `steps * batch` rows.
+    ///
+    /// # Panics
+    /// If `features.len() != steps * batch`.
+    pub fn new(features: &FeatureBatch, steps: usize, batch: usize, device: &Device) -> Self {
+        assert_eq!(features.len(), steps * batch, "one feature row per step and environment");
+        let [_, n, f] = features.entity_shape();
+        let [_, r] = features.robot_shape();
+        Self {
+            robot: Tensor::from_data(TensorData::new(features.robot().to_vec(), [steps, batch, r]), device),
+            entities: Tensor::from_data(TensorData::new(features.entities().to_vec(), [steps, batch, n, f]), device),
+            mask: Tensor::from_data(TensorData::new(features.mask().to_vec(), [steps, batch, n]), device),
+            pair_mask: Tensor::from_data(TensorData::new(features.pair_mask().to_vec(), [steps, batch, n, n]), device),
+        }
+    }
+}
+
+fn tensor1(values: &[f32], device: &Device) -> Tensor<1> {
+    Tensor::from_data(TensorData::new(values.to_vec(), [values.len()]), device)
+}
+
+fn tensor2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values.to_vec(), shape), device)
+}
+
+/// Scales every gradient of `module` in `grads` by `min(1, max_norm / (norm + 1e-6))`,
+/// `norm` the L2 norm over all of them together (torch's `clip_grad_norm_`); returns `norm`.
+pub fn clip_global_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_norm: f64) -> f64 {
+    let mut squares = SquaredNorm { grads, total: 0.0 };
+    module.visit(&mut squares);
+    let norm = squares.total.sqrt();
+    let scale = max_norm / (norm + 1e-6);
+    if scale < 1.0 {
+        module.visit(&mut ScaleGradients { grads, scale });
+    }
+    norm
+}
+
+/// Sums the squared entries of every parameter's gradient.
+struct SquaredNorm<'a> {
+    grads: &'a GradientsParams,
+    total: f64,
+}
+
+impl ModuleVisitor for SquaredNorm<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(grad) = self.grads.get::<D>(param.id) {
+            self.total += f64::from((grad.clone() * grad).sum().into_scalar::<f32>());
+        }
+    }
+}
+
+/// Multiplies every parameter's gradient by `scale`.
+struct ScaleGradients<'a> {
+    grads: &'a mut GradientsParams,
+    scale: f64,
+}
+
+impl ModuleVisitor for ScaleGradients<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(grad) = self.grads.remove::<D>(param.id) {
+            self.grads.register(param.id, grad.mul_scalar(self.scale));
+        }
+    }
+}
+
+/// `1 - Var(returns - values) / Var(returns)` (CleanRL's explained variance): 1 for a
+/// perfect critic, 0 for a constant one; NaN where the returns do not vary.
+pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
+    let variance = |xs: &mut dyn Iterator<Item = f64>| {
+        let xs: Vec<f64> = xs.collect();
+        let n = xs.len().max(1) as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n
+    };
+    let var_returns = variance(&mut returns.iter().map(|&r| f64::from(r)));
+    let var_residual = variance(&mut values.iter().zip(returns).map(|(&v, &r)| f64::from(r) - f64::from(v)));
+    match var_returns == 0.0 {
+        true => f64::NAN,
+        false => 1.0 - var_residual / var_returns,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::Distribution;
+
+    use super::*;
+    use crate::nav::network::PolicyConfig;
+    use crate::predict::train::training_device;
+
+    fn total_norm(net: &PolicyNet, grads: &mut GradientsParams) -> f64 {
+        // A max norm no gradient reaches measures without scaling.
+        clip_global_norm(net, grads, f64::INFINITY)
+    }
+
+    #[test]
+    fn clipping_scales_all_gradients_by_one_global_factor() {
+        let device = training_device();
+        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
+        let hidden = Tensor::<2>::random([3, 128], Distribution::Uniform(-1.0, 1.0), &device);
+        let (mean, value) = net.heads(hidden);
+        let loss = mean.powi_scalar(2).sum() + value.sum().mul_scalar(10.0);
+        let mut grads = GradientsParams::from_grads(loss.backward(), &net);
+        let before = total_norm(&net, &mut grads);
+        assert!(1.0 < before, "{before}");
+        let weight_before: Vec<f32> =
+            grads.get::<2>(net.actor_mean.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
+        let returned = clip_global_norm(&net, &mut grads, 0.5);
+        assert!((returned - before).abs() < 1e-9, "the norm before clipping is returned");
+        let after = total_norm(&net, &mut grads);
+        assert!((after - 0.5).abs() < 1e-4, "{after}");
+        let weight_after: Vec<f32> =
+            grads.get::<2>(net.actor_mean.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
+        let factor = 0.5 / before;
+        for (a, b) in weight_after.iter().zip(&weight_before) {
+            assert!((f64::from(*a) - factor * f64::from(*b)).abs() < 1e-6, "one factor for every parameter");
+        }
+        // Below the limit nothing changes.
+        assert!((clip_global_norm(&net, &mut grads, 1.0) - 0.5).abs() < 1e-4);
+        assert!((total_norm(&net, &mut grads) - 0.5).abs() < 1e-4);
+    }
+
+    #[test]
+    fn explained_variance_is_one_for_a_perfect_critic_and_zero_for_a_constant() {
+        let returns = [1.0f32, 2.0, 3.0, 4.0];
+        assert!((explained_variance(&returns, &returns) - 1.0).abs() < 1e-12);
+        assert!(explained_variance(&[2.5; 4], &returns).abs() < 1e-12);
+        assert!(explained_variance(&[0.0; 2], &[1.0; 2]).is_nan());
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        assert!(PpoConfig::default().validate().is_ok());
+        let field = |config: PpoConfig| config.validate().expect_err("invalid").field;
+        assert_eq!(field(PpoConfig { minibatches: 3, ..Default::default() }).as_deref(), Some("minibatches"));
+        assert_eq!(field(PpoConfig { n_envs: 0, ..Default::default() }).as_deref(), Some("n_envs"));
+        assert_eq!(field(PpoConfig { lr: 0.0, ..Default::default() }).as_deref(), Some("lr"));
+        assert_eq!(field(PpoConfig { max_grad_norm: -1.0, ..Default::default() }).as_deref(), Some("max_grad_norm"));
+        assert_eq!(field(PpoConfig { gamma: 1.5, ..Default::default() }).as_deref(), Some("gamma"));
+        assert_eq!(field(PpoConfig { clip: 0.0, ..Default::default() }).as_deref(), Some("clip"));
+        let parsed: PpoConfig = serde_json::from_str(r#"{"lr": 1e-3}"#).expect("parses");
+        assert_eq!(parsed, PpoConfig { lr: 1e-3, ..PpoConfig::default() });
+        assert!(serde_json::from_str::<PpoConfig>(r#"{"learning_rate": 1e-3}"#).is_err());
+    }
+}

@@ -1,0 +1,609 @@
+//! The training loop of the navigator: rollouts of `n_steps x n_envs` on a [`VecEnv`], GAE, a PPO update, and a report per update.
+//! Section V's recurrent PPO with CrowdNav++'s conventions (RL.md); the `nav.train` job kind wraps this library-level trainer.
+//!
+//! One iteration ([`Trainer::iterate`]):
+//! 1. For each of `n_steps` steps, the current observations become features, the network
+//!    (the learner's parameters on the inner, non-autodiff device via `.valid()`) gives the
+//!    Gaussian's mean, log-std and the value; an action is sampled with standard normal
+//!    noise from the trainer's seeded ChaCha8 stream (Box-Muller), and stored UNCLIPPED
+//!    with its log-prob, as CrowdNav++ does; the env receives it with its norm clipped to
+//!    the robot's v_max (holonomic velocity, m/s). The GRU state is kept per environment
+//!    and zeroed where an episode ended, so the next step starts from zeros (the
+//!    rollout's replay resets at the same places).
+//! 2. The bootstrap value of the state after the last step (the GRU state is not
+//!    advanced by it); GAE with timeouts terminal; advantages normalised over the whole
+//!    batch (CrowdNav++; CleanRL normalises per minibatch).
+//! 3. [`Ppo::update`].
+//!
+//! Each update reports the mean undiscounted return and the success / collision (human or
+//! obstacle) / timeout rates over the last 100 finished episodes, the update's stats and
+//! the env steps per second of the whole iteration. Everything random comes from the seed
+//! (streams below), so two runs with the same seed and initial network are identical.
+
+use std::collections::VecDeque;
+use std::ops::ControlFlow;
+use std::sync::Arc;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::distribution::{log_prob_f64, sample_f64};
+use super::features::{FeatureBatch, FeatureError, FeatureLayout};
+use super::gae::{Gae, GaeError};
+use super::network::{PolicyConfig, PolicyNet};
+use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, UpdateStats};
+use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
+use crate::job::ConfigError;
+use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
+use crate::sim::geometry::Vec2;
+use crate::sim::predictor::ConstantVelocity;
+use crate::sim::scenario::ScenarioConfig;
+
+/// Finished episodes the rates and the mean return are taken over (CrowdNav++: 100).
+pub const RECENT_EPISODES: usize = 100;
+
+/// Random streams of a run, all from its seed.
+pub mod streams {
+    /// Parameter initialisation (the device's seed).
+    pub const INIT: u64 = 1;
+    /// Action noise.
+    pub const ACTIONS: u64 = 2;
+    /// Minibatch shuffling.
+    pub const SHUFFLE: u64 = 3;
+    /// The environments' case seeds.
+    pub const CASES: u64 = 4;
+}
+
+/// Why training failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// A config is invalid.
+    #[error("invalid nav.train config: {0}")]
+    Config(#[from] ConfigError),
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// An observation did not fit the features.
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+    /// The rollout refused its input.
+    #[error(transparent)]
+    Rollout(#[from] RolloutError),
+    /// GAE refused its parameters.
+    #[error(transparent)]
+    Gae(#[from] GaeError),
+    /// The update failed.
+    #[error(transparent)]
+    Ppo(#[from] PpoError),
+}
+
+/// What to train: the environment, the network's sizes, PPO, and the budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NavTrainConfig {
+    /// The environment (the predictor is constant velocity for now).
+    #[serde(default)]
+    pub env: EnvConfig,
+    /// The network's sizes.
+    #[serde(default)]
+    pub policy: PolicyConfig,
+    /// PPO's hyperparameters.
+    #[serde(default)]
+    pub ppo: PpoConfig,
+    /// Env steps to train for, rounded up to whole updates (the issue: 2e7).
+    #[serde(default = "NavTrainConfig::default_total_env_steps")]
+    pub total_env_steps: u64,
+}
+
+impl Default for NavTrainConfig {
+    fn default() -> Self {
+        Self {
+            env: EnvConfig::default(),
+            policy: PolicyConfig::default(),
+            ppo: PpoConfig::default(),
+            total_env_steps: Self::default_total_env_steps(),
+        }
+    }
+}
+
+impl NavTrainConfig {
+    fn default_total_env_steps() -> u64 {
+        20_000_000
+    }
+
+    /// Checks every section, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate().map_err(|err| err.within("env"))?;
+        self.policy.validate().map_err(|err| err.within("policy"))?;
+        self.ppo.validate().map_err(|err| err.within("ppo"))?;
+        if self.total_env_steps == 0 {
+            return Err(ConfigError::field("total_env_steps", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Env steps per update, `n_envs * n_steps`.
+    pub fn steps_per_update(&self) -> u64 {
+        (self.ppo.n_envs * self.ppo.n_steps) as u64
+    }
+
+    /// Updates the budget buys, `ceil(total_env_steps / steps_per_update)`.
+    pub fn updates(&self) -> u64 {
+        self.total_env_steps.div_ceil(self.steps_per_update())
+    }
+}
+
+/// Entity rows the features need: every human a case can have plus every obstacle.
+pub fn max_entities(scenario: &ScenarioConfig) -> usize {
+    (scenario.n_groups * scenario.group_size_max + scenario.obstacles_max).max(1)
+}
+
+/// One update's report.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct UpdateReport {
+    /// 1-based update number.
+    pub update: u64,
+    /// Env steps taken so far (all environments).
+    pub env_steps: u64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Mean undiscounted return of the last [`RECENT_EPISODES`] finished episodes (NaN before the first).
+    pub mean_return: f64,
+    /// Their success rate.
+    pub success_rate: f64,
+    /// Their collision rate (humans and obstacles).
+    pub collision_rate: f64,
+    /// Their timeout rate.
+    pub timeout_rate: f64,
+    /// The PPO update's stats.
+    pub stats: UpdateStats,
+    /// Env steps per second of this iteration (rollout and update).
+    pub steps_per_second: f64,
+    /// Seconds of this iteration spent collecting the rollout.
+    pub rollout_seconds: f64,
+    /// Seconds spent in the update.
+    pub update_seconds: f64,
+}
+
+/// What a training run did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainReport {
+    /// Every update's report, in order.
+    pub updates: Vec<UpdateReport>,
+    /// Whether the callback stopped the run before the budget was spent.
+    pub stopped_early: bool,
+}
+
+/// The acting network's outputs for one step, on the host.
+struct Acted {
+    /// `[n_envs, 2]`.
+    mean: Vec<f32>,
+    /// `[2]`.
+    log_std: Vec<f32>,
+    /// `[n_envs]`.
+    values: Vec<f32>,
+    /// The GRU state after the step, `[n_envs, gru_hidden]`.
+    hidden: Vec<f32>,
+}
+
+/// A finished episode.
+#[derive(Debug, Clone, Copy)]
+struct EpisodeEnd {
+    ret: f64,
+    outcome: Outcome,
+}
+
+/// The training state between iterations.
+pub struct Trainer {
+    config: NavTrainConfig,
+    ppo: Ppo,
+    envs: VecEnv,
+    rollout: Rollout,
+    gae: Gae,
+    noise: ChaCha8Rng,
+    hidden: Vec<f32>,
+    running_returns: Vec<f64>,
+    recent: VecDeque<EpisodeEnd>,
+    updates: u64,
+    env_steps: u64,
+    episodes: u64,
+}
+
+/// `seed`'s random stream `stream`.
+fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+
+impl Trainer {
+    /// A trainer with a fresh network initialised from `seed` (the device's global seed:
+    /// another thread drawing random tensors at the same moment would change it).
+    pub fn new(config: NavTrainConfig, seed: u64) -> Result<Self, TrainError> {
+        config.validate()?;
+        let device = crate::predict::train::training_device();
+        device.seed(stream_rng(seed, streams::INIT).random());
+        let net = PolicyNet::new(&config.policy, &device);
+        Self::with_net(config, seed, net, device)
+    }
+
+    /// A trainer starting from `net` on the autodiff `device`.
+    pub fn with_net(config: NavTrainConfig, seed: u64, net: PolicyNet, device: Device) -> Result<Self, TrainError> {
+        config.validate()?;
+        if net.config != config.policy {
+            return Err(ConfigError::field("policy", "differs from the network's sizes").into());
+        }
+        let n_envs = config.ppo.n_envs;
+        let hidden = config.policy.gru_hidden;
+        let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
+        let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
+        let case_seed = stream_rng(seed, streams::CASES).random::<u64>() >> 1;
+        let envs = VecEnv::new(config.env.clone(), Arc::new(ConstantVelocity), n_envs, case_seed)?;
+        let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
+        let shuffle_seed = stream_rng(seed, streams::SHUFFLE).random();
+        let ppo = Ppo::new(config.ppo.clone(), net, device, shuffle_seed)?;
+        Ok(Self {
+            ppo,
+            envs,
+            rollout,
+            gae,
+            noise: stream_rng(seed, streams::ACTIONS),
+            hidden: vec![0.0; n_envs * hidden],
+            running_returns: vec![0.0; n_envs],
+            recent: VecDeque::with_capacity(RECENT_EPISODES),
+            updates: 0,
+            env_steps: 0,
+            episodes: 0,
+            config,
+        })
+    }
+
+    /// The network being trained.
+    pub fn net(&self) -> &PolicyNet {
+        self.ppo.net()
+    }
+
+    /// Updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// One rollout and one PPO update.
+    pub fn iterate(&mut self, pool: &rayon::ThreadPool) -> Result<UpdateReport, TrainError> {
+        let started = Instant::now();
+        let bootstrap = self.collect(pool)?;
+        self.rollout.compute_advantages(&self.gae, &bootstrap, true)?;
+        let collected = Instant::now();
+        let stats = self.ppo.update(&self.rollout)?;
+        let rollout_seconds = (collected - started).as_secs_f64();
+        let update_seconds = collected.elapsed().as_secs_f64();
+        self.updates += 1;
+        let steps = self.config.steps_per_update();
+        self.env_steps += steps;
+        Ok(self.report(stats, steps as f64 / (rollout_seconds + update_seconds), rollout_seconds, update_seconds))
+    }
+
+    /// Fills the rollout; returns the bootstrap values of the states after its last step.
+    fn collect(&mut self, pool: &rayon::ThreadPool) -> Result<Vec<f32>, TrainError> {
+        let acting = self.ppo.net().valid();
+        let device = Device::flex();
+        self.rollout.clear();
+        self.rollout.set_initial_hidden(&self.hidden)?;
+        for t in 0..self.config.ppo.n_steps {
+            self.observe(t)?;
+            let acted = self.act(&acting, t, &device)?;
+            let (actions, log_probs) = self.sample(&acted.mean, &acted.log_std);
+            let values = acted.values;
+            let commands = self.commands(&actions);
+            let outcomes = self.envs.step(&commands, pool)?;
+            let rewards: Vec<f32> = outcomes.iter().map(|o| o.reward as f32).collect();
+            let dones: Vec<bool> = outcomes.iter().map(|o| o.done).collect();
+            let ends: Vec<Option<Outcome>> = outcomes.iter().map(|o| o.done.then_some(o.info.outcome)).collect();
+            let record = StepRecord {
+                actions: &actions,
+                log_probs: &log_probs,
+                values: &values,
+                rewards: &rewards,
+                dones: &dones,
+            };
+            self.rollout.record(t, &record)?;
+            self.finish_episodes(&rewards, &ends);
+        }
+        // The bootstrap: the value of the current observations from the current state,
+        // which the next rollout's step 0 recomputes (the state is not advanced here).
+        let mut last = FeatureBatch::new(self.rollout.features(0)?.layout(), self.config.ppo.n_envs);
+        for (e, outcome) in self.envs.outcomes().iter().enumerate() {
+            last.set(e, &outcome.observation)?;
+        }
+        Ok(self.forward(&acting, &last, &device).values)
+    }
+
+    /// Writes the current observations into step `t`'s features.
+    fn observe(&mut self, t: usize) -> Result<(), TrainError> {
+        let features = self.rollout.features_mut(t)?;
+        for (e, outcome) in self.envs.outcomes().iter().enumerate() {
+            features.set(e, &outcome.observation)?;
+        }
+        Ok(())
+    }
+
+    /// The acting network on step `t`'s features; advances the GRU state.
+    fn act(&mut self, net: &PolicyNet, t: usize, device: &Device) -> Result<Acted, TrainError> {
+        let acted = self.forward(net, self.rollout.features(t)?, device);
+        self.hidden.clone_from(&acted.hidden);
+        Ok(acted)
+    }
+
+    /// One network step from the stored GRU state on `features` (`n_envs` rows), read back.
+    fn forward(&self, net: &PolicyNet, features: &FeatureBatch, device: &Device) -> Acted {
+        let n = self.config.ppo.n_envs;
+        let input = SequenceInput::new(features, 1, n, device);
+        let hidden = Tensor::<2>::from_data(TensorData::new(self.hidden.clone(), [n, net.config.gru_hidden]), device);
+        let reset = Tensor::<2>::zeros([1, n], device);
+        let (mean, log_std, value, hidden) =
+            net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+        Acted { mean: host(mean), log_std: host(log_std), values: host(value), hidden: host(hidden) }
+    }
+
+    /// Gaussian samples (unclipped) and their log-probs, `[n_envs * 2]` and `[n_envs]`.
+    fn sample(&mut self, mean: &[f32], log_std: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let log_std = [f64::from(log_std[0]), f64::from(log_std[1])];
+        let mut actions = Vec::with_capacity(mean.len());
+        let mut log_probs = Vec::with_capacity(mean.len() / ACTION_DIM);
+        for m in mean.chunks_exact(ACTION_DIM) {
+            let m = [f64::from(m[0]), f64::from(m[1])];
+            let action = sample_f64(&m, &log_std, &standard_normal_pair(&mut self.noise));
+            actions.extend(action.iter().map(|&a| a as f32));
+            // The log-prob of the stored (f32) action, as the update recomputes it.
+            let stored = [f64::from(action[0] as f32), f64::from(action[1] as f32)];
+            log_probs.push(log_prob_f64(&stored, &m, &log_std) as f32);
+        }
+        (actions, log_probs)
+    }
+
+    /// The velocity commands: each action with its norm clipped to the robot's v_max.
+    fn commands(&self, actions: &[f32]) -> Vec<Vec2> {
+        let v_max = self.config.env.scenario.robot_v_max;
+        actions
+            .chunks_exact(ACTION_DIM)
+            .map(|a| clip_norm(Vec2::new(f64::from(a[0]), f64::from(a[1])), v_max))
+            .collect()
+    }
+
+    /// Adds the step's rewards to the running returns, closes finished episodes and
+    /// zeroes their GRU state.
+    fn finish_episodes(&mut self, rewards: &[f32], ends: &[Option<Outcome>]) {
+        let h = self.config.policy.gru_hidden;
+        for (e, (&reward, end)) in rewards.iter().zip(ends).enumerate() {
+            self.running_returns[e] += f64::from(reward);
+            if let Some(outcome) = *end {
+                if self.recent.len() == RECENT_EPISODES {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(EpisodeEnd { ret: self.running_returns[e], outcome });
+                self.running_returns[e] = 0.0;
+                self.episodes += 1;
+                self.hidden[e * h..][..h].fill(0.0);
+            }
+        }
+    }
+
+    fn report(
+        &self,
+        stats: UpdateStats,
+        steps_per_second: f64,
+        rollout_seconds: f64,
+        update_seconds: f64,
+    ) -> UpdateReport {
+        let n = self.recent.len() as f64;
+        let share = |f: fn(Outcome) -> bool| self.recent.iter().filter(|end| f(end.outcome)).count() as f64 / n;
+        UpdateReport {
+            update: self.updates,
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            mean_return: self.recent.iter().map(|end| end.ret).sum::<f64>() / n,
+            success_rate: share(|o| o == Outcome::Success),
+            collision_rate: share(|o| matches!(o, Outcome::HumanCollision | Outcome::ObstacleCollision)),
+            timeout_rate: share(|o| o == Outcome::Timeout),
+            stats,
+            steps_per_second,
+            rollout_seconds,
+            update_seconds,
+        }
+    }
+}
+
+/// Trains a fresh network for `config.total_env_steps` (rounded up to whole updates),
+/// calling `on_update` after every update; it may stop the run by returning `Break`.
+pub fn train(
+    config: &NavTrainConfig,
+    seed: u64,
+    pool: &rayon::ThreadPool,
+    on_update: impl FnMut(&UpdateReport) -> ControlFlow<()>,
+) -> Result<TrainReport, TrainError> {
+    let mut trainer = Trainer::new(config.clone(), seed)?;
+    run(&mut trainer, pool, on_update)
+}
+
+/// Runs `trainer` until its config's budget is spent or `on_update` breaks.
+pub fn run(
+    trainer: &mut Trainer,
+    pool: &rayon::ThreadPool,
+    mut on_update: impl FnMut(&UpdateReport) -> ControlFlow<()>,
+) -> Result<TrainReport, TrainError> {
+    let mut updates = Vec::new();
+    while trainer.updates() < trainer.config.updates() {
+        let report = trainer.iterate(pool)?;
+        updates.push(report);
+        if on_update(&report).is_break() {
+            return Ok(TrainReport { updates, stopped_early: true });
+        }
+    }
+    Ok(TrainReport { updates, stopped_early: false })
+}
+
+/// `v` scaled down to norm `max` where it is longer.
+pub fn clip_norm(v: Vec2, max: f64) -> Vec2 {
+    let norm = v.length();
+    match max < norm {
+        true => v * (max / norm),
+        false => v,
+    }
+}
+
+/// Two independent standard normal draws (Box-Muller).
+fn standard_normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
+    // 1 - U in (0, 1], so the logarithm is finite.
+    let u1 = 1.0 - rng.random::<f64>();
+    let u2 = rng.random::<f64>();
+    let r = (-2.0 * u1.ln()).sqrt();
+    let angle = std::f64::consts::TAU * u2;
+    [r * angle.cos(), r * angle.sin()]
+}
+
+/// A tensor's values on the host.
+fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tiny network for fast tests (the learning test's choice too): width 16, 2 heads,
+    /// GRU 16, one tanh layer of 32 per head.
+    pub(crate) fn tiny_policy() -> PolicyConfig {
+        PolicyConfig {
+            entity_hidden: 16,
+            attention_width: 16,
+            attention_heads: 2,
+            entity_width: 16,
+            robot_width: 16,
+            robot_attention_width: 16,
+            gru_hidden: 16,
+            head_width: 32,
+            head_layers: 1,
+            log_std_init: 0.0,
+        }
+    }
+
+    /// No humans, no obstacles, a 6 m square, goals at least 3 m away, 15 s episodes.
+    fn easy_env() -> EnvConfig {
+        let mut env = EnvConfig::default();
+        env.scenario.n_groups = 0;
+        env.scenario.obstacles_min = 0;
+        env.scenario.obstacles_max = 0;
+        env.scenario.square_size = 6.0;
+        env.scenario.robot_min_travel = 3.0;
+        env.time_limit = 15.0;
+        env
+    }
+
+    fn pool() -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool")
+    }
+
+    /// The stats of a report without its timings.
+    fn untimed(report: &UpdateReport) -> UpdateReport {
+        UpdateReport { steps_per_second: 0.0, rollout_seconds: 0.0, update_seconds: 0.0, ..*report }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_updates() {
+        let config = NavTrainConfig {
+            env: EnvConfig::default(),
+            policy: tiny_policy(),
+            ppo: PpoConfig { n_envs: 4, n_steps: 8, epochs: 2, ..PpoConfig::default() },
+            total_env_steps: 2 * 32,
+        };
+        let device = crate::predict::train::training_device();
+        let net = PolicyNet::new(&config.policy, &device);
+        let pool = pool();
+        let run_once = |seed: u64| {
+            let mut trainer = Trainer::with_net(config.clone(), seed, net.clone(), device.clone()).expect("valid");
+            let report = run(&mut trainer, &pool, |_| ControlFlow::Continue(())).expect("trains");
+            report.updates.iter().map(untimed).collect::<Vec<_>>()
+        };
+        let first = run_once(5);
+        assert_eq!(first.len(), 2);
+        assert!(first.iter().all(|r| r.stats.grad_norm.is_finite() && 0.0 < r.stats.grad_norm), "{first:?}");
+        // Bit-identical, NaN rates (no episode finished yet) included: compare as text.
+        assert_eq!(format!("{first:?}"), format!("{:?}", run_once(5)));
+        assert_ne!(format!("{first:?}"), format!("{:?}", run_once(6)), "the seed is ignored");
+    }
+
+    #[test]
+    fn actions_are_clipped_to_v_max_and_noise_is_standard() {
+        let clipped = clip_norm(Vec2::new(3.0, 4.0), 1.0);
+        assert!((clipped - Vec2::new(0.6, 0.8)).length() < 1e-12, "{clipped:?}");
+        assert_eq!(clip_norm(Vec2::new(0.3, 0.4), 1.0), Vec2::new(0.3, 0.4));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let draws: Vec<f64> = (0..20_000).flat_map(|_| standard_normal_pair(&mut rng)).collect();
+        let mean = draws.iter().sum::<f64>() / draws.len() as f64;
+        let var = draws.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / draws.len() as f64;
+        assert!(mean.abs() < 0.02 && (var - 1.0).abs() < 0.03, "mean {mean} var {var}");
+    }
+
+    #[test]
+    fn config_validation_names_the_section() {
+        assert!(NavTrainConfig::default().validate().is_ok());
+        let mut config = NavTrainConfig::default();
+        config.ppo.minibatches = 3;
+        assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("ppo.minibatches"));
+        let config = NavTrainConfig { total_env_steps: 0, ..NavTrainConfig::default() };
+        assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("total_env_steps"));
+        assert_eq!(NavTrainConfig::default().updates(), 20_000_000_u64.div_ceil(480));
+    }
+
+    /// The learning test (issue 10): on the easy task (no humans, no obstacles, a 6 m
+    /// square), PPO must lift the success rate of the last 100 episodes from its initial
+    /// level (a random walk, well below 50 %) to at least 80 % within 100 updates of
+    /// 8 envs x 30 steps. Choices for speed on 2 cores: the tiny network above, lr 1e-3
+    /// (CrowdNav++'s 4e-5 is for the real crowd and 2e7 steps), 4 epochs.
+    #[test]
+    fn ppo_learns_to_reach_the_goal_without_humans() {
+        let config = NavTrainConfig {
+            env: easy_env(),
+            policy: tiny_policy(),
+            ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 4, lr: 1e-3, ..PpoConfig::default() },
+            total_env_steps: 100 * 240,
+        };
+        let pool = pool();
+        let started = Instant::now();
+        let mut first_success = None;
+        let report = train(&config, 11, &pool, |report| {
+            eprintln!(
+                "update {:3} episodes {:4} SR {:.2} CR {:.2} TR {:.2} return {:7.2} kl {:.4} ev {:.2} steps/s {:.0}",
+                report.update,
+                report.episodes,
+                report.success_rate,
+                report.collision_rate,
+                report.timeout_rate,
+                report.mean_return,
+                report.stats.approx_kl,
+                report.stats.explained_variance,
+                report.steps_per_second
+            );
+            if first_success.is_none() && 20 <= report.episodes {
+                first_success = Some(report.success_rate);
+            }
+            match RECENT_EPISODES as u64 <= report.episodes && 0.8 <= report.success_rate {
+                true => ControlFlow::Break(()),
+                false => ControlFlow::Continue(()),
+            }
+        })
+        .expect("trains");
+        eprintln!("learning test: {} updates in {:.1} s", report.updates.len(), started.elapsed().as_secs_f64());
+        let initial = first_success.expect("episodes finish");
+        assert!(initial < 0.5, "the initial policy already succeeds {initial}: the test cannot fail");
+        assert!(
+            report.stopped_early,
+            "success rate {:?} after the budget",
+            report.updates.last().map(|r| r.success_rate)
+        );
+    }
+}
