@@ -5,6 +5,7 @@
 //! workers on loopback. `table`: `GET table` latency on a database of 10,000 runs
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
 //! `sim`: environment steps per second of the crowd simulator (issue 3).
+//! `ppo`: env steps per second of whole PPO iterations of the navigator (issue 10).
 //! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4).
 //! `serve`: Predict latency for N = 20, K = 20 through the serving model (issue 4).
 
@@ -26,7 +27,7 @@ use serde_json::json;
 /// Which benchmark.
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// queue, table, sim, predict or serve.
+    /// queue, table, sim, ppo, predict or serve.
     name: String,
     /// Concurrent workers (queue).
     #[arg(long, default_value_t = 8)]
@@ -40,7 +41,7 @@ pub struct BenchArgs {
     /// Root of the real datasets (predict: ETH-UCY eth).
     #[arg(long, env = "RELNAV_DATA", default_value = "../shared/data")]
     data: PathBuf,
-    /// Compute threads (predict).
+    /// Compute threads (predict, ppo).
     #[arg(long, default_value_t = 2)]
     threads: usize,
     /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
@@ -54,6 +55,10 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
         "queue" => queue(&args).await,
         "table" => table(&args).await,
         "sim" => tokio::task::spawn_blocking(sim).await?,
+        "ppo" => {
+            let threads = args.threads;
+            tokio::task::spawn_blocking(move || ppo(threads)).await?
+        }
         "predict" => {
             let (data, threads) = (args.data.clone(), args.threads);
             tokio::task::spawn_blocking(move || predict(data, threads)).await?
@@ -62,7 +67,7 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
             let checkpoint = args.checkpoint.clone();
             tokio::task::spawn_blocking(move || serve(checkpoint)).await?
         }
-        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim, predict, serve"),
+        other => anyhow::bail!("unknown benchmark `{other}`; known: queue, table, sim, ppo, predict, serve"),
     }
 }
 
@@ -257,6 +262,31 @@ fn sim() -> anyhow::Result<()> {
         report.n_envs, report.threads, report.vec_env_steps_per_s
     );
     println!("{}", serde_json::to_string(&report)?);
+    Ok(())
+}
+
+/// Env steps per second of whole PPO iterations (rollout with constant-velocity
+/// predictions, update) for the compact and the CrowdNav++-sized network (issue 10).
+fn ppo(threads: usize) -> anyhow::Result<()> {
+    use relnav_worker::nav::bench::{PpoBenchOptions, bench_ppo};
+    use relnav_worker::nav::network::PolicyConfig;
+    let options = PpoBenchOptions { threads, ..PpoBenchOptions::default() };
+    let mut figures = serde_json::Map::new();
+    for (preset, policy) in [("compact", PolicyConfig::compact()), ("crowdnav", PolicyConfig::crowdnav())] {
+        let f = bench_ppo(preset, policy, &options).with_context(|| format!("preset {preset}"))?;
+        println!(
+            "ppo: {preset} network, {} predictor, {} env steps per iteration, {threads} threads: {:.0} env steps/s (rollout {:.2} s, update {:.2} s per iteration)",
+            f.predictor,
+            f.env_steps_per_iteration,
+            f.env_steps_per_s,
+            f.rollout_s_per_iteration,
+            f.update_s_per_iteration
+        );
+        figures.insert(format!("{preset}_constant_velocity_env_steps_per_s"), json!(f.env_steps_per_s));
+        figures.insert(format!("{preset}_rollout_s_per_iteration"), json!(f.rollout_s_per_iteration));
+        figures.insert(format!("{preset}_update_s_per_iteration"), json!(f.update_s_per_iteration));
+    }
+    println!("{}", serde_json::Value::Object(figures));
     Ok(())
 }
 

@@ -6,6 +6,8 @@
 //! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
 //! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`train`] (the training loop). Where the paper is silent, CrowdNav++ (RL.md).
 
+/// `relnav bench ppo`: env steps per second of whole PPO iterations.
+pub mod bench;
 /// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
 pub mod distribution;
 /// Observation features and attention masks, for one environment and in batches.

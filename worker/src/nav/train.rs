@@ -79,6 +79,9 @@ pub enum TrainError {
     /// The update failed.
     #[error(transparent)]
     Ppo(#[from] PpoError),
+    /// The compute pool could not be built.
+    #[error("thread pool: {0}")]
+    Pool(String),
 }
 
 /// What to train: the environment, the network's sizes, PPO, and the budget.

@@ -1,0 +1,81 @@
+//! The learner's throughput benchmark (issue 10 point 9): env steps per second of whole
+//! PPO iterations, rollout with constant-velocity predictions and update, on the paper's crowd.
+//!
+//! Each preset trains from its initial weights with the default `NavTrainConfig` (16 envs
+//! x 30 steps, 5 epochs of 2 minibatches); `warmup` iterations run untimed, then the
+//! wall time of `iterations` whole iterations is taken, with the rollout's and the
+//! update's shares from the trainer's own clocks.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::network::PolicyConfig;
+use super::train::{NavTrainConfig, TrainError, Trainer};
+
+/// What to time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PpoBenchOptions {
+    /// Untimed iterations first.
+    pub warmup: u64,
+    /// Timed iterations.
+    pub iterations: u64,
+    /// Compute threads.
+    pub threads: usize,
+    /// Run seed.
+    pub seed: u64,
+}
+
+impl Default for PpoBenchOptions {
+    fn default() -> Self {
+        Self { warmup: 1, iterations: 3, threads: 2, seed: 0 }
+    }
+}
+
+/// Measured throughput of one preset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PpoBenchFigures {
+    /// The network preset.
+    pub preset: String,
+    /// The predictor inside the environment.
+    pub predictor: String,
+    /// Env steps per second of whole iterations.
+    pub env_steps_per_s: f64,
+    /// Mean seconds per iteration spent collecting the rollout.
+    pub rollout_s_per_iteration: f64,
+    /// Mean seconds per iteration spent in the PPO update.
+    pub update_s_per_iteration: f64,
+    /// Env steps per iteration.
+    pub env_steps_per_iteration: u64,
+}
+
+/// Times `options.iterations` whole iterations of `preset`'s network.
+pub fn bench_ppo(preset: &str, policy: PolicyConfig, options: &PpoBenchOptions) -> Result<PpoBenchFigures, TrainError> {
+    let mut config = NavTrainConfig { policy, ..NavTrainConfig::default() };
+    config.total_env_steps = (options.warmup + options.iterations) * config.steps_per_update();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.threads.max(1))
+        .build()
+        .map_err(|err| TrainError::Pool(err.to_string()))?;
+    let mut trainer = Trainer::new(config.clone(), options.seed)?;
+    for _ in 0..options.warmup {
+        trainer.iterate(&pool)?;
+    }
+    let (mut rollout, mut update) = (0.0, 0.0);
+    let started = Instant::now();
+    for _ in 0..options.iterations {
+        let report = trainer.iterate(&pool)?;
+        rollout += report.rollout_seconds;
+        update += report.update_seconds;
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    let n = options.iterations.max(1) as f64;
+    Ok(PpoBenchFigures {
+        preset: preset.to_owned(),
+        predictor: "constant_velocity".to_owned(),
+        env_steps_per_s: (options.iterations * config.steps_per_update()) as f64 / seconds.max(f64::MIN_POSITIVE),
+        rollout_s_per_iteration: rollout / n,
+        update_s_per_iteration: update / n,
+        env_steps_per_iteration: config.steps_per_update(),
+    })
+}
