@@ -74,7 +74,7 @@ impl EnvConfig {
             return Err(ConfigError::field("time_limit", "must be positive"));
         }
         self.world.groups.validate().map_err(|err| err.within("world.groups"))?;
-        self.gi_hull.validate().map_err(|(field, message)| ConfigError::field(field, message).within("gi_hull"))?;
+        self.gi_hull.validate().map_err(|err| err.within("gi_hull"))?;
         if self.history_len < 2 {
             return Err(ConfigError::field("history_len", "must be at least 2 (a velocity needs two positions)"));
         }

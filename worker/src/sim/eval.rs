@@ -216,7 +216,8 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
     }
     metrics.insert("gi_pct".into(), group_intrusion_pct(&entered));
     metrics.insert("mean_return".into(), returns.iter().sum::<f64>() / returns.len().max(1) as f64);
-    if let Some((mean, p95)) = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied())) {
+    let spread = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied()));
+    if let Some((mean, p95)) = spread {
         metrics.insert("group_spread_mean_m".into(), mean);
         metrics.insert("group_spread_p95_m".into(), p95);
     }
@@ -246,7 +247,6 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
             })
         })
         .collect();
-    let spread = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied()));
     output.details = json!({
         "policy": config.policy,
         "cases": config.cases,

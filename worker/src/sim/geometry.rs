@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::job::ConfigError;
+
 /// The simulator's 2-D vector (glam's `DVec2`, as parry2d-f64 uses it).
 pub type Vec2 = parry2d_f64::math::Vector;
 
@@ -40,13 +42,13 @@ impl HullShape {
         12
     }
 
-    /// Checks the shape's parameters; `Err` carries the offending field's name.
-    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
+    /// Checks the shape's parameters; fields are named relative to this shape.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         match *self {
             Self::Positions { buffer } if !(buffer >= 0.0 && buffer.is_finite()) => {
-                Err(("buffer", "must be a finite distance >= 0"))
+                Err(ConfigError::field("buffer", "must be a finite distance >= 0"))
             }
-            Self::MemberDiscs { samples } if samples < 3 => Err(("samples", "must be at least 3")),
+            Self::MemberDiscs { samples } if samples < 3 => Err(ConfigError::field("samples", "must be at least 3")),
             _ => Ok(()),
         }
     }
@@ -311,9 +313,14 @@ mod tests {
     #[test]
     fn shape_parameters_are_checked() {
         assert!(HullShape::default().validate().is_ok());
-        assert_eq!(HullShape::Positions { buffer: -0.1 }.validate(), Err(("buffer", "must be a finite distance >= 0")));
-        assert_eq!(HullShape::Positions { buffer: f64::NAN }.validate().map_err(|e| e.0), Err("buffer"));
-        assert_eq!(HullShape::MemberDiscs { samples: 2 }.validate().map_err(|e| e.0), Err("samples"));
+        let refusal = |shape: HullShape| shape.validate().map_err(|e| (e.field, e.message));
+        let field = |name: &str, message: &str| Err((Some(name.to_owned()), message.to_owned()));
+        assert_eq!(refusal(HullShape::Positions { buffer: -0.1 }), field("buffer", "must be a finite distance >= 0"));
+        assert_eq!(
+            refusal(HullShape::Positions { buffer: f64::NAN }),
+            field("buffer", "must be a finite distance >= 0")
+        );
+        assert_eq!(refusal(HullShape::MemberDiscs { samples: 2 }), field("samples", "must be at least 3"));
     }
 
     #[test]

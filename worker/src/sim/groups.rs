@@ -184,6 +184,12 @@ pub fn formation_slots(radii: &[f64], row_width: usize, gap: f64) -> Vec<Vec2> {
     slots
 }
 
+/// How far from the formation's centre its members' discs reach: the largest
+/// `|slot| + radius`, metres (0 for no member).
+pub fn formation_extent(slots: &[Vec2], radii: &[f64]) -> f64 {
+    slots.iter().zip(radii).map(|(slot, r)| slot.length() + r).fold(0.0, f64::max)
+}
+
 /// The mean distance of `positions` to their centroid: a group's spread, metres.
 pub fn spread(positions: impl Iterator<Item = Vec2> + Clone) -> f64 {
     let (sum, count) = positions.clone().fold((Vec2::ZERO, 0usize), |(s, c), p| (s + p, c + 1));

@@ -299,7 +299,7 @@ impl RewardConfig {
         }
         non_negative("group_weight", self.group_weight)?;
         non_negative("group_distance_cap", self.group_distance_cap)?;
-        self.group_hull.validate().map_err(|(field, message)| ConfigError::field(field, message).within("group_hull"))
+        self.group_hull.validate().map_err(|err| err.within("group_hull"))
     }
 }
 

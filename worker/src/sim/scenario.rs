@@ -10,7 +10,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
-use super::groups::{Group, exit_goal, formation_slots, next_side, outward_normal, point_on_side};
+use super::groups::{Group, exit_goal, formation_extent, formation_slots, next_side, outward_normal, point_on_side};
 use super::world::{Human, Obstacle, Robot, World, WorldConfig};
 use crate::job::ConfigError;
 
@@ -220,10 +220,7 @@ impl ScenarioConfig {
     /// `human_radius_max`, `group_size_max` of them), metres.
     pub fn largest_start_extent(&self) -> f64 {
         let radii = vec![self.human_radius_max; self.group_size_max];
-        formation_slots(&radii, self.formation_row_width, self.member_gap)
-            .iter()
-            .map(|slot| slot.length() + self.human_radius_max)
-            .fold(0.0, f64::max)
+        formation_extent(&formation_slots(&radii, self.formation_row_width, self.member_gap), &radii)
     }
 }
 
@@ -315,7 +312,7 @@ fn try_generate(config: &ScenarioConfig, rng: &mut impl Rng) -> Option<Scenario>
         let start = formation_slots(&radii, config.formation_row_width, config.member_gap);
         let walking = formation_slots(&radii, config.formation_row_width, config.formation_gap);
         let exit_margin = match config.groups_leave_arena {
-            true => walking.iter().zip(&radii).map(|(slot, r)| slot.length() + r).fold(0.0, f64::max),
+            true => formation_extent(&walking, &radii),
             false => 0.0,
         };
         let goal_side = next_side(side, rng);

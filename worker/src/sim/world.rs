@@ -416,6 +416,7 @@ mod cohesion_tests {
     use rand_chacha::ChaCha8Rng;
 
     use crate::sim::groups::{formation_slots, spread};
+    use crate::sim::metrics::spread_summary;
     use crate::sim::scenario::{ScenarioConfig, generate};
 
     use super::*;
@@ -431,15 +432,11 @@ mod cohesion_tests {
         spread(formation_slots(radii, config.formation_row_width, config.formation_gap).into_iter())
     }
 
-    fn percentile(values: &mut [f64], pct: usize) -> f64 {
-        values.sort_by(f64::total_cmp);
-        values[(values.len() - 1) * pct / 100]
-    }
-
     #[test]
     fn groups_keep_their_formation_in_paper_crowds() {
         let config = ScenarioConfig::default();
-        let (mut excess, mut spreads) = (Vec::new(), Vec::new());
+        // (spread beyond the group's own formation, spread) per group and step.
+        let mut spreads = Vec::new();
         for seed in 0..20 {
             let scenario = generate(&config, &mut ChaCha8Rng::seed_from_u64(seed)).expect("places");
             let mut world = scenario.into_world(WorldConfig::default(), seed);
@@ -455,15 +452,15 @@ mod cohesion_tests {
                 for (g, &own) in own.iter().enumerate() {
                     let members = world.humans.iter().filter(|h| h.group == g).map(|h| h.position);
                     let value = spread(members);
-                    excess.push(value - own);
-                    spreads.push(value);
+                    spreads.push((value - own, value));
                 }
             }
         }
-        // The largest formation (5 members of 0.5 m) bounds every group's own spread.
-        let largest = formation_spread(&[config.human_radius_max; 5], &config);
-        let p95_excess = percentile(&mut excess, 95);
-        let p95 = percentile(&mut spreads, 95);
+        // The largest formation (group_size_max members of human_radius_max) bounds
+        // every group's own spread; p95 as nav.eval reports group_spread_p95_m.
+        let largest = formation_spread(&vec![config.human_radius_max; config.group_size_max], &config);
+        let (_, p95_excess) = spread_summary(spreads.iter().map(|s| s.0)).expect("groups of two or more");
+        let (_, p95) = spread_summary(spreads.iter().map(|s| s.1)).expect("groups of two or more");
         assert!(p95_excess <= SQUEEZE_SLACK, "95th percentile spread beyond the formation's: {p95_excess} m");
         assert!(p95 <= largest + SQUEEZE_SLACK, "95th percentile spread {p95} m, bound {}", largest + SQUEEZE_SLACK);
     }
