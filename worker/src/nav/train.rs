@@ -40,6 +40,7 @@ use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecor
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
 use crate::sim::geometry::Vec2;
+use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
 use crate::sim::predictor::ConstantVelocity;
 use crate::sim::scenario::ScenarioConfig;
 
@@ -403,15 +404,20 @@ impl Trainer {
         update_seconds: f64,
     ) -> UpdateReport {
         let n = self.recent.len() as f64;
-        let share = |f: fn(Outcome) -> bool| self.recent.iter().filter(|end| f(end.outcome)).count() as f64 / n;
+        // The rates of nav.eval's metrics (CR counts humans and obstacles), as fractions; NaN before the first episode.
+        let outcomes: Vec<Outcome> = self.recent.iter().map(|end| end.outcome).collect();
+        let share = |rate_pct: fn(&[Outcome]) -> f64| match outcomes.is_empty() {
+            true => f64::NAN,
+            false => rate_pct(&outcomes) / 100.0,
+        };
         UpdateReport {
             update: self.updates,
             env_steps: self.env_steps,
             episodes: self.episodes,
             mean_return: self.recent.iter().map(|end| end.ret).sum::<f64>() / n,
-            success_rate: share(|o| o == Outcome::Success),
-            collision_rate: share(|o| matches!(o, Outcome::HumanCollision | Outcome::ObstacleCollision)),
-            timeout_rate: share(|o| o == Outcome::Timeout),
+            success_rate: share(success_rate_pct),
+            collision_rate: share(collision_rate_pct),
+            timeout_rate: share(timeout_rate_pct),
             stats,
             steps_per_second,
             rollout_seconds,
@@ -470,7 +476,7 @@ fn standard_normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
 
 /// A tensor's values on the host.
 fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap_or_default()
+    t.into_data().convert::<f32>().try_into_vec::<f32>().expect("data converted to f32 reads back as f32")
 }
 
 #[cfg(test)]
