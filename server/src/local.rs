@@ -4,10 +4,12 @@
 //! `run` goes through the same registry validation as a sweep does.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use relnav_worker::job::{JobContext, Registry};
+use relnav_worker::job::{DirArtifacts, JobContext, Registry, TsvMetrics};
+use relnav_worker::nav::navigator;
 use relnav_worker::sim::eval::NavEvalConfig;
 use relnav_worker::sim::render::{RenderOptions, episode_title, render_episode, trace_episode};
 use serde_json::Value;
@@ -26,6 +28,10 @@ pub struct RunArgs {
     /// Compute threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Keep the run's artifacts (checkpoints) as files here, append its metric points to
+    /// `metrics.tsv` and write `output.json`; run again with the same folder to resume.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// Options of `relnav render`.
@@ -34,9 +40,12 @@ pub struct RenderArgs {
     /// The `nav.eval` config (file or inline JSON/YAML), whose episode is drawn.
     #[arg(long)]
     config: Option<String>,
-    /// The robot policy, overriding the config's: orca or dsoa.
+    /// The robot policy, overriding the config's: orca, dsoa or rl.
     #[arg(long)]
     policy: Option<String>,
+    /// A navigator checkpoint of `nav.train` (`policy.final.bpk`): draws its episode (policy rl).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
     /// The run seed, as in the sweep.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -70,12 +79,28 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .get(&args.kind)
         .with_context(|| format!("unknown job kind `{}`; known: {}", args.kind, registry.names().join(", ")))?;
     let prepared = kind.prepare(&read_config(args.config.as_deref())?).context("--config")?;
-    let ctx = JobContext::local_with_threads(args.seed, args.threads);
+    let ctx = match &args.out {
+        Some(dir) => context_in(dir, args.seed, args.threads)?,
+        None => JobContext::local_with_threads(args.seed, args.threads),
+    };
     let started = Instant::now();
     let output = kind.run(&prepared.canonical, &ctx)?;
     eprintln!("{} finished in {:.2} s", args.kind, started.elapsed().as_secs_f64());
+    if let Some(dir) = &args.out {
+        let record =
+            serde_json::json!({ "kind": args.kind, "seed": args.seed, "config": prepared.canonical, "output": output });
+        std::fs::write(dir.join("output.json"), serde_json::to_vec_pretty(&record)?)
+            .with_context(|| format!("writing {}", dir.join("output.json").display()))?;
+    }
     println!("{}", serde_json::to_string_pretty(&output.metrics)?);
     Ok(())
+}
+
+/// A local context whose artifacts and metric points live in `dir`.
+fn context_in(dir: &std::path::Path, seed: u64, threads: usize) -> anyhow::Result<JobContext> {
+    let artifacts = DirArtifacts::new(dir.to_path_buf()).with_context(|| format!("--out {}", dir.display()))?;
+    let metrics = TsvMetrics::append(&dir.join("metrics.tsv")).with_context(|| format!("--out {}", dir.display()))?;
+    Ok(JobContext::local_with_stores(seed, threads, Arc::new(metrics), Arc::new(artifacts)))
 }
 
 /// Draws one `nav.eval` episode as a PNG of the paths and an animated GIF, and prints
@@ -85,13 +110,21 @@ pub fn render(args: RenderArgs) -> anyhow::Result<()> {
     if let Some(policy) = &args.policy {
         config["policy"] = Value::String(policy.clone());
     }
+    if let Some(path) = &args.checkpoint {
+        let path = std::path::absolute(path).with_context(|| format!("--checkpoint {}", path.display()))?;
+        config["checkpoint"] = Value::String(path.display().to_string());
+        if args.policy.is_none() {
+            config["policy"] = Value::String("rl".into());
+        }
+    }
     // Validate through the registry so errors name fields the way sweeps do.
     let registry = Registry::standard();
     let kind = registry.get("nav.eval").context("nav.eval is registered")?;
     let prepared = kind.prepare(&config).context("--config")?;
     let config: NavEvalConfig = serde_json::from_value(prepared.canonical)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let trace = trace_episode(&config, args.seed, args.episode)?;
+    let navigator = navigator::for_eval(&config, &JobContext::local(args.seed))?;
+    let trace = trace_episode(&config, &navigator, args.seed, args.episode)?;
     let stem = format!("{}-seed{}-episode{}", prepared_policy(&config), args.seed, args.episode);
     let png = args.out.join(format!("{stem}.png"));
     let gif = (!args.no_gif).then(|| args.out.join(format!("{stem}.gif")));

@@ -23,6 +23,10 @@ pub mod job;
 
 /// The font of every figure.
 pub mod fonts;
+/// The block container of checkpoints.
+pub mod framing;
+/// Seeded parameter initialisation under one lock.
+pub mod init;
 /// The learned navigator (Section V): features, attention network, Gaussian actions, recurrent PPO.
 pub mod nav;
 /// The colours of every figure.

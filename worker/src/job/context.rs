@@ -119,6 +119,16 @@ impl JobContext {
         Self::local_in(seed, threads, data_dir, std::env::temp_dir().join("relnav-cache"))
     }
 
+    /// [`JobContext::local_with_threads`] keeping metrics and artifacts in the given stores.
+    pub fn local_with_stores(
+        seed: u64,
+        threads: usize,
+        metrics: Arc<dyn MetricSink>,
+        artifacts: Arc<dyn ArtifactStore>,
+    ) -> Self {
+        Self { metrics, artifacts, ..Self::local_with_threads(seed, threads) }
+    }
+
     /// [`JobContext::local_with_threads`] reading data under `data_dir` and caching
     /// under `cache_dir`.
     ///
@@ -246,6 +256,72 @@ impl MemoryMetrics {
 impl MetricSink for MemoryMetrics {
     fn record(&self, step: u64, name: &str, value: f64) {
         self.0.lock().expect("metric lock is never poisoned").push((step, name.to_owned(), value));
+    }
+}
+
+/// Artifacts kept as files in a directory (`relnav run --out`): a run pointed at the same
+/// directory again sees what the last one stored, so a checkpointing kind resumes.
+#[derive(Debug)]
+pub struct DirArtifacts(PathBuf);
+
+impl DirArtifacts {
+    /// A store in `dir`, created if missing.
+    pub fn new(dir: PathBuf) -> Result<Self, JobError> {
+        std::fs::create_dir_all(&dir)?;
+        Ok(Self(dir))
+    }
+
+    fn path(&self, name: &str) -> Result<PathBuf, JobError> {
+        let plain = !name.is_empty() && !name.starts_with('.') && !name.contains(['/', '\\', '\0']);
+        match plain {
+            true => Ok(self.0.join(name)),
+            false => Err(JobError::Input(format!("artifact name {name:?} is not a plain file name"))),
+        }
+    }
+}
+
+impl ArtifactStore for DirArtifacts {
+    fn put(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
+        let path = self.path(name)?;
+        // Written aside and renamed, so a reader never sees half a checkpoint.
+        let partial = self.0.join(format!(".{name}.partial"));
+        std::fs::write(&partial, bytes)?;
+        std::fs::rename(&partial, &path)?;
+        Ok(())
+    }
+
+    fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
+        match std::fs::read(self.path(name)?) {
+            Ok(bytes) => Ok(Some(bytes)),
+            Err(err) if err.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(err) => Err(err.into()),
+        }
+    }
+}
+
+/// Metric points appended to a tab-separated file (`step`, `name`, `value`) as they come.
+#[derive(Debug)]
+pub struct TsvMetrics(Mutex<std::fs::File>);
+
+impl TsvMetrics {
+    /// Appends to `path`, creating it with a header line if missing.
+    pub fn append(path: &Path) -> Result<Self, JobError> {
+        use std::io::Write;
+        let fresh = !path.exists();
+        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(path)?;
+        if fresh {
+            writeln!(file, "step\tname\tvalue")?;
+        }
+        Ok(Self(Mutex::new(file)))
+    }
+}
+
+impl MetricSink for TsvMetrics {
+    fn record(&self, step: u64, name: &str, value: f64) {
+        use std::io::Write;
+        let mut file = self.0.lock().expect("metrics lock is never poisoned");
+        // A full disk loses points, not the run.
+        let _ = writeln!(file, "{step}\t{name}\t{value}");
     }
 }
 

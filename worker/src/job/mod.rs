@@ -10,7 +10,8 @@ mod registry;
 pub mod testing;
 
 pub use context::{
-    ArtifactStore, CancelFlag, ContextParts, JobContext, MemoryArtifacts, MemoryMetrics, MetricSink, Progress,
+    ArtifactStore, CancelFlag, ContextParts, DirArtifacts, JobContext, MemoryArtifacts, MemoryMetrics, MetricSink,
+    Progress, TsvMetrics,
 };
 pub use error::{ConfigError, JobError};
 pub use registry::{ErasedKind, Prepared, Registry};

@@ -110,7 +110,8 @@ impl Registry {
     pub fn standard() -> Self {
         let mut registry = Self::default();
         registry.register::<crate::sim::dataset::CrowdDatasetKind>();
-        registry.register::<crate::sim::eval::NavEvalKind>();
+        registry.register::<crate::nav::kinds::NavEvalKind>();
+        registry.register::<crate::nav::kinds::NavTrainKind>();
         registry.register::<crate::predict::kinds::TrainKind>();
         registry.register::<crate::predict::kinds::EvalKind>();
         registry

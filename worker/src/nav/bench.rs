@@ -52,7 +52,7 @@ pub struct PpoBenchFigures {
 /// Times `options.iterations` whole iterations of `preset`'s network.
 pub fn bench_ppo(preset: &str, policy: PolicyConfig, options: &PpoBenchOptions) -> Result<PpoBenchFigures, TrainError> {
     let mut config = NavTrainConfig { policy, ..NavTrainConfig::default() };
-    config.total_env_steps = (options.warmup + options.iterations) * config.steps_per_update();
+    config.train.total_env_steps = (options.warmup + options.iterations) * config.steps_per_update();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.threads.max(1))
         .build()

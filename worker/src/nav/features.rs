@@ -641,7 +641,7 @@ mod tests {
     #[test]
     fn features_of_a_stepped_environment() {
         use crate::sim::env::{EnvConfig, NavEnv};
-        use crate::sim::predictor::ConstantVelocity;
+        use crate::sim::forecast::ConstantVelocity;
         use crate::sim::world::{Human, Robot, World, WorldConfig};
         use std::sync::Arc;
         let human = |x: f64, y: f64| Human {

@@ -4,18 +4,26 @@
 //! Reading order: [`features`] (an observation as network inputs and masks),
 //! [`network`] (human-human/obstacle and robot-human/obstacle attention, GRU, heads),
 //! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
-//! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`train`] (the training loop). Where the paper is silent, CrowdNav++ (RL.md).
+//! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`train`] (the training loop),
+//! [`checkpoint`], [`navigator`] (the trained network as a simulator policy) and [`kinds`]
+//! (`nav.train`, `nav.eval`). Where the paper is silent, CrowdNav++ (RL.md).
 
 /// `relnav bench ppo`: env steps per second of whole PPO iterations.
 pub mod bench;
+/// Navigator checkpoints: network, Adam state and progress.
+pub mod checkpoint;
 /// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
 pub mod distribution;
 /// Observation features and attention masks, for one environment and in batches.
 pub mod features;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
+/// The job kinds `nav.train` and `nav.eval`.
+pub mod kinds;
 /// The PPO loss: clipped surrogate, clipped value loss, entropy, approx_kl, clip fraction.
 pub mod loss;
+/// A trained network as a simulator policy (mean actions), and `nav.eval`'s navigators.
+pub mod navigator;
 /// The policy network: attention over entities, robot-entity attention, GRU, actor and critic.
 pub mod network;
 /// Recurrent PPO's update: minibatches of sequences, global gradient clipping, Adam.

@@ -531,7 +531,7 @@ mod tests {
 
         use crate::nav::features::{FeatureBatch, FeatureLayout};
         use crate::sim::env::{EnvConfig, NavEnv};
-        use crate::sim::predictor::ConstantVelocity;
+        use crate::sim::forecast::ConstantVelocity;
 
         let config = EnvConfig::default();
         let layout = FeatureLayout::new(30, config.predict_steps).expect("layout");

@@ -195,7 +195,7 @@ impl Ppo {
     /// A learner for `net` (on an autodiff `device`), shuffling minibatches from `seed`.
     pub fn new(config: PpoConfig, net: PolicyNet, device: Device, seed: u64) -> Result<Self, PpoError> {
         config.validate()?;
-        let optimizer = AdamConfig::new().with_epsilon(config.adam_eps as f32).init();
+        let optimizer = adam(&config);
         Ok(Self { config, net, optimizer, rng: ChaCha8Rng::seed_from_u64(seed), device })
     }
 
@@ -207,6 +207,23 @@ impl Ppo {
     /// The network being trained (autodiff device; `.valid()` for acting).
     pub fn net(&self) -> &PolicyNet {
         &self.net
+    }
+
+    /// Adam and its state (for checkpoints).
+    pub fn optimizer(&self) -> &ModuleOptimizer {
+        &self.optimizer
+    }
+
+    /// Adam's state from a checkpoint's optimizer record.
+    pub fn restore_optimizer(&mut self, record: Vec<u8>) -> Result<(), super::checkpoint::CheckpointError> {
+        let fresh = std::mem::replace(&mut self.optimizer, adam(&self.config));
+        self.optimizer = super::checkpoint::restore_optimizer(fresh, record)?;
+        Ok(())
+    }
+
+    /// Restarts the minibatch shuffling stream from `seed`.
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
     /// One PPO update on `rollout` (its advantages computed, normalised if wanted).
@@ -274,6 +291,11 @@ impl Ppo {
             grad_norm,
         })
     }
+}
+
+/// Adam with the config's epsilon (no per-parameter clipping: the update clips globally).
+fn adam(config: &PpoConfig) -> ModuleOptimizer {
+    AdamConfig::new().with_epsilon(config.adam_eps as f32).init()
 }
 
 /// A [`FeatureBatch`] of `steps * batch` rows (row `t * batch + j`) as the network's

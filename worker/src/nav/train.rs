@@ -19,10 +19,17 @@
 //! obstacle) / timeout rates over the last 100 finished episodes, the update's stats and
 //! the env steps per second of the whole iteration. Everything random comes from the seed
 //! (streams below), so two runs with the same seed and initial network are identical.
+//!
+//! Segments: every `train.checkpoint_every` updates (and when a trainer starts or resumes)
+//! the environments restart on fresh cases, the GRU states are zeroed and the action and
+//! shuffling streams are re-derived from (seed, update). Episodes in flight at a segment
+//! boundary are dropped (their last rollout was bootstrapped with the critic, so no
+//! update sees a false terminal). This is what makes a run resumed from the checkpoint of
+//! a boundary bit-identical to the uninterrupted run; the cost is about one truncated
+//! episode per environment per segment.
 
 use std::collections::VecDeque;
 use std::ops::ControlFlow;
-use std::sync::Arc;
 use std::time::Instant;
 
 use burn::module::Module;
@@ -31,18 +38,22 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::{self, CheckpointError, PolicyCheckpoint, PolicyHeader};
 use super::distribution::{log_prob_f64, sample_f64};
 use super::features::{FeatureBatch, FeatureError, FeatureLayout};
 use super::gae::{Gae, GaeError};
-use super::network::{PolicyConfig, PolicyNet};
+use super::network::{ENTITY_FEATURES, PolicyConfig, PolicyNet};
 use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
+use crate::sim::forecast::ForecastSource;
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
-use crate::sim::predictor::ConstantVelocity;
 use crate::sim::scenario::ScenarioConfig;
+
+/// Forecast positions per entity row of the network: `(14 - 4) / 2`.
+pub const PREDICTED_POSITIONS: usize = (ENTITY_FEATURES - 4) / 2;
 
 /// Finished episodes the rates and the mean return are taken over (CrowdNav++: 100).
 pub const RECENT_EPISODES: usize = 100;
@@ -83,51 +94,97 @@ pub enum TrainError {
     /// The compute pool could not be built.
     #[error("thread pool: {0}")]
     Pool(String),
+    /// A checkpoint could not be written or does not fit.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// A checkpoint cannot be resumed with this config.
+    #[error("cannot resume: {0}")]
+    Resume(String),
 }
 
-/// What to train: the environment, the network's sizes, PPO, and the budget.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// What to train: the environment and its forecasts, the network's sizes, PPO, and the
+/// schedule. The reward is `env.reward` (one place, so the two cannot disagree).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NavTrainConfig {
-    /// The environment (the predictor is constant velocity for now).
+    /// The environment.
     #[serde(default)]
     pub env: EnvConfig,
+    /// What the observation's forecasts are (the issue's `predictor` section).
+    #[serde(default)]
+    pub forecast: ForecastSource,
     /// The network's sizes.
     #[serde(default)]
     pub policy: PolicyConfig,
     /// PPO's hyperparameters.
     #[serde(default)]
     pub ppo: PpoConfig,
-    /// Env steps to train for, rounded up to whole updates (the issue: 2e7).
-    #[serde(default = "NavTrainConfig::default_total_env_steps")]
-    pub total_env_steps: u64,
+    /// Budget, checkpoints, logging and the final evaluation.
+    #[serde(default)]
+    pub train: TrainSchedule,
 }
 
-impl Default for NavTrainConfig {
+/// How long to train, how often to checkpoint and log, and how to evaluate at the end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainSchedule {
+    /// Env steps to train for, rounded up to whole updates (the issue: 2e7).
+    pub total_env_steps: u64,
+    /// Updates between checkpoints, which are also segment boundaries (50 = 24,000 env steps).
+    pub checkpoint_every: u64,
+    /// Updates between metric points (1 = every update).
+    pub log_every: u64,
+    /// Test episodes the final policy is scored on with mean actions (the paper: 500; 0: none).
+    pub eval_episodes: u64,
+}
+
+impl Default for TrainSchedule {
     fn default() -> Self {
-        Self {
-            env: EnvConfig::default(),
-            policy: PolicyConfig::default(),
-            ppo: PpoConfig::default(),
-            total_env_steps: Self::default_total_env_steps(),
+        Self { total_env_steps: 20_000_000, checkpoint_every: 50, log_every: 1, eval_episodes: 500 }
+    }
+}
+
+impl TrainSchedule {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let limits = [
+            ("total_env_steps", self.total_env_steps, 1, 10_000_000_000),
+            ("checkpoint_every", self.checkpoint_every, 1, 1_000_000),
+            ("log_every", self.log_every, 1, 1_000_000),
+            ("eval_episodes", self.eval_episodes, 0, 1_000_000),
+        ];
+        for (name, value, min, max) in limits {
+            if !(min..=max).contains(&value) {
+                return Err(ConfigError::field(name, format!("must be in [{min}, {max}]")));
+            }
         }
+        Ok(())
     }
 }
 
 impl NavTrainConfig {
-    fn default_total_env_steps() -> u64 {
-        20_000_000
-    }
-
     /// Checks every section, naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate().map_err(|err| err.within("env"))?;
         self.policy.validate().map_err(|err| err.within("policy"))?;
         self.ppo.validate().map_err(|err| err.within("ppo"))?;
-        if self.total_env_steps == 0 {
-            return Err(ConfigError::field("total_env_steps", "must be at least 1"));
+        self.train.validate().map_err(|err| err.within("train"))?;
+        if self.env.predict_steps != PREDICTED_POSITIONS {
+            let message = format!("must be {PREDICTED_POSITIONS}: the network's entity rows hold that many forecasts");
+            return Err(ConfigError::field("env.predict_steps", message));
+        }
+        if self.forecast == ForecastSource::Oracle && self.env.world.robot_visible {
+            let message = "the oracle needs humans that ignore the robot (world.robot_visible false)";
+            return Err(ConfigError::field("forecast", message));
         }
         Ok(())
+    }
+
+    /// The environment episodes run in: without a forecast, no prediction reward.
+    pub fn effective_env(&self) -> EnvConfig {
+        let mut env = self.env.clone();
+        env.reward.use_prediction &= self.forecast.predicts();
+        env
     }
 
     /// Env steps per update, `n_envs * n_steps`.
@@ -137,8 +194,23 @@ impl NavTrainConfig {
 
     /// Updates the budget buys, `ceil(total_env_steps / steps_per_update)`.
     pub fn updates(&self) -> u64 {
-        self.total_env_steps.div_ceil(self.steps_per_update())
+        self.train.total_env_steps.div_ceil(self.steps_per_update())
     }
+}
+
+/// How far a trainer has come: what a checkpoint stores besides the network and Adam.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Updates done.
+    pub updates: u64,
+    /// Env steps taken (all environments).
+    pub env_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// The last [`RECENT_EPISODES`] finished episodes, oldest first.
+    pub recent: Vec<EpisodeEnd>,
+    /// Seconds spent training, over all attempts.
+    pub train_seconds: f64,
 }
 
 /// Entity rows the features need: every human a case can have plus every obstacle.
@@ -195,17 +267,22 @@ struct Acted {
 }
 
 /// A finished episode.
-#[derive(Debug, Clone, Copy)]
-struct EpisodeEnd {
-    ret: f64,
-    outcome: Outcome,
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeEnd {
+    /// Its undiscounted return.
+    pub ret: f64,
+    /// How it ended.
+    pub outcome: Outcome,
 }
 
 /// The training state between iterations.
 pub struct Trainer {
     config: NavTrainConfig,
+    seed: u64,
     ppo: Ppo,
     envs: VecEnv,
+    /// The update the current segment started at.
+    segment: u64,
     rollout: Rollout,
     gae: Gae,
     noise: ChaCha8Rng,
@@ -215,6 +292,7 @@ pub struct Trainer {
     updates: u64,
     env_steps: u64,
     episodes: u64,
+    train_seconds: f64,
 }
 
 /// `seed`'s random stream `stream`.
@@ -224,14 +302,18 @@ fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     rng
 }
 
+/// `seed`'s stream `stream` for the segment starting at `update` (streams are below 16).
+fn segment_rng(seed: u64, stream: u64, update: u64) -> ChaCha8Rng {
+    stream_rng(seed, stream + 16 * update)
+}
+
 impl Trainer {
-    /// A trainer with a fresh network initialised from `seed` (the device's global seed:
-    /// another thread drawing random tensors at the same moment would change it).
+    /// A trainer with a fresh network initialised from `seed`.
     pub fn new(config: NavTrainConfig, seed: u64) -> Result<Self, TrainError> {
         config.validate()?;
         let device = crate::predict::train::training_device();
-        device.seed(stream_rng(seed, streams::INIT).random());
-        let net = PolicyNet::new(&config.policy, &device);
+        let init_seed = stream_rng(seed, streams::INIT).random();
+        let net = crate::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
         Self::with_net(config, seed, net, device)
     }
 
@@ -245,14 +327,14 @@ impl Trainer {
         let hidden = config.policy.gru_hidden;
         let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
         let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
-        let case_seed = stream_rng(seed, streams::CASES).random::<u64>() >> 1;
-        let envs = VecEnv::new(config.env.clone(), Arc::new(ConstantVelocity), n_envs, case_seed)?;
         let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
-        let shuffle_seed = stream_rng(seed, streams::SHUFFLE).random();
-        let ppo = Ppo::new(config.ppo.clone(), net, device, shuffle_seed)?;
-        Ok(Self {
+        let ppo = Ppo::new(config.ppo.clone(), net, device, 0)?;
+        let envs = Self::segment_envs(&config, seed, 0)?;
+        let mut trainer = Self {
+            seed,
             ppo,
             envs,
+            segment: 0,
             rollout,
             gae,
             noise: stream_rng(seed, streams::ACTIONS),
@@ -262,8 +344,86 @@ impl Trainer {
             updates: 0,
             env_steps: 0,
             episodes: 0,
+            train_seconds: 0.0,
             config,
-        })
+        };
+        trainer.start_segment()?;
+        Ok(trainer)
+    }
+
+    /// A trainer continuing from `checkpoint` (with its optimizer state) on the autodiff
+    /// `device`: a new segment starts at the checkpoint's update count.
+    pub fn resume(
+        config: NavTrainConfig,
+        seed: u64,
+        checkpoint: PolicyCheckpoint,
+        device: Device,
+    ) -> Result<Self, TrainError> {
+        // The schedule may change (a longer budget, say); what was trained may not.
+        let stored = &checkpoint.header.config;
+        let same = (&stored.env, stored.forecast, &stored.policy, &stored.ppo)
+            == (&config.env, config.forecast, &config.policy, &config.ppo);
+        if !same {
+            return Err(TrainError::Resume(
+                "the stored checkpoint was trained with another env, forecast, policy or ppo".into(),
+            ));
+        }
+        let mut trainer = Self::with_net(config, seed, checkpoint.net, device)?;
+        if let Some(record) = checkpoint.optimizer {
+            trainer.ppo.restore_optimizer(record)?;
+        }
+        let progress = checkpoint.header.progress;
+        trainer.updates = progress.updates;
+        trainer.env_steps = progress.env_steps;
+        trainer.episodes = progress.episodes;
+        trainer.recent = progress.recent.into_iter().collect();
+        trainer.train_seconds = progress.train_seconds;
+        trainer.start_segment()?;
+        Ok(trainer)
+    }
+
+    /// The environments of the segment starting at `update`, on its own cases.
+    fn segment_envs(config: &NavTrainConfig, seed: u64, update: u64) -> Result<VecEnv, TrainError> {
+        let case_seed = segment_rng(seed, streams::CASES, update).random::<u64>() >> 1;
+        let forecaster = config.forecast.forecaster();
+        Ok(VecEnv::new(config.effective_env(), forecaster, config.ppo.n_envs, case_seed)?)
+    }
+
+    /// Starts a segment at the current update: fresh cases, zero GRU states, the action
+    /// and shuffling streams of (seed, update); episodes in flight are dropped.
+    fn start_segment(&mut self) -> Result<(), TrainError> {
+        let update = self.updates;
+        self.envs = Self::segment_envs(&self.config, self.seed, update)?;
+        self.segment = update;
+        self.noise = segment_rng(self.seed, streams::ACTIONS, update);
+        self.ppo.reseed(segment_rng(self.seed, streams::SHUFFLE, update).random());
+        self.hidden.fill(0.0);
+        self.running_returns.fill(0.0);
+        Ok(())
+    }
+
+    /// The config.
+    pub fn config(&self) -> &NavTrainConfig {
+        &self.config
+    }
+
+    /// How far training has come.
+    pub fn progress(&self) -> Progress {
+        Progress {
+            updates: self.updates,
+            env_steps: self.env_steps,
+            episodes: self.episodes,
+            recent: self.recent.iter().copied().collect(),
+            train_seconds: self.train_seconds,
+        }
+    }
+
+    /// A checkpoint of the current state: with Adam's state to resume from, or without
+    /// it as the final policy.
+    pub fn checkpoint(&self, with_optimizer: bool) -> Result<Vec<u8>, TrainError> {
+        let header = PolicyHeader { config: self.config.clone(), progress: self.progress() };
+        let optimizer = with_optimizer.then(|| self.ppo.optimizer());
+        Ok(checkpoint::encode(&header, self.ppo.net(), optimizer)?)
     }
 
     /// The network being trained.
@@ -278,6 +438,9 @@ impl Trainer {
 
     /// One rollout and one PPO update.
     pub fn iterate(&mut self, pool: &rayon::ThreadPool) -> Result<UpdateReport, TrainError> {
+        if self.updates != self.segment && self.updates.is_multiple_of(self.config.train.checkpoint_every) {
+            self.start_segment()?;
+        }
         let started = Instant::now();
         let bootstrap = self.collect(pool)?;
         self.rollout.compute_advantages(&self.gae, &bootstrap, true)?;
@@ -288,6 +451,7 @@ impl Trainer {
         self.updates += 1;
         let steps = self.config.steps_per_update();
         self.env_steps += steps;
+        self.train_seconds += rollout_seconds + update_seconds;
         Ok(self.report(stats, steps as f64 / (rollout_seconds + update_seconds), rollout_seconds, update_seconds))
     }
 
@@ -426,7 +590,7 @@ impl Trainer {
     }
 }
 
-/// Trains a fresh network for `config.total_env_steps` (rounded up to whole updates),
+/// Trains a fresh network for `config.train.total_env_steps` (rounded up to whole updates),
 /// calling `on_update` after every update; it may stop the run by returning `Break`.
 pub fn train(
     config: &NavTrainConfig,
@@ -475,12 +639,12 @@ fn standard_normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
 }
 
 /// A tensor's values on the host.
-fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().convert::<f32>().try_into_vec::<f32>().expect("data converted to f32 reads back as f32")
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A tiny network for fast tests (the learning test's choice too): width 16, 2 heads,
@@ -501,7 +665,7 @@ mod tests {
     }
 
     /// No humans, no obstacles, a 6 m square, goals at least 3 m away, 15 s episodes.
-    fn easy_env() -> EnvConfig {
+    pub(crate) fn easy_env() -> EnvConfig {
         let mut env = EnvConfig::default();
         env.scenario.n_groups = 0;
         env.scenario.obstacles_min = 0;
@@ -527,7 +691,8 @@ mod tests {
             env: EnvConfig::default(),
             policy: tiny_policy(),
             ppo: PpoConfig { n_envs: 4, n_steps: 8, epochs: 2, ..PpoConfig::default() },
-            total_env_steps: 2 * 32,
+            train: TrainSchedule { total_env_steps: 2 * 32, ..TrainSchedule::default() },
+            ..NavTrainConfig::default()
         };
         let device = crate::predict::train::training_device();
         let net = PolicyNet::new(&config.policy, &device);
@@ -543,6 +708,63 @@ mod tests {
         // Bit-identical, NaN rates (no episode finished yet) included: compare as text.
         assert_eq!(format!("{first:?}"), format!("{:?}", run_once(5)));
         assert_ne!(format!("{first:?}"), format!("{:?}", run_once(6)), "the seed is ignored");
+    }
+
+    /// The update's replay of a stored rollout (whole sequences from the stored initial GRU
+    /// state, zeroed after each episode end) gives back the acting network's values and
+    /// log-probs: the update optimises the policy that acted. The second rollout of 45
+    /// steps starts inside episodes (a nonzero GRU state) and sees them end (15 s = 60
+    /// steps at most), so the stored state and the resets are both exercised.
+    /// Equal up to f32 rounding: acting runs one step at a time and the log-prob in f64.
+    #[test]
+    fn replaying_a_stored_rollout_reproduces_its_log_probs_and_values() {
+        let config = NavTrainConfig {
+            env: easy_env(),
+            policy: tiny_policy(),
+            ppo: PpoConfig { n_envs: 4, n_steps: 45, ..PpoConfig::default() },
+            ..NavTrainConfig::default()
+        };
+        let device = crate::predict::train::training_device();
+        let net = PolicyNet::new(&config.policy, &device);
+        let mut trainer = Trainer::with_net(config, 3, net, device).expect("valid");
+        let pool = pool();
+        // One update first, so the rollout below starts from a nonzero GRU state.
+        trainer.iterate(&pool).expect("iterates");
+        let bootstrap = trainer.collect(&pool).expect("collects");
+        trainer.rollout.compute_advantages(&trainer.gae, &bootstrap, true).expect("advantages");
+        assert!(trainer.rollout.dones().iter().any(|&d| d), "no episode ended inside the rollout");
+        assert!(trainer.rollout.initial_hidden().iter().any(|&h| h != 0.0));
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let batch = trainer.rollout.minibatches(1, &mut rng).expect("one minibatch").remove(0);
+        let net = trainer.net().valid();
+        let device = Device::flex();
+        let (steps, m) = (45, 4);
+        let input = SequenceInput::new(&batch.features, steps, m, &device);
+        let hidden = Tensor::<2>::from_data(TensorData::new(batch.initial_hidden.clone(), [m, 16]), &device);
+        let reset: Vec<f32> = batch.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
+        let reset = Tensor::<2>::from_data(TensorData::new(reset, [steps, m]), &device);
+        let (mean, log_std, value, _) =
+            net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+        let actions = Tensor::<2>::from_data(TensorData::new(batch.actions.clone(), [steps * m, 2]), &device);
+        let log_probs = host(super::super::distribution::log_prob(actions, mean.reshape([steps * m, 2]), log_std));
+        let values = host(value);
+        let worst =
+            |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f32::max);
+        assert!(worst(&values, &batch.old_values) < 1e-5, "values differ by {}", worst(&values, &batch.old_values));
+        let lp = worst(&log_probs, &batch.old_log_probs);
+        assert!(lp < 1e-5, "log-probs differ by {lp}");
+        // Without the resets the replay is another policy's: the test can fail.
+        let input = SequenceInput::new(&batch.features, steps, m, &device);
+        let hidden = Tensor::<2>::from_data(TensorData::new(batch.initial_hidden.clone(), [m, 16]), &device);
+        let (_, _, value, _) = net.forward_sequence(
+            input.robot,
+            input.entities,
+            input.mask,
+            input.pair_mask,
+            hidden,
+            Tensor::<2>::zeros([steps, m], &device),
+        );
+        assert!(1e-3 < worst(&host(value), &batch.old_values), "the resets change nothing");
     }
 
     #[test]
@@ -563,8 +785,9 @@ mod tests {
         let mut config = NavTrainConfig::default();
         config.ppo.minibatches = 3;
         assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("ppo.minibatches"));
-        let config = NavTrainConfig { total_env_steps: 0, ..NavTrainConfig::default() };
-        assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("total_env_steps"));
+        let mut config = NavTrainConfig::default();
+        config.train.total_env_steps = 0;
+        assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("train.total_env_steps"));
         assert_eq!(NavTrainConfig::default().updates(), 20_000_000_u64.div_ceil(480));
     }
 
@@ -579,7 +802,8 @@ mod tests {
             env: easy_env(),
             policy: tiny_policy(),
             ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 4, lr: 1e-3, ..PpoConfig::default() },
-            total_env_steps: 100 * 240,
+            train: TrainSchedule { total_env_steps: 100 * 240, ..TrainSchedule::default() },
+            ..NavTrainConfig::default()
         };
         let pool = pool();
         let started = Instant::now();

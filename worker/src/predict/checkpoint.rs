@@ -58,13 +58,7 @@ pub fn encode(
         Some(optimizer) => optimizer.into_bytes().map_err(|err| PredictError::Record(err.to_string()))?.to_vec(),
         None => Vec::new(),
     };
-    let mut out = Vec::with_capacity(MAGIC.len() + 24 + json.len() + record.len() + optim.len());
-    out.extend_from_slice(MAGIC);
-    for block in [json.as_slice(), &record[..], optim.as_slice()] {
-        out.extend_from_slice(&(block.len() as u64).to_le_bytes());
-        out.extend_from_slice(block);
-    }
-    Ok(out)
+    Ok(crate::framing::encode(MAGIC, &[json.as_slice(), &record[..], optim.as_slice()]))
 }
 
 /// Decodes a checkpoint onto `device` (an autodiff device to continue training).
@@ -92,19 +86,9 @@ pub fn header(bytes: &[u8]) -> Result<CheckpointHeader, PredictError> {
 
 /// The first `count` length-prefixed blocks after the magic, and what follows them.
 fn split_blocks(bytes: &[u8], count: usize) -> Result<(Vec<&[u8]>, &[u8]), PredictError> {
-    let bad = |message: &str| PredictError::Checkpoint(message.to_owned());
-    let mut rest = bytes.strip_prefix(MAGIC).ok_or_else(|| bad("not a relnav checkpoint (bad magic)"))?;
-    let mut blocks = Vec::with_capacity(count);
-    for name in ["header", "model record", "optimizer record"].into_iter().take(count) {
-        let (len, tail) = rest.split_first_chunk::<8>().ok_or_else(|| bad(&format!("truncated before the {name}")))?;
-        let len = usize::try_from(u64::from_le_bytes(*len)).map_err(|_| bad("block length overflows"))?;
-        if tail.len() < len {
-            return Err(bad(&format!("truncated {name}: {len} bytes announced, {} left", tail.len())));
-        }
-        blocks.push(&tail[..len]);
-        rest = &tail[len..];
-    }
-    Ok((blocks, rest))
+    let names = ["header", "model record", "optimizer record"];
+    crate::framing::split(bytes, MAGIC, "relnav checkpoint", &names[..count])
+        .map_err(|err| PredictError::Checkpoint(err.0))
 }
 
 /// The JSON header block, its model config validated.

@@ -200,7 +200,8 @@ pub fn train(
             (restored.model, optimizer, restored.header, Some(done))
         }
         None => {
-            device.seed(ctx.rng(streams::INIT).next_u64());
+            let init_seed = ctx.rng(streams::INIT).next_u64();
+            let model = crate::init::seeded(&device, init_seed, || Predictor::new(config, &device));
             let header = CheckpointHeader {
                 model: config.clone(),
                 epochs_done: 0,
@@ -208,7 +209,7 @@ pub fn train(
                 val_curve: Vec::new(),
                 train_seconds: 0.0,
             };
-            (Predictor::new(config, &device), checkpoint::new_optimizer(options.grad_clip), header, None)
+            (model, checkpoint::new_optimizer(options.grad_clip), header, None)
         }
     };
     let seconds_before = header.train_seconds;

@@ -10,8 +10,8 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::env::{EnvConfig, EnvError, NavEnv, StepOutcome, VecEnv};
+use super::forecast::ConstantVelocity;
 use super::geometry::Vec2;
-use super::predictor::ConstantVelocity;
 
 /// What to time.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,7 +2,8 @@
 //! paper's reward, and a vectorised wrapper over the worker's threads (paper Section V).
 //!
 //! Observations keep one slot per human (fixed for the episode) with a visibility mask
-//! (sensor range 5 m), a history buffer for the predictor and its predictions.
+//! (sensor range 5 m), a history buffer for the forecaster and its forecasts; for an oracle,
+//! a copy of the world kept `predict_steps` ahead (the humans never see the robot).
 //! [`NavEnv::step_into`](crate::sim::env::NavEnv::step_into) reuses the caller's outcome and allocates nothing for the crowd.
 
 use std::sync::Arc;
@@ -11,8 +12,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::forecast::{Forecaster, HistoryView};
 use super::geometry::{GroupHull, HullShape, Vec2};
-use super::predictor::{HistoryView, Predictor};
 use super::reward::{RewardConfig, RewardTerms, goal_term, group_term, obstacle_distance_term, prediction_term};
 use super::scenario::{ScenarioConfig, ScenarioError, generate};
 use super::world::{Obstacle, World, WorldConfig};
@@ -37,10 +38,10 @@ pub struct EnvConfig {
     /// Humans whose centre is within this distance of the robot are observed, metres (5).
     #[serde(default = "EnvConfig::default_sensor_range")]
     pub sensor_range: f64,
-    /// Steps of observed history kept for the predictor (including the current one).
+    /// Steps of observed history kept for the forecaster (including the current one).
     #[serde(default = "EnvConfig::default_history_len")]
     pub history_len: usize,
-    /// Steps the predictor looks ahead (5, as CrowdNav++).
+    /// Steps the forecaster looks ahead (5, as CrowdNav++).
     #[serde(default = "EnvConfig::default_predict_steps")]
     pub predict_steps: usize,
     /// The hull GI is measured on ([`StepInfo::in_group_hull`]): the paper's H(G) of the
@@ -124,7 +125,7 @@ pub struct Observation {
     pub history: Vec<Vec2>,
     /// Visibility over the same steps and shape.
     pub history_visible: Vec<bool>,
-    /// The predictor's positions 1..=`predict_steps` ahead, `[predict_steps, n_humans]`.
+    /// The forecaster's positions 1..=`predict_steps` ahead, `[predict_steps, n_humans]`.
     pub predicted: Vec<Vec2>,
     /// The static obstacles (global state, always known).
     pub obstacles: Vec<Obstacle>,
@@ -194,8 +195,9 @@ pub enum EnvError {
 /// One navigation environment.
 pub struct NavEnv {
     config: EnvConfig,
-    predictor: Arc<dyn Predictor>,
+    forecaster: Arc<dyn Forecaster>,
     world: Option<World>,
+    lookahead: Option<Lookahead>,
     previous_goal_distance: f64,
     done: bool,
     hull_scratch: Vec<Vec2>,
@@ -209,12 +211,17 @@ pub struct NavEnv {
 
 impl NavEnv {
     /// An environment; call [`NavEnv::reset`] before stepping.
-    pub fn new(config: EnvConfig, predictor: Arc<dyn Predictor>) -> Result<Self, EnvError> {
+    pub fn new(config: EnvConfig, forecaster: Arc<dyn Forecaster>) -> Result<Self, EnvError> {
         config.validate()?;
+        if forecaster.needs_future() && config.world.robot_visible {
+            let message = "the true future is unknown when humans react to the robot (the oracle needs it false)";
+            return Err(EnvError::Config(ConfigError::field("world.robot_visible", message)));
+        }
         Ok(Self {
             config,
-            predictor,
+            forecaster,
             world: None,
+            lookahead: None,
             previous_goal_distance: 0.0,
             done: true,
             hull_scratch: Vec::new(),
@@ -268,6 +275,10 @@ impl NavEnv {
         }
         self.predicted.clear();
         self.predicted.resize(self.config.predict_steps * n, Vec2::ZERO);
+        self.lookahead = match self.forecaster.needs_future() {
+            true => Some(Lookahead::new(&world, self.config.predict_steps)),
+            false => None,
+        };
         self.predict(&world);
         self.world = Some(world);
     }
@@ -286,6 +297,9 @@ impl NavEnv {
         }
         let mut world = self.world.take().ok_or(EnvError::NotReset)?;
         world.step(action);
+        if let Some(lookahead) = &mut self.lookahead {
+            lookahead.advance();
+        }
         let dt = world.config.dt;
         let robot = world.robot;
         let sensor_range = self.config.sensor_range;
@@ -376,8 +390,9 @@ impl NavEnv {
             n_humans: n,
             history_len: self.config.history_len,
             dt: world.config.dt,
+            future: self.lookahead.as_ref().map_or(&[], |l| l.future.as_slice()),
         };
-        self.predictor.predict(&view, self.config.predict_steps, &mut self.predicted);
+        self.forecaster.forecast(&view, self.config.predict_steps, &mut self.predicted);
     }
 
     fn fill_observation(&self, world: &World, obs: &mut Observation) {
@@ -403,6 +418,40 @@ impl NavEnv {
         obs.predicted.extend_from_slice(&self.predicted);
         obs.obstacles.clear();
         obs.obstacles.extend_from_slice(&world.obstacles);
+    }
+}
+
+/// A copy of the crowd `horizon` steps ahead of the episode and the positions it passed
+/// through: the true future, since the humans' motion does not depend on the robot.
+struct Lookahead {
+    world: World,
+    /// Positions 1..=horizon steps ahead of the episode, `[horizon, n_humans]`.
+    future: Vec<Vec2>,
+}
+
+impl Lookahead {
+    fn new(world: &World, horizon: usize) -> Self {
+        let mut ahead = world.clone();
+        let mut future = Vec::with_capacity(horizon * world.humans.len());
+        for _ in 0..horizon {
+            ahead.step(Vec2::ZERO);
+            future.extend(ahead.humans.iter().map(|h| h.position));
+        }
+        Self { world: ahead, future }
+    }
+
+    /// One step: the rows move up and the copy walks one step further.
+    fn advance(&mut self) {
+        let n = self.world.humans.len();
+        if n == 0 || self.future.is_empty() {
+            return;
+        }
+        self.future.copy_within(n.., 0);
+        self.world.step(Vec2::ZERO);
+        let last = self.future.len() - n;
+        for (slot, human) in self.future[last..].iter_mut().zip(&self.world.humans) {
+            *slot = human.position;
+        }
     }
 }
 
@@ -442,17 +491,17 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    /// `n_envs` environments sharing one predictor, each reset to its first case.
+    /// `n_envs` environments sharing one forecaster, each reset to its first case.
     pub fn new(
         config: EnvConfig,
-        predictor: Arc<dyn Predictor>,
+        forecaster: Arc<dyn Forecaster>,
         n_envs: usize,
         base_seed: u64,
     ) -> Result<Self, EnvError> {
         let mut envs = Vec::with_capacity(n_envs);
         let mut outcomes = Vec::with_capacity(n_envs);
         for k in 0..n_envs {
-            let mut env = NavEnv::new(config.clone(), predictor.clone())?;
+            let mut env = NavEnv::new(config.clone(), forecaster.clone())?;
             let observation = env.reset(base_seed + k as u64)?;
             envs.push(env);
             outcomes.push(StepOutcome { observation, ..StepOutcome::default() });
@@ -498,8 +547,8 @@ impl VecEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::forecast::ConstantVelocity;
     use crate::sim::groups::Group;
-    use crate::sim::predictor::ConstantVelocity;
     use crate::sim::reward::{GoalReward, PredictionReward};
     use crate::sim::world::{Human, Robot};
 
@@ -675,6 +724,46 @@ mod tests {
         };
         assert_eq!(run(1), run(2));
     }
+
+    /// The oracle's forecast k steps ahead is where each human really is k steps later,
+    /// whatever the robot does (the humans never see it), and needs an invisible robot.
+    #[test]
+    fn oracle_forecasts_are_the_positions_the_humans_reach() {
+        use crate::sim::forecast::Oracle;
+        let config = EnvConfig::default();
+        let horizon = config.predict_steps;
+        let mut env = NavEnv::new(config.clone(), Arc::new(Oracle)).expect("valid");
+        let first = env.reset(3).expect("resets");
+        let n = first.n_humans;
+        assert!(0 < n, "the case has humans");
+        let mut forecasts = vec![first.predicted.clone()];
+        let mut positions = vec![first.human_positions.clone()];
+        for t in 0..20 {
+            // A robot that wanders about: it must not change the humans' future.
+            let out = env.step(Vec2::new((t as f64).cos(), (t as f64 * 0.7).sin())).expect("steps");
+            forecasts.push(out.observation.predicted.clone());
+            positions.push(out.observation.human_positions.clone());
+            if out.done {
+                break;
+            }
+        }
+        let mut checked = 0;
+        for (t, forecast) in forecasts.iter().enumerate() {
+            for k in 1..=horizon {
+                let Some(truth) = positions.get(t + k) else { continue };
+                assert_eq!(&forecast[(k - 1) * n..k * n], truth.as_slice(), "step {t}, {k} ahead");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 10 * horizon, "only {checked} forecasts checked");
+
+        let mut visible = config;
+        visible.world.robot_visible = true;
+        let Err(EnvError::Config(err)) = NavEnv::new(visible, Arc::new(Oracle)) else {
+            panic!("an oracle with a visible robot was accepted")
+        };
+        assert_eq!(err.field.as_deref(), Some("world.robot_visible"));
+    }
 }
 
 #[cfg(test)]
@@ -683,7 +772,7 @@ mod allocation_tests {
     use std::cell::Cell;
 
     use super::*;
-    use crate::sim::predictor::ConstantVelocity;
+    use crate::sim::forecast::ConstantVelocity;
 
     /// Counts allocations made by the current thread (other tests' threads are not counted).
     struct CountingAllocator;

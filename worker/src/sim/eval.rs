@@ -1,10 +1,13 @@
-//! The `nav.eval` job kind: runs a robot policy on seeded test cases and reports the
-//! paper's eight navigation metrics overall and per episode (Table VI; metrics of Section VI-B).
+//! `nav.eval`'s config and engine: a robot policy on seeded test cases, the paper's eight
+//! navigation metrics overall and per episode (Table VI; metrics of Section VI-B).
 //!
+//! The job kind itself is `nav::kinds::NavEvalKind`, since a trained navigator (`policy:
+//! rl`) needs the network; the simulator stays free of burn and sees it as a [`Navigator`].
 //! Episode i draws its case from `ctx.rng(CaseSplit::NavTest.stream(i))` (or `NavVal`
 //! with `cases: val`, for tuning); episodes run in parallel on `ctx.pool()` and are
 //! gathered in index order, so threads never change results.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -13,6 +16,7 @@ use serde_json::json;
 
 use super::dataset::CaseSplit;
 use super::env::{EnvConfig, NavEnv, Outcome};
+use super::forecast::{ForecastSource, Forecaster};
 use super::metrics::{
     EpisodeRecord, IntrusionRule, collision_rate_pct, group_intrusion_pct, human_collision_rate_pct, intrusion_metrics,
     intrusions, mean_path_length_m, navigation_time_s, obstacle_collision_rate_pct, path_length_m, spread_summary,
@@ -20,16 +24,23 @@ use super::metrics::{
 };
 use super::orca::OrcaParams;
 use super::policy::{DsoaConfig, DsoaPolicy, OrcaPolicy, Policy, PolicyName};
-use super::predictor::ConstantVelocity;
-use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput};
+use crate::job::{ConfigError, JobContext, JobError, JobOutput};
 
 /// The config of `nav.eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NavEvalConfig {
-    /// The baseline to run.
+    /// The policy to run: a baseline, or `rl` with `checkpoint`.
     #[serde(default = "NavEvalConfig::default_policy")]
     pub policy: PolicyName,
+    /// The trained navigator of `policy: rl`: a `policy.final.bin` (or any policy
+    /// checkpoint) of a `nav.train` run, a path on the worker (relative: under its data dir).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<PathBuf>,
+    /// What the observation's forecasts are (`rl` must be given what it was trained with);
+    /// the baselines ignore them, but r_pred_h in `mean_return` uses them.
+    #[serde(default)]
+    pub forecast: ForecastSource,
     /// Which stream of cases: `test` (reported) or `val` (for tuning).
     #[serde(default)]
     pub cases: EvalCases,
@@ -72,13 +83,54 @@ impl NavEvalConfig {
         0.6
     }
 
-    /// A fresh policy of the configured kind.
-    pub fn make_policy(&self) -> Box<dyn Policy> {
-        match self.policy {
-            PolicyName::Orca => Box::new(OrcaPolicy::new(self.orca, self.env.world.dt)),
-            PolicyName::Dsoa => Box::new(DsoaPolicy::new(self.dsoa, self.env.world.dt)),
+    /// Checks what serde cannot, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate().map_err(|err| err.within("env"))?;
+        if self.episodes == 0 || 1_000_000 < self.episodes {
+            return Err(ConfigError::field("episodes", "must be in [1, 1000000]"));
+        }
+        match (self.policy, &self.checkpoint) {
+            (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
+            (PolicyName::Rl, Some(path)) if path.as_os_str().is_empty() => {
+                Err(ConfigError::field("checkpoint", "must name a checkpoint file"))
+            }
+            (PolicyName::Orca | PolicyName::Dsoa, Some(_)) => {
+                Err(ConfigError::field("checkpoint", "only policy rl reads a checkpoint"))
+            }
+            _ => Ok(()),
         }
     }
+
+    /// The configured baseline as a [`Navigator`]; `None` for `rl`, which `nav/` builds.
+    pub fn baseline(&self) -> Option<Navigator> {
+        let dt = self.env.world.dt;
+        let (orca, dsoa) = (self.orca, self.dsoa);
+        let make: Box<MakePolicy> = match self.policy {
+            PolicyName::Orca => Box::new(move || Box::new(OrcaPolicy::new(orca, dt))),
+            PolicyName::Dsoa => Box::new(move || Box::new(DsoaPolicy::new(dsoa, dt))),
+            PolicyName::Rl => return None,
+        };
+        Some(Navigator { make, forecaster: self.forecast.forecaster() })
+    }
+
+    /// The environment the episodes run in: without a forecast, no prediction reward.
+    pub fn effective_env(&self) -> EnvConfig {
+        let mut env = self.env.clone();
+        env.reward.use_prediction &= self.forecast.predicts();
+        env
+    }
+}
+
+/// Makes a fresh policy for one episode.
+pub type MakePolicy = dyn Fn() -> Box<dyn Policy> + Send + Sync;
+
+/// What drives the robot in an evaluation: a policy per episode and the forecaster whose
+/// forecasts the observations carry.
+pub struct Navigator {
+    /// A fresh policy per episode.
+    pub make: Box<MakePolicy>,
+    /// The observation's forecaster.
+    pub forecaster: Arc<dyn Forecaster>,
 }
 
 /// The cases `nav.eval` plays.
@@ -102,50 +154,39 @@ impl EvalCases {
     }
 }
 
-/// `nav.eval`: evaluates a baseline policy on the seeded test cases.
-pub struct NavEvalKind;
-
-impl JobKind for NavEvalKind {
-    const NAME: &'static str = "nav.eval";
-    const DESCRIPTION: &'static str =
-        "evaluate a robot policy (orca | dsoa) on seeded test cases: SR CR TR NT PL ITR SD GI";
-    type Config = NavEvalConfig;
-
-    fn validate(config: &NavEvalConfig) -> Result<(), ConfigError> {
-        config.env.validate().map_err(|err| err.within("env"))?;
-        if config.episodes == 0 {
-            return Err(ConfigError::field("episodes", "must be at least 1"));
+/// Plays `config.episodes` episodes of `navigator` and summarises them (`nav.eval`'s run).
+pub fn evaluate(config: &NavEvalConfig, navigator: &Navigator, ctx: &JobContext) -> Result<JobOutput, JobError> {
+    let mut records = Vec::with_capacity(config.episodes as usize);
+    let mut returns = Vec::with_capacity(config.episodes as usize);
+    let batch = 32u64;
+    let mut start = 0;
+    while start < config.episodes {
+        ctx.check_cancelled()?;
+        let end = (start + batch).min(config.episodes);
+        let results: Vec<Result<(EpisodeRecord, f64), JobError>> = ctx
+            .pool()
+            .install(|| (start..end).into_par_iter().map(|i| run_episode(config, navigator, ctx, i)).collect());
+        for result in results {
+            let (record, ret) = result?;
+            records.push(record);
+            returns.push(ret);
         }
-        Ok(())
+        ctx.set_progress(end, config.episodes);
+        start = end;
     }
-
-    fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
-        let mut records = Vec::with_capacity(config.episodes as usize);
-        let mut returns = Vec::with_capacity(config.episodes as usize);
-        let batch = 32u64;
-        let mut start = 0;
-        while start < config.episodes {
-            ctx.check_cancelled()?;
-            let end = (start + batch).min(config.episodes);
-            let results: Vec<Result<(EpisodeRecord, f64), JobError>> =
-                ctx.pool().install(|| (start..end).into_par_iter().map(|i| run_episode(&config, ctx, i)).collect());
-            for result in results {
-                let (record, ret) = result?;
-                records.push(record);
-                returns.push(ret);
-            }
-            ctx.set_progress(end, config.episodes);
-            start = end;
-        }
-        Ok(summarise(&config, &records, &returns, ctx))
-    }
+    Ok(summarise(config, &records, &returns, ctx))
 }
 
 /// Runs test episode `index` and returns its record and undiscounted return.
-pub fn run_episode(config: &NavEvalConfig, ctx: &JobContext, index: u64) -> Result<(EpisodeRecord, f64), JobError> {
-    let mut env =
-        NavEnv::new(config.env.clone(), Arc::new(ConstantVelocity)).map_err(|err| JobError::Input(err.to_string()))?;
-    let mut policy = config.make_policy();
+pub fn run_episode(
+    config: &NavEvalConfig,
+    navigator: &Navigator,
+    ctx: &JobContext,
+    index: u64,
+) -> Result<(EpisodeRecord, f64), JobError> {
+    let mut env = NavEnv::new(config.effective_env(), navigator.forecaster.clone())
+        .map_err(|err| JobError::Input(err.to_string()))?;
+    let mut policy = (navigator.make)();
     let mut rng = ctx.rng(config.cases.stream(index));
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     record_episode(&mut env, policy.as_mut(), observation).map_err(|err| JobError::Failed(err.to_string()))
@@ -249,6 +290,7 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
         .collect();
     output.details = json!({
         "policy": config.policy,
+        "forecast": config.forecast,
         "cases": config.cases,
         "group_spread_m": spread.map(|(mean, p95)| json!({ "mean": mean, "p95": p95 })),
         "episodes": episodes,

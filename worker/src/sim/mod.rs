@@ -3,7 +3,7 @@
 //!
 //! Reading order: [`geometry`](crate::sim::geometry), [`orca`](crate::sim::orca) (how humans move), [`groups`](crate::sim::groups), [`world`](crate::sim::world)
 //! (one step of everything), [`scenario`](crate::sim::scenario) (the paper's random cases), [`dataset`](crate::sim::dataset)
-//! (`crowd.dataset`), [`predictor`](crate::sim::predictor) and [`reward`](crate::sim::reward), [`env`](crate::sim::env) (reset/step, [`VecEnv`](crate::sim::env::VecEnv)),
+//! (`crowd.dataset`), [`forecast`](crate::sim::forecast) and [`reward`](crate::sim::reward), [`env`](crate::sim::env) (reset/step, [`VecEnv`](crate::sim::env::VecEnv)),
 //! [`metrics`](crate::sim::metrics), [`policy`](crate::sim::policy) (ORCA, DSOA), [`eval`](crate::sim::eval) (`nav.eval`), [`render`](crate::sim::render), [`bench`](crate::sim::bench).
 //!
 //! Everything is deterministic given its seed: cases come from `ChaCha8Rng` streams
@@ -18,6 +18,8 @@ pub mod dataset;
 pub mod env;
 /// The `nav.eval` job kind.
 pub mod eval;
+/// Forecasts of the humans for observations and the prediction reward (none, constant velocity, oracle, pluggable).
+pub mod forecast;
 /// Vectors, discs and convex hulls over discs.
 pub mod geometry;
 /// Group behaviour: shared goals and speeds, the pull to the centroid.
@@ -28,8 +30,6 @@ pub mod metrics;
 pub mod orca;
 /// The `Policy` trait and the ORCA and DSOA baselines.
 pub mod policy;
-/// Trajectory predictors for observations and the prediction reward.
-pub mod predictor;
 /// Episode pictures: a PNG of the paths and an animated GIF.
 pub mod render;
 /// The paper's overall reward and its terms.

@@ -1,5 +1,5 @@
 //! Robot policies behind one trait: the ORCA and DSOA baselines of the paper's
-//! Table VI (Section VI-C), which learned policies will implement too.
+//! Table VI (Section VI-C); the trained navigator (`nav::navigator`) implements it too.
 //!
 //! ORCA: the robot runs RVO2-semantics ORCA toward its goal, seeing visible humans and
 //! all obstacles. DSOA: Huber et al.'s (T-RO 2022) dynamical-system modulation around discs.
@@ -21,7 +21,7 @@ pub trait Policy: Send {
     fn act(&mut self, observation: &Observation) -> Vec2;
 }
 
-/// Which baseline `nav.eval` runs.
+/// Which policy `nav.eval` runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PolicyName {
@@ -29,6 +29,8 @@ pub enum PolicyName {
     Orca,
     /// [`DsoaPolicy`].
     Dsoa,
+    /// A navigator trained by `nav.train` (Section V), read from a checkpoint.
+    Rl,
 }
 
 /// The straight-to-goal velocity at v_max, slowing to land on the goal in one step.

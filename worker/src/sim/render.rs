@@ -12,11 +12,10 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::env::{NavEnv, Outcome};
-use super::eval::{NavEvalConfig, record_episode};
+use super::eval::{NavEvalConfig, Navigator, record_episode};
 use super::geometry::{GroupHull, HullShape, Vec2};
 use super::metrics::{IntrusionRule, intrusions, path_length_m};
 use super::policy::PolicyName;
-use super::predictor::ConstantVelocity;
 use super::world::Obstacle;
 use crate::fonts::{FONT, register_font};
 use crate::job::{JobContext, JobError};
@@ -112,16 +111,21 @@ impl EpisodeTrace {
     }
 }
 
-/// Plays test episode `episode` of `nav.eval` with `config` and run seed `seed`
-/// (the same case `nav.eval` scores as that episode) and records it for drawing.
-pub fn trace_episode(config: &NavEvalConfig, seed: u64, episode: u64) -> Result<EpisodeTrace, JobError> {
+/// Plays test episode `episode` of `nav.eval` with `config`, `navigator` and run seed
+/// `seed` (the same case `nav.eval` scores as that episode) and records it for drawing.
+pub fn trace_episode(
+    config: &NavEvalConfig,
+    navigator: &Navigator,
+    seed: u64,
+    episode: u64,
+) -> Result<EpisodeTrace, JobError> {
     let ctx = JobContext::local(seed);
-    let mut env = NavEnv::new(config.env.clone(), std::sync::Arc::new(ConstantVelocity))
+    let mut env = NavEnv::new(config.effective_env(), navigator.forecaster.clone())
         .map_err(|err| JobError::Input(err.to_string()))?;
     let mut rng = ctx.rng(super::dataset::CaseSplit::NavTest.stream(episode));
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     let world = env.world().ok_or_else(|| JobError::Failed("reset left no world".into()))?.clone();
-    let mut policy = config.make_policy();
+    let mut policy = (navigator.make)();
     let (record, _) =
         record_episode(&mut env, policy.as_mut(), observation).map_err(|err| JobError::Failed(err.to_string()))?;
     Ok(EpisodeTrace {
@@ -159,6 +163,7 @@ fn policy_label(policy: PolicyName) -> &'static str {
     match policy {
         PolicyName::Orca => "ORCA",
         PolicyName::Dsoa => "DSOA",
+        PolicyName::Rl => "RL",
     }
 }
 
@@ -601,10 +606,12 @@ mod tests {
     #[test]
     fn renders_a_png_and_a_gif_of_a_real_episode() {
         let config: NavEvalConfig = serde_json::from_value(serde_json::json!({ "policy": "dsoa" })).unwrap();
-        let trace = trace_episode(&config, 3, 0).expect("episode runs");
+        let navigator = config.baseline().expect("dsoa is a baseline");
+        let trace = trace_episode(&config, &navigator, 3, 0).expect("episode runs");
         assert!(trace.n_states() > 2);
         // The title's metrics are the ones nav.eval records for this episode.
-        let (record, _) = super::super::eval::run_episode(&config, &JobContext::local(3), 0).expect("episode runs");
+        let (record, _) =
+            super::super::eval::run_episode(&config, &navigator, &JobContext::local(3), 0).expect("episode runs");
         assert!((trace.metrics().time_s - record.time).abs() < 1e-9);
         assert_eq!(trace.robot_positions, record.robot_positions);
         assert_eq!(trace.entered_group_hull, record.entered_group_hull);

@@ -381,7 +381,7 @@ mod tests {
         assert!(scenario.humans.is_empty() && scenario.groups.is_empty() && scenario.obstacles.is_empty());
         let env_config = crate::sim::env::EnvConfig { scenario: config, ..Default::default() };
         let mut env =
-            crate::sim::env::NavEnv::new(env_config, Arc::new(crate::sim::predictor::ConstantVelocity)).expect("valid");
+            crate::sim::env::NavEnv::new(env_config, Arc::new(crate::sim::forecast::ConstantVelocity)).expect("valid");
         let observation = env.reset(3).expect("resets");
         assert_eq!(observation.n_humans, 0);
         let toward_goal = observation.robot.goal - observation.robot.position;

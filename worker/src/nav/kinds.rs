@@ -1,0 +1,328 @@
+//! The navigation job kinds: `nav.train` (Section V's recurrent PPO with checkpoints,
+//! resume and a final evaluation) and `nav.eval` (Table VI's metrics for any policy).
+//!
+//! `nav.train` writes `checkpoint.last.bpk` (network, Adam, progress) every
+//! `train.checkpoint_every` updates, when cancelled and at the end; a run leased again
+//! after its worker was lost resumes from it, and one resumed from a segment boundary
+//! continues exactly as the uninterrupted run (see [`super::train`]). At the end it stores
+//! `policy.final.bpk` (no optimizer state) and scores the policy with mean actions on
+//! `train.eval_episodes` test cases, reporting the same metrics as `nav.eval`.
+
+use burn::module::Module;
+use serde_json::json;
+
+use super::checkpoint;
+use super::navigator;
+use super::train::{NavTrainConfig, TrainError, Trainer, UpdateReport};
+use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+use crate::sim::eval::{NavEvalConfig, evaluate};
+use crate::sim::policy::PolicyName;
+
+/// The resumable checkpoint of a `nav.train` run.
+pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
+/// The trained policy, what `nav.eval` with `policy: rl` reads.
+pub const FINAL_POLICY: &str = "policy.final.bpk";
+
+/// `nav.train`: trains the navigator with recurrent PPO.
+pub struct NavTrainKind;
+
+/// `nav.eval`: evaluates a robot policy on seeded test (or validation) cases.
+pub struct NavEvalKind;
+
+impl From<TrainError> for JobError {
+    fn from(err: TrainError) -> Self {
+        match err {
+            TrainError::Config(_) | TrainError::Checkpoint(_) | TrainError::Resume(_) | TrainError::Features(_) => {
+                JobError::Input(err.to_string())
+            }
+            _ => JobError::Failed(err.to_string()),
+        }
+    }
+}
+
+impl JobKind for NavTrainKind {
+    const NAME: &'static str = "nav.train";
+    const DESCRIPTION: &'static str = "train the attention navigator with recurrent PPO (forecast none | constant_velocity | oracle), then evaluate it";
+    type Config = NavTrainConfig;
+
+    fn validate(config: &NavTrainConfig) -> Result<(), ConfigError> {
+        config.validate()
+    }
+
+    fn requires(_config: &NavTrainConfig) -> Requires {
+        Requires { cpus: 2 }
+    }
+
+    fn run(config: NavTrainConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let (mut trainer, resumed_after) = start(&config, ctx)?;
+        let total = config.updates();
+        while trainer.updates() < total {
+            if let Err(cancelled) = ctx.check_cancelled() {
+                // Best effort: a lost lease refuses the write, and the last periodic one stands.
+                let _ = ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?);
+                return Err(cancelled);
+            }
+            let report = trainer.iterate(ctx.pool())?;
+            if report.update.is_multiple_of(config.train.log_every) || report.update == total {
+                log_update(ctx, &report);
+            }
+            ctx.set_progress(report.update, total);
+            if report.update.is_multiple_of(config.train.checkpoint_every) {
+                ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?)?;
+            }
+        }
+        ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?)?;
+        ctx.put_artifact(FINAL_POLICY, &trainer.checkpoint(false)?)?;
+        finish(&config, &trainer, resumed_after, ctx)
+    }
+}
+
+/// A fresh trainer, or one resumed from the run's stored checkpoint (and after how many updates).
+fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u64>), JobError> {
+    let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
+        return Ok((Trainer::new(config.clone(), ctx.seed())?, None));
+    };
+    let device = crate::predict::train::training_device();
+    let restored = checkpoint::decode(&bytes, &device).map_err(TrainError::from)?;
+    let done = restored.header.progress.updates;
+    Ok((Trainer::resume(config.clone(), ctx.seed(), restored, device)?, Some(done)))
+}
+
+/// One update's figures as metric points at its env step count (NaN rates, before the
+/// first finished episode, are left out).
+fn log_update(ctx: &JobContext, report: &UpdateReport) {
+    let stats = &report.stats;
+    let points = [
+        ("train_return", report.mean_return),
+        ("train_sr_pct", 100.0 * report.success_rate),
+        ("train_cr_pct", 100.0 * report.collision_rate),
+        ("train_tr_pct", 100.0 * report.timeout_rate),
+        ("policy_loss", stats.policy_loss),
+        ("value_loss", stats.value_loss),
+        ("entropy", stats.entropy),
+        ("approx_kl", stats.approx_kl),
+        ("clip_fraction", stats.clip_fraction),
+        ("explained_variance", stats.explained_variance),
+        ("grad_norm", stats.grad_norm),
+        ("env_steps_per_s", report.steps_per_second),
+    ];
+    for (name, value) in points {
+        if value.is_finite() {
+            ctx.metric(report.env_steps, name, value);
+        }
+    }
+}
+
+/// The final evaluation and the run's figures.
+fn finish(
+    config: &NavTrainConfig,
+    trainer: &Trainer,
+    resumed_after: Option<u64>,
+    ctx: &JobContext,
+) -> Result<JobOutput, JobError> {
+    let mut output = match config.train.eval_episodes {
+        0 => JobOutput::default(),
+        episodes => {
+            let eval = final_eval_config(config, episodes);
+            let navigator = navigator::learned(trainer.net().valid(), &eval.env, config.forecast)?;
+            evaluate(&eval, &navigator, ctx)?
+        }
+    };
+    let progress = trainer.progress();
+    let metrics = &mut output.metrics;
+    metrics.insert("train_updates".into(), progress.updates as f64);
+    metrics.insert("train_env_steps".into(), progress.env_steps as f64);
+    metrics.insert("train_episodes".into(), progress.episodes as f64);
+    metrics.insert("train_seconds".into(), progress.train_seconds);
+    let eval_details = std::mem::take(&mut output.details);
+    output.details = json!({
+        "resumed_after_updates": resumed_after,
+        "artifacts": [LAST_CHECKPOINT, FINAL_POLICY],
+        "eval": eval_details,
+    });
+    Ok(output)
+}
+
+/// `nav.eval`'s config for the final evaluation: the training env and forecast, the test cases.
+fn final_eval_config(config: &NavTrainConfig, episodes: u64) -> NavEvalConfig {
+    let mut eval: NavEvalConfig = serde_json::from_value(json!({})).expect("every nav.eval field has a default");
+    eval.policy = PolicyName::Rl;
+    eval.episodes = episodes;
+    eval.env = config.env.clone();
+    eval.forecast = config.forecast;
+    eval
+}
+
+impl JobKind for NavEvalKind {
+    const NAME: &'static str = "nav.eval";
+    const DESCRIPTION: &'static str = "evaluate a robot policy (orca | dsoa | rl with a nav.train checkpoint) on seeded test cases: SR CR TR NT PL ITR SD GI";
+    type Config = NavEvalConfig;
+
+    fn validate(config: &NavEvalConfig) -> Result<(), ConfigError> {
+        config.validate()
+    }
+
+    fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let navigator = navigator::for_eval(&config, ctx)?;
+        evaluate(&config, &navigator, ctx)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use burn::module::{ModuleVisitor, Param};
+    use burn::tensor::{Device, Tensor};
+    use serde_json::Value;
+
+    use super::*;
+    use crate::job::{ArtifactStore, MemoryArtifacts, MemoryMetrics, Registry};
+    use crate::nav::train::tests::tiny_policy;
+
+    /// A tiny nav.train config: `updates` updates of 4 envs x 8 steps, checkpoints every 2.
+    fn tiny(updates: u64) -> Value {
+        json!({
+            "policy": tiny_policy(),
+            "ppo": { "n_envs": 4, "n_steps": 8, "epochs": 1 },
+            "train": { "total_env_steps": updates * 32, "checkpoint_every": 2, "eval_episodes": 3 },
+        })
+    }
+
+    fn context(artifacts: &Arc<MemoryArtifacts>, metrics: &Arc<MemoryMetrics>) -> JobContext {
+        JobContext::local_with_stores(4, 2, metrics.clone(), artifacts.clone())
+    }
+
+    fn run(config: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {
+        let registry = Registry::standard();
+        let kind = registry.get("nav.train").expect("registered");
+        let prepared = kind.prepare(config).expect("valid config");
+        kind.run(&prepared.canonical, ctx)
+    }
+
+    /// Every parameter value of a checkpoint's network, in module order (records also hold
+    /// random parameter ids, so their bytes differ between equal networks).
+    fn parameters(bytes: &[u8]) -> Vec<f32> {
+        struct Collect(Vec<f32>);
+        impl ModuleVisitor for Collect {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                self.0.extend(crate::nav::train::host(param.val()));
+            }
+        }
+        let restored = checkpoint::decode(bytes, &Device::flex()).expect("decodes");
+        let mut collect = Collect(Vec::new());
+        restored.net.visit(&mut collect);
+        collect.0
+    }
+
+    /// A store holding the checkpoint of a run cancelled before its first update, so that
+    /// runs compared below start from the same network whatever other tests draw from
+    /// burn's global RNG meanwhile.
+    fn started_store(initial: &[u8]) -> Arc<MemoryArtifacts> {
+        let store = Arc::new(MemoryArtifacts::default());
+        store.put(LAST_CHECKPOINT, initial).expect("store");
+        store
+    }
+
+    #[test]
+    fn train_logs_checkpoints_evaluates_and_a_resumed_run_matches_the_uninterrupted_one() {
+        let (fresh, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        let ctx = context(&fresh, &metrics);
+        ctx.cancel_flag().cancel();
+        assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
+        let initial = fresh.get(LAST_CHECKPOINT).expect("store").expect("checkpoint on cancel");
+
+        let (artifacts, metrics) = (started_store(&initial), Arc::new(MemoryMetrics::default()));
+        let whole = run(&tiny(4), &context(&artifacts, &metrics)).expect("trains");
+        for name in ["sr_pct", "cr_pct", "tr_pct", "gi_pct", "train_updates", "train_env_steps", "train_seconds"] {
+            assert!(whole.metrics.contains_key(name), "{name} missing: {:?}", whole.metrics);
+        }
+        assert_eq!(whole.metrics["train_updates"], 4.0);
+        assert_eq!(whole.metrics["train_env_steps"], 128.0);
+        assert_eq!(whole.metrics["episodes"], 3.0);
+        let logged: Vec<(u64, String, f64)> = metrics.points();
+        let steps: Vec<u64> = logged.iter().filter(|p| p.1 == "policy_loss").map(|p| p.0).collect();
+        assert_eq!(steps, vec![32, 64, 96, 128], "one point per update at its env step count");
+        assert!(logged.iter().any(|p| p.1 == "explained_variance") && logged.iter().any(|p| p.1 == "env_steps_per_s"));
+        let final_policy = artifacts.get(FINAL_POLICY).expect("store").expect("final policy stored");
+        assert!(checkpoint::decode(&final_policy, &Device::flex()).expect("decodes").optimizer.is_none());
+
+        // Stopped after 2 updates (a segment boundary), then leased again with the full budget.
+        let (resumed, resumed_metrics) = (started_store(&initial), Arc::new(MemoryMetrics::default()));
+        run(&tiny(2), &context(&resumed, &resumed_metrics)).expect("first half");
+        let second = run(&tiny(4), &context(&resumed, &resumed_metrics)).expect("resumes");
+        assert_eq!(second.details["resumed_after_updates"], 2);
+        let resumed_policy = resumed.get(FINAL_POLICY).expect("store").expect("stored");
+        let (resumed, whole_run) = (parameters(&resumed_policy), parameters(&final_policy));
+        assert!(!whole_run.is_empty() && whole_run != parameters(&initial), "training changed nothing");
+        assert!(resumed == whole_run, "resumed training diverged from the uninterrupted run");
+        for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m"] {
+            assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_cancelled_run_stores_its_checkpoint_and_another_config_cannot_resume_it() {
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        let ctx = context(&artifacts, &metrics);
+        ctx.cancel_flag().cancel();
+        assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
+        let stored = artifacts.get(LAST_CHECKPOINT).expect("store").expect("checkpoint on cancel");
+        let header = checkpoint::decode(&stored, &Device::flex()).expect("decodes").header;
+        assert_eq!(header.progress.updates, 0);
+        let mut other = tiny(4);
+        other["ppo"]["lr"] = json!(1e-3);
+        let err = run(&other, &context(&artifacts, &metrics)).expect_err("another ppo config");
+        assert!(matches!(&err, JobError::Input(message) if message.contains("cannot resume")), "{err}");
+    }
+
+    #[test]
+    fn nav_eval_of_the_final_policy_reproduces_the_final_evaluation() {
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        let trained = run(&tiny(2), &context(&artifacts, &metrics)).expect("trains");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join(FINAL_POLICY);
+        std::fs::write(&path, artifacts.get(FINAL_POLICY).expect("store").expect("stored")).expect("writes");
+        let registry = Registry::standard();
+        let eval = registry.get("nav.eval").expect("registered");
+        let prepared = eval.prepare(&json!({ "policy": "rl", "checkpoint": path, "episodes": 3 })).expect("valid");
+        let scored = eval.run(&prepared.canonical, &context(&artifacts, &metrics)).expect("evaluates");
+        for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m", "itr_pct"] {
+            assert_eq!(scored.metrics.get(name), trained.metrics.get(name), "{name}");
+        }
+        let config = json!({ "policy": "rl", "checkpoint": path, "forecast": { "kind": "oracle" } });
+        let prepared = eval.prepare(&config).expect("valid");
+        let err = eval.run(&prepared.canonical, &JobContext::local(0)).expect_err("trained with constant velocity");
+        assert!(err.to_string().contains("forecast"), "{err}");
+    }
+
+    #[test]
+    fn bad_configs_are_refused_naming_the_field() {
+        let registry = Registry::standard();
+        let train = registry.get("nav.train").expect("registered");
+        let cases = [
+            (json!({ "ppo": { "minibatches": 3 } }), "ppo.minibatches"),
+            (json!({ "ppo": { "n_steps": 0 } }), "ppo.n_steps"),
+            (json!({ "train": { "total_env_steps": 0 } }), "train.total_env_steps"),
+            (json!({ "train": { "checkpoint_every": 0 } }), "train.checkpoint_every"),
+            (json!({ "env": { "predict_steps": 4 } }), "env.predict_steps"),
+            (json!({ "forecast": { "kind": "oracle" }, "env": { "world": { "robot_visible": true } } }), "forecast"),
+            (json!({ "forecast": { "kind": "gst" } }), "forecast"),
+            (json!({ "policy": { "attention_heads": 3 } }), "policy"),
+        ];
+        for (config, field) in cases {
+            let err = train.prepare(&config).expect_err(field);
+            assert!(err.field.as_deref().is_some_and(|f| f.starts_with(field)), "{config}: {err:?}");
+        }
+        let eval = registry.get("nav.eval").expect("registered");
+        for (config, field) in [
+            (json!({ "policy": "rl" }), "checkpoint"),
+            (json!({ "policy": "orca", "checkpoint": "x.bpk" }), "checkpoint"),
+            (json!({ "episodes": 0 }), "episodes"),
+        ] {
+            let err = eval.prepare(&config).expect_err(field);
+            assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");
+        }
+        assert!(train.prepare(&json!({})).is_ok(), "the defaults are valid");
+    }
+}
