@@ -261,6 +261,38 @@ async fn nav_eval_runs_through_the_server_and_tabulates() {
     assert_eq!(detail["result"]["metrics"]["episodes"], 12.0);
 }
 
+/// The pipeline of Section V through the server: a nav.train run, then a nav.eval of
+/// its stored policy named by run id; the worker fetches the artifact over gRPC and
+/// scores what the trainer scored on the same cases.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_trained_navigator_is_evaluated_from_its_run_artifact() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let _worker = Worker::start(&server.grpc, &[]);
+    let train = json!({
+        "name": "train",
+        "kind": "nav.train",
+        "base": {
+            "policy": "compact",
+            "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
+            "train": { "total_env_steps": 32, "eval_episodes": 4 },
+        },
+        "requires": { "cpus": 1 },
+    });
+    let train_run = submit(&server, train).await["run_ids"][0].as_i64().unwrap();
+    let checkpoint = json!({ "run": train_run, "artifact": "policy.final.bpk" });
+    let eval = json!({ "name": "eval", "kind": "nav.eval", "base": { "policy": "rl", "checkpoint": checkpoint, "episodes": 4 } });
+    let submitted = submit(&server, eval).await;
+    let sweep_id = submitted["sweep_id"].as_i64().unwrap();
+    wait_for_count(&server, sweep_id, "succeeded", 1, Duration::from_secs(240)).await;
+    let trained = run(&server, train_run).await;
+    let scored = run(&server, submitted["run_ids"][0].as_i64().unwrap()).await;
+    assert_eq!(scored["depends_on"], json!([train_run]));
+    for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return"] {
+        assert_eq!(scored["result"]["metrics"][name], trained["result"]["metrics"][name], "{name}");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn quickstart_runs_a_sweep_file_and_prints_its_table() {
     let dir = tempfile::tempdir().unwrap();

@@ -333,7 +333,10 @@ async fn metrics_and_artifacts_are_kept_per_run() {
     assert_eq!(queue.report_metrics(run_id, &lease.token, &points).await.unwrap(), 1201);
     queue.report_metrics(run_id, &lease.token, &[(0, "lr".into(), 0.001)]).await.unwrap();
     let sha = queue.put_artifact(run_id, &lease.token, "ckpt.bin", b"weights").await.unwrap();
-    assert_eq!(queue.get_leased_artifact(run_id, &lease.token, "ckpt.bin").await.unwrap().unwrap().data, b"weights");
+    assert_eq!(
+        queue.get_leased_artifact(run_id, &lease.token, run_id, "ckpt.bin").await.unwrap().unwrap().data,
+        b"weights"
+    );
     assert!(queue.put_artifact(run_id, &lease.token, "../etc/passwd", b"x").await.is_err());
     queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap();
     assert_eq!(queue.metrics(run_id, Some("loss")).await.unwrap().len(), 1201);
@@ -341,4 +344,63 @@ async fn metrics_and_artifacts_are_kept_per_run() {
     let artifact = queue.artifact(run_id, "ckpt.bin").await.unwrap();
     assert_eq!((artifact.data.as_slice(), artifact.sha256), (&b"weights"[..], sha));
     assert!(matches!(queue.artifact(run_id, "nope").await.unwrap_err(), QueueError::NotFound(_)));
+}
+
+#[tokio::test]
+async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
+    let (queue, _dir) = queue().await;
+    let kinds = ["test.sleep", "nav.train", "nav.eval", "predict.train", "predict.eval"].map(str::to_owned);
+    let worker_id = queue.register_worker("test", 2, "test", &kinds).await.unwrap();
+    let train_spec = "name: t\nkind: nav.train\nbase: { policy: compact, train: { total_env_steps: 32 } }";
+    let train = queue.submit(&spec(train_spec)).await.unwrap().run_ids[0];
+    // Reading a run still queued is accepted: the reader waits for it.
+    let eval_spec = format!(
+        "name: e\nkind: nav.eval\nbase: {{ policy: rl, checkpoint: {{ run: {train}, artifact: policy.final.bpk }} }}"
+    );
+    let eval = queue.submit(&spec(&eval_spec)).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, train, "the reader is not claimable before its input succeeded");
+    queue.put_artifact(train, &lease.token, "policy.final.bpk", b"policy").await.unwrap();
+    queue.complete(train, &lease.token, &output(1.0)).await.unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, eval);
+    let input = queue.get_leased_artifact(eval, &lease.token, train, "policy.final.bpk").await.unwrap();
+    assert_eq!(input.unwrap().data, b"policy");
+    let stranger = queue.submit(&spec("name: s\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let refused = queue.get_leased_artifact(eval, &lease.token, stranger, "x").await.unwrap_err();
+    assert!(matches!(refused, QueueError::Forbidden(_)), "{refused}");
+
+    // Bad references are refused naming the field, and store nothing.
+    let sweeps_before = queue.sweeps().await.unwrap().len();
+    let bad =
+        |checkpoint: String| format!("name: bad\nkind: nav.eval\nbase: {{ policy: rl, checkpoint: {checkpoint} }}");
+    for (checkpoint, needle) in [
+        ("{ run: 999, artifact: policy.final.bpk }".to_owned(), "run 999 not found"),
+        (format!("{{ run: {stranger}, artifact: policy.final.bpk }}"), "is a test.sleep run"),
+        (format!("{{ run: {train}, artifact: nothing.bpk }}"), "has no artifact"),
+        ("{ alias: nobody, artifact: policy.final.bpk }".to_owned(), "alias `nobody` not found"),
+    ] {
+        let Err(QueueError::Invalid(err)) = queue.submit(&spec(&bad(checkpoint.clone()))).await else {
+            panic!("{checkpoint} accepted")
+        };
+        assert_eq!(err.field.as_deref(), Some("base.checkpoint"), "{checkpoint}: {err}");
+        assert!(err.message.contains(needle), "{checkpoint}: {err}");
+    }
+    assert_eq!(queue.sweeps().await.unwrap().len(), sweeps_before);
+
+    // An alias is resolved at submission: the stored config names its run.
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, stranger);
+    queue.complete(stranger, &lease.token, &output(1.0)).await.unwrap();
+    let predictor = queue.submit(&spec("name: p\nkind: predict.train")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, predictor);
+    queue.put_artifact(predictor, &lease.token, "checkpoint.best.bpk", b"model").await.unwrap();
+    queue.complete(predictor, &lease.token, &output(1.0)).await.unwrap();
+    queue.set_alias("best", predictor).await.unwrap();
+    let scored = "name: pe\nkind: predict.eval\nbase: { checkpoint: { alias: best, artifact: checkpoint.best.bpk } }";
+    let scored = queue.submit(&spec(scored)).await.unwrap().run_ids[0];
+    let stored = queue.run(scored).await.unwrap();
+    assert_eq!(stored.config["checkpoint"], serde_json::json!({ "run": predictor, "artifact": "checkpoint.best.bpk" }));
+    assert_eq!(stored.depends_on, vec![predictor]);
 }

@@ -55,6 +55,7 @@ fn status(err: QueueError) -> Status {
         QueueError::StaleLease { .. } => Status::failed_precondition(err.to_string()),
         QueueError::Invalid(spec) => Status::invalid_argument(spec.to_string()),
         QueueError::Conflict(message) => Status::failed_precondition(message),
+        QueueError::Forbidden(message) => Status::permission_denied(message),
         QueueError::Db(db) => {
             tracing::error!("database error in gRPC call: {db}");
             Status::internal("database error")
@@ -165,12 +166,16 @@ impl Coordinator for CoordinatorService {
     async fn get_artifact(&self, request: Request<GetArtifactRequest>) -> Result<Response<ChunkStream>, Status> {
         let request = request.into_inner();
         let run = token(request.run)?;
+        let owner = match request.from_run {
+            0 => run.run_id,
+            other => other,
+        };
         let artifact = self
             .queue
-            .get_leased_artifact(run.run_id, &run.lease_token, &request.name)
+            .get_leased_artifact(run.run_id, &run.lease_token, owner, &request.name)
             .await
             .map_err(status)?
-            .ok_or_else(|| Status::not_found(format!("artifact `{}` of run {}", request.name, run.run_id)))?;
+            .ok_or_else(|| Status::not_found(format!("artifact `{}` of run {owner}", request.name)))?;
         let sha256 = artifact.sha256;
         let data = artifact.data;
         let chunks: Vec<Vec<u8>> = match data.is_empty() {

@@ -2,6 +2,8 @@
 //!
 //! Each file's own comment says what the statement does and why it is safe.
 
+/// `queries/alias_run.sql`.
+pub const ALIAS_RUN: &str = include_str!("queries/alias_run.sql");
 /// `queries/alias_target.sql`.
 pub const ALIAS_TARGET: &str = include_str!("queries/alias_target.sql");
 /// `queries/attempt_outcome.sql`.
@@ -36,6 +38,8 @@ pub const HEARTBEAT: &str = include_str!("queries/heartbeat.sql");
 pub const INSERT_ATTEMPT: &str = include_str!("queries/insert_attempt.sql");
 /// `queries/insert_blob.sql`.
 pub const INSERT_BLOB: &str = include_str!("queries/insert_blob.sql");
+/// `queries/is_dependency.sql`.
+pub const IS_DEPENDENCY: &str = include_str!("queries/is_dependency.sql");
 /// `queries/insert_dep.sql`.
 pub const INSERT_DEP: &str = include_str!("queries/insert_dep.sql");
 /// `queries/insert_result.sql`.

@@ -6,6 +6,7 @@
 //! token of one attempt: a call carrying any other token changes nothing.
 
 mod aliases;
+mod inputs;
 mod read;
 mod status;
 
@@ -84,6 +85,9 @@ pub enum QueueError {
     /// The call does not fit the run's state (retrying a run that succeeded, say).
     #[error("{0}")]
     Conflict(String),
+    /// The caller may not see it (another run's artifact that is not an input).
+    #[error("{0}")]
+    Forbidden(String),
     /// The database failed.
     #[error("database: {0}")]
     Db(#[from] sqlx::Error),
@@ -174,7 +178,7 @@ impl Queue {
     /// Validates, expands and stores a sweep. Nothing is stored unless every run
     /// of it is valid.
     pub async fn submit(&self, spec: &SweepSpec) -> Result<Submitted> {
-        let planned = spec.expand(&self.registry, self.settings.max_runs_per_sweep)?;
+        let mut planned = spec.expand(&self.registry, self.settings.max_runs_per_sweep)?;
         let spec_json = serde_json::to_string(spec).expect("sweep specs serialize");
         let now = now_ms();
         let mut tx = self.db.write().await?;
@@ -188,7 +192,8 @@ impl Queue {
             .await?;
         let mut run_ids = Vec::with_capacity(planned.len());
         let (mut new, mut reused) = (0, 0);
-        for PlannedRun { point, prepared, seed } in &planned {
+        for PlannedRun { point, prepared, seed } in &mut planned {
+            let inputs = inputs::resolve(&mut tx, spec, prepared).await?;
             let hash = config_hash(&spec.kind, &prepared.canonical_text);
             let seed = i64::try_from(*seed).expect("seeds are at most 2^53");
             let existing: Option<i64> = match spec.rerun {
@@ -217,7 +222,7 @@ impl Queue {
                         .bind(now)
                         .fetch_one(&mut *tx)
                         .await?;
-                    for &dependency in &depends_on {
+                    for dependency in dedup(depends_on.iter().chain(&inputs)) {
                         sqlx::query(queries::INSERT_DEP).bind(run_id).bind(dependency).execute(&mut *tx).await?;
                     }
                     run_id
@@ -401,14 +406,28 @@ impl Queue {
         Ok(sha256)
     }
 
-    /// Reads an artifact of the leased run (stored by any attempt).
-    pub async fn get_leased_artifact(&self, run_id: i64, token: &str, name: &str) -> Result<Option<ArtifactBytes>> {
+    /// Reads an artifact of the leased run (stored by any attempt), or of `owner` when
+    /// the leased run depends on it (its inputs).
+    pub async fn get_leased_artifact(
+        &self,
+        run_id: i64,
+        token: &str,
+        owner: i64,
+        name: &str,
+    ) -> Result<Option<ArtifactBytes>> {
         let mut tx = self.db.pool().begin().await?;
         let holder = sqlx::query(queries::LEASE_HOLDER).bind(run_id).bind(token).fetch_optional(&mut *tx).await?;
         if holder.is_none() {
             return Err(QueueError::StaleLease { run_id });
         }
-        let artifact = read::artifact(&mut *tx, run_id, name).await?;
+        if owner != run_id {
+            let dependency: Option<i64> =
+                sqlx::query_scalar(queries::IS_DEPENDENCY).bind(run_id).bind(owner).fetch_optional(&mut *tx).await?;
+            if dependency.is_none() {
+                return Err(QueueError::Forbidden(format!("run {run_id} does not depend on run {owner}")));
+            }
+        }
+        let artifact = read::artifact(&mut *tx, owner, name).await?;
         tx.commit().await?;
         Ok(artifact)
     }
@@ -688,6 +707,14 @@ async fn resolve_dependencies(tx: &mut WriteTx, dependencies: &[Dependency]) -> 
     fn invalid(field: &str, message: String) -> QueueError {
         QueueError::Invalid(SpecError { field: Some(field.to_owned()), message, malformed: false })
     }
+}
+
+/// The distinct ids, sorted.
+fn dedup<'a>(ids: impl Iterator<Item = &'a i64>) -> Vec<i64> {
+    let mut ids: Vec<i64> = ids.copied().collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
 }
 
 fn check_artifact_name(name: &str) -> Result<()> {

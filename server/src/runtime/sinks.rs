@@ -98,6 +98,42 @@ impl GrpcArtifacts {
     pub fn new(client: CoordinatorClient, run: RunToken, runtime: tokio::runtime::Handle) -> Self {
         Self { client, run, runtime }
     }
+
+    /// Artifact `name` of the leased run (`from_run` 0) or of a run it depends on, with
+    /// its sha256, checked; `None` when not stored.
+    fn fetch(&self, from_run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
+        let mut client = self.client.clone();
+        let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run };
+        let what = match from_run {
+            0 => format!("reading artifact `{name}`"),
+            run => format!("reading artifact `{name}` of run {run}"),
+        };
+        self.runtime.block_on(async move {
+            let mut stream = match client.get_artifact(request).await {
+                Ok(reply) => reply.into_inner(),
+                Err(status) if status.code() == Code::NotFound => return Ok(None),
+                Err(status) => return Err(job_error(&what, &status)),
+            };
+            let mut data = Vec::new();
+            let mut expected = String::new();
+            loop {
+                match stream.message().await {
+                    Ok(Some(chunk)) => {
+                        if expected.is_empty() {
+                            expected = chunk.sha256;
+                        }
+                        data.extend_from_slice(&chunk.data);
+                    }
+                    Ok(None) => break,
+                    Err(status) => return Err(job_error(&what, &status)),
+                }
+            }
+            match hex::encode(Sha256::digest(&data)) == expected {
+                true => Ok(Some((data, expected))),
+                false => Err(JobError::Failed(format!("{what}: arrived corrupted (sha256 mismatch)"))),
+            }
+        })
+    }
 }
 
 fn job_error(what: &str, status: &tonic::Status) -> JobError {
@@ -125,32 +161,10 @@ impl ArtifactStore for GrpcArtifacts {
     }
 
     fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
-        let mut client = self.client.clone();
-        let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned() };
-        self.runtime.block_on(async move {
-            let mut stream = match client.get_artifact(request).await {
-                Ok(reply) => reply.into_inner(),
-                Err(status) if status.code() == Code::NotFound => return Ok(None),
-                Err(status) => return Err(job_error(&format!("reading artifact `{name}`"), &status)),
-            };
-            let mut data = Vec::new();
-            let mut expected = String::new();
-            loop {
-                match stream.message().await {
-                    Ok(Some(chunk)) => {
-                        if expected.is_empty() {
-                            expected = chunk.sha256;
-                        }
-                        data.extend_from_slice(&chunk.data);
-                    }
-                    Ok(None) => break,
-                    Err(status) => return Err(job_error(&format!("reading artifact `{name}`"), &status)),
-                }
-            }
-            match hex::encode(Sha256::digest(&data)) == expected {
-                true => Ok(Some(data)),
-                false => Err(JobError::Failed(format!("artifact `{name}` arrived corrupted (sha256 mismatch)"))),
-            }
-        })
+        Ok(self.fetch(0, name)?.map(|(data, _)| data))
+    }
+
+    fn get_from(&self, run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
+        self.fetch(run, name)
     }
 }

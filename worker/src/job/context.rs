@@ -27,6 +27,12 @@ pub trait ArtifactStore: Send + Sync {
     /// The bytes of an artifact stored earlier by this run (also in an earlier
     /// attempt, so a resumed run finds its checkpoint), if any.
     fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError>;
+    /// The bytes and hex sha256 of artifact `name` of another run `run` that this run
+    /// depends on ([`super::inputs`]), if stored. Only a coordinator's store has them.
+    fn get_from(&self, run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
+        let _ = name;
+        Err(JobError::Input(format!("run {run}'s artifacts come from a coordinator; this run has none")))
+    }
 }
 
 /// A shared flag that asks a running job to stop.
@@ -199,6 +205,11 @@ impl JobContext {
     /// Stores an artifact.
     pub fn put_artifact(&self, name: &str, bytes: &[u8]) -> Result<(), JobError> {
         self.artifacts.put(name, bytes)
+    }
+
+    /// The artifact store (for [`super::inputs`]).
+    pub(super) fn artifacts(&self) -> &dyn ArtifactStore {
+        self.artifacts.as_ref()
     }
 
     /// Reads an artifact this run stored before, if any.

@@ -5,6 +5,7 @@
 
 mod context;
 mod error;
+mod inputs;
 mod registry;
 /// Test-only kinds: used by the queue's tests, never offered to users.
 pub mod testing;
@@ -14,7 +15,8 @@ pub use context::{
     Progress, TsvMetrics,
 };
 pub use error::{ConfigError, JobError};
-pub use registry::{ErasedKind, Prepared, Registry};
+pub use inputs::{ArtifactInput, ArtifactRef};
+pub use registry::{ErasedKind, Prepared, Registry, canonical_text};
 
 use std::collections::BTreeMap;
 
@@ -68,6 +70,12 @@ pub trait JobKind: Send + Sync + 'static {
     /// Checks what serde cannot (ranges, combinations). The default accepts all.
     fn validate(_config: &Self::Config) -> Result<(), ConfigError> {
         Ok(())
+    }
+
+    /// The other runs' artifacts (or files) the config names, for the coordinator to
+    /// check and depend on. The default is none.
+    fn inputs(_config: &Self::Config) -> Vec<ArtifactInput> {
+        Vec::new()
     }
 
     /// The resources a run with this config needs. The default is one thread.

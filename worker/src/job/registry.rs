@@ -21,6 +21,8 @@ pub struct Prepared {
     pub canonical_text: String,
     /// What a run of it needs.
     pub requires: Requires,
+    /// The artifacts of other runs (or files) it reads.
+    pub inputs: Vec<super::ArtifactInput>,
 }
 
 /// A job kind seen without its types, as the coordinator and the worker use it.
@@ -67,10 +69,11 @@ impl<K: JobKind> ErasedKind for Typed<K> {
         let typed = Self::parse(config)?;
         K::validate(&typed)?;
         let requires = K::requires(&typed);
+        let inputs = K::inputs(&typed);
         let canonical = serde_json::to_value(&typed)
             .map_err(|err| ConfigError::whole(format!("config does not serialize: {err}")))?;
         let canonical_text = canonical_text(&canonical);
-        Ok(Prepared { canonical, canonical_text, requires })
+        Ok(Prepared { canonical, canonical_text, requires, inputs })
     }
 
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {

@@ -14,7 +14,7 @@ use serde_json::json;
 use super::checkpoint;
 use super::navigator;
 use super::train::{NavTrainConfig, TrainError, Trainer, UpdateReport};
-use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
 use crate::sim::eval::{NavEvalConfig, evaluate};
 use crate::sim::policy::PolicyName;
 
@@ -160,6 +160,15 @@ impl JobKind for NavEvalKind {
 
     fn validate(config: &NavEvalConfig) -> Result<(), ConfigError> {
         config.validate()
+    }
+
+    fn inputs(config: &NavEvalConfig) -> Vec<ArtifactInput> {
+        let input = |reference: &ArtifactRef| ArtifactInput {
+            field: "checkpoint".into(),
+            reference: reference.clone(),
+            kinds: &[NavTrainKind::NAME],
+        };
+        config.checkpoint.iter().map(input).collect()
     }
 
     fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
@@ -324,5 +333,12 @@ mod tests {
             assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");
         }
         assert!(train.prepare(&json!({})).is_ok(), "the defaults are valid");
+        let compact = train.prepare(&json!({ "policy": "compact" })).expect("a preset's name");
+        assert_eq!(
+            compact.canonical["policy"],
+            serde_json::to_value(crate::nav::network::PolicyConfig::compact()).expect("json")
+        );
+        let err = train.prepare(&json!({ "policy": "huge" })).expect_err("unknown preset");
+        assert_eq!(err.field.as_deref(), Some("policy"), "{err:?}");
     }
 }

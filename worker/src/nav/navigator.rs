@@ -4,8 +4,6 @@
 //! One network step per observation from the GRU state kept since [`Policy::reset`]; the
 //! action is the Gaussian's mean with its norm clipped to the robot's v_max, as in training.
 
-use std::path::Path;
-
 use burn::tensor::{Device, Tensor};
 
 use super::checkpoint::{self, PolicyHeader};
@@ -77,28 +75,23 @@ pub fn learned(net: PolicyNet, env: &EnvConfig, forecast: ForecastSource) -> Res
     Ok(Navigator { make: Box::new(make), forecaster: forecast.forecaster() })
 }
 
-/// Reads a navigator checkpoint from `path`; its header and the network on the inference device.
-pub fn load(path: &Path) -> Result<(PolicyHeader, PolicyNet), JobError> {
-    let bytes = std::fs::read(path).map_err(|err| JobError::Input(format!("checkpoint {}: {err}", path.display())))?;
-    let restored = checkpoint::decode(&bytes, &Device::flex())
-        .map_err(|err| JobError::Input(format!("checkpoint {}: {err}", path.display())))?;
+/// Decodes navigator checkpoint bytes (from `what`); its header and the network on the
+/// inference device.
+pub fn load(bytes: &[u8], what: &str) -> Result<(PolicyHeader, PolicyNet), JobError> {
+    let restored = checkpoint::decode(bytes, &Device::flex())
+        .map_err(|err| JobError::Input(format!("checkpoint {what}: {err}")))?;
     Ok((restored.header, restored.net))
 }
 
 /// The navigator `nav.eval` runs for `config`: a baseline, or the checkpoint's network
-/// (a relative path is under the context's data dir) with the config's forecast, which
-/// must be the one it was trained with.
+/// with the config's forecast, which must be the one it was trained with.
 pub fn for_eval(config: &NavEvalConfig, ctx: &JobContext) -> Result<Navigator, JobError> {
     if let Some(navigator) = config.baseline() {
         return Ok(navigator);
     }
     debug_assert_eq!(config.policy, PolicyName::Rl);
-    let path = config.checkpoint.as_deref().ok_or_else(|| JobError::Input("policy rl needs a checkpoint".into()))?;
-    let path = match path.is_absolute() {
-        true => path.to_path_buf(),
-        false => ctx.data_dir()?.join(path),
-    };
-    let (header, net) = load(&path)?;
+    let reference = config.checkpoint.as_ref().ok_or_else(|| JobError::Input("policy rl needs a checkpoint".into()))?;
+    let (header, net) = load(&ctx.read_input(reference)?, &format!("{reference:?}"))?;
     if header.config.forecast != config.forecast {
         return Err(JobError::Input(format!(
             "the checkpoint was trained with forecast {:?}, the config asks for {:?}",

@@ -68,9 +68,9 @@ pub const ENTITY_FEATURES: usize = 14;
 pub const MASK_FILL: f32 = -1e9;
 
 /// The network's sizes (Section V states none; the presets are CrowdNav++'s and a
-/// compact one).
+/// compact one). A config gives every size, or a preset's name (`policy: compact`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, try_from = "serde_json::Value")]
 pub struct PolicyConfig {
     /// Width of the hidden layer of the entity MLP `14 -> entity_hidden -> attention_width`.
     pub entity_hidden: usize,
@@ -165,6 +165,49 @@ impl PolicyConfig {
             return Err(ConfigError::field("log_std_init", "must be finite and in [-5, 5]"));
         }
         Ok(())
+    }
+}
+
+/// Every size, as [`PolicyConfig`]'s fields.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Sizes {
+    entity_hidden: usize,
+    attention_width: usize,
+    attention_heads: usize,
+    entity_width: usize,
+    robot_width: usize,
+    robot_attention_width: usize,
+    gru_hidden: usize,
+    head_width: usize,
+    head_layers: usize,
+    log_std_init: f64,
+}
+
+impl TryFrom<serde_json::Value> for PolicyConfig {
+    type Error = String;
+
+    /// A preset's name, or every size (serde's own message names a missing or unknown one).
+    fn try_from(spec: serde_json::Value) -> Result<Self, String> {
+        match spec {
+            serde_json::Value::String(name) => match name.as_str() {
+                "crowdnav" => Ok(Self::crowdnav()),
+                "compact" => Ok(Self::compact()),
+                other => Err(format!("unknown policy preset {other:?} (crowdnav | compact)")),
+            },
+            sizes => serde_json::from_value::<Sizes>(sizes).map_err(|err| err.to_string()).map(|s| Self {
+                entity_hidden: s.entity_hidden,
+                attention_width: s.attention_width,
+                attention_heads: s.attention_heads,
+                entity_width: s.entity_width,
+                robot_width: s.robot_width,
+                robot_attention_width: s.robot_attention_width,
+                gru_hidden: s.gru_hidden,
+                head_width: s.head_width,
+                head_layers: s.head_layers,
+                log_std_init: s.log_std_init,
+            }),
+        }
     }
 }
 

@@ -19,7 +19,7 @@ use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
 use super::evaluate::{EvalOptions, Evaluation, evaluate};
 use super::nn::Noise;
 use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
-use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
 
 /// `predict.train`: trains, validates and tests one variant of the predictor.
 pub struct TrainKind;
@@ -74,9 +74,10 @@ pub struct EvalKind;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvalJobConfig {
-    /// The checkpoint file (a `checkpoint.best.bpk` artifact of `predict.train`):
-    /// absolute, or relative to the data root. Required: there is no sensible default.
-    pub checkpoint: PathBuf,
+    /// The checkpoint: `{run: ID, artifact: checkpoint.best.bpk}` of a `predict.train`
+    /// run (or `{alias, artifact}`), or a file on the worker (absolute, or relative to
+    /// the data root). Required: there is no sensible default.
+    pub checkpoint: ArtifactRef,
     /// Which data and protocol; its observed / predicted lengths must match the checkpoint's.
     #[serde(default)]
     pub dataset: DatasetConfig,
@@ -157,20 +158,23 @@ impl JobKind for EvalKind {
     type Config = EvalJobConfig;
 
     fn validate(config: &EvalJobConfig) -> Result<(), ConfigError> {
-        if config.checkpoint.as_os_str().is_empty() {
+        if config.checkpoint.is_empty() {
             return Err(ConfigError::field("checkpoint", "must name a checkpoint file"));
         }
         config.dataset.validate().map_err(|err| err.within("dataset"))?;
         config.eval.validate().map_err(|err| err.within("eval"))
     }
 
+    fn inputs(config: &EvalJobConfig) -> Vec<ArtifactInput> {
+        vec![ArtifactInput {
+            field: "checkpoint".into(),
+            reference: config.checkpoint.clone(),
+            kinds: &[TrainKind::NAME],
+        }]
+    }
+
     fn run(config: EvalJobConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
-        let path = match config.checkpoint.is_absolute() {
-            true => config.checkpoint.clone(),
-            false => ctx.data_dir()?.join(&config.checkpoint),
-        };
-        let bytes =
-            std::fs::read(&path).map_err(|err| JobError::Input(format!("checkpoint {}: {err}", path.display())))?;
+        let bytes = ctx.read_input(&config.checkpoint)?;
         let device = train::training_device().inner();
         let restored = checkpoint::decode(&bytes, &device).map_err(JobError::from)?;
         let root = data_root(&config.dataset, ctx)?;

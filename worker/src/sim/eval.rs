@@ -7,7 +7,6 @@
 //! with `cases: val`, for tuning); episodes run in parallel on `ctx.pool()` and are
 //! gathered in index order, so threads never change results.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -24,7 +23,7 @@ use super::metrics::{
 };
 use super::orca::OrcaParams;
 use super::policy::{DsoaConfig, DsoaPolicy, OrcaPolicy, Policy, PolicyName};
-use crate::job::{ConfigError, JobContext, JobError, JobOutput};
+use crate::job::{ArtifactRef, ConfigError, JobContext, JobError, JobOutput};
 
 /// The config of `nav.eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -33,10 +32,10 @@ pub struct NavEvalConfig {
     /// The policy to run: a baseline, or `rl` with `checkpoint`.
     #[serde(default = "NavEvalConfig::default_policy")]
     pub policy: PolicyName,
-    /// The trained navigator of `policy: rl`: a `policy.final.bin` (or any policy
-    /// checkpoint) of a `nav.train` run, a path on the worker (relative: under its data dir).
+    /// The trained navigator of `policy: rl`: `{run: ID, artifact: policy.final.bpk}` of a
+    /// `nav.train` run (or `{alias, artifact}`), or a checkpoint file on the worker.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub checkpoint: Option<PathBuf>,
+    pub checkpoint: Option<ArtifactRef>,
     /// What the observation's forecasts are (`rl` must be given what it was trained with);
     /// the baselines ignore them, but r_pred_h in `mean_return` uses them.
     #[serde(default)]
@@ -91,7 +90,7 @@ impl NavEvalConfig {
         }
         match (self.policy, &self.checkpoint) {
             (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
-            (PolicyName::Rl, Some(path)) if path.as_os_str().is_empty() => {
+            (PolicyName::Rl, Some(path)) if path.is_empty() => {
                 Err(ConfigError::field("checkpoint", "must name a checkpoint file"))
             }
             (PolicyName::Orca | PolicyName::Dsoa, Some(_)) => {

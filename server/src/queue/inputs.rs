@@ -1,0 +1,90 @@
+//! Submission-time checks of the other runs' artifacts a config reads (the worker's
+//! `job::inputs`): aliases resolved to run ids, kinds and states checked, dependencies added.
+//!
+//! A named run must exist, be of a kind the field accepts, and not have ended without
+//! success (failed, dead, cancelled); a succeeded one must hold the artifact. A queued or
+//! leased one is accepted (a sweep may read runs of a sweep it depends on): the reading
+//! run waits for it, and fails if it ends without success.
+
+use relnav_worker::job::{ArtifactRef, Prepared, canonical_text};
+use serde_json::{Value, json};
+
+use super::{QueueError, Result, WriteTx};
+use crate::db::queries;
+use crate::sweep::{SpecError, SweepSpec};
+
+/// Resolves `prepared`'s inputs in place (aliases become run ids in its canonical config)
+/// and returns the runs it must depend on.
+pub(super) async fn resolve(tx: &mut WriteTx, spec: &SweepSpec, prepared: &mut Prepared) -> Result<Vec<i64>> {
+    let mut depends_on = Vec::new();
+    let mut rewritten = false;
+    for input in &mut prepared.inputs {
+        let field = locate(spec, &input.field);
+        let (run, artifact) = match &input.reference {
+            ArtifactRef::File(_) => continue,
+            ArtifactRef::Run { run, artifact } => (*run, artifact.clone()),
+            ArtifactRef::Alias { alias, artifact } => {
+                let run: Option<i64> =
+                    sqlx::query_scalar(queries::ALIAS_RUN).bind(alias).fetch_optional(&mut **tx).await?;
+                let run = run.ok_or_else(|| invalid(&field, format!("alias `{}` not found", bounded(alias))))?;
+                (run, artifact.clone())
+            }
+        };
+        check_run(tx, &field, run, &artifact, input.kinds).await?;
+        if matches!(input.reference, ArtifactRef::Alias { .. }) {
+            set_path(&mut prepared.canonical, &input.field, json!({ "run": run, "artifact": artifact }));
+            input.reference = ArtifactRef::Run { run, artifact };
+            rewritten = true;
+        }
+        depends_on.push(run);
+    }
+    if rewritten {
+        prepared.canonical_text = canonical_text(&prepared.canonical);
+    }
+    Ok(depends_on)
+}
+
+/// The named run exists, is of an accepted kind, has not ended without success, and
+/// holds the artifact if it succeeded.
+async fn check_run(tx: &mut WriteTx, field: &str, run: i64, artifact: &str, kinds: &[&str]) -> Result<()> {
+    let row: Option<(String, String, bool)> =
+        sqlx::query_as(queries::ALIAS_TARGET).bind(run).bind(artifact).fetch_optional(&mut **tx).await?;
+    let (kind, status, has_artifact) = row.ok_or_else(|| invalid(field, format!("run {run} not found")))?;
+    if !kinds.contains(&kind.as_str()) {
+        return Err(invalid(field, format!("run {run} is a {kind} run; this field reads {}", kinds.join(" or "))));
+    }
+    match status.as_str() {
+        "failed" | "dead" | "cancelled" => Err(invalid(field, format!("run {run} is {status}; it will never succeed"))),
+        "succeeded" if !has_artifact => {
+            Err(invalid(field, format!("run {run} has no artifact `{}`", bounded(artifact))))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// `base.FIELD`, or `grid.FIELD` when the grid sets it.
+fn locate(spec: &SweepSpec, field: &str) -> String {
+    let from_grid = spec.grid.keys().any(|path| path == field || field.starts_with(&format!("{path}.")));
+    format!("{}.{field}", if from_grid { "grid" } else { "base" })
+}
+
+/// Sets `value` at the dotted `path` of a canonical config (every mapping on it exists).
+fn set_path(config: &mut Value, path: &str, value: Value) {
+    let mut node = config;
+    for key in path.split('.') {
+        node = &mut node[key];
+    }
+    *node = value;
+}
+
+/// At most 64 characters of a user's string, for error messages.
+fn bounded(text: &str) -> String {
+    match text.char_indices().nth(64) {
+        Some((end, _)) => format!("{}...", &text[..end]),
+        None => text.to_owned(),
+    }
+}
+
+fn invalid(field: &str, message: String) -> QueueError {
+    QueueError::Invalid(SpecError { field: Some(field.to_owned()), message, malformed: false })
+}
