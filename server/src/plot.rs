@@ -1,10 +1,11 @@
-//! `relnav plot`: the figures of stored `predict.train` runs (issue 4, point 8), drawn from
-//! what the coordinator keeps: the paper's Fig. 7 (a)-(c), 8 and 9 as PNG and SVG.
+//! `relnav plot`: the figures of stored `predict.train` runs (the paper's Fig. 7 (a)-(c),
+//! 8 and 9) and the learning curves of `nav.train` runs (Section V), as PNG and SVG.
 //!
-//! Curves come from the runs' per-epoch metrics and results over REST; scenes and
-//! incidence heat maps from each run's best checkpoint, run here on the busiest
-//! windows of its test split (read from `--data`, or regenerated into `--cache`
-//! for runs that generate their synthetic crowds).
+//! Curves come from the runs' metric points and results over REST (or, for navigator
+//! runs trained locally, from `relnav run --out`'s `metrics.tsv`); scenes and incidence
+//! heat maps from each predictor run's best checkpoint, run here on the busiest windows
+//! of its test split (read from `--data`, or regenerated into `--cache` for runs that
+//! generate their synthetic crowds).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -14,7 +15,9 @@ use relnav_server::auth::Auth;
 use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
-use relnav_worker::job::JobContext;
+use relnav_worker::job::{JobContext, JobKind as _};
+use relnav_worker::nav::figures::{CurveRecord, Curves, learning_curves, read_tsv};
+use relnav_worker::nav::kinds::NavTrainKind;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
     RunRecord, busiest_windows, horizon_curves, loss_curves, val_curves, window_figures,
@@ -27,9 +30,13 @@ use serde_json::Value;
 /// Options of `relnav plot`.
 #[derive(clap::Args)]
 pub struct PlotArgs {
-    /// The succeeded predict.train runs to draw (curves of all of them share charts).
-    #[arg(required = true)]
+    /// The predict.train runs (succeeded) and nav.train runs (any state) to draw; the
+    /// curves of runs of one kind share charts.
     runs: Vec<i64>,
+    /// A local nav.train run's `metrics.tsv` (`relnav run nav.train --out DIR`), drawn
+    /// with the nav.train runs; repeatable.
+    #[arg(long)]
+    tsv: Vec<PathBuf>,
     /// The coordinator's REST URL.
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     server: String,
@@ -67,21 +74,42 @@ struct StoredRun {
 /// Draws every figure and prints the files written.
 pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     anyhow::ensure!(0 < args.samples && args.samples <= 100, "--samples: must be 1 to 100, not {}", args.samples);
+    anyhow::ensure!(!args.runs.is_empty() || !args.tsv.is_empty(), "name runs to draw, or --tsv files");
     let client = ApiClient::new(&args.server, Auth::new(args.token.clone()).context("--token")?);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let mut stored = Vec::with_capacity(args.runs.len());
+    let mut navigators = Vec::new();
     for &id in &args.runs {
-        stored.push(fetch(&client, id).await.with_context(|| format!("run {id}"))?);
+        let detail = client.get_json(&format!("/v1/runs/{id}")).await.with_context(|| format!("run {id}"))?;
+        match detail["kind"].as_str() {
+            Some(NavTrainKind::NAME) => {
+                navigators.push(nav_curves(&client, id).await.with_context(|| format!("run {id}"))?)
+            }
+            _ => stored.push(fetch(&client, id, &detail).await.with_context(|| format!("run {id}"))?),
+        }
+    }
+    for path in &args.tsv {
+        let text = std::fs::read_to_string(path).with_context(|| format!("--tsv {}", path.display()))?;
+        let metrics =
+            read_tsv(&text).map_err(anyhow::Error::msg).with_context(|| format!("--tsv {}", path.display()))?;
+        let label = path
+            .parent()
+            .and_then(|dir| dir.file_name())
+            .map_or_else(|| path.display().to_string(), |name| name.to_string_lossy().into_owned());
+        navigators.push(CurveRecord { label, metrics });
+    }
+    let mut written = Vec::new();
+    if !navigators.is_empty() {
+        written.extend(save(&learning_curves(&navigators), &args.out.join("nav-learning-curves"))?);
     }
     let records: Vec<RunRecord> = stored.iter().map(|run| run.record.clone()).collect();
     let k = stored.first().map_or(20, |run| run.eval_samples);
-    let mut written = Vec::new();
     let val = val_curves(&records, k);
-    if !val.series.is_empty() {
+    if !val.series.is_empty() && !stored.is_empty() {
         written.extend(save(&val, &args.out.join("val-min-ade"))?);
     }
     let horizon = horizon_curves(&records, k);
-    if !horizon.series.is_empty() {
+    if !horizon.series.is_empty() && !stored.is_empty() {
         written.extend(save(&horizon, &args.out.join("min-ade-by-horizon"))?);
     }
     for run in &stored {
@@ -124,9 +152,35 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A succeeded `predict.train` run's config, curves and result from the coordinator.
-async fn fetch(client: &ApiClient, id: i64) -> anyhow::Result<StoredRun> {
+/// A `nav.train` run's metric points, labelled with its id, forecast and seed.
+async fn nav_curves(client: &ApiClient, id: i64) -> anyhow::Result<CurveRecord> {
     let detail = client.get_json(&format!("/v1/runs/{id}")).await?;
+    let metrics = metric_points(client, id).await?;
+    let forecast = detail["config"]["forecast"]["kind"].as_str().unwrap_or("?");
+    let label = format!("run {id} {forecast} seed {}", detail["seed"]);
+    Ok(CurveRecord { label, metrics })
+}
+
+/// A run's metric points by name, `(step, value)` in step order; a step reported twice
+/// (a resumed run) keeps the latest attempt's value.
+async fn metric_points(client: &ApiClient, id: i64) -> anyhow::Result<Curves> {
+    let points = client.get_json(&format!("/v1/runs/{id}/metrics")).await?;
+    let mut metrics: BTreeMap<String, BTreeMap<u64, f64>> = BTreeMap::new();
+    for point in points.as_array().into_iter().flatten() {
+        if let (Some(name), Some(step), Some(value)) =
+            (point["name"].as_str(), point["step"].as_u64(), point["value"].as_f64())
+        {
+            metrics.entry(name.to_owned()).or_default().insert(step, value);
+        }
+    }
+    Ok(metrics
+        .into_iter()
+        .map(|(name, points)| (name, points.into_iter().map(|(step, value)| (step as f64, value)).collect()))
+        .collect())
+}
+
+/// A succeeded `predict.train` run's config, curves and result from the coordinator.
+async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<StoredRun> {
     let kind = detail["kind"].as_str().unwrap_or_default();
     anyhow::ensure!(kind == SERVED_KIND, "a {kind} run; plots are drawn for {SERVED_KIND} runs");
     let status = detail["status"].as_str().unwrap_or_default();
@@ -136,20 +190,7 @@ async fn fetch(client: &ApiClient, id: i64) -> anyhow::Result<StoredRun> {
     let seed = detail["seed"].as_u64().context("the run has no seed")?;
     let test = &detail["result"]["details"]["test"];
     let ade_by_horizon = test["min_ade_by_horizon"].as_array().into_iter().flatten().map(Value::as_f64).collect();
-    let points = client.get_json(&format!("/v1/runs/{id}/metrics")).await?;
-    // A resumed run reports its epochs again; the latest attempt's point wins.
-    let mut metrics: BTreeMap<String, BTreeMap<u64, f64>> = BTreeMap::new();
-    for point in points.as_array().into_iter().flatten() {
-        if let (Some(name), Some(step), Some(value)) =
-            (point["name"].as_str(), point["step"].as_u64(), point["value"].as_f64())
-        {
-            metrics.entry(name.to_owned()).or_default().insert(step, value);
-        }
-    }
-    let metrics = metrics
-        .into_iter()
-        .map(|(name, points)| (name, points.into_iter().map(|(step, value)| (step as f64, value)).collect()))
-        .collect();
+    let metrics = metric_points(client, id).await?;
     let preset = detail["config"]["model"]["preset"].as_str().unwrap_or("?");
     let dataset = &detail["config"]["dataset"];
     // A generated dataset's split is a cache path: not worth a legend.

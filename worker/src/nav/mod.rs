@@ -16,6 +16,8 @@ pub mod checkpoint;
 pub mod distribution;
 /// Observation features and attention masks, for one environment and in batches.
 pub mod features;
+/// Learning curves of `nav.train` runs.
+pub mod figures;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
 /// The job kinds `nav.train` and `nav.eval`.

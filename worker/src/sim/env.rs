@@ -14,7 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use super::forecast::{Forecaster, HistoryView};
 use super::geometry::{GroupHull, HullShape, Vec2};
-use super::reward::{RewardConfig, RewardTerms, goal_term, group_term, obstacle_distance_term, prediction_term};
+use super::reward::{
+    RewardConfig, RewardTerms, goal_term, group_term, inside_penalty_term, obstacle_distance_term, prediction_term,
+};
 use super::scenario::{ScenarioConfig, ScenarioError, generate};
 use super::world::{Obstacle, World, WorldConfig};
 use crate::job::ConfigError;
@@ -367,7 +369,8 @@ impl NavEnv {
             terms.obstacle_distance =
                 obstacle_distance_term(reward_config, robot.position, robot.radius, &world.obstacles, dt);
             let reward_hulls = if separate_reward_hulls { &self.reward_hulls } else { &self.hulls };
-            terms.group = group_term_counted(reward_config, robot.position, reward_hulls, &self.hull_counts);
+            terms.group = group_term_counted(reward_config, robot.position, reward_hulls, &self.hull_counts)
+                + inside_penalty_term(reward_config, robot.position, reward_hulls, &self.hull_counts);
             Outcome::Running
         };
         self.previous_goal_distance = goal_distance;
@@ -690,6 +693,23 @@ mod tests {
         let out = env.step(Vec2::new(0.0, 1.0)).unwrap();
         assert!(out.info.in_group_hull);
         assert!(out.reward_terms.group < 0.0, "{:?}", out.reward_terms);
+    }
+
+    /// The Group-Aware baseline's term alone: the constant penalty inside a hull, nothing outside.
+    #[test]
+    fn group_aware_penalty_is_constant_inside_a_hull_and_zero_outside() {
+        let mut config = EnvConfig::default();
+        config.reward.use_group = false;
+        config.reward.group_inside_penalty = 0.15;
+        config.reward.group_hull = HullShape::MemberDiscs { samples: 10 };
+        let mut env = NavEnv::new(config, Arc::new(ConstantVelocity)).expect("valid");
+        let pair = [(-0.8, 0.0, 0.0, 0), (0.8, 0.0, 0.0, 0)];
+        env.reset_world(world(Vec2::new(0.0, -0.25), Vec2::new(0.0, 5.0), &pair, &[]));
+        let inside = env.step(Vec2::new(0.0, 1.0)).unwrap();
+        assert!((inside.reward_terms.group + 0.15).abs() < 1e-12, "{:?}", inside.reward_terms);
+        env.reset_world(world(Vec2::new(0.0, -3.0), Vec2::new(0.0, -5.0), &pair, &[]));
+        let outside = env.step(Vec2::new(0.0, -1.0)).unwrap();
+        assert_eq!(outside.reward_terms.group, 0.0, "{:?}", outside.reward_terms);
     }
 
     #[test]

@@ -227,6 +227,12 @@ pub struct RewardConfig {
     /// robot's radius so that pairs have an inside; see [`HullShape`]).
     #[serde(default)]
     pub group_hull: HullShape,
+    /// The Group-Aware baseline's term (SocialGroupNav, RL.md): this much is taken per
+    /// step for every counted group whose hull holds the robot's centre (its configs:
+    /// 0.15, hulls of 10 points per member circle); 0 (default) turns it off. Added to
+    /// the `group` term, independent of `use_group`.
+    #[serde(default)]
+    pub group_inside_penalty: f64,
 }
 
 impl RewardConfig {
@@ -299,6 +305,7 @@ impl RewardConfig {
         }
         non_negative("group_weight", self.group_weight)?;
         non_negative("group_distance_cap", self.group_distance_cap)?;
+        non_negative("group_inside_penalty", self.group_inside_penalty)?;
         self.group_hull.validate().map_err(|err| err.within("group_hull"))
     }
 }
@@ -437,6 +444,16 @@ pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&GroupHull]) -> f
             config.group_weight * c * signed.abs().min(config.group_distance_cap) / area
         }
     }
+}
+
+/// The Group-Aware baseline's term: `-group_inside_penalty` for every hull whose flag in
+/// `counts` is set and that holds `robot`.
+pub fn inside_penalty_term(config: &RewardConfig, robot: Vec2, hulls: &[GroupHull], counts: &[bool]) -> f64 {
+    if config.group_inside_penalty == 0.0 {
+        return 0.0;
+    }
+    let inside = hulls.iter().zip(counts).filter(|&(hull, &counts)| counts && hull.contains(robot)).count();
+    -config.group_inside_penalty * inside as f64
 }
 
 #[cfg(test)]
