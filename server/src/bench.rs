@@ -265,15 +265,26 @@ fn sim() -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Env steps per second of whole PPO iterations (rollout with constant-velocity
-/// predictions, update) for the compact and the CrowdNav++-sized network (issue 10).
+/// Env steps per second of whole PPO iterations (rollout with constant-velocity or
+/// learned forecasts, update) for the compact and the CrowdNav++-sized network (issue 10).
 fn ppo(threads: usize) -> anyhow::Result<()> {
-    use relnav_worker::nav::bench::{PpoBenchOptions, bench_ppo};
+    use relnav_worker::nav::bench::{PpoBenchOptions, bench_ppo, untrained_learned_forecaster};
     use relnav_worker::nav::network::PolicyConfig;
+    use relnav_worker::sim::forecast::ConstantVelocity;
     let options = PpoBenchOptions { threads, ..PpoBenchOptions::default() };
     let mut figures = serde_json::Map::new();
-    for (preset, policy) in [("compact", PolicyConfig::compact()), ("crowdnav", PolicyConfig::crowdnav())] {
-        let f = bench_ppo(preset, policy, &options).with_context(|| format!("preset {preset}"))?;
+    let learned = untrained_learned_forecaster().context("building the learned forecaster")?;
+    let constant_velocity: std::sync::Arc<dyn relnav_worker::sim::forecast::Forecaster> =
+        std::sync::Arc::new(ConstantVelocity);
+    let lines = [
+        ("compact", PolicyConfig::compact(), "constant_velocity", constant_velocity.clone()),
+        ("compact", PolicyConfig::compact(), "learned", learned.clone()),
+        ("crowdnav", PolicyConfig::crowdnav(), "constant_velocity", constant_velocity),
+        ("crowdnav", PolicyConfig::crowdnav(), "learned", learned),
+    ];
+    for (preset, policy, forecast, forecaster) in lines {
+        let f = bench_ppo(preset, policy, forecast, forecaster, &options)
+            .with_context(|| format!("preset {preset}, forecast {forecast}"))?;
         println!(
             "ppo: {preset} network, {} predictor, {} env steps per iteration, {threads} threads: {:.0} env steps/s (rollout {:.2} s, update {:.2} s per iteration)",
             f.predictor,
@@ -282,9 +293,9 @@ fn ppo(threads: usize) -> anyhow::Result<()> {
             f.rollout_s_per_iteration,
             f.update_s_per_iteration
         );
-        figures.insert(format!("{preset}_constant_velocity_env_steps_per_s"), json!(f.env_steps_per_s));
-        figures.insert(format!("{preset}_rollout_s_per_iteration"), json!(f.rollout_s_per_iteration));
-        figures.insert(format!("{preset}_update_s_per_iteration"), json!(f.update_s_per_iteration));
+        figures.insert(format!("{preset}_{forecast}_env_steps_per_s"), json!(f.env_steps_per_s));
+        figures.insert(format!("{preset}_{forecast}_rollout_s_per_iteration"), json!(f.rollout_s_per_iteration));
+        figures.insert(format!("{preset}_{forecast}_update_s_per_iteration"), json!(f.update_s_per_iteration));
     }
     println!("{}", serde_json::Value::Object(figures));
     Ok(())

@@ -1,17 +1,20 @@
 //! The learner's throughput benchmark (issue 10 point 9): env steps per second of whole
-//! PPO iterations, rollout with constant-velocity predictions and update, on the paper's crowd.
+//! PPO iterations, rollout with a forecaster (constant velocity, or the full relational
+//! predictor untrained) and update, on the paper's crowd.
 //!
 //! Each preset trains from its initial weights with the default `NavTrainConfig` (16 envs
 //! x 30 steps, 5 epochs of 2 minibatches); `warmup` iterations run untimed, then the
 //! wall time of `iterations` whole iterations is taken, with the rollout's and the
 //! update's shares from the trainer's own clocks.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
 
 use super::network::PolicyConfig;
 use super::train::{NavTrainConfig, TrainError, Trainer};
+use crate::sim::forecast::Forecaster;
 
 /// What to time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,15 +52,33 @@ pub struct PpoBenchFigures {
     pub env_steps_per_iteration: u64,
 }
 
-/// Times `options.iterations` whole iterations of `preset`'s network.
-pub fn bench_ppo(preset: &str, policy: PolicyConfig, options: &PpoBenchOptions) -> Result<PpoBenchFigures, TrainError> {
+/// The forecaster of the benchmark's learned line: an untrained full relational model
+/// reading the environment's 5 steps and forecasting 5 (its speed does not depend on its weights).
+pub fn untrained_learned_forecaster() -> Result<Arc<dyn Forecaster>, TrainError> {
+    let env = crate::sim::env::EnvConfig::default();
+    let model =
+        crate::predict::serving::untrained(crate::predict::config::Preset::Full, env.history_len, env.predict_steps)
+            .map_err(|err| TrainError::Forecaster(err.to_string()))?;
+    let learned = super::forecast::LearnedForecaster::new(model, &env).map_err(TrainError::Forecaster)?;
+    Ok(Arc::new(learned))
+}
+
+/// Times `options.iterations` whole iterations of `preset`'s network with the forecasts of
+/// `forecaster` (named `forecast` in the figures).
+pub fn bench_ppo(
+    preset: &str,
+    policy: PolicyConfig,
+    forecast: &str,
+    forecaster: Arc<dyn Forecaster>,
+    options: &PpoBenchOptions,
+) -> Result<PpoBenchFigures, TrainError> {
     let mut config = NavTrainConfig { policy, ..NavTrainConfig::default() };
     config.train.total_env_steps = (options.warmup + options.iterations) * config.steps_per_update();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.threads.max(1))
         .build()
         .map_err(|err| TrainError::Pool(err.to_string()))?;
-    let mut trainer = Trainer::new(config.clone(), options.seed)?;
+    let mut trainer = Trainer::new(config.clone(), options.seed, forecaster)?;
     for _ in 0..options.warmup {
         trainer.iterate(&pool)?;
     }
@@ -72,7 +93,7 @@ pub fn bench_ppo(preset: &str, policy: PolicyConfig, options: &PpoBenchOptions) 
     let n = options.iterations.max(1) as f64;
     Ok(PpoBenchFigures {
         preset: preset.to_owned(),
-        predictor: "constant_velocity".to_owned(),
+        predictor: forecast.to_owned(),
         env_steps_per_s: (options.iterations * config.steps_per_update()) as f64 / seconds.max(f64::MIN_POSITIVE),
         rollout_s_per_iteration: rollout / n,
         update_s_per_iteration: update / n,

@@ -12,10 +12,12 @@ use burn::module::Module;
 use serde_json::json;
 
 use super::checkpoint;
+use super::forecast;
 use super::navigator;
 use super::train::{NavTrainConfig, TrainError, Trainer, UpdateReport};
 use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
 use crate::sim::eval::{NavEvalConfig, evaluate};
+use crate::sim::forecast::ForecastSource;
 use crate::sim::policy::PolicyName;
 
 /// The resumable checkpoint of a `nav.train` run.
@@ -53,6 +55,10 @@ impl JobKind for NavTrainKind {
         Requires { cpus: 2 }
     }
 
+    fn inputs(config: &NavTrainConfig) -> Vec<ArtifactInput> {
+        forecast_input(&config.forecast).into_iter().collect()
+    }
+
     fn run(config: NavTrainConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let (mut trainer, resumed_after) = start(&config, ctx)?;
         let total = config.updates();
@@ -79,13 +85,14 @@ impl JobKind for NavTrainKind {
 
 /// A fresh trainer, or one resumed from the run's stored checkpoint (and after how many updates).
 fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u64>), JobError> {
+    let forecaster = forecast::forecaster(&config.forecast, &config.env, ctx)?;
     let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
-        return Ok((Trainer::new(config.clone(), ctx.seed())?, None));
+        return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster)?, None));
     };
     let device = crate::predict::train::training_device();
     let restored = checkpoint::decode(&bytes, &device).map_err(TrainError::from)?;
     let done = restored.header.progress.updates;
-    Ok((Trainer::resume(config.clone(), ctx.seed(), restored, device)?, Some(done)))
+    Ok((Trainer::resume(config.clone(), ctx.seed(), restored, device, forecaster)?, Some(done)))
 }
 
 /// One update's figures as metric points at its env step count (NaN rates, before the
@@ -124,7 +131,7 @@ fn finish(
         0 => JobOutput::default(),
         episodes => {
             let eval = final_eval_config(config, episodes);
-            let navigator = navigator::learned(trainer.net().valid(), &eval.env, config.forecast)?;
+            let navigator = navigator::learned(trainer.net().valid(), &eval.env, trainer.forecaster())?;
             evaluate(&eval, &navigator, ctx)?
         }
     };
@@ -143,13 +150,25 @@ fn finish(
     Ok(output)
 }
 
+/// A learned forecaster's checkpoint, a `predict.train` run's.
+fn forecast_input(source: &ForecastSource) -> Option<ArtifactInput> {
+    match source {
+        ForecastSource::Learned { checkpoint } => Some(ArtifactInput {
+            field: "forecast.checkpoint".into(),
+            reference: checkpoint.clone(),
+            kinds: &[crate::predict::kinds::TrainKind::NAME],
+        }),
+        _ => None,
+    }
+}
+
 /// `nav.eval`'s config for the final evaluation: the training env and forecast, the test cases.
 fn final_eval_config(config: &NavTrainConfig, episodes: u64) -> NavEvalConfig {
     let mut eval: NavEvalConfig = serde_json::from_value(json!({})).expect("every nav.eval field has a default");
     eval.policy = PolicyName::Rl;
     eval.episodes = episodes;
     eval.env = config.env.clone();
-    eval.forecast = config.forecast;
+    eval.forecast = config.forecast.clone();
     eval
 }
 
@@ -168,7 +187,7 @@ impl JobKind for NavEvalKind {
             reference: reference.clone(),
             kinds: &[NavTrainKind::NAME],
         };
-        config.checkpoint.iter().map(input).collect()
+        config.checkpoint.iter().map(input).chain(forecast_input(&config.forecast)).collect()
     }
 
     fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
@@ -303,6 +322,25 @@ mod tests {
         let prepared = eval.prepare(&config).expect("valid");
         let err = eval.run(&prepared.canonical, &JobContext::local(0)).expect_err("trained with constant velocity");
         assert!(err.to_string().contains("forecast"), "{err}");
+    }
+
+    /// nav.train with the trained (here: untrained) relational predictor read from a file,
+    /// the row "Ours" is made of; the final evaluation runs with it too.
+    #[test]
+    fn nav_train_runs_with_a_learned_forecaster() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("predictor.bpk");
+        let bytes = crate::predict::serving::untrained_checkpoint(crate::predict::config::Preset::Full, 5, 5);
+        std::fs::write(&path, bytes.expect("encodes")).expect("writes");
+        let mut config = tiny(1);
+        config["forecast"] = json!({ "kind": "learned", "checkpoint": path });
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        let output = run(&config, &context(&artifacts, &metrics)).expect("trains");
+        assert_eq!(output.metrics["train_updates"], 1.0);
+        assert_eq!(output.metrics["episodes"], 3.0);
+        let mut wrong = tiny(1);
+        wrong["forecast"] = json!({ "kind": "learned", "checkpoint": dir.path().join("missing.bpk") });
+        assert!(matches!(run(&wrong, &context(&artifacts, &metrics)), Err(JobError::Input(_))));
     }
 
     #[test]

@@ -18,6 +18,8 @@ pub mod distribution;
 pub mod features;
 /// Learning curves of `nav.train` runs.
 pub mod figures;
+/// The trained relational predictor as the environment's forecaster.
+pub mod forecast;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
 /// The job kinds `nav.train` and `nav.eval`.

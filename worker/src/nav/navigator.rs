@@ -4,6 +4,8 @@
 //! One network step per observation from the GRU state kept since [`Policy::reset`]; the
 //! action is the Gaussian's mean with its norm clipped to the robot's v_max, as in training.
 
+use std::sync::Arc;
+
 use burn::tensor::{Device, Tensor};
 
 use super::checkpoint::{self, PolicyHeader};
@@ -14,7 +16,7 @@ use super::train::{clip_norm, host, max_entities};
 use crate::job::{JobContext, JobError};
 use crate::sim::env::{EnvConfig, Observation};
 use crate::sim::eval::{NavEvalConfig, Navigator};
-use crate::sim::forecast::ForecastSource;
+use crate::sim::forecast::Forecaster;
 use crate::sim::geometry::Vec2;
 use crate::sim::policy::{Policy, PolicyName};
 
@@ -64,15 +66,15 @@ impl Policy for LearnedPolicy {
     }
 }
 
-/// A [`Navigator`] of `net` acting in `env` on the forecasts of `forecast`.
-pub fn learned(net: PolicyNet, env: &EnvConfig, forecast: ForecastSource) -> Result<Navigator, JobError> {
+/// A [`Navigator`] of `net` acting in `env` on the forecasts of `forecaster`.
+pub fn learned(net: PolicyNet, env: &EnvConfig, forecaster: Arc<dyn Forecaster>) -> Result<Navigator, JobError> {
     // Fail here, not inside an episode, if the layout cannot be built.
     LearnedPolicy::new(net.clone(), env)?;
     let env = env.clone();
     let make = move || -> Box<dyn Policy> {
         Box::new(LearnedPolicy::new(net.clone(), &env).expect("the layout was built once already"))
     };
-    Ok(Navigator { make: Box::new(make), forecaster: forecast.forecaster() })
+    Ok(Navigator { make: Box::new(make), forecaster })
 }
 
 /// Decodes navigator checkpoint bytes (from `what`); its header and the network on the
@@ -86,7 +88,8 @@ pub fn load(bytes: &[u8], what: &str) -> Result<(PolicyHeader, PolicyNet), JobEr
 /// The navigator `nav.eval` runs for `config`: a baseline, or the checkpoint's network
 /// with the config's forecast, which must be the one it was trained with.
 pub fn for_eval(config: &NavEvalConfig, ctx: &JobContext) -> Result<Navigator, JobError> {
-    if let Some(navigator) = config.baseline() {
+    let forecaster = super::forecast::forecaster(&config.forecast, &config.env, ctx)?;
+    if let Some(navigator) = config.baseline(forecaster.clone()) {
         return Ok(navigator);
     }
     debug_assert_eq!(config.policy, PolicyName::Rl);
@@ -98,5 +101,5 @@ pub fn for_eval(config: &NavEvalConfig, ctx: &JobContext) -> Result<Navigator, J
             header.config.forecast, config.forecast
         )));
     }
-    learned(net, &config.env, config.forecast)
+    learned(net, &config.env, forecaster)
 }

@@ -30,6 +30,7 @@
 
 use std::collections::VecDeque;
 use std::ops::ControlFlow;
+use std::sync::Arc;
 use std::time::Instant;
 
 use burn::module::Module;
@@ -47,7 +48,7 @@ use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
-use crate::sim::forecast::ForecastSource;
+use crate::sim::forecast::{ForecastSource, Forecaster};
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
 use crate::sim::scenario::ScenarioConfig;
@@ -97,6 +98,9 @@ pub enum TrainError {
     /// A checkpoint could not be written or does not fit.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The forecaster could not be built.
+    #[error("forecaster: {0}")]
+    Forecaster(String),
     /// A checkpoint cannot be resumed with this config.
     #[error("cannot resume: {0}")]
     Resume(String),
@@ -279,6 +283,7 @@ pub struct EpisodeEnd {
 pub struct Trainer {
     config: NavTrainConfig,
     seed: u64,
+    forecaster: Arc<dyn Forecaster>,
     ppo: Ppo,
     envs: VecEnv,
     /// The update the current segment started at.
@@ -308,17 +313,24 @@ fn segment_rng(seed: u64, stream: u64, update: u64) -> ChaCha8Rng {
 }
 
 impl Trainer {
-    /// A trainer with a fresh network initialised from `seed`.
-    pub fn new(config: NavTrainConfig, seed: u64) -> Result<Self, TrainError> {
+    /// A trainer with a fresh network initialised from `seed`, its observations carrying
+    /// `forecaster`'s forecasts (the one `config.forecast` names).
+    pub fn new(config: NavTrainConfig, seed: u64, forecaster: Arc<dyn Forecaster>) -> Result<Self, TrainError> {
         config.validate()?;
         let device = crate::predict::train::training_device();
         let init_seed = stream_rng(seed, streams::INIT).random();
         let net = crate::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
-        Self::with_net(config, seed, net, device)
+        Self::with_net(config, seed, net, device, forecaster)
     }
 
     /// A trainer starting from `net` on the autodiff `device`.
-    pub fn with_net(config: NavTrainConfig, seed: u64, net: PolicyNet, device: Device) -> Result<Self, TrainError> {
+    pub fn with_net(
+        config: NavTrainConfig,
+        seed: u64,
+        net: PolicyNet,
+        device: Device,
+        forecaster: Arc<dyn Forecaster>,
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         if net.config != config.policy {
             return Err(ConfigError::field("policy", "differs from the network's sizes").into());
@@ -329,9 +341,10 @@ impl Trainer {
         let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
         let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
         let ppo = Ppo::new(config.ppo.clone(), net, device, 0)?;
-        let envs = Self::segment_envs(&config, seed, 0)?;
+        let envs = Self::segment_envs(&config, seed, 0, &forecaster)?;
         let mut trainer = Self {
             seed,
+            forecaster,
             ppo,
             envs,
             segment: 0,
@@ -358,17 +371,18 @@ impl Trainer {
         seed: u64,
         checkpoint: PolicyCheckpoint,
         device: Device,
+        forecaster: Arc<dyn Forecaster>,
     ) -> Result<Self, TrainError> {
         // The schedule may change (a longer budget, say); what was trained may not.
         let stored = &checkpoint.header.config;
-        let same = (&stored.env, stored.forecast, &stored.policy, &stored.ppo)
-            == (&config.env, config.forecast, &config.policy, &config.ppo);
+        let same = (&stored.env, &stored.forecast, &stored.policy, &stored.ppo)
+            == (&config.env, &config.forecast, &config.policy, &config.ppo);
         if !same {
             return Err(TrainError::Resume(
                 "the stored checkpoint was trained with another env, forecast, policy or ppo".into(),
             ));
         }
-        let mut trainer = Self::with_net(config, seed, checkpoint.net, device)?;
+        let mut trainer = Self::with_net(config, seed, checkpoint.net, device, forecaster)?;
         if let Some(record) = checkpoint.optimizer {
             trainer.ppo.restore_optimizer(record)?;
         }
@@ -383,17 +397,21 @@ impl Trainer {
     }
 
     /// The environments of the segment starting at `update`, on its own cases.
-    fn segment_envs(config: &NavTrainConfig, seed: u64, update: u64) -> Result<VecEnv, TrainError> {
+    fn segment_envs(
+        config: &NavTrainConfig,
+        seed: u64,
+        update: u64,
+        forecaster: &Arc<dyn Forecaster>,
+    ) -> Result<VecEnv, TrainError> {
         let case_seed = segment_rng(seed, streams::CASES, update).random::<u64>() >> 1;
-        let forecaster = config.forecast.forecaster();
-        Ok(VecEnv::new(config.effective_env(), forecaster, config.ppo.n_envs, case_seed)?)
+        Ok(VecEnv::new(config.effective_env(), forecaster.clone(), config.ppo.n_envs, case_seed)?)
     }
 
     /// Starts a segment at the current update: fresh cases, zero GRU states, the action
     /// and shuffling streams of (seed, update); episodes in flight are dropped.
     fn start_segment(&mut self) -> Result<(), TrainError> {
         let update = self.updates;
-        self.envs = Self::segment_envs(&self.config, self.seed, update)?;
+        self.envs = Self::segment_envs(&self.config, self.seed, update, &self.forecaster)?;
         self.segment = update;
         self.noise = segment_rng(self.seed, streams::ACTIONS, update);
         self.ppo.reseed(segment_rng(self.seed, streams::SHUFFLE, update).random());
@@ -405,6 +423,11 @@ impl Trainer {
     /// The config.
     pub fn config(&self) -> &NavTrainConfig {
         &self.config
+    }
+
+    /// The forecaster the observations carry the forecasts of.
+    pub fn forecaster(&self) -> Arc<dyn Forecaster> {
+        self.forecaster.clone()
     }
 
     /// How far training has come.
@@ -590,7 +613,7 @@ impl Trainer {
     }
 }
 
-/// Trains a fresh network for `config.train.total_env_steps` (rounded up to whole updates),
+/// Trains a fresh network with a built-in forecaster for `config.train.total_env_steps` (rounded up to whole updates),
 /// calling `on_update` after every update; it may stop the run by returning `Break`.
 pub fn train(
     config: &NavTrainConfig,
@@ -598,7 +621,10 @@ pub fn train(
     pool: &rayon::ThreadPool,
     on_update: impl FnMut(&UpdateReport) -> ControlFlow<()>,
 ) -> Result<TrainReport, TrainError> {
-    let mut trainer = Trainer::new(config.clone(), seed)?;
+    let forecaster = config.forecast.builtin().ok_or_else(|| {
+        ConfigError::field("forecast", "a learned forecaster is built by the nav.train kind, not here")
+    })?;
+    let mut trainer = Trainer::new(config.clone(), seed, forecaster)?;
     run(&mut trainer, pool, on_update)
 }
 
@@ -676,6 +702,11 @@ pub(crate) mod tests {
         env
     }
 
+    /// The constant-velocity forecaster.
+    pub(crate) fn cv() -> Arc<dyn Forecaster> {
+        Arc::new(crate::sim::forecast::ConstantVelocity)
+    }
+
     fn pool() -> rayon::ThreadPool {
         rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool")
     }
@@ -698,7 +729,8 @@ pub(crate) mod tests {
         let net = PolicyNet::new(&config.policy, &device);
         let pool = pool();
         let run_once = |seed: u64| {
-            let mut trainer = Trainer::with_net(config.clone(), seed, net.clone(), device.clone()).expect("valid");
+            let mut trainer =
+                Trainer::with_net(config.clone(), seed, net.clone(), device.clone(), cv()).expect("valid");
             let report = run(&mut trainer, &pool, |_| ControlFlow::Continue(())).expect("trains");
             report.updates.iter().map(untimed).collect::<Vec<_>>()
         };
@@ -726,7 +758,7 @@ pub(crate) mod tests {
         };
         let device = crate::predict::train::training_device();
         let net = PolicyNet::new(&config.policy, &device);
-        let mut trainer = Trainer::with_net(config, 3, net, device).expect("valid");
+        let mut trainer = Trainer::with_net(config, 3, net, device, cv()).expect("valid");
         let pool = pool();
         // One update first, so the rollout below starts from a nonzero GRU state.
         trainer.iterate(&pool).expect("iterates");

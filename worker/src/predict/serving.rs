@@ -371,6 +371,12 @@ fn straight_lines(n_agents: usize, len: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<
 /// round-tripped through a checkpoint as served models are: for timing the endpoint
 /// without a training run (`relnav bench serve`).
 pub fn untrained(preset: Preset, obs_len: usize, pred_len: usize) -> Result<TrainedModel, PredictError> {
+    load_trained(&untrained_checkpoint(preset, obs_len, pred_len)?)
+}
+
+/// The checkpoint bytes of [`untrained`]'s model (for tests and benchmarks that read
+/// checkpoints as users give them).
+pub fn untrained_checkpoint(preset: Preset, obs_len: usize, pred_len: usize) -> Result<Vec<u8>, PredictError> {
     let config =
         super::config::ModelSection::preset(preset).resolve(super::data::DatasetName::EthUcy, obs_len, pred_len);
     let model = Predictor::new(&config, &Device::flex());
@@ -381,8 +387,7 @@ pub fn untrained(preset: Preset, obs_len: usize, pred_len: usize) -> Result<Trai
         val_curve: Vec::new(),
         train_seconds: 0.0,
     };
-    let bytes = checkpoint::encode(&header, &model, None)?;
-    load_trained(&bytes)
+    checkpoint::encode(&header, &model, None)
 }
 
 #[cfg(test)]

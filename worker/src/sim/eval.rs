@@ -100,8 +100,9 @@ impl NavEvalConfig {
         }
     }
 
-    /// The configured baseline as a [`Navigator`]; `None` for `rl`, which `nav/` builds.
-    pub fn baseline(&self) -> Option<Navigator> {
+    /// The configured baseline as a [`Navigator`] whose observations carry `forecaster`'s
+    /// forecasts; `None` for `rl`, which `nav/` builds.
+    pub fn baseline(&self, forecaster: Arc<dyn Forecaster>) -> Option<Navigator> {
         let dt = self.env.world.dt;
         let (orca, dsoa) = (self.orca, self.dsoa);
         let make: Box<MakePolicy> = match self.policy {
@@ -109,7 +110,7 @@ impl NavEvalConfig {
             PolicyName::Dsoa => Box::new(move || Box::new(DsoaPolicy::new(dsoa, dt))),
             PolicyName::Rl => return None,
         };
-        Some(Navigator { make, forecaster: self.forecast.forecaster() })
+        Some(Navigator { make, forecaster })
     }
 
     /// The environment the episodes run in: without a forecast, no prediction reward.
@@ -289,7 +290,7 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
         .collect();
     output.details = json!({
         "policy": config.policy,
-        "forecast": config.forecast,
+        "forecast": &config.forecast,
         "cases": config.cases,
         "group_spread_m": spread.map(|(mean, p95)| json!({ "mean": mean, "p95": p95 })),
         "episodes": episodes,

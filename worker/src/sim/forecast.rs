@@ -7,12 +7,15 @@
 //! [`Standing`] (no prediction: every human stays where it is), [`ConstantVelocity`] and
 //! [`Oracle`]; the learned relational predictor of Section IV plugs in from `nav/`.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
+use crate::job::ArtifactRef;
 
-/// Which built-in forecaster an environment uses (a config's `forecast: {kind: ...}`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// Which forecaster an environment uses (a config's `forecast: {kind: ...}`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ForecastSource {
     /// No prediction (Table VI's "RL (no prediction)"): the forecast is the current
@@ -23,21 +26,28 @@ pub enum ForecastSource {
     ConstantVelocity,
     /// The true future positions: Table VI's "Oracle".
     Oracle,
+    /// A trained relational predictor (Section IV): a `predict.train` checkpoint,
+    /// `{run: ID, artifact: checkpoint.best.bpk}` or a file; built by `nav/`.
+    Learned {
+        /// The predictor's checkpoint.
+        checkpoint: ArtifactRef,
+    },
 }
 
 impl ForecastSource {
     /// Whether the source says anything about the future; without it r_pred_h is dropped,
     /// as the paper's RL without prediction has no prediction reward.
-    pub fn predicts(self) -> bool {
-        self != Self::None
+    pub fn predicts(&self) -> bool {
+        *self != Self::None
     }
 
-    /// The forecaster.
-    pub fn forecaster(self) -> std::sync::Arc<dyn Forecaster> {
+    /// The built-in forecaster; `None` for a learned one (the simulator knows no network).
+    pub fn builtin(&self) -> Option<Arc<dyn Forecaster>> {
         match self {
-            Self::None => std::sync::Arc::new(Standing),
-            Self::ConstantVelocity => std::sync::Arc::new(ConstantVelocity),
-            Self::Oracle => std::sync::Arc::new(Oracle),
+            Self::None => Some(Arc::new(Standing)),
+            Self::ConstantVelocity => Some(Arc::new(ConstantVelocity)),
+            Self::Oracle => Some(Arc::new(Oracle)),
+            Self::Learned { .. } => None,
         }
     }
 }

@@ -606,7 +606,8 @@ mod tests {
     #[test]
     fn renders_a_png_and_a_gif_of_a_real_episode() {
         let config: NavEvalConfig = serde_json::from_value(serde_json::json!({ "policy": "dsoa" })).unwrap();
-        let navigator = config.baseline().expect("dsoa is a baseline");
+        let navigator =
+            config.baseline(std::sync::Arc::new(crate::sim::forecast::ConstantVelocity)).expect("dsoa is a baseline");
         let trace = trace_episode(&config, &navigator, 3, 0).expect("episode runs");
         assert!(trace.n_states() > 2);
         // The title's metrics are the ones nav.eval records for this episode.
