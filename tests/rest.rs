@@ -18,9 +18,13 @@ use serde_json::{Value, json};
 use tower::ServiceExt;
 
 async fn router(token: Option<&str>) -> (Router, Queue, tempfile::TempDir) {
+    router_with_body_limit(token, 64 << 10).await
+}
+
+async fn router_with_body_limit(token: Option<&str>, max_body_bytes: usize) -> (Router, Queue, tempfile::TempDir) {
     let (queue, dir) = support::queue().await;
     let state = AppState { queue: queue.clone(), auth: Auth::new(token.map(str::to_owned)).unwrap() };
-    (app(state, 64 << 10), queue, dir)
+    (app(state, max_body_bytes), queue, dir)
 }
 
 async fn call(router: &Router, request: Request<Body>) -> (StatusCode, String) {
@@ -352,4 +356,140 @@ async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
     assert_eq!(refused(&router, delete()).await.0, StatusCode::NOT_FOUND);
     assert_eq!(refused(&router, get("/v1/aliases/eth-full")).await.0, StatusCode::NOT_FOUND);
     assert_eq!(call(&router, get(&format!("/v1/runs/{}", trained[1]))).await.0, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn deeply_nested_bodies_are_refused_in_well_under_a_second() {
+    // The coordinator's default body limit: bodies this size must be cheap to refuse.
+    let (router, _, _dir) = router_with_body_limit(None, 4 << 20).await;
+    let depth = 50_000; // 100 KB of brackets; serde_yaml_ng alone took seconds on it
+    let sequences = format!("name: a\nkind: test.sleep\ngrid: {{ steps: {}{} }}", "[".repeat(depth), "]".repeat(depth));
+    let mappings = format!("name: a\nkind: test.sleep\nbase: {}1{}", "{a: ".repeat(depth / 2), "}".repeat(depth / 2));
+    let json =
+        format!("{{\"name\": \"a\", \"kind\": \"test.sleep\", \"base\": {}{}}}", "[".repeat(depth), "]".repeat(depth));
+    for (body, content_type) in
+        [(sequences, "application/yaml"), (mappings, "application/yaml"), (json, "application/json")]
+    {
+        assert!(100_000 <= body.len());
+        let started = std::time::Instant::now();
+        let (status, text) = call(&router, post("/v1/sweeps", content_type, body)).await;
+        let elapsed = started.elapsed();
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{text}");
+        assert!(text.contains("nested deeper than 32 levels"), "{text}");
+        assert!(elapsed < Duration::from_secs(1), "{content_type}: refused after {elapsed:?}");
+    }
+    let (_, sweeps) = call(&router, get("/v1/sweeps")).await;
+    assert_eq!(sweeps, "[]");
+}
+
+#[tokio::test]
+async fn values_no_run_could_use_are_refused_naming_the_field() {
+    let (router, _, _dir) = router_with_body_limit(None, 4 << 20).await;
+    let yaml = "application/yaml";
+    let invalid = StatusCode::UNPROCESSABLE_ENTITY;
+    let huge_name = format!("name: {}\nkind: test.sleep", "n".repeat(300));
+    let cases: Vec<(String, StatusCode, Option<&str>, &str)> = vec![
+        ("name: a\nkind: test.sleep\nrequires: { cpus: 1000000 }".into(), invalid, Some("requires.cpus"), "1..=1024"),
+        ("name: a\nkind: test.sleep\nrequires: { cpus: 0 }".into(), invalid, Some("requires.cpus"), "1..=1024"),
+        ("name: \"a\\0b\"\nkind: test.sleep".into(), invalid, Some("name"), "control characters"),
+        (huge_name, invalid, Some("name"), "at most 200 characters"),
+        (
+            format!("name: {}\nkind: test.sleep", "n".repeat((4 << 20) - 64)),
+            StatusCode::BAD_REQUEST,
+            Some("name"),
+            "over the limit",
+        ),
+        ("name: a\nkind: test.sleep\nname: b".into(), StatusCode::BAD_REQUEST, Some("name"), "duplicate key `name`"),
+        (
+            "name: a\nkind: test.sleep\nbase: { steps: 1, steps: 2 }".into(),
+            StatusCode::BAD_REQUEST,
+            Some("base.steps"),
+            "duplicate key `steps`",
+        ),
+        (
+            "{\"name\": \"a\", \"kind\": \"test.sleep\", \"kind\": \"test.sleep\"}".into(),
+            StatusCode::BAD_REQUEST,
+            Some("kind"),
+            "duplicate key",
+        ),
+    ];
+    for (body, status, field, needle) in cases {
+        let content_type = if body.starts_with('{') { "application/json" } else { yaml };
+        let shown: String = body.chars().take(80).collect();
+        let (got, text) = call(&router, post("/v1/sweeps", content_type, body)).await;
+        assert_eq!(got, status, "{shown}: {text}");
+        let error: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("not JSON: {text}"));
+        assert_eq!(error["field"].as_str(), field, "{shown}: {text}");
+        assert!(error["error"].as_str().unwrap().contains(needle), "{shown}: {text}");
+    }
+    let (_, sweeps) = call(&router, get("/v1/sweeps")).await;
+    assert_eq!(sweeps, "[]", "a refused sweep stores nothing");
+}
+
+#[tokio::test]
+async fn errors_quote_a_bounded_prefix_of_a_bad_value() {
+    let (router, _, _dir) = router_with_body_limit(None, 4 << 20).await;
+    let bad = "z".repeat(60_000);
+    for body in [
+        format!("name: a\nkind: {bad}"),
+        format!("name: a\nkind: test.sleep\nbase: {{ {}: 1 }}", "k".repeat(200)),
+        format!("name: a\nkind: test.sleep\nbase: {{ steps: \"{bad}\" }}"),
+    ] {
+        let (status, text) = call(&router, post("/v1/sweeps", "application/yaml", body)).await;
+        assert!(status.is_client_error(), "{status}");
+        assert!(text.len() < 2048, "{} bytes: {}", text.len(), &text[..200]);
+        let error: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("not JSON: {text}"));
+        assert!(error["error"].as_str().is_some(), "{text}");
+    }
+}
+
+#[tokio::test]
+async fn a_yaml_body_of_several_documents_makes_every_sweep_or_none() {
+    let (router, _, _dir) = router(None).await;
+    let two = "name: first\nkind: test.sleep\n---\nname: second\nkind: test.sleep\ngrid: { value: [7, 8] }\n";
+    let (status, text) = call(&router, post("/v1/sweeps", "application/yaml", two)).await;
+    assert_eq!(status, StatusCode::CREATED, "{text}");
+    let reply: Value = serde_json::from_str(&text).unwrap();
+    let sweeps = reply.as_array().unwrap_or_else(|| panic!("one reply per document: {text}"));
+    assert_eq!(sweeps.len(), 2, "{text}");
+    assert_eq!((sweeps[0]["new"].as_u64(), sweeps[1]["new"].as_u64()), (Some(1), Some(2)), "{text}");
+    let (_, listed) = call(&router, get("/v1/sweeps")).await;
+    let listed: Value = serde_json::from_str(&listed).unwrap();
+    let mut names: Vec<&str> = listed.as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    names.sort();
+    assert_eq!(names, ["first", "second"]);
+
+    // The second document is bad: the first is not stored either.
+    let (fresh, _, _fresh_dir) = self::router(None).await;
+    let bad_second = "name: ok\nkind: test.sleep\n---\nname: bad\nkind: test.sleep\nbase: { steps: 0 }\n";
+    check_refused(
+        &fresh,
+        bad_second,
+        "application/yaml",
+        StatusCode::UNPROCESSABLE_ENTITY,
+        Some("base.steps"),
+        "document 2",
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn table_paths_that_are_not_plain_keys_are_a_400_not_a_500() {
+    let (router, _, _dir) = router(None).await;
+    let body = json!({ "name": "ok", "kind": "test.sleep" });
+    let (status, text) = call(&router, post("/v1/sweeps", "application/json", body.to_string())).await;
+    assert_eq!(status, StatusCode::CREATED, "{text}");
+    let id = serde_json::from_str::<Value>(&text).unwrap()["sweep_id"].as_i64().unwrap();
+    for (query, field) in [
+        ("rows=%00&metric=x", "rows"),
+        ("cols=%00&metric=x", "cols"),
+        ("rows=a%00b&metric=x", "rows"),
+        ("rows=a&metric=%00", "metric"),
+        ("rows=a%5B0%5D&metric=x", "rows"),
+        ("rows=%24.a&metric=x", "rows"),
+        ("rows=a%22b&metric=x", "rows"),
+    ] {
+        let (status, field_got, error) = refused(&router, get(&format!("/v1/sweeps/{id}/table?{query}"))).await;
+        assert_eq!((status, field_got.as_deref()), (StatusCode::BAD_REQUEST, Some(field)), "{query}: {error}");
+    }
 }

@@ -72,6 +72,19 @@ impl ApiClient {
         self.send(self.request(reqwest::Method::POST, "/v1/sweeps").json(spec)).await
     }
 
+    /// Submits a YAML file's sweeps (one or several documents) in one request: the
+    /// coordinator stores all of them or none. One reply per sweep, in order.
+    pub async fn submit_yaml(&self, text: &str) -> anyhow::Result<Vec<Value>> {
+        let builder = self
+            .request(reqwest::Method::POST, "/v1/sweeps")
+            .header(reqwest::header::CONTENT_TYPE, "application/yaml")
+            .body(text.to_owned());
+        match self.send(builder).await? {
+            Value::Array(replies) => Ok(replies),
+            reply => Ok(vec![reply]),
+        }
+    }
+
     /// Every sweep with counts.
     pub async fn sweeps(&self) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await

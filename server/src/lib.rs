@@ -24,6 +24,8 @@ pub mod http;
 pub mod predictor;
 /// The leased run queue.
 pub mod queue;
+/// Bounded quoting of client text in error messages.
+pub mod quote;
 /// The worker runtime: claims runs and executes them.
 pub mod runtime;
 /// Sweep specs and their expansion.

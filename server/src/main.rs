@@ -17,7 +17,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use relnav_server::auth::Auth;
-use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
+use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{WorkerConfig, run_worker};
@@ -375,11 +375,9 @@ fn client(server: ServerUrl) -> anyhow::Result<ApiClient> {
 
 async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
-    let documents = sweep_documents(&text).with_context(|| format!("{}", args.file.display()))?;
-    anyhow::ensure!(!documents.is_empty(), "{}: no sweep in the file", args.file.display());
     let client = client(args.server)?;
-    for document in documents {
-        let reply = client.submit(&document).await?;
+    let replies = client.submit_yaml(&text).await.with_context(|| format!("{}", args.file.display()))?;
+    for reply in replies {
         println!("{}", serde_json::to_string(&reply)?);
     }
     Ok(())

@@ -77,10 +77,37 @@ impl RunRow {
     }
 }
 
+/// The longest config path or metric name a table accepts, bytes.
+pub const MAX_PATH_BYTES: usize = 128;
+
 impl TableSpec {
     /// The row paths, then the column path.
     pub fn label_paths(&self) -> impl Iterator<Item = &String> {
         self.rows.iter().chain(&self.cols)
+    }
+
+    /// Checks every row and column path and metric name is a dotted path of plain
+    /// keys (`A-Z a-z 0-9 _ -` between dots, at most [`MAX_PATH_BYTES`]), naming the
+    /// query parameter of the first that is not.
+    pub fn check(&self) -> Result<(), TableError> {
+        let named = self.rows.iter().map(|path| ("rows", path));
+        let named = named.chain(self.cols.iter().map(|path| ("cols", path)));
+        for (field, path) in named.chain(self.metrics.iter().map(|path| ("metric", path))) {
+            let plain = |key: &str| {
+                !key.is_empty() && key.bytes().all(|byte| byte.is_ascii_alphanumeric() || byte == b'_' || byte == b'-')
+            };
+            if MAX_PATH_BYTES < path.len() || !path.split('.').all(plain) {
+                let shown = crate::quote::prefix(path, crate::quote::QUOTED_BYTES).escape_debug().to_string();
+                return Err(TableError {
+                    field,
+                    message: format!(
+                        "`{shown}` is not a dotted path of plain keys (A-Z a-z 0-9 _ - between dots, \
+                         at most {MAX_PATH_BYTES} bytes)"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -415,6 +442,22 @@ mod tests {
             run("dsoa", 10, RunStatus::Dead, None),
             run("dsoa", 10, RunStatus::Queued, None),
         ]
+    }
+
+    #[test]
+    fn only_plain_dotted_paths_are_accepted() {
+        let check = |rows: &[&str], cols: Option<&str>, metrics: &[&str]| spec(rows, cols, metrics).check();
+        assert_eq!(check(&["model.preset", "policy"], Some("env.world-size_2"), &["sr_pct", "metrics.x"]), Ok(()));
+        let refused =
+            |rows: &[&str], cols: Option<&str>, metrics: &[&str]| check(rows, cols, metrics).unwrap_err().field;
+        assert_eq!(refused(&["\0"], None, &["x"]), "rows");
+        assert_eq!(refused(&["a\0b"], None, &["x"]), "rows");
+        assert_eq!(refused(&["a..b"], None, &["x"]), "rows");
+        assert_eq!(refused(&["a"], Some("$.a"), &["x"]), "cols");
+        assert_eq!(refused(&["a"], Some("a\"b"), &["x"]), "cols");
+        assert_eq!(refused(&["a"], None, &["x", "y[0]"]), "metric");
+        assert_eq!(refused(&["a"], None, &[&"m".repeat(MAX_PATH_BYTES + 1)]), "metric");
+        assert!(check(&["\0"], None, &["x"]).unwrap_err().message.contains("`\\0`"));
     }
 
     fn spec(rows: &[&str], cols: Option<&str>, metrics: &[&str]) -> TableSpec {

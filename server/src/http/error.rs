@@ -1,7 +1,8 @@
 //! The REST API's one error type: each variant is one status code, and every
 //! error reaches the client as JSON `{ "error": ..., "field": ... }`.
 //!
-//! Database errors become 500s whose detail is logged, not shown.
+//! Database errors become 500s whose detail is logged, not shown. Messages and
+//! fields quote at most a bounded prefix of what the client sent ([`crate::quote`]).
 
 use axum::Json;
 use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
@@ -76,7 +77,9 @@ impl IntoResponse for ApiError {
             Self::BadRequest { field, .. } | Self::Invalid { field, .. } => field.clone(),
             _ => None,
         };
-        (status, Json(ErrorBody { error: self.to_string(), field })).into_response()
+        let error = crate::quote::bound_quotes(&self.to_string()).into_owned();
+        let field = field.map(|field| crate::quote::prefix(&field, crate::quote::QUOTED_BYTES * 2).into_owned());
+        (status, Json(ErrorBody { error, field })).into_response()
     }
 }
 

@@ -16,23 +16,53 @@ use crate::queue::{Submitted, SweepView};
 use crate::sweep::{Format, SweepSpec};
 use crate::table::{self, Table, TableFormat, TableSpec};
 
-/// Submits a sweep (YAML, or JSON with `Content-Type: application/json`).
-#[utoipa::path(post, path = "/v1/sweeps", request_body(content = SweepSpec, content_type = "application/yaml"),
-    responses((status = 201, body = Submitted), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody)))]
+/// The reply to a submission: the sweep, or one per YAML document when the body
+/// held several.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+#[serde(untagged)]
+pub enum SubmitReply {
+    /// A body holding one sweep.
+    One(Submitted),
+    /// A YAML body holding several sweeps (`---` between them), in order.
+    Several(Vec<Submitted>),
+}
+
+/// Submits a sweep (YAML, or JSON with `Content-Type: application/json`). A YAML body
+/// may hold several sweeps as documents separated by `---`: all are stored, in one
+/// transaction, or none.
+#[utoipa::path(post, path = "/v1/sweeps", operation_id = "submit_sweeps",
+    request_body(description = "one sweep (JSON or YAML), or several as YAML documents separated by `---`", content(
+        (SweepSpec = "application/json"),
+        (SweepSpec = "application/yaml"),
+    )),
+    responses((status = 201, body = SubmitReply), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn submit(
     State(state): State<AppState>,
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
-) -> Result<(StatusCode, Json<Submitted>), ApiError> {
+) -> Result<(StatusCode, Json<SubmitReply>), ApiError> {
     let body = body?;
     let format = match headers.get(CONTENT_TYPE).and_then(|value| value.to_str().ok()) {
         Some(content_type) if content_type.contains("json") => Format::Json,
         _ => Format::Yaml,
     };
-    let spec = SweepSpec::parse(&body, format)?;
-    let submitted = state.queue.submit(&spec).await?;
-    tracing::info!(sweep = submitted.sweep_id, new = submitted.new, reused = submitted.reused, "sweep {}", spec.name);
-    Ok((StatusCode::CREATED, Json(submitted)))
+    let specs = SweepSpec::parse_all(&body, format)?;
+    let mut submitted = state.queue.submit_all(&specs).await?;
+    for (spec, submitted) in specs.iter().zip(&submitted) {
+        tracing::info!(
+            sweep = submitted.sweep_id,
+            new = submitted.new,
+            reused = submitted.reused,
+            "sweep {}",
+            spec.name
+        );
+    }
+    let reply = match submitted.len() {
+        1 => SubmitReply::One(submitted.remove(0)),
+        _ => SubmitReply::Several(submitted),
+    };
+    Ok((StatusCode::CREATED, Json(reply)))
 }
 
 /// Lists every sweep, newest first, with run counts per status.
@@ -102,6 +132,7 @@ pub async fn table(
     if 12 < digits {
         return Err(ApiError::BadRequest { message: "digits must be at most 12".into(), field: Some("digits".into()) });
     }
+    spec.check()?;
     let runs = state.queue.table_rows(id, &spec).await?;
     let table = table::compute(&spec, &runs)?;
     let format = query.format.unwrap_or(TableFormat::Md);

@@ -174,21 +174,55 @@ impl Queue {
     /// Validates, expands and stores a sweep. Nothing is stored unless every run
     /// of it is valid.
     pub async fn submit(&self, spec: &SweepSpec) -> Result<Submitted> {
-        let planned = spec.expand(&self.registry, self.settings.max_runs_per_sweep)?;
-        let spec_json = serde_json::to_string(spec).expect("sweep specs serialize");
+        let mut submitted = self.submit_all(std::slice::from_ref(spec)).await?;
+        Ok(submitted.remove(0))
+    }
+
+    /// Validates, expands and stores several sweeps in one transaction: nothing is
+    /// stored unless every run of every sweep is valid. With several sweeps, an
+    /// error's message names the document (1-based) at fault.
+    pub async fn submit_all(&self, specs: &[SweepSpec]) -> Result<Vec<Submitted>> {
+        let mut planned = Vec::with_capacity(specs.len());
+        for (index, spec) in specs.iter().enumerate() {
+            let runs =
+                spec.expand(&self.registry, self.settings.max_runs_per_sweep).map_err(|err| match specs.len() {
+                    1 => err,
+                    _ => SpecError { message: format!("document {}: {}", index + 1, err.message), ..err },
+                })?;
+            planned.push(runs);
+        }
         let now = now_ms();
         let mut tx = self.db.write().await?;
-        let depends_on = resolve_dependencies(&mut tx, &spec.depends_on).await?;
+        let mut submitted = Vec::with_capacity(specs.len());
+        for (spec, planned) in specs.iter().zip(&planned) {
+            submitted.push(self.insert_sweep(&mut tx, spec, planned, now).await?);
+        }
+        fail_orphans(&mut tx, now).await?;
+        tx.commit().await?;
+        self.wakeup.notify_waiters();
+        Ok(submitted)
+    }
+
+    /// Stores one expanded sweep inside `tx`.
+    async fn insert_sweep(
+        &self,
+        tx: &mut WriteTx,
+        spec: &SweepSpec,
+        planned: &[PlannedRun],
+        now: i64,
+    ) -> Result<Submitted> {
+        let spec_json = serde_json::to_string(spec).expect("sweep specs serialize");
+        let depends_on = resolve_dependencies(tx, &spec.depends_on).await?;
         let sweep_id: i64 = sqlx::query_scalar(queries::INSERT_SWEEP)
             .bind(&spec.name)
             .bind(&spec.kind)
             .bind(&spec_json)
             .bind(now)
-            .fetch_one(&mut *tx)
+            .fetch_one(&mut **tx)
             .await?;
         let mut run_ids = Vec::with_capacity(planned.len());
         let (mut new, mut reused) = (0, 0);
-        for PlannedRun { point, prepared, seed } in &planned {
+        for PlannedRun { point, prepared, seed } in planned {
             let hash = config_hash(&spec.kind, &prepared.canonical_text);
             let seed = i64::try_from(*seed).expect("seeds are at most 2^53");
             let existing: Option<i64> = match spec.rerun {
@@ -198,7 +232,7 @@ impl Queue {
                         .bind(&spec.kind)
                         .bind(&hash)
                         .bind(seed)
-                        .fetch_optional(&mut *tx)
+                        .fetch_optional(&mut **tx)
                         .await?
                 }
             };
@@ -215,10 +249,10 @@ impl Queue {
                         .bind(i64::from(spec.max_attempts))
                         .bind(i64::from(prepared.requires.cpus))
                         .bind(now)
-                        .fetch_one(&mut *tx)
+                        .fetch_one(&mut **tx)
                         .await?;
                     for &dependency in &depends_on {
-                        sqlx::query(queries::INSERT_DEP).bind(run_id).bind(dependency).execute(&mut *tx).await?;
+                        sqlx::query(queries::INSERT_DEP).bind(run_id).bind(dependency).execute(&mut **tx).await?;
                     }
                     run_id
                 }
@@ -228,7 +262,7 @@ impl Queue {
                 .bind(run_id)
                 .bind(point.to_string())
                 .bind(existing.is_some())
-                .execute(&mut *tx)
+                .execute(&mut **tx)
                 .await?
                 .rows_affected();
             if inserted == 1 {
@@ -239,9 +273,6 @@ impl Queue {
                 }
             }
         }
-        fail_orphans(&mut tx, now).await?;
-        tx.commit().await?;
-        self.wakeup.notify_waiters();
         Ok(Submitted { sweep_id, run_ids, new, reused })
     }
 

@@ -4,6 +4,11 @@
 //! Expansion is pure: it touches no database, so a bad sweep is refused before
 //! anything is stored.
 
+/// Bodies read within bounds on depth, values and sizes; duplicate keys refused.
+pub mod document;
+/// libyaml's event stream, walked safely.
+mod yaml_events;
+
 use std::collections::BTreeMap;
 
 use relnav_worker::job::{ConfigError, Prepared, Registry, Requires};
@@ -12,6 +17,10 @@ use serde_json::{Map, Value};
 
 /// Largest seed accepted: seeds must survive JSON's doubles exactly.
 pub const MAX_SEED: u64 = 1 << 53;
+/// The most CPUs a sweep may require: no worker has more threads than this.
+pub const MAX_CPUS: u32 = 1024;
+/// The longest sweep name, characters.
+pub const MAX_NAME_CHARS: usize = 200;
 
 /// A submitted sweep, before expansion.
 #[derive(Debug, Clone, Serialize, Deserialize, utoipa::ToSchema)]
@@ -130,14 +139,45 @@ pub enum Format {
 }
 
 impl SweepSpec {
-    /// Reads a spec from a request body: first as a document (a syntax error is
-    /// `malformed`), then as a spec (a schema error names its field).
+    /// Reads the one spec of a request body (see [`SweepSpec::parse_all`]); a body
+    /// holding several sweeps is `malformed` here.
     pub fn parse(body: &[u8], format: Format) -> Result<Self, SpecError> {
-        let document: Value = match format {
-            Format::Json => serde_json::from_slice(body).map_err(|err| malformed("JSON", &err)),
-            Format::Yaml => serde_yaml_ng::from_slice(body).map_err(|err| malformed("YAML", &err)),
-        }?;
-        return serde_path_to_error::deserialize(&document).map_err(|err| {
+        let mut specs = Self::parse_all(body, format)?;
+        match specs.len() {
+            1 => Ok(specs.remove(0)),
+            n => Err(SpecError {
+                field: None,
+                message: format!("expected one sweep, the body holds {n}"),
+                malformed: true,
+            }),
+        }
+    }
+
+    /// Reads every spec of a request body (a YAML body may hold several documents):
+    /// first as documents within [`document`]'s bounds (a syntax error or a broken
+    /// bound is `malformed`), then as specs (a schema error names its field; with
+    /// several documents the message names the document).
+    pub fn parse_all(body: &[u8], format: Format) -> Result<Vec<Self>, SpecError> {
+        let documents = document::read_documents(body, format)?;
+        if documents.is_empty() {
+            return Err(SpecError { field: None, message: "the body holds no sweep".into(), malformed: true });
+        }
+        let several = 1 < documents.len();
+        documents
+            .iter()
+            .enumerate()
+            .map(|(index, document)| {
+                Self::from_document(document).map_err(|err| match several {
+                    true => SpecError { message: format!("document {}: {}", index + 1, err.message), ..err },
+                    false => err,
+                })
+            })
+            .collect()
+    }
+
+    /// A spec from one document; a schema error names its field.
+    fn from_document(document: &Value) -> Result<Self, SpecError> {
+        serde_path_to_error::deserialize(document).map_err(|err| {
             let path = err.path().to_string();
             let message = err.into_inner().to_string();
             let field = match path.as_str() {
@@ -150,11 +190,7 @@ impl SweepSpec {
                 _ => Some(path),
             };
             SpecError { field, message, malformed: false }
-        });
-
-        fn malformed(what: &str, err: &dyn std::fmt::Display) -> SpecError {
-            SpecError { field: None, message: format!("malformed {what}: {err}"), malformed: true }
-        }
+        })
     }
 
     /// How many runs the grid and seeds ask for (saturating).
@@ -174,6 +210,12 @@ impl SweepSpec {
         if self.name.trim().is_empty() {
             return Err(SpecError::invalid("name", "must not be empty"));
         }
+        if MAX_NAME_CHARS < self.name.chars().count() {
+            return Err(SpecError::invalid("name", format!("must be at most {MAX_NAME_CHARS} characters")));
+        }
+        if self.name.chars().any(char::is_control) {
+            return Err(SpecError::invalid("name", "must not hold control characters (NUL, newlines, tabs)"));
+        }
         if !self.base.is_object() {
             return Err(SpecError::invalid("base", "must be a mapping of config fields"));
         }
@@ -187,9 +229,12 @@ impl SweepSpec {
             return Err(SpecError::invalid("max_attempts", "must be between 1 and 100"));
         }
         if let Some(requires) = self.requires
-            && requires.cpus == 0
+            && !(1..=MAX_CPUS).contains(&requires.cpus)
         {
-            return Err(SpecError::invalid("requires.cpus", "must be at least 1"));
+            return Err(SpecError::invalid(
+                "requires.cpus",
+                format!("{} is outside 1..={MAX_CPUS}: no worker could claim the runs", requires.cpus),
+            ));
         }
         for (path, values) in &self.grid {
             if path.is_empty() || path.split('.').any(str::is_empty) {
