@@ -389,6 +389,18 @@ async fn values_no_run_could_use_are_refused_naming_the_field() {
     let invalid = StatusCode::UNPROCESSABLE_ENTITY;
     let huge_name = format!("name: {}\nkind: test.sleep", "n".repeat(300));
     let cases: Vec<(String, StatusCode, Option<&str>, &str)> = vec![
+        (
+            "name: a\nkind: nav.eval\nbase: { episodes: 9223372036854775808 }".into(),
+            invalid,
+            Some("base.episodes"),
+            "outside",
+        ),
+        (
+            "name: a\nkind: nav.eval\nbase: { orca: { time_horizon: -1 } }".into(),
+            invalid,
+            Some("base.orca.time_horizon"),
+            "positive",
+        ),
         ("name: a\nkind: test.sleep\nrequires: { cpus: 1000000 }".into(), invalid, Some("requires.cpus"), "1..=1024"),
         ("name: a\nkind: test.sleep\nrequires: { cpus: 0 }".into(), invalid, Some("requires.cpus"), "1..=1024"),
         ("name: \"a\\0b\"\nkind: test.sleep".into(), invalid, Some("name"), "control characters"),

@@ -442,3 +442,109 @@ mod tests {
         assert!(set_path(&mut scalar, "model.preset", json!("x")).is_err());
     }
 }
+
+#[cfg(test)]
+mod ranges {
+    use relnav_worker::job::Registry;
+    use serde_json::{Value, json};
+
+    /// Fields that are absent from a default config but may be set.
+    const OPTIONAL: &[(&str, &[&str])] = &[(
+        "predict.train",
+        &[
+            "model.edge_types",
+            "model.hyperedge_types",
+            "model.max_hyperedges",
+            "model.prediction_period",
+            "model.encoding_horizon",
+            "model.hidden",
+            "model.gru_hidden",
+            "model.tau",
+            "model.output_variance",
+            "model.kl_weight",
+            "model.smoothness_weight",
+            "model.sharpness_weight",
+            "model.sparsity_weight",
+            "dataset.obs_len",
+            "dataset.pred_len",
+            "dataset.stride",
+            "dataset.min_agents",
+            "train.lr_step_epochs",
+            "train.warmup_epochs",
+            "eval.output_sigma",
+        ],
+    )];
+
+    fn numeric_leaves(value: &Value, path: &str, out: &mut Vec<String>) {
+        match value {
+            Value::Object(map) => {
+                for (key, value) in map {
+                    let path = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+                    numeric_leaves(value, &path, out);
+                }
+            }
+            Value::Number(_) => out.push(path.to_owned()),
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn every_numeric_config_field_refuses_values_no_run_could_use() {
+        let registry = Registry::standard();
+        let mut checked = 0;
+        for kind in registry.kinds() {
+            let base = match kind.name() {
+                "predict.train" => json!({ "dataset": { "name": "synthetic" } }),
+                "predict.eval" => json!({ "checkpoint": "c.bpk", "dataset": { "name": "synthetic" } }),
+                _ => json!({}),
+            };
+            let prepared = kind.prepare(&base).unwrap_or_else(|err| panic!("{}: {err:?}", kind.name()));
+            let mut paths = Vec::new();
+            numeric_leaves(&prepared.canonical, "", &mut paths);
+            let optional = OPTIONAL.iter().filter(|(name, _)| *name == kind.name()).flat_map(|(_, paths)| *paths);
+            paths.extend(optional.map(|path| (*path).to_owned()));
+            for path in paths {
+                let with = |value: &Value| {
+                    let mut config = prepared.canonical.clone();
+                    super::set_path(&mut config, &path, value.clone()).expect("a mapping path");
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.prepare(&config)))
+                        .unwrap_or_else(|_| panic!("{}: {path} = {value} panics", kind.name()))
+                };
+                // Counts past 2^63, a trillion seconds or metres or times a weight.
+                for absurd in [json!(9_223_372_036_854_775_808u64), json!(1e12), json!(-1e12), json!(1e300)] {
+                    let err =
+                        with(&absurd).err().unwrap_or_else(|| panic!("{}: {path} = {absurd} accepted", kind.name()));
+                    assert!(err.field.is_some(), "{}: {path} = {absurd}: no field named: {err:?}", kind.name());
+                }
+                for edge in [json!(-1), json!(0), json!(-1.5), json!(1e6)] {
+                    let _ = with(&edge);
+                }
+                checked += 1;
+            }
+        }
+        assert!(100 < checked, "only {checked} fields checked");
+    }
+
+    #[test]
+    fn horizons_and_counts_of_the_issue_are_refused() {
+        let registry = Registry::standard();
+        let nav = registry.get("nav.eval").expect("nav.eval");
+        for (config, field) in [
+            (json!({ "episodes": 9_223_372_036_854_775_808u64 }), "episodes"),
+            (json!({ "orca": { "time_horizon": -1 } }), "orca.time_horizon"),
+            (json!({ "orca": { "time_horizon": 0 } }), "orca.time_horizon"),
+            (
+                json!({ "env": { "world": { "orca": { "time_horizon_obst": -1 } } } }),
+                "env.world.orca.time_horizon_obst",
+            ),
+            (
+                json!({ "env": { "scenario": { "group_size_max": 9_223_372_036_854_775_808u64 } } }),
+                "env.scenario.group_size_max",
+            ),
+            (json!({ "dsoa": { "reactivity": 0 } }), "dsoa.reactivity"),
+        ] {
+            let err = nav.prepare(&config).expect_err("refused");
+            assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");
+        }
+    }
+}

@@ -24,6 +24,26 @@ impl ConfigError {
         Self { field: None, message: message.into() }
     }
 
+    /// Checks `value` lies in `range` (NaN never does), naming `field` and the range.
+    pub fn check_range<T: PartialOrd + std::fmt::Display>(
+        field: &str,
+        value: T,
+        range: std::ops::RangeInclusive<T>,
+    ) -> Result<(), Self> {
+        match range.contains(&value) {
+            true => Ok(()),
+            false => Err(Self::field(field, format!("{value} is outside {}..={}", range.start(), range.end()))),
+        }
+    }
+
+    /// Checks `0 < value <= max` (NaN never is), naming `field`.
+    pub fn check_positive(field: &str, value: f64, max: f64) -> Result<(), Self> {
+        match 0.0 < value && value <= max {
+            true => Ok(()),
+            false => Err(Self::field(field, format!("{value} is outside (0, {max}]: must be positive, at most {max}"))),
+        }
+    }
+
     /// Prefixes the field path, e.g. with `base` or the grid key that produced it.
     #[must_use]
     pub fn within(mut self, prefix: &str) -> Self {

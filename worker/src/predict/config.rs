@@ -265,10 +265,20 @@ impl ModelConfig {
             ("sharpness_weight", self.sharpness_weight),
             ("sparsity_weight", self.sparsity_weight),
         ] {
-            if !(weight.is_finite() && 0.0 <= weight) {
-                return field(name, "must be finite and not negative");
+            if !(0.0..=1e6).contains(&weight) {
+                return field(name, "must be finite and not negative, at most 1e6");
             }
         }
+        // Sizes a model could be built with on one machine: widths and counts past
+        // these would not fit in memory (the pairwise parts grow with their square).
+        ConfigError::check_range("edge_types", self.edge_types, 2..=64)?;
+        ConfigError::check_range("hyperedge_types", self.hyperedge_types, 2..=64)?;
+        ConfigError::check_range("max_hyperedges", self.max_hyperedges, 1..=256)?;
+        ConfigError::check_range("prediction_period", self.prediction_period, 1..=1000)?;
+        ConfigError::check_range("hidden", self.hidden, 1..=4096)?;
+        ConfigError::check_range("gru_hidden", self.gru_hidden, 1..=4096)?;
+        ConfigError::check_positive("tau", self.tau, 1e6)?;
+        ConfigError::check_positive("output_variance", self.output_variance, 1e6)?;
         Ok(())
     }
 }
@@ -405,24 +415,23 @@ impl TrainConfig {
 
     /// Checks ranges; field paths are relative to the section.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.epochs < 1 {
-            return Err(ConfigError::field("epochs", "must be at least 1"));
-        }
-        if self.batch_size < 1 {
-            return Err(ConfigError::field("batch_size", "must be at least 1"));
-        }
-        if !(self.lr.is_finite() && 0.0 < self.lr) {
-            return Err(ConfigError::field("lr", "must be positive and finite"));
-        }
+        ConfigError::check_range("epochs", self.epochs, 1..=100_000)?;
+        ConfigError::check_range("batch_size", self.batch_size, 1..=65_536)?;
+        ConfigError::check_positive("lr", self.lr, 10.0)?;
         if !(self.lr_decay.is_finite() && 0.0 < self.lr_decay && self.lr_decay <= 1.0) {
             return Err(ConfigError::field("lr_decay", "must be in (0, 1]"));
         }
         if self.lr_step_epochs == Some(0) {
             return Err(ConfigError::field("lr_step_epochs", "must be at least 1"));
         }
-        if !(self.grad_clip.is_finite() && 0.0 <= self.grad_clip) {
-            return Err(ConfigError::field("grad_clip", "must be finite and not negative"));
+        if !(0.0..=1e6).contains(&self.grad_clip) {
+            return Err(ConfigError::field("grad_clip", "must be finite and not negative, at most 1e6"));
         }
+        if let Some(step) = self.lr_step_epochs {
+            ConfigError::check_range("lr_step_epochs", step, 1..=100_000)?;
+        }
+        ConfigError::check_range("max_batches_per_epoch", self.max_batches_per_epoch, 0..=1_000_000_000)?;
+        ConfigError::check_range("max_val_batches", self.max_val_batches, 0..=1_000_000_000)?;
         if self.epochs < self.warmup() {
             return Err(ConfigError::field("warmup_epochs", "must not exceed epochs"));
         }
@@ -482,10 +491,9 @@ impl EvalConfig {
         if !(1..=100).contains(&self.samples) {
             return Err(ConfigError::field("samples", "must be in 1..=100"));
         }
-        if self.batch_size < 1 {
-            return Err(ConfigError::field("batch_size", "must be at least 1"));
-        }
-        if self.output_sigma.is_some_and(|sigma| !(sigma.is_finite() && 0.0 < sigma)) {
+        ConfigError::check_range("batch_size", self.batch_size, 1..=65_536)?;
+        ConfigError::check_range("max_batches", self.max_batches, 0..=1_000_000_000)?;
+        if self.output_sigma.is_some_and(|sigma| !(0.0 < sigma && sigma <= 1e6)) {
             return Err(ConfigError::field("output_sigma", "must be finite and positive"));
         }
         Ok(())

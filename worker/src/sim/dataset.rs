@@ -117,14 +117,12 @@ impl JobKind for CrowdDatasetKind {
 
     fn validate(config: &CrowdDatasetConfig) -> Result<(), ConfigError> {
         config.scenario.validate().map_err(|err| err.within("scenario"))?;
-        if config.record_stride == 0 {
-            return Err(ConfigError::field("record_stride", "must be at least 1"));
-        }
-        if config.world.dt.is_nan() || config.world.dt <= 0.0 {
-            return Err(ConfigError::field("world.dt", "must be positive"));
-        }
-        config.world.groups.validate().map_err(|err| err.within("world.groups"))?;
-        Ok(())
+        ConfigError::check_range("train_cases", config.train_cases, 1..=1_000_000)?;
+        ConfigError::check_range("val_cases", config.val_cases, 1..=1_000_000)?;
+        ConfigError::check_range("test_cases", config.test_cases, 1..=1_000_000)?;
+        ConfigError::check_range("steps_per_case", config.steps_per_case, 1..=100_000)?;
+        ConfigError::check_range("record_stride", config.record_stride, 1..=config.steps_per_case)?;
+        config.world.validate().map_err(|err| err.within("world"))
     }
 
     fn run(config: CrowdDatasetConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {

@@ -67,16 +67,13 @@ impl EnvConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.scenario.validate().map_err(|err| err.within("scenario"))?;
         self.reward.validate().map_err(|err| err.within("reward"))?;
-        if self.world.dt.is_nan() || self.world.dt <= 0.0 {
-            return Err(ConfigError::field("world.dt", "must be positive"));
-        }
-        if self.time_limit.is_nan() || self.time_limit <= 0.0 {
-            return Err(ConfigError::field("time_limit", "must be positive"));
-        }
-        self.world.groups.validate().map_err(|err| err.within("world.groups"))?;
+        self.world.validate().map_err(|err| err.within("world"))?;
+        ConfigError::check_positive("time_limit", self.time_limit, 100_000.0)?;
+        ConfigError::check_positive("sensor_range", self.sensor_range, 1000.0)?;
+        ConfigError::check_range("predict_steps", self.predict_steps, 1..=1000)?;
         self.gi_hull.validate().map_err(|err| err.within("gi_hull"))?;
-        if self.history_len < 2 {
-            return Err(ConfigError::field("history_len", "must be at least 2 (a velocity needs two positions)"));
+        if !(2..=1000).contains(&self.history_len) {
+            return Err(ConfigError::field("history_len", "must be in 2..=1000 (a velocity needs two positions)"));
         }
         Ok(())
     }

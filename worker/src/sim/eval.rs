@@ -113,10 +113,11 @@ impl JobKind for NavEvalKind {
 
     fn validate(config: &NavEvalConfig) -> Result<(), ConfigError> {
         config.env.validate().map_err(|err| err.within("env"))?;
-        if config.episodes == 0 {
-            return Err(ConfigError::field("episodes", "must be at least 1"));
-        }
-        Ok(())
+        ConfigError::check_range("episodes", config.episodes, 1..=1_000_000)?;
+        config.orca.validate().map_err(|err| err.within("orca"))?;
+        config.dsoa.validate().map_err(|err| err.within("dsoa"))?;
+        ConfigError::check_range("intrusion_horizon", config.intrusion_horizon, 1..=1000)?;
+        ConfigError::check_positive("intrusion_radius", config.intrusion_radius, 100.0)
     }
 
     fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {

@@ -45,10 +45,12 @@ impl HullShape {
     /// Checks the shape's parameters; fields are named relative to this shape.
     pub fn validate(&self) -> Result<(), ConfigError> {
         match *self {
-            Self::Positions { buffer } if !(buffer >= 0.0 && buffer.is_finite()) => {
-                Err(ConfigError::field("buffer", "must be a finite distance >= 0"))
+            Self::Positions { buffer } if !(0.0..=100.0).contains(&buffer) => {
+                Err(ConfigError::field("buffer", "must be a distance in 0..=100 m"))
             }
-            Self::MemberDiscs { samples } if samples < 3 => Err(ConfigError::field("samples", "must be at least 3")),
+            Self::MemberDiscs { samples } if !(3..=1000).contains(&samples) => {
+                Err(ConfigError::field("samples", "must be in 3..=1000"))
+            }
             _ => Ok(()),
         }
     }

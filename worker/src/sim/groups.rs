@@ -60,16 +60,16 @@ impl GroupBehaviour {
 
     /// Checks ranges serde cannot; fields are named relative to this section.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let positive = |v: f64| v > 0.0 && v <= 1000.0;
         let checks: [(&str, bool, &str); 4] = [
-            ("relaxation_time", positive(self.relaxation_time), "must be positive"),
+            ("relaxation_time", positive(self.relaxation_time), "must be positive, at most 1000 s"),
             (
                 "catch_up_ratio",
-                self.catch_up_ratio.is_finite() && self.catch_up_ratio >= 1.0,
-                "must be at least 1 (members never walk slower than their group)",
+                (1.0..=10.0).contains(&self.catch_up_ratio),
+                "must be in 1..=10 (members never walk slower than their group)",
             ),
-            ("arrival_distance", self.arrival_distance.is_finite() && self.arrival_distance >= 0.0, "must be >= 0"),
-            ("regoal_distance", positive(self.regoal_distance), "must be positive"),
+            ("arrival_distance", (0.0..=1000.0).contains(&self.arrival_distance), "must be in 0..=1000 m"),
+            ("regoal_distance", positive(self.regoal_distance), "must be positive, at most 1000 m"),
         ];
         match checks.into_iter().find(|check| !check.1) {
             Some((field, _, message)) => Err(ConfigError::field(field, message)),

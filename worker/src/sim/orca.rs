@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::geometry::Vec2;
+use crate::job::ConfigError;
 
 /// RVO2's tolerance for parallel lines.
 const RVO_EPSILON: f64 = 1e-5;
@@ -42,6 +43,19 @@ pub struct OrcaParams {
 }
 
 impl OrcaParams {
+    /// Checks every setting is one a simulation can use: positive horizons (ORCA
+    /// divides by them), distances and shares in range. Fields are named relative to
+    /// this section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ConfigError::check_positive("neighbor_dist", self.neighbor_dist, 1000.0)?;
+        ConfigError::check_range("max_neighbors", self.max_neighbors, 0..=1000)?;
+        ConfigError::check_positive("time_horizon", self.time_horizon, 1000.0)?;
+        ConfigError::check_positive("time_horizon_obst", self.time_horizon_obst, 1000.0)?;
+        ConfigError::check_range("safety_space", self.safety_space, 0.0..=10.0)?;
+        ConfigError::check_range("reciprocity", self.reciprocity, 0.0..=1.0)?;
+        ConfigError::check_positive("group_time_horizon", self.group_time_horizon, 1000.0)
+    }
+
     fn default_neighbor_dist() -> f64 {
         10.0
     }

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::env::Observation;
 use super::geometry::Vec2;
 use super::orca::{OrcaAgent, OrcaParams, OrcaSolver};
+use crate::job::ConfigError;
 
 /// Chooses the robot's velocity command from an observation.
 ///
@@ -108,6 +109,14 @@ impl DsoaConfig {
     }
     fn default_margin() -> f64 {
         0.3
+    }
+
+    /// Checks rho is positive (delta divides by it), p and the margin in range;
+    /// fields are named relative to this section.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ConfigError::check_positive("reactivity", self.reactivity, 100.0)?;
+        ConfigError::check_range("weight_power", self.weight_power, 0.0..=100.0)?;
+        ConfigError::check_range("margin", self.margin, 0.0..=10.0)
     }
 }
 

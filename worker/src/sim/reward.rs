@@ -275,14 +275,16 @@ impl RewardConfig {
             }
         }
         match self.prediction {
-            PredictionReward::Stepwise { penalty, radius, .. } => {
+            PredictionReward::Stepwise { penalty, radius, steps, .. } => {
+                ConfigError::check_range("prediction.steps", steps, 1..=1000)?;
                 finite("prediction.penalty", penalty)?;
                 if penalty > 0.0 {
                     return Err(ConfigError::field("prediction.penalty", "must not be positive (it is a penalty)"));
                 }
                 non_negative("prediction.radius", radius)?;
             }
-            PredictionReward::Distance { weight, cap, .. } => {
+            PredictionReward::Distance { weight, cap, steps, .. } => {
+                ConfigError::check_range("prediction.steps", steps, 1..=1000)?;
                 non_negative("prediction.weight", weight)?;
                 non_negative("prediction.cap", cap)?;
             }
@@ -303,17 +305,21 @@ impl RewardConfig {
     }
 }
 
+/// The largest magnitude of a reward term, weight or distance: beyond it returns
+/// and values swamp every other term (and PPO's value loss overflows f32).
+const MAX_MAGNITUDE: f64 = 1e6;
+
 fn finite(name: &str, value: f64) -> Result<(), ConfigError> {
-    match value.is_finite() {
+    match value.abs() <= MAX_MAGNITUDE {
         true => Ok(()),
-        false => Err(ConfigError::field(name, "must be a finite number")),
+        false => Err(ConfigError::field(name, "must be a finite number of magnitude at most 1e6")),
     }
 }
 
 fn non_negative(name: &str, value: f64) -> Result<(), ConfigError> {
-    match value.is_finite() && value >= 0.0 {
+    match (0.0..=MAX_MAGNITUDE).contains(&value) {
         true => Ok(()),
-        false => Err(ConfigError::field(name, "must be finite and non-negative")),
+        false => Err(ConfigError::field(name, "must be finite and non-negative, at most 1e6")),
     }
 }
 

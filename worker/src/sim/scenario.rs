@@ -170,6 +170,7 @@ impl ScenarioConfig {
 
     /// Checks ranges and that a case can be placed at all.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check_bounds()?;
         let half = self.square_size / 2.0;
         let checks: [(&str, bool, &str); 13] = [
             ("square_size", self.square_size > 0.0, "must be positive"),
@@ -214,6 +215,26 @@ impl ScenarioConfig {
             ));
         }
         Ok(())
+    }
+
+    /// Ranges no case could be drawn or simulated outside of: sizes of a square
+    /// of at most 1 km, groups of at most 100, walking speeds, counts.
+    fn check_bounds(&self) -> Result<(), ConfigError> {
+        ConfigError::check_positive("square_size", self.square_size, 1000.0)?;
+        ConfigError::check_range("group_size_max", self.group_size_max, 1..=100)?;
+        ConfigError::check_range("formation_row_width", self.formation_row_width, 1..=100)?;
+        ConfigError::check_positive("speed_max", self.speed_max, 10.0)?;
+        ConfigError::check_positive("human_radius_max", self.human_radius_max, 10.0)?;
+        ConfigError::check_range("obstacles_max", self.obstacles_max, 0..=1000)?;
+        ConfigError::check_positive("obstacle_radius_max", self.obstacle_radius_max, 100.0)?;
+        ConfigError::check_positive("obstacle_area_radius", self.obstacle_area_radius, 1000.0)?;
+        ConfigError::check_range("obstacle_gap", self.obstacle_gap, 0.0..=100.0)?;
+        ConfigError::check_range("clearance", self.clearance, 0.0..=100.0)?;
+        ConfigError::check_range("member_gap", self.member_gap, 0.0..=10.0)?;
+        ConfigError::check_range("formation_gap", self.formation_gap, 0.0..=10.0)?;
+        ConfigError::check_positive("robot_radius", self.robot_radius, 10.0)?;
+        ConfigError::check_positive("robot_v_max", self.robot_v_max, 10.0)?;
+        ConfigError::check_range("robot_min_travel", self.robot_min_travel, 0.0..=2000.0)
     }
 
     /// How far from its centre the largest start formation reaches (members of

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::geometry::Vec2;
 use super::groups::{Group, GroupBehaviour, exit_goal, next_side, spread};
 use super::orca::{OrcaAgent, OrcaParams, OrcaSolver};
+use crate::job::ConfigError;
 
 /// Dynamics settings of the world (CrowdNav++ defaults, NOTES.md section 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -33,6 +34,14 @@ pub struct WorldConfig {
 impl WorldConfig {
     fn default_dt() -> f64 {
         0.25
+    }
+
+    /// Checks the step, the humans' ORCA settings and the group behaviour; fields are
+    /// named relative to this section (`dt`, `orca.time_horizon`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ConfigError::check_positive("dt", self.dt, 10.0)?;
+        self.orca.validate().map_err(|err| err.within("orca"))?;
+        self.groups.validate().map_err(|err| err.within("groups"))
     }
 }
 

@@ -299,11 +299,27 @@ impl DatasetConfig {
             }
             _ => {}
         }
-        if self.nba_subsample < 1 {
-            return bad("nba_subsample", "must be at least 1".into());
+        if !(1..=1000).contains(&self.nba_subsample) {
+            return bad("nba_subsample", "must be in 1..=1000".into());
         }
-        if !(self.nba_scale.is_finite() && 0.0 < self.nba_scale) {
-            return bad("nba_scale", "must be positive and finite".into());
+        if !(0.0 < self.nba_scale && self.nba_scale <= 1000.0) {
+            return bad("nba_scale", "must be positive, at most 1000".into());
+        }
+        if 1000 < self.holdout_every {
+            return bad("holdout_every", "must be at most 1000 (0: no val split)".into());
+        }
+        if 10_000 < self.difficult.more_than {
+            return bad("difficult.more_than", "must be at most 10000 agents".into());
+        }
+        for (field, value) in
+            [("obs_len", resolved.obs_len), ("pred_len", resolved.pred_len), ("stride", resolved.stride)]
+        {
+            if 1000 < value {
+                return bad(field, "must be at most 1000".into());
+            }
+        }
+        if 10_000 < resolved.min_agents {
+            return bad("min_agents", "must be at most 10000".into());
         }
         Ok(resolved)
     }
