@@ -4,6 +4,7 @@
 
 mod support;
 
+use std::collections::BTreeSet;
 use std::time::Duration;
 
 use axum::Router;
@@ -202,15 +203,240 @@ async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
     assert_eq!((rest["runs"].as_array().unwrap().len(), &rest["next_after"]), (1, &Value::Null));
 }
 
-#[tokio::test]
-async fn openapi_and_health_are_served() {
-    let (router, _, _dir) = router(None).await;
-    let (status, text) = call(&router, get("/v1/openapi.json")).await;
-    assert_eq!(status, StatusCode::OK);
-    let document: Value = serde_json::from_str(&text).unwrap();
-    for path in ["/v1/sweeps", "/v1/sweeps/{id}/table", "/v1/runs/{id}/artifacts/{name}"] {
-        assert!(document["paths"].get(path).is_some(), "{path} missing from the OpenAPI document");
+/// The router's routes as (method, path), read from `app()`'s source, so a route
+/// added there without a document entry fails the tests below.
+fn router_routes() -> BTreeSet<(String, String)> {
+    let source = include_str!("../server/src/http/mod.rs");
+    let app = &source[source.find("pub fn app(").expect("app() is defined")..];
+    let (v1, top) = app.split_once(".nest(\"/v1\", v1)").expect("the /v1 routes are nested");
+    let mut routes = BTreeSet::new();
+    for (prefix, text) in [("/v1", v1), ("", top)] {
+        for line in text.lines().map(str::trim_start).filter(|line| line.starts_with(".route(\"")) {
+            let path = line.split('"').nth(1).expect("a quoted path");
+            for method in ["get", "post", "put", "delete"] {
+                if line.contains(&format!(" {method}(")) || line.contains(&format!(".{method}(")) {
+                    routes.insert((method.to_owned(), format!("{prefix}{path}")));
+                }
+            }
+        }
     }
+    routes
+}
+
+async fn openapi_document(router: &Router) -> Value {
+    let (status, text) = call(router, get("/v1/openapi.json")).await;
+    assert_eq!(status, StatusCode::OK);
+    serde_json::from_str(&text).expect("the document is JSON")
+}
+
+/// Every operation of the document: (method, path, operation).
+fn operations(document: &Value) -> Vec<(String, String, Value)> {
+    let mut found = Vec::new();
+    for (path, item) in document["paths"].as_object().expect("paths") {
+        for (method, operation) in item.as_object().expect("a path item") {
+            found.push((method.clone(), path.clone(), operation.clone()));
+        }
+    }
+    found
+}
+
+#[tokio::test]
+async fn the_openapi_document_is_valid_openapi_3_1_with_unique_operation_ids() {
+    let (router, _, _dir) = router(None).await;
+    let document = openapi_document(&router).await;
+    let schema: Value = serde_json::from_str(include_str!("openapi/oas-3.1-schema.json")).unwrap();
+    let validator = jsonschema::validator_for(&schema).expect("the OpenAPI 3.1 schema compiles");
+    let errors: Vec<String> =
+        validator.iter_errors(&document).map(|err| format!("{}: {err}", err.instance_path())).collect();
+    assert!(errors.is_empty(), "not a valid OpenAPI 3.1 document: {errors:#?}");
+    for (name, component) in document["components"]["schemas"].as_object().expect("component schemas") {
+        assert!(jsonschema::meta::is_valid(component), "components.schemas.{name} is not a valid JSON Schema");
+    }
+    let mut ids = BTreeSet::new();
+    for (method, path, operation) in operations(&document) {
+        let id = operation["operationId"].as_str().unwrap_or_else(|| panic!("{method} {path}: no operationId"));
+        assert!(ids.insert(id.to_owned()), "operationId `{id}` repeats ({method} {path})");
+    }
+}
+
+#[tokio::test]
+async fn every_route_is_documented_with_its_real_parameter_locations_and_content_types() {
+    let (router, _, _dir) = router(None).await;
+    let document = openapi_document(&router).await;
+    let documented: BTreeSet<(String, String)> =
+        operations(&document).into_iter().map(|(method, path, _)| (method, path)).collect();
+    assert_eq!(documented, router_routes(), "the document and the router disagree");
+
+    let query_params = |method: &str, path: &str| -> BTreeSet<&str> {
+        let expected: &[&str] = match (method, path) {
+            ("get", "/v1/runs") => &["sweep", "status", "kind", "after", "limit"],
+            ("get", "/v1/runs/{id}/metrics") => &["name"],
+            ("get", "/v1/sweeps/{id}/table") => &["rows", "cols", "metric", "format", "digits"],
+            _ => &[],
+        };
+        expected.iter().copied().collect()
+    };
+    for (method, path, operation) in operations(&document) {
+        let in_path: BTreeSet<&str> = path.split('{').skip(1).filter_map(|part| part.split('}').next()).collect();
+        let parameters = operation["parameters"].as_array().cloned().unwrap_or_default();
+        let mut seen_path = BTreeSet::new();
+        let mut seen_query = BTreeSet::new();
+        for parameter in &parameters {
+            let name = parameter["name"].as_str().unwrap();
+            match parameter["in"].as_str() {
+                Some("path") => {
+                    assert!(in_path.contains(name), "{method} {path}: `{name}` is not in the path");
+                    assert_eq!(parameter["required"], json!(true), "{method} {path}: path `{name}` is required");
+                    seen_path.insert(name);
+                }
+                Some("query") => {
+                    let required = parameter["required"] == json!(true);
+                    assert_eq!(required, name == "metric", "{method} {path}: only `metric` is a required query");
+                    seen_query.insert(name);
+                }
+                other => panic!("{method} {path}: `{name}` is in {other:?}"),
+            }
+        }
+        assert_eq!(seen_path, in_path, "{method} {path}: path parameters");
+        assert_eq!(seen_query, query_params(&method, &path), "{method} {path}: query parameters");
+        if in_path.contains("id") {
+            assert!(operation["responses"].get("400").is_some(), "{method} {path}: no 400 for an id beyond i64");
+        }
+    }
+    let content_types = |pointer: &str| -> BTreeSet<String> {
+        document.pointer(pointer).and_then(Value::as_object).map(|c| c.keys().cloned().collect()).unwrap_or_default()
+    };
+    let set = |types: &[&str]| types.iter().map(|t| t.to_string()).collect::<BTreeSet<_>>();
+    assert_eq!(
+        content_types("/paths/~1v1~1sweeps/post/requestBody/content"),
+        set(&["application/json", "application/yaml"])
+    );
+    assert_eq!(
+        content_types("/paths/~1v1~1sweeps~1{id}~1table/get/responses/200/content"),
+        set(&["application/json", "application/x-tex", "text/csv", "text/markdown"])
+    );
+    assert_eq!(
+        content_types("/paths/~1v1~1runs~1{id}~1artifacts~1{name}/get/responses/200/content"),
+        set(&["application/octet-stream"])
+    );
+    let artifact = &document["paths"]["/v1/runs/{id}/artifacts/{name}"]["get"]["responses"]["200"]["content"];
+    let mut schema = &artifact["application/octet-stream"]["schema"];
+    if let Some(name) = schema["$ref"].as_str().and_then(|r| r.strip_prefix("#/components/schemas/")) {
+        schema = &document["components"]["schemas"][name];
+    }
+    assert_eq!((&schema["type"], &schema["format"]), (&json!("string"), &json!("binary")), "{artifact}: {schema}");
+    assert_eq!(content_types("/paths/~1healthz/get/responses/200/content"), set(&["text/plain"]));
+    let limit = document["paths"]["/v1/runs"]["get"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "limit")
+        .cloned()
+        .unwrap();
+    assert_eq!((&limit["schema"]["minimum"], &limit["schema"]["maximum"]), (&json!(1), &json!(1000)), "{limit}");
+}
+
+/// Sends `request` and checks the reply against the document: its status is
+/// documented for `(method, template)`, its media type is one documented for that
+/// status, and a JSON body validates against the documented schema.
+async fn check_conforms(router: &Router, document: &Value, template: &str, request: Request<Body>) -> StatusCode {
+    let method = request.method().as_str().to_lowercase();
+    let uri = request.uri().to_string();
+    let response = router.clone().oneshot(request).await.unwrap();
+    let status = response.status();
+    let media_type = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .map(|value| value.to_str().unwrap().split(';').next().unwrap().trim().to_owned());
+    let bytes = response.into_body().collect().await.unwrap().to_bytes();
+    let operation = &document["paths"][template][&method];
+    assert!(operation.is_object(), "{method} {template} is not documented");
+    let documented = &operation["responses"][status.as_str()];
+    assert!(documented.is_object(), "{method} {uri}: {status} is not documented");
+    let Some(media_type) = media_type else {
+        assert!(bytes.is_empty() && documented.get("content").is_none(), "{method} {uri}: a body without a type");
+        return status;
+    };
+    let content = &documented["content"][&media_type];
+    assert!(content.is_object(), "{method} {uri}: {status} {media_type} is not documented: {documented}");
+    if media_type == "application/json" {
+        let body: Value = serde_json::from_slice(&bytes).unwrap_or_else(|_| panic!("{method} {uri}: not JSON"));
+        let schema = json!({ "components": document["components"], "allOf": [content["schema"]] });
+        let validator = jsonschema::validator_for(&schema).expect("a response schema compiles");
+        let errors: Vec<String> = validator.iter_errors(&body).map(|err| err.to_string()).collect();
+        assert!(errors.is_empty(), "{method} {uri}: {status} body does not match its schema: {errors:?}\n{body}");
+    }
+    status
+}
+
+#[tokio::test]
+async fn replies_match_the_documented_statuses_content_types_and_schemas() {
+    let (router, queue, _dir) = router(None).await;
+    let document = openapi_document(&router).await;
+    let sweep = json!({ "name": "doc", "kind": "test.sleep", "grid": { "value": [1.0, 2.0] } }).to_string();
+    let status = check_conforms(&router, &document, "/v1/sweeps", post("/v1/sweeps", "application/json", sweep)).await;
+    assert_eq!(status, StatusCode::CREATED);
+    let several = "name: a\nkind: test.sleep\n---\nname: b\nkind: test.sleep\nbase: { value: 5 }\n";
+    let status =
+        check_conforms(&router, &document, "/v1/sweeps", post("/v1/sweeps", "application/yaml", several)).await;
+    assert_eq!(status, StatusCode::CREATED);
+    let worker_id = queue.register_worker("t", 2, "t", &["test.sleep".into()]).await.unwrap();
+    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().expect("a queued run");
+    queue.put_artifact(lease.run_id, &lease.token, "blob.bin", b"bytes").await.unwrap();
+    let mut output = JobOutput::default();
+    output.metrics.insert("value".into(), 1.0);
+    queue.complete(lease.run_id, &lease.token, &output).await.unwrap();
+    let run = lease.run_id;
+
+    let beyond = "9223372036854775808";
+    let gets: Vec<(&str, String, StatusCode)> = vec![
+        ("/healthz", "/healthz".into(), StatusCode::OK),
+        ("/v1/openapi.json", "/v1/openapi.json".into(), StatusCode::OK),
+        ("/v1/kinds", "/v1/kinds".into(), StatusCode::OK),
+        ("/v1/sweeps", "/v1/sweeps".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}", "/v1/sweeps/1".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}", "/v1/sweeps/99".into(), StatusCode::NOT_FOUND),
+        ("/v1/sweeps/{id}", format!("/v1/sweeps/{beyond}"), StatusCode::BAD_REQUEST),
+        ("/v1/sweeps/{id}/table", "/v1/sweeps/1/table?rows=value&metric=value".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/table", "/v1/sweeps/1/table?metric=value&format=csv".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/table", "/v1/sweeps/1/table?metric=value&format=tex".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/table", "/v1/sweeps/1/table?metric=value&format=json".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/table", "/v1/sweeps/1/table?metric=value&digits=13".into(), StatusCode::BAD_REQUEST),
+        ("/v1/sweeps/{id}/table", format!("/v1/sweeps/{beyond}/table?metric=x"), StatusCode::BAD_REQUEST),
+        ("/v1/runs", "/v1/runs".into(), StatusCode::OK),
+        ("/v1/runs", "/v1/runs?status=succeeded&limit=1000&after=0&sweep=1&kind=test.sleep".into(), StatusCode::OK),
+        ("/v1/runs", "/v1/runs?limit=0".into(), StatusCode::BAD_REQUEST),
+        ("/v1/runs", "/v1/runs?limit=1001".into(), StatusCode::BAD_REQUEST),
+        ("/v1/runs", "/v1/runs?limit=2147483648".into(), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}", format!("/v1/runs/{run}"), StatusCode::OK),
+        ("/v1/runs/{id}", format!("/v1/runs/{beyond}"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/metrics", format!("/v1/runs/{run}/metrics?name=value"), StatusCode::OK),
+        ("/v1/runs/{id}/metrics", format!("/v1/runs/{beyond}/metrics"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{run}/artifacts/blob.bin"), StatusCode::OK),
+        ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{run}/artifacts/none"), StatusCode::NOT_FOUND),
+        ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{beyond}/artifacts/x"), StatusCode::BAD_REQUEST),
+        ("/v1/aliases", "/v1/aliases".into(), StatusCode::OK),
+        ("/v1/aliases/{name}", "/v1/aliases/none".into(), StatusCode::NOT_FOUND),
+    ];
+    for (template, uri, expected) in gets {
+        assert_eq!(check_conforms(&router, &document, template, get(&uri)).await, expected, "GET {uri}");
+    }
+    let posts: Vec<(&str, String, StatusCode)> = vec![
+        ("/v1/sweeps/{id}/cancel", "/v1/sweeps/2/cancel".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/cancel", format!("/v1/sweeps/{beyond}/cancel"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/cancel", format!("/v1/runs/{run}/cancel"), StatusCode::OK),
+        ("/v1/runs/{id}/retry", format!("/v1/runs/{run}/retry"), StatusCode::CONFLICT),
+        ("/v1/runs/{id}/retry", format!("/v1/runs/{beyond}/retry"), StatusCode::BAD_REQUEST),
+        ("/v1/sweeps", "/v1/sweeps".into(), StatusCode::BAD_REQUEST),
+    ];
+    for (template, uri, expected) in posts {
+        let request = post(&uri, "application/yaml", "");
+        assert_eq!(check_conforms(&router, &document, template, request).await, expected, "POST {uri}");
+    }
+    let put = put_json("/v1/aliases/x", &format!("{{\"run_id\": {run}}}"));
+    assert_eq!(check_conforms(&router, &document, "/v1/aliases/{name}", put).await, StatusCode::UNPROCESSABLE_ENTITY);
+    let delete = Request::delete("/v1/aliases/x").body(Body::empty()).unwrap();
+    assert_eq!(check_conforms(&router, &document, "/v1/aliases/{name}", delete).await, StatusCode::NOT_FOUND);
     assert_eq!(call(&router, get("/healthz")).await, (StatusCode::OK, "ok".to_owned()));
 }
 

@@ -23,13 +23,13 @@ pub struct SetAlias {
 }
 
 /// Lists every alias, by name.
-#[utoipa::path(get, path = "/v1/aliases", responses((status = 200, body = Vec<AliasView>)))]
+#[utoipa::path(get, path = "/v1/aliases", operation_id = "list_aliases", responses((status = 200, body = Vec<AliasView>)))]
 pub async fn list(State(state): State<AppState>) -> Result<Json<Vec<AliasView>>, ApiError> {
     Ok(Json(state.queue.aliases().await?))
 }
 
 /// Shows one alias.
-#[utoipa::path(get, path = "/v1/aliases/{name}", params(("name" = String, Path)),
+#[utoipa::path(get, path = "/v1/aliases/{name}", operation_id = "get_alias", params(("name" = String, Path)),
     responses((status = 200, body = AliasView), (status = 404, body = ErrorBody)))]
 pub async fn get(State(state): State<AppState>, ApiPath(name): ApiPath<String>) -> Result<Json<AliasView>, ApiError> {
     let alias = state.queue.alias(&name).await?;
@@ -37,9 +37,10 @@ pub async fn get(State(state): State<AppState>, ApiPath(name): ApiPath<String>) 
 }
 
 /// Points an alias at a succeeded `predict.train` run (creating it, or moving it).
-#[utoipa::path(put, path = "/v1/aliases/{name}", params(("name" = String, Path)), request_body = SetAlias,
+#[utoipa::path(put, path = "/v1/aliases/{name}", operation_id = "set_alias", params(("name" = String, Path)),
+    request_body(content = SetAlias, content_type = "application/json"),
     responses((status = 200, body = AliasView), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
-        (status = 409, body = ErrorBody), (status = 422, body = ErrorBody)))]
+        (status = 409, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn set(
     State(state): State<AppState>,
     ApiPath(name): ApiPath<String>,
@@ -62,7 +63,7 @@ pub async fn set(
 }
 
 /// Removes an alias (the run and its checkpoint stay).
-#[utoipa::path(delete, path = "/v1/aliases/{name}", params(("name" = String, Path)),
+#[utoipa::path(delete, path = "/v1/aliases/{name}", operation_id = "remove_alias", params(("name" = String, Path)),
     responses((status = 204), (status = 404, body = ErrorBody)))]
 pub async fn remove(State(state): State<AppState>, ApiPath(name): ApiPath<String>) -> Result<StatusCode, ApiError> {
     state.queue.remove_alias(&name).await?;

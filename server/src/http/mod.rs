@@ -59,6 +59,12 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .with_state(state)
 }
 
+/// The description of the 400 every route with an `{id}` gives.
+const BAD_ID: &str = "the id is not an integer within i64";
+
+/// Liveness: `ok` while the server answers.
+#[utoipa::path(get, path = "/healthz", operation_id = "healthz",
+    responses((status = 200, content_type = "text/plain", body = String, example = "ok")))]
 async fn healthz() -> &'static str {
     "ok"
 }

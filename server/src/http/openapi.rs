@@ -1,10 +1,12 @@
-//! The OpenAPI 3 document of the REST API, generated from the handlers' and
+//! The OpenAPI 3.1 document of the REST API, generated from the handlers' and
 //! types' annotations by utoipa and served at `/v1/openapi.json`.
 //!
-//! Every handler in this folder must be listed here.
+//! Every route of the router must be listed here (`tests/rest.rs` checks both ways,
+//! and validates the document against the OpenAPI 3.1 schema).
 
 use axum::Json;
-use utoipa::OpenApi;
+use utoipa::openapi::{ContentBuilder, Ref, ResponseBuilder};
+use utoipa::{Modify, OpenApi};
 
 use super::{aliases, runs, sweeps};
 
@@ -28,11 +30,37 @@ use super::{aliases, runs, sweeps};
         aliases::get,
         aliases::set,
         aliases::remove,
-    )
+        document,
+        super::healthz,
+    ),
+    components(schemas(super::ErrorBody)),
+    modifiers(&Unauthorized)
 )]
 struct ApiDoc;
 
-/// The document.
+/// Adds the 401 that every route gives when the server has a token and the request
+/// does not carry it. (No security scheme is declared: a server started without
+/// `--token` needs none.)
+struct Unauthorized;
+
+impl Modify for Unauthorized {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let response = ResponseBuilder::new()
+            .description("the server has a token and the request does not carry it")
+            .content("application/json", ContentBuilder::new().schema(Some(Ref::from_schema_name("ErrorBody"))).build())
+            .build();
+        for item in openapi.paths.paths.values_mut() {
+            let operations = [&mut item.get, &mut item.put, &mut item.post, &mut item.delete];
+            for operation in operations.into_iter().flatten() {
+                operation.responses.responses.insert("401".into(), response.clone().into());
+            }
+        }
+    }
+}
+
+/// The OpenAPI document of this API.
+#[utoipa::path(get, path = "/v1/openapi.json", operation_id = "openapi",
+    responses((status = 200, content_type = "application/json", body = Object, description = "an OpenAPI 3.1 document")))]
 pub async fn document() -> Json<utoipa::openapi::OpenApi> {
     Json(ApiDoc::openapi())
 }

@@ -6,55 +6,63 @@
 use axum::Json;
 use axum::extract::State;
 use axum::http::header::{CONTENT_TYPE, ETAG};
-use axum::response::IntoResponse;
+use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
-use super::{ApiError, ApiPath, ApiQuery, AppState, ErrorBody};
+use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
 use crate::queue::{MetricPointView, RunDetail, RunFilter, RunPage, RunStatus};
+
+/// The largest page of runs.
+pub const MAX_LIMIT: u32 = 1000;
 
 /// Filters and paging of the run listing.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct ListQuery {
     /// Only runs of this sweep.
     sweep: Option<i64>,
     /// Only runs with this status.
-    #[param(value_type = Option<String>)]
+    #[param(value_type = Option<RunStatus>)]
     status: Option<RunStatus>,
     /// Only runs of this kind.
     kind: Option<String>,
     /// Runs with ids above this (the previous page's `next_after`).
     after: Option<i64>,
     /// Page size, 1-1000 (default 100).
+    #[param(minimum = 1, maximum = 1000)]
     limit: Option<u32>,
 }
 
 /// Lists runs by id, a page at a time.
-#[utoipa::path(get, path = "/v1/runs", params(ListQuery),
+#[utoipa::path(get, path = "/v1/runs", operation_id = "list_runs", params(ListQuery),
     responses((status = 200, body = RunPage), (status = 400, body = ErrorBody)))]
 pub async fn list(
     State(state): State<AppState>,
     ApiQuery(query): ApiQuery<ListQuery>,
 ) -> Result<Json<RunPage>, ApiError> {
-    let filter = RunFilter {
-        sweep: query.sweep,
-        status: query.status,
-        kind: query.kind,
-        after: query.after,
-        limit: query.limit.unwrap_or(100),
-    };
+    let limit = query.limit.unwrap_or(100);
+    if !(1..=MAX_LIMIT).contains(&limit) {
+        return Err(ApiError::BadRequest {
+            message: format!("limit: {limit} is outside 1..={MAX_LIMIT}"),
+            field: Some("limit".into()),
+        });
+    }
+    let filter = RunFilter { sweep: query.sweep, status: query.status, kind: query.kind, after: query.after, limit };
     Ok(Json(state.queue.runs(&filter).await?))
 }
 
 /// Shows a run: config, attempts, dependencies, result and artifact names.
-#[utoipa::path(get, path = "/v1/runs/{id}", params(("id" = i64, Path)),
-    responses((status = 200, body = RunDetail), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/runs/{id}", operation_id = "get_run", params(("id" = i64, Path)),
+    responses((status = 200, body = RunDetail), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn get(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<RunDetail>, ApiError> {
     Ok(Json(state.queue.run(id).await?))
 }
 
 /// Which metric points to return.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MetricsQuery {
     /// Only this metric.
@@ -62,8 +70,9 @@ pub struct MetricsQuery {
 }
 
 /// A run's metric points.
-#[utoipa::path(get, path = "/v1/runs/{id}/metrics", params(("id" = i64, Path), MetricsQuery),
-    responses((status = 200, body = Vec<MetricPointView>), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/runs/{id}/metrics", operation_id = "run_metrics", params(("id" = i64, Path), MetricsQuery),
+    responses((status = 200, body = Vec<MetricPointView>), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn metrics(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<i64>,
@@ -82,31 +91,44 @@ pub struct StatusReply {
 }
 
 /// Queues a failed, dead or cancelled run again.
-#[utoipa::path(post, path = "/v1/runs/{id}/retry", params(("id" = i64, Path)),
-    responses((status = 200, body = StatusReply), (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
+#[utoipa::path(post, path = "/v1/runs/{id}/retry", operation_id = "retry_run", params(("id" = i64, Path)),
+    responses((status = 200, body = StatusReply), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody), (status = 409, body = ErrorBody)))]
 pub async fn retry(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<StatusReply>, ApiError> {
     state.queue.retry_run(id).await?;
     Ok(Json(StatusReply { id, status: RunStatus::Queued }))
 }
 
 /// Cancels a run: queued runs stop now, leased ones at their next heartbeat.
-#[utoipa::path(post, path = "/v1/runs/{id}/cancel", params(("id" = i64, Path)),
-    responses((status = 200, body = StatusReply), (status = 404, body = ErrorBody)))]
+#[utoipa::path(post, path = "/v1/runs/{id}/cancel", operation_id = "cancel_run", params(("id" = i64, Path)),
+    responses((status = 200, body = StatusReply), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<StatusReply>, ApiError> {
     let status = state.queue.cancel_run(id).await?;
     Ok(Json(StatusReply { id, status }))
 }
 
+/// An artifact's bytes, as the worker stored them.
+#[derive(utoipa::ToSchema)]
+#[schema(value_type = String, format = Binary)]
+pub struct ArtifactBytes(pub Vec<u8>);
+
+impl IntoResponse for ArtifactBytes {
+    fn into_response(self) -> Response {
+        ([(CONTENT_TYPE, "application/octet-stream")], self.0).into_response()
+    }
+}
+
 /// Downloads an artifact of a run.
-#[utoipa::path(get, path = "/v1/runs/{id}/artifacts/{name}", params(("id" = i64, Path), ("name" = String, Path)),
-    responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/runs/{id}/artifacts/{name}", operation_id = "get_artifact",
+    params(("id" = i64, Path), ("name" = String, Path)),
+    responses((status = 200, content_type = "application/octet-stream", body = ArtifactBytes,
+            headers(("ETag" = String, description = "the SHA-256 of the bytes, quoted"))),
+        (status = 400, body = ErrorBody, description = BAD_ID), (status = 404, body = ErrorBody)))]
 pub async fn artifact(
     State(state): State<AppState>,
     ApiPath((id, name)): ApiPath<(i64, String)>,
 ) -> Result<impl IntoResponse, ApiError> {
     let artifact = state.queue.artifact(id, &name).await?;
-    Ok((
-        [(CONTENT_TYPE, "application/octet-stream".to_owned()), (ETAG, format!("\"{}\"", artifact.sha256))],
-        artifact.data,
-    ))
+    Ok(([(ETAG, format!("\"{}\"", artifact.sha256))], ArtifactBytes(artifact.data)))
 }

@@ -11,7 +11,7 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
-use super::{ApiError, ApiPath, ApiQuery, AppState, ErrorBody};
+use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
 use crate::queue::{Submitted, SweepView};
 use crate::sweep::{Format, SweepSpec};
 use crate::table::{self, Table, TableFormat, TableSpec};
@@ -66,14 +66,15 @@ pub async fn submit(
 }
 
 /// Lists every sweep, newest first, with run counts per status.
-#[utoipa::path(get, path = "/v1/sweeps", responses((status = 200, body = Vec<SweepView>)))]
+#[utoipa::path(get, path = "/v1/sweeps", operation_id = "list_sweeps", responses((status = 200, body = Vec<SweepView>)))]
 pub async fn list(State(state): State<AppState>) -> Result<Json<Vec<SweepView>>, ApiError> {
     Ok(Json(state.queue.sweeps().await?))
 }
 
 /// Shows one sweep: its spec and run counts per status.
-#[utoipa::path(get, path = "/v1/sweeps/{id}", params(("id" = i64, Path)),
-    responses((status = 200, body = SweepView), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/sweeps/{id}", operation_id = "get_sweep", params(("id" = i64, Path)),
+    responses((status = 200, body = SweepView), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn get(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<SweepView>, ApiError> {
     Ok(Json(state.queue.sweep(id).await?))
 }
@@ -86,14 +87,16 @@ pub struct Cancelled {
 }
 
 /// Cancels a sweep's runs (those no other live sweep shares).
-#[utoipa::path(post, path = "/v1/sweeps/{id}/cancel", params(("id" = i64, Path)),
-    responses((status = 200, body = Cancelled), (status = 404, body = ErrorBody)))]
+#[utoipa::path(post, path = "/v1/sweeps/{id}/cancel", operation_id = "cancel_sweep", params(("id" = i64, Path)),
+    responses((status = 200, body = Cancelled), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<Cancelled>, ApiError> {
     Ok(Json(Cancelled { stopped: state.queue.cancel_sweep(id).await? }))
 }
 
 /// The table's query parameters.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct TableQuery {
     /// Comma-separated config paths labelling the rows.
@@ -106,17 +109,21 @@ pub struct TableQuery {
     metric: String,
     /// md (default), csv, tex or json.
     #[serde(default)]
-    #[param(value_type = Option<String>)]
+    #[param(value_type = Option<TableFormat>)]
     format: Option<TableFormat>,
-    /// Decimals shown (default 3).
+    /// Decimals shown, 0-12 (default 3).
     #[serde(default)]
+    #[param(minimum = 0, maximum = 12)]
     digits: Option<usize>,
 }
 
 /// A sweep's results: mean ± std over seeds per cell, with n and failures.
-#[utoipa::path(get, path = "/v1/sweeps/{id}/table", params(("id" = i64, Path), TableQuery),
-    responses((status = 200, body = Table, description = "the table in the requested format"),
-        (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/sweeps/{id}/table", operation_id = "sweep_table", params(("id" = i64, Path), TableQuery),
+    responses((status = 200, description = "the table in the requested format", content(
+            (String = "text/markdown"), (String = "text/csv"), (String = "application/x-tex"),
+            (Table = "application/json"))),
+        (status = 400, body = ErrorBody, description = "a bad parameter, or an id beyond i64"),
+        (status = 404, body = ErrorBody)))]
 pub async fn table(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<i64>,
@@ -155,7 +162,7 @@ pub struct KindView {
 }
 
 /// Lists the job kinds sweeps may use.
-#[utoipa::path(get, path = "/v1/kinds", responses((status = 200, body = Vec<KindView>)))]
+#[utoipa::path(get, path = "/v1/kinds", operation_id = "list_kinds", responses((status = 200, body = Vec<KindView>)))]
 pub async fn kinds(State(state): State<AppState>) -> Json<Vec<KindView>> {
     Json(
         state
