@@ -130,9 +130,13 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()
         .context("building gRPC reflection")?;
-    let predictor = PredictorServer::new(PredictorService::new(queue.clone(), config.inference_threads))
-        .max_decoding_message_size(config.max_grpc_message_bytes)
-        .max_encoding_message_size(config.max_grpc_message_bytes);
+    let predictor = PredictorServer::new(PredictorService::new(
+        queue.clone(),
+        config.inference_threads,
+        config.max_grpc_message_bytes,
+    ))
+    .max_decoding_message_size(config.max_grpc_message_bytes)
+    .max_encoding_message_size(config.max_grpc_message_bytes);
     let coordinator = CoordinatorServer::new(CoordinatorService::new(queue.clone()))
         .max_decoding_message_size(config.max_grpc_message_bytes)
         .max_encoding_message_size(config.max_grpc_message_bytes);

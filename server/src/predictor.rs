@@ -4,7 +4,9 @@
 //! A model name is looked up as a built-in model, then as an alias (the
 //! `model_aliases` table, read on every call so a moved alias takes effect at
 //! once), then as a `predict.train` run id. Bad requests (empty, ragged, non-finite, too many agents, K or horizon out of
-//! range) are INVALID_ARGUMENT; unknown models are NOT_FOUND.
+//! range, a reply that would not fit the gRPC message limit, a model name over 256 bytes) are INVALID_ARGUMENT, all
+//! refused before predicting; a prediction that came out non-finite (inputs near f32's range) is INVALID_ARGUMENT
+//! too, never sent; unknown models are NOT_FOUND.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -14,8 +16,10 @@ use relnav_proto::v1::{
     GetModelRequest, ListModelsReply, ListModelsRequest, ModelInfo, PredictReply, PredictRequest, RelationalStep,
 };
 use relnav_worker::predict::checkpoint;
-use relnav_worker::predict::inference::{ConstantVelocityModel, ModelLimits, PredictionRequest, TrajectoryModel};
-use relnav_worker::predict::serving::{limits_of, load_trained};
+use relnav_worker::predict::inference::{
+    ConstantVelocityModel, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, ReplySize, TrajectoryModel,
+};
+use relnav_worker::predict::serving::{limits_of, load_trained, reply_size_of};
 use tokio::sync::{Mutex, Semaphore};
 
 use tonic::{Request, Response, Status};
@@ -30,8 +34,33 @@ pub const BUILTIN_MODELS: &[&str] = &[CONSTANT_VELOCITY];
 const CONSTANT_VELOCITY: &str = "constant-velocity";
 /// Trained runs listed by ListModels at most.
 const MAX_LISTED: usize = 100;
+/// The longest model name a request may give, bytes (aliases are at most 64).
+pub const MAX_MODEL_NAME_BYTES: usize = 256;
+/// Bytes of a reply besides its float arrays: the model name (at most
+/// [`MAX_MODEL_NAME_BYTES`]), four counts, the arrays' tags and length prefixes.
+const REPLY_OVERHEAD_BYTES: usize = 1024;
+/// Bytes of one relational step besides its float arrays.
+const STEP_OVERHEAD_BYTES: usize = 64;
 
-/// A model with its listing.
+/// An upper bound on the encoded size of a reply of `size`.
+fn reply_bytes(size: ReplySize) -> usize {
+    size.values
+        .saturating_mul(4)
+        .saturating_add(REPLY_OVERHEAD_BYTES)
+        .saturating_add(size.relational_steps.saturating_mul(STEP_OVERHEAD_BYTES))
+}
+
+/// The most sample values (`K * N * T_f * 2`) a reply of a model with `limits` may carry
+/// within `max_message_bytes`, keeping room for the relations of `max_agents` agents
+/// over `max_horizon` (`relations`: the reply size with no samples). Relations grow
+/// with agents and horizon, so any request within the limits and this fits.
+fn max_sample_values(limits: &ModelLimits, relations: ReplySize, max_message_bytes: usize) -> u64 {
+    let room = max_message_bytes.saturating_sub(reply_bytes(relations)) / 4;
+    let most = (MAX_SAMPLES as usize).saturating_mul(limits.max_agents).saturating_mul(limits.max_horizon) * 2;
+    (room.min(most) & !1) as u64
+}
+
+/// A model with its listing (whose `max_sample_values` is checked before predicting).
 #[derive(Clone)]
 struct Served {
     info: ModelInfo,
@@ -47,15 +76,19 @@ pub struct PredictorService {
     listed: Mutex<BTreeMap<i64, ModelInfo>>,
     queue: Queue,
     permits: Arc<Semaphore>,
+    /// The gRPC message limit replies must fit.
+    max_message_bytes: usize,
 }
 
 impl PredictorService {
     /// A service with the built-in models, running at most `concurrency`
-    /// predictions at once on tokio's blocking pool.
-    pub fn new(queue: Queue, concurrency: usize) -> Self {
+    /// predictions at once on tokio's blocking pool, whose replies must fit
+    /// `max_message_bytes` (the server's gRPC encoding limit).
+    pub fn new(queue: Queue, concurrency: usize, max_message_bytes: usize) -> Self {
         let mut models = BTreeMap::new();
         let constant_velocity = ConstantVelocityModel::default();
         let limits = constant_velocity.limits();
+        let relations = constant_velocity.reply_size(limits.max_agents, 0, limits.max_horizon);
         models.insert(
             CONSTANT_VELOCITY.to_owned(),
             Served {
@@ -68,6 +101,8 @@ impl PredictorService {
                     max_horizon: limits.max_horizon as u32,
                     config_json: String::new(),
                     metrics: Default::default(),
+                    max_samples: MAX_SAMPLES,
+                    max_sample_values: max_sample_values(&limits, relations, max_message_bytes),
                 },
                 model: Arc::new(constant_velocity),
             },
@@ -78,12 +113,19 @@ impl PredictorService {
             listed: Mutex::default(),
             queue,
             permits: Arc::new(Semaphore::new(concurrency.max(1))),
+            max_message_bytes,
         }
     }
 
     /// A built-in model, an aliased run, or a succeeded `predict.train` run by id;
     /// the reply's `name` is the name asked for.
     async fn find(&self, name: &str) -> Result<Served, Status> {
+        if MAX_MODEL_NAME_BYTES < name.len() {
+            return Err(Status::invalid_argument(format!(
+                "model: a name of {} bytes; names are at most {MAX_MODEL_NAME_BYTES}",
+                name.len()
+            )));
+        }
         if let Some(served) = self.models.get(name) {
             return Ok(served.clone());
         }
@@ -113,7 +155,9 @@ impl PredictorService {
             .await
             .map_err(|err| Status::internal(format!("loading panicked: {err}")))?
             .map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
-        let served = Served { info: run_info(&run, model.limits()), model: Arc::new(model) };
+        let relations = model.reply_size(model.limits().max_agents, 0, model.limits().max_horizon);
+        let info = run_info(&run, model.limits(), relations, self.max_message_bytes);
+        let served = Served { info, model: Arc::new(model) };
         self.trained.lock().await.insert(run_id, served.clone());
         Ok(served)
     }
@@ -130,7 +174,9 @@ impl PredictorService {
         let (run, artifact) = self.servable_run(run_id).await?;
         let header =
             checkpoint::header(&artifact.data).map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
-        let info = run_info(&run, limits_of(&header.model));
+        let limits = limits_of(&header.model);
+        let relations = reply_size_of(&header.model, limits.max_agents, 0, limits.max_horizon);
+        let info = run_info(&run, limits, relations, self.max_message_bytes);
         self.listed.lock().await.insert(run_id, info.clone());
         Ok(info)
     }
@@ -151,8 +197,9 @@ impl PredictorService {
     }
 }
 
-/// A trained run's listing with its limits.
-fn run_info(run: &RunDetail, limits: ModelLimits) -> ModelInfo {
+/// A trained run's listing with its limits (`relations`: its reply size with no samples
+/// at its limits).
+fn run_info(run: &RunDetail, limits: ModelLimits, relations: ReplySize, max_message_bytes: usize) -> ModelInfo {
     let run_id = run.run.id;
     let metrics = run
         .result
@@ -169,6 +216,43 @@ fn run_info(run: &RunDetail, limits: ModelLimits) -> ModelInfo {
         max_horizon: limits.max_horizon as u32,
         config_json: run.config.to_string(),
         metrics: metrics.unwrap_or_default(),
+        max_samples: MAX_SAMPLES,
+        max_sample_values: max_sample_values(&limits, relations, max_message_bytes),
+    }
+}
+
+/// Refuses a checked request whose reply would carry more sample values than the
+/// model's listing advertises, or would not fit `max_message_bytes`, before any
+/// computing.
+fn check_reply_fits(served: &Served, request: &PredictionRequest, max_message_bytes: usize) -> Result<(), Status> {
+    let (n, k, horizon) = (request.n_agents(), request.num_samples(), request.horizon());
+    let samples = (k as u64) * (n as u64) * (horizon as u64) * 2;
+    let bytes = reply_bytes(served.model.reply_size(n, k, horizon));
+    if served.info.max_sample_values < samples || max_message_bytes < bytes {
+        return Err(Status::invalid_argument(format!(
+            "num_samples: {k} samples x {n} agents x {horizon} steps x 2 = {samples} values, over the {} one reply may \
+             carry within the {max_message_bytes}-byte message limit (ModelInfo.max_sample_values): ask for fewer \
+             samples, agents or steps",
+            served.info.max_sample_values
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses a prediction holding a non-finite value (inputs near the range of f32
+/// extrapolate past it): it is never sent.
+fn check_finite(prediction: &Prediction) -> Result<(), Status> {
+    let relations = prediction
+        .relations
+        .iter()
+        .flat_map(|step| step.edge_type_probs.iter().chain(&step.incidence).chain(&step.hyperedge_type_probs));
+    let mut values = prediction.samples.iter().chain(&prediction.membership_probs).chain(relations);
+    match values.all(|value| value.is_finite()) {
+        true => Ok(()),
+        false => Err(Status::invalid_argument(
+            "histories: the prediction is not finite: coordinates or displacements too large for f32; \
+             give positions in metres near the origin",
+        )),
     }
 }
 
@@ -218,6 +302,7 @@ impl Predictor for PredictorService {
             &served.model.limits(),
         )
         .map_err(|err| Status::invalid_argument(err.to_string()))?;
+        check_reply_fits(&served, &checked, self.max_message_bytes)?;
         let permit = self.permits.clone().acquire_owned().await.map_err(|_| Status::unavailable("shutting down"))?;
         let model = served.model.clone();
         let prediction = tokio::task::spawn_blocking(move || {
@@ -227,6 +312,7 @@ impl Predictor for PredictorService {
         .await
         .map_err(|err| Status::internal(format!("prediction panicked: {err}")))?
         .map_err(|err| Status::internal(err.to_string()))?;
+        check_finite(&prediction)?;
         Ok(Response::new(PredictReply {
             model: request.model,
             num_samples: request.num_samples,
@@ -248,5 +334,98 @@ impl Predictor for PredictorService {
                 .collect(),
             membership_probs: prediction.membership_probs,
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use prost::Message as _;
+    use relnav_proto::v1::AgentHistory;
+    use relnav_worker::job::Registry;
+
+    use super::*;
+    use crate::db::Db;
+    use crate::queue::QueueSettings;
+
+    async fn service(max_message_bytes: usize) -> (PredictorService, tempfile::TempDir) {
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let db = Db::open(&dir.path().join("relnav.db")).await.expect("the database opens");
+        let queue = Queue::new(db, QueueSettings::standard("test"), Registry::with_test_kinds());
+        (PredictorService::new(queue, 2, max_message_bytes), dir)
+    }
+
+    fn request(model: &str, agents: Vec<Vec<f32>>, num_samples: u32, horizon: u32) -> Request<PredictRequest> {
+        let agents = agents.into_iter().map(|xy| AgentHistory { xy }).collect();
+        Request::new(PredictRequest { model: model.into(), agents, agent_types: vec![], num_samples, horizon, seed: 1 })
+    }
+
+    fn walkers(n: usize) -> Vec<Vec<f32>> {
+        (0..n).map(|i| vec![i as f32, 0.0, i as f32, 0.5]).collect()
+    }
+
+    async fn info(service: &PredictorService) -> ModelInfo {
+        let asked = Request::new(GetModelRequest { model: CONSTANT_VELOCITY.into() });
+        service.get_model(asked).await.expect("the built-in model").into_inner()
+    }
+
+    #[tokio::test]
+    async fn requests_within_the_advertised_limits_fit_the_message_limit_and_others_are_refused_first() {
+        for max_message_bytes in [16 << 20, 1 << 20] {
+            let (service, _dir) = service(max_message_bytes).await;
+            let info = info(&service).await;
+            let (n, h) = (info.max_agents as usize, info.max_horizon as usize);
+            assert_eq!((info.max_samples, n, h), (MAX_SAMPLES, 256, 100));
+            // The largest K the advertised values allow at N and T_f at their maxima.
+            let k = (info.max_sample_values as usize / (n * h * 2)).min(MAX_SAMPLES as usize);
+            assert!(0 < k, "{info:?}");
+            let reply = service.predict(request(CONSTANT_VELOCITY, walkers(n), k as u32, h as u32)).await;
+            let reply = reply.unwrap_or_else(|status| panic!("K = {k} is within the limits: {status:?}")).into_inner();
+            assert!(reply.encoded_len() <= max_message_bytes, "{} > {max_message_bytes}", reply.encoded_len());
+            if k < MAX_SAMPLES as usize {
+                let status = service.predict(request(CONSTANT_VELOCITY, walkers(n), k as u32 + 1, h as u32)).await;
+                let status = status.expect_err("past max_sample_values");
+                assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+                assert!(status.message().contains("max_sample_values"), "{status:?}");
+            }
+        }
+        // The issue's case: N = 256, K = 100, T_f = 100 (20.5 MB) under 16 MiB.
+        let (service, _dir) = service(16 << 20).await;
+        let status = service.predict(request(CONSTANT_VELOCITY, walkers(256), 100, 100)).await.expect_err("too big");
+        assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+    }
+
+    #[tokio::test]
+    async fn predictions_that_would_not_be_finite_are_refused() {
+        let (service, _dir) = service(16 << 20).await;
+        let status = service.predict(request(CONSTANT_VELOCITY, vec![vec![0.0, 0.0, 3e38, 0.0]], 1, 2)).await;
+        let status = status.expect_err("3e38 + 2 x 3e38 overflows f32");
+        assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+        assert!(status.message().contains("not finite"), "{status:?}");
+        let fine = service.predict(request(CONSTANT_VELOCITY, vec![vec![0.0, 0.0, 1e3, 0.0]], 1, 2)).await;
+        assert_eq!(fine.expect("finite").into_inner().samples, vec![2e3, 0.0, 3e3, 0.0]);
+    }
+
+    #[tokio::test]
+    async fn nan_before_the_steps_read_is_refused() {
+        let (service, _dir) = service(16 << 20).await;
+        let status =
+            service.predict(request(CONSTANT_VELOCITY, vec![vec![f32::NAN, 0.0, 0.0, 0.0, 1.0, 0.0]], 1, 2)).await;
+        let status = status.expect_err("NaN at step 0");
+        assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+        assert!(status.message().contains("histories[0][0]"), "{status:?}");
+    }
+
+    #[tokio::test]
+    async fn long_model_names_are_refused_without_being_echoed() {
+        let (service, _dir) = service(16 << 20).await;
+        for name in ["m".repeat(16 << 10), format!("{}7", "0".repeat(16 << 10))] {
+            let status = service.predict(request(&name, walkers(1), 1, 1)).await.expect_err("too long");
+            assert_eq!(status.code(), tonic::Code::InvalidArgument, "{}", status.message());
+            assert!(status.message().len() < 200, "{}", status.message());
+            let asked = Request::new(GetModelRequest { model: name.clone() });
+            assert_eq!(service.get_model(asked).await.expect_err("too long").code(), tonic::Code::InvalidArgument);
+        }
+        let unknown = service.predict(request("no-such-model", walkers(1), 1, 1)).await.expect_err("unknown");
+        assert_eq!(unknown.code(), tonic::Code::NotFound, "{unknown:?}");
     }
 }

@@ -132,12 +132,15 @@ impl PredictionRequest {
         {
             return Err(RequestError::AgentTypes { given: types.len(), agents: n_agents });
         }
-        let mut flat = Vec::with_capacity(n_agents * needed * 2);
+        // Every step is checked, read or not: a NaN anywhere is a broken request.
         for (agent, history) in histories.iter().enumerate() {
-            for (step, point) in history.iter().enumerate().skip(given - needed) {
-                if !point.iter().all(|v| v.is_finite()) {
-                    return Err(RequestError::NotFinite { agent, step });
-                }
+            if let Some(step) = history.iter().position(|point| !point.iter().all(|v| v.is_finite())) {
+                return Err(RequestError::NotFinite { agent, step });
+            }
+        }
+        let mut flat = Vec::with_capacity(n_agents * needed * 2);
+        for history in histories {
+            for point in &history[given - needed..] {
                 flat.extend_from_slice(point);
             }
         }
@@ -224,10 +227,29 @@ pub struct Prediction {
 #[error("prediction failed: {0}")]
 pub struct InferenceError(pub String);
 
+/// How much a reply carries, known before predicting.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReplySize {
+    /// `f32` values: samples, relations and membership probabilities.
+    pub values: usize,
+    /// Relational steps (each a message of its own in the reply).
+    pub relational_steps: usize,
+}
+
 /// A model the prediction endpoint can serve.
 pub trait TrajectoryModel: Send + Sync {
     /// What requests it accepts.
     fn limits(&self) -> ModelLimits;
+    /// What a reply to a request of this shape carries, so the server can refuse one
+    /// that would not fit its message limit before predicting. The default counts
+    /// the samples alone, `[num_samples, n_agents, horizon, 2]`; models that return
+    /// relations must add theirs.
+    fn reply_size(&self, n_agents: usize, num_samples: usize, horizon: usize) -> ReplySize {
+        ReplySize {
+            values: num_samples.saturating_mul(n_agents).saturating_mul(horizon).saturating_mul(2),
+            relational_steps: 0,
+        }
+    }
     /// Predicts `num_samples` futures for every agent. Must be deterministic for a
     /// given request (its seed included).
     fn predict(&self, request: &PredictionRequest) -> Result<Prediction, InferenceError>;
@@ -326,6 +348,9 @@ mod tests {
             request(&[vec![[0.0, 0.0], [f32::INFINITY, 0.0]]], 1, 1),
             Err(RequestError::NotFinite { agent: 0, step: 1 })
         );
+        // Steps before the ones read are checked too.
+        let long = vec![vec![[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]], vec![[f32::NAN, 0.0], [0.0, 0.0], [1.0, 0.0]]];
+        assert_eq!(request(&long, 1, 1), Err(RequestError::NotFinite { agent: 1, step: 0 }));
         assert_eq!(request(std::slice::from_ref(&walk), 0, 1), Err(RequestError::Samples(0)));
         assert_eq!(request(std::slice::from_ref(&walk), 101, 1), Err(RequestError::Samples(101)));
         assert_eq!(request(std::slice::from_ref(&walk), 1, 13), Err(RequestError::Horizon { given: 13, limit: 12 }));

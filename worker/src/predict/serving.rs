@@ -23,7 +23,7 @@ use super::PredictError;
 use super::checkpoint;
 use super::config::{ModelConfig, Preset};
 use super::inference::{
-    InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, TrajectoryModel,
+    InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, ReplySize, TrajectoryModel,
 };
 use super::model::{HostKernels, Kernels, Predictor, Rollout, RolloutInput};
 use super::nn::Noise;
@@ -44,6 +44,29 @@ pub const DYNAMIC_HORIZON_FACTOR: usize = 2;
 pub fn limits_of(config: &ModelConfig) -> ModelLimits {
     let factor = if config.is_dynamic() { DYNAMIC_HORIZON_FACTOR } else { 1 };
     ModelLimits { history_len: config.obs_len, max_agents: MAX_AGENTS, max_horizon: config.pred_len * factor }
+}
+
+/// What a served model of `config` returns for `n_agents`, `num_samples` and `horizon`,
+/// from its config alone: the samples, then per relational step `[n, n, edge_types]`
+/// edge-type probabilities, `[n, M]` incidence and `[M, hyperedge_types]` probabilities
+/// (for the branches that are on), and `[n, M]` membership probabilities.
+pub fn reply_size_of(config: &ModelConfig, n_agents: usize, num_samples: usize, horizon: usize) -> ReplySize {
+    let n = n_agents;
+    let (edge_types, hyperedges, hyperedge_types) = (
+        if config.pairwise.is_on() { config.edge_types } else { 0 },
+        if config.group.is_on() { config.max_hyperedges } else { 0 },
+        if config.group.is_on() { config.hyperedge_types } else { 0 },
+    );
+    let steps = match config.is_dynamic() {
+        true => horizon.div_ceil(config.period()),
+        false => 1,
+    };
+    let per_step = n * n * edge_types + n * hyperedges + hyperedges * hyperedge_types;
+    let samples = num_samples.saturating_mul(n).saturating_mul(horizon).saturating_mul(2);
+    ReplySize {
+        values: samples.saturating_add(steps.saturating_mul(per_step)).saturating_add(n * hyperedges),
+        relational_steps: steps,
+    }
 }
 
 /// A trained predictor on burn-flex (CPU, no autodiff), ready to serve.
@@ -107,6 +130,11 @@ impl TrajectoryModel for TrainedModel {
     /// length, times [`DYNAMIC_HORIZON_FACTOR`] for dynamic variants.
     fn limits(&self) -> ModelLimits {
         limits_of(&self.config)
+    }
+
+    /// See [`reply_size_of`].
+    fn reply_size(&self, n_agents: usize, num_samples: usize, horizon: usize) -> ReplySize {
+        reply_size_of(&self.config, n_agents, num_samples, horizon)
     }
 
     /// Predicts K futures; agent types are not read (the model has no type input).
@@ -485,6 +513,15 @@ mod tests {
             };
             assert_eq!(prediction.relations.len(), steps, "{preset:?}");
             assert_eq!(model.relational_steps(t), steps);
+            // The size announced before predicting is the size returned.
+            let values = prediction.samples.len()
+                + prediction.membership_probs.len()
+                + prediction
+                    .relations
+                    .iter()
+                    .map(|r| r.edge_type_probs.len() + r.incidence.len() + r.hyperedge_type_probs.len())
+                    .sum::<usize>();
+            assert_eq!(model.reply_size(n, k, t), ReplySize { values, relational_steps: steps }, "{preset:?}");
             for (beta, step) in prediction.relations.iter().enumerate() {
                 assert_eq!(step.step, beta * config.period());
                 assert_eq!(step.n_edge_types, config.edge_types);
