@@ -11,39 +11,70 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
-use super::{ApiError, ApiPath, ApiQuery, AppState, ErrorBody};
+use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
 use crate::queue::{Submitted, SweepView};
 use crate::sweep::{Format, SweepSpec};
 use crate::table::{self, Table, TableFormat, TableSpec};
 
-/// Submits a sweep (YAML, or JSON with `Content-Type: application/json`).
-#[utoipa::path(post, path = "/v1/sweeps", request_body(content = SweepSpec, content_type = "application/yaml"),
-    responses((status = 201, body = Submitted), (status = 400, body = ErrorBody), (status = 422, body = ErrorBody)))]
+/// The reply to a submission: the sweep, or one per YAML document when the body
+/// held several.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+#[serde(untagged)]
+pub enum SubmitReply {
+    /// A body holding one sweep.
+    One(Submitted),
+    /// A YAML body holding several sweeps (`---` between them), in order.
+    Several(Vec<Submitted>),
+}
+
+/// Submits a sweep (YAML, or JSON with `Content-Type: application/json`). A YAML body
+/// may hold several sweeps as documents separated by `---`: all are stored, in one
+/// transaction, or none.
+#[utoipa::path(post, path = "/v1/sweeps", operation_id = "submit_sweeps",
+    request_body(description = "one sweep (JSON or YAML), or several as YAML documents separated by `---`", content(
+        (SweepSpec = "application/json"),
+        (SweepSpec = "application/yaml"),
+    )),
+    responses((status = 201, body = SubmitReply), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
+        (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn submit(
     State(state): State<AppState>,
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
-) -> Result<(StatusCode, Json<Submitted>), ApiError> {
+) -> Result<(StatusCode, Json<SubmitReply>), ApiError> {
     let body = body?;
     let format = match headers.get(CONTENT_TYPE).and_then(|value| value.to_str().ok()) {
         Some(content_type) if content_type.contains("json") => Format::Json,
         _ => Format::Yaml,
     };
-    let spec = SweepSpec::parse(&body, format)?;
-    let submitted = state.queue.submit(&spec).await?;
-    tracing::info!(sweep = submitted.sweep_id, new = submitted.new, reused = submitted.reused, "sweep {}", spec.name);
-    Ok((StatusCode::CREATED, Json(submitted)))
+    let specs = SweepSpec::parse_all(&body, format)?;
+    let mut submitted = state.queue.submit_all(&specs).await?;
+    for (spec, submitted) in specs.iter().zip(&submitted) {
+        tracing::info!(
+            sweep = submitted.sweep_id,
+            new = submitted.new,
+            reused = submitted.reused,
+            "sweep {}",
+            spec.name
+        );
+    }
+    let reply = match submitted.len() {
+        1 => SubmitReply::One(submitted.remove(0)),
+        _ => SubmitReply::Several(submitted),
+    };
+    Ok((StatusCode::CREATED, Json(reply)))
 }
 
 /// Lists every sweep, newest first, with run counts per status.
-#[utoipa::path(get, path = "/v1/sweeps", responses((status = 200, body = Vec<SweepView>)))]
+#[utoipa::path(get, path = "/v1/sweeps", operation_id = "list_sweeps", responses((status = 200, body = Vec<SweepView>)))]
 pub async fn list(State(state): State<AppState>) -> Result<Json<Vec<SweepView>>, ApiError> {
     Ok(Json(state.queue.sweeps().await?))
 }
 
 /// Shows one sweep: its spec and run counts per status.
-#[utoipa::path(get, path = "/v1/sweeps/{id}", params(("id" = i64, Path)),
-    responses((status = 200, body = SweepView), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/sweeps/{id}", operation_id = "get_sweep", params(("id" = i64, Path)),
+    responses((status = 200, body = SweepView), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn get(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<SweepView>, ApiError> {
     Ok(Json(state.queue.sweep(id).await?))
 }
@@ -56,14 +87,16 @@ pub struct Cancelled {
 }
 
 /// Cancels a sweep's runs (those no other live sweep shares).
-#[utoipa::path(post, path = "/v1/sweeps/{id}/cancel", params(("id" = i64, Path)),
-    responses((status = 200, body = Cancelled), (status = 404, body = ErrorBody)))]
+#[utoipa::path(post, path = "/v1/sweeps/{id}/cancel", operation_id = "cancel_sweep", params(("id" = i64, Path)),
+    responses((status = 200, body = Cancelled), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
 pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<Cancelled>, ApiError> {
     Ok(Json(Cancelled { stopped: state.queue.cancel_sweep(id).await? }))
 }
 
 /// The table's query parameters.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct TableQuery {
     /// Comma-separated config paths labelling the rows.
@@ -76,17 +109,21 @@ pub struct TableQuery {
     metric: String,
     /// md (default), csv, tex or json.
     #[serde(default)]
-    #[param(value_type = Option<String>)]
+    #[param(value_type = Option<TableFormat>)]
     format: Option<TableFormat>,
-    /// Decimals shown (default 3).
+    /// Decimals shown, 0-12 (default 3).
     #[serde(default)]
+    #[param(minimum = 0, maximum = 12)]
     digits: Option<usize>,
 }
 
 /// A sweep's results: mean ± std over seeds per cell, with n and failures.
-#[utoipa::path(get, path = "/v1/sweeps/{id}/table", params(("id" = i64, Path), TableQuery),
-    responses((status = 200, body = Table, description = "the table in the requested format"),
-        (status = 400, body = ErrorBody), (status = 404, body = ErrorBody)))]
+#[utoipa::path(get, path = "/v1/sweeps/{id}/table", operation_id = "sweep_table", params(("id" = i64, Path), TableQuery),
+    responses((status = 200, description = "the table in the requested format", content(
+            (String = "text/markdown"), (String = "text/csv"), (String = "application/x-tex"),
+            (Table = "application/json"))),
+        (status = 400, body = ErrorBody, description = "a bad parameter, or an id beyond i64"),
+        (status = 404, body = ErrorBody)))]
 pub async fn table(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<i64>,
@@ -102,6 +139,7 @@ pub async fn table(
     if 12 < digits {
         return Err(ApiError::BadRequest { message: "digits must be at most 12".into(), field: Some("digits".into()) });
     }
+    spec.check()?;
     let runs = state.queue.table_rows(id, &spec).await?;
     let table = table::compute(&spec, &runs)?;
     let format = query.format.unwrap_or(TableFormat::Md);
@@ -124,7 +162,7 @@ pub struct KindView {
 }
 
 /// Lists the job kinds sweeps may use.
-#[utoipa::path(get, path = "/v1/kinds", responses((status = 200, body = Vec<KindView>)))]
+#[utoipa::path(get, path = "/v1/kinds", operation_id = "list_kinds", responses((status = 200, body = Vec<KindView>)))]
 pub async fn kinds(State(state): State<AppState>) -> Json<Vec<KindView>> {
     Json(
         state

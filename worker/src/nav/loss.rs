@@ -42,17 +42,12 @@ impl PpoLossConfig {
         if !(self.clip.is_finite() && 0.0 < self.clip && self.clip < 1.0) {
             return Err(ConfigError::field("clip", "must be in (0, 1)"));
         }
-        if let Some(value_clip) = self.value_clip
-            && !(value_clip.is_finite() && 0.0 < value_clip)
-        {
-            return Err(ConfigError::field("value_clip", "must be positive and finite"));
+        if let Some(value_clip) = self.value_clip {
+            ConfigError::check_positive("value_clip", value_clip, 1e6)?;
         }
-        if !(self.value_coef.is_finite() && 0.0 <= self.value_coef) {
-            return Err(ConfigError::field("value_coef", "must be finite and not negative"));
-        }
-        if !(self.entropy_coef.is_finite() && 0.0 <= self.entropy_coef) {
-            return Err(ConfigError::field("entropy_coef", "must be finite and not negative"));
-        }
+        // Weights beyond 1e3 only rescale the loss Adam normalises away, or drown the surrogate.
+        ConfigError::check_range("value_coef", self.value_coef, 0.0..=1e3)?;
+        ConfigError::check_range("entropy_coef", self.entropy_coef, 0.0..=1e3)?;
         Ok(())
     }
 }

@@ -126,12 +126,9 @@ impl PpoConfig {
         if !self.n_envs.is_multiple_of(self.minibatches) {
             return Err(ConfigError::field("minibatches", "must divide n_envs"));
         }
-        let positive = [("lr", self.lr), ("adam_eps", self.adam_eps), ("max_grad_norm", self.max_grad_norm)];
-        for (name, value) in positive {
-            if !(value.is_finite() && 0.0 < value) {
-                return Err(ConfigError::field(name, "must be positive and finite"));
-            }
-        }
+        ConfigError::check_positive("lr", self.lr, 1.0)?;
+        ConfigError::check_positive("adam_eps", self.adam_eps, 1.0)?;
+        ConfigError::check_positive("max_grad_norm", self.max_grad_norm, 1e6)?;
         for (name, value) in [("gamma", self.gamma), ("lambda", self.lambda)] {
             if !(0.0..=1.0).contains(&value) {
                 return Err(ConfigError::field(name, "must be in [0, 1]"));

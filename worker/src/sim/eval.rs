@@ -85,9 +85,11 @@ impl NavEvalConfig {
     /// Checks what serde cannot, naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate().map_err(|err| err.within("env"))?;
-        if self.episodes == 0 || 1_000_000 < self.episodes {
-            return Err(ConfigError::field("episodes", "must be in [1, 1000000]"));
-        }
+        ConfigError::check_range("episodes", self.episodes, 1..=1_000_000)?;
+        self.orca.validate().map_err(|err| err.within("orca"))?;
+        self.dsoa.validate().map_err(|err| err.within("dsoa"))?;
+        ConfigError::check_range("intrusion_horizon", self.intrusion_horizon, 1..=1000)?;
+        ConfigError::check_positive("intrusion_radius", self.intrusion_radius, 100.0)?;
         match (self.policy, &self.checkpoint) {
             (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
             (PolicyName::Rl, Some(path)) if path.is_empty() => {

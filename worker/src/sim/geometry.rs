@@ -45,10 +45,12 @@ impl HullShape {
     /// Checks the shape's parameters; fields are named relative to this shape.
     pub fn validate(&self) -> Result<(), ConfigError> {
         match *self {
-            Self::Positions { buffer } if !(buffer >= 0.0 && buffer.is_finite()) => {
-                Err(ConfigError::field("buffer", "must be a finite distance >= 0"))
+            Self::Positions { buffer } if !(0.0..=100.0).contains(&buffer) => {
+                Err(ConfigError::field("buffer", "must be a distance in 0..=100 m"))
             }
-            Self::MemberDiscs { samples } if samples < 3 => Err(ConfigError::field("samples", "must be at least 3")),
+            Self::MemberDiscs { samples } if !(3..=1000).contains(&samples) => {
+                Err(ConfigError::field("samples", "must be in 3..=1000"))
+            }
             _ => Ok(()),
         }
     }
@@ -315,12 +317,12 @@ mod tests {
         assert!(HullShape::default().validate().is_ok());
         let refusal = |shape: HullShape| shape.validate().map_err(|e| (e.field, e.message));
         let field = |name: &str, message: &str| Err((Some(name.to_owned()), message.to_owned()));
-        assert_eq!(refusal(HullShape::Positions { buffer: -0.1 }), field("buffer", "must be a finite distance >= 0"));
+        assert_eq!(refusal(HullShape::Positions { buffer: -0.1 }), field("buffer", "must be a distance in 0..=100 m"));
         assert_eq!(
             refusal(HullShape::Positions { buffer: f64::NAN }),
-            field("buffer", "must be a finite distance >= 0")
+            field("buffer", "must be a distance in 0..=100 m")
         );
-        assert_eq!(refusal(HullShape::MemberDiscs { samples: 2 }), field("samples", "must be at least 3"));
+        assert_eq!(refusal(HullShape::MemberDiscs { samples: 2 }), field("samples", "must be in 3..=1000"));
     }
 
     #[test]

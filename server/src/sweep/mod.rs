@@ -4,6 +4,11 @@
 //! Expansion is pure: it touches no database, so a bad sweep is refused before
 //! anything is stored.
 
+/// Bodies read within bounds on depth, values and sizes; duplicate keys refused.
+pub mod document;
+/// libyaml's event stream, walked safely.
+mod yaml_events;
+
 use std::collections::BTreeMap;
 
 use relnav_worker::job::{ConfigError, Prepared, Registry, Requires};
@@ -12,6 +17,10 @@ use serde_json::{Map, Value};
 
 /// Largest seed accepted: seeds must survive JSON's doubles exactly.
 pub const MAX_SEED: u64 = 1 << 53;
+/// The most CPUs a sweep may require: no worker has more threads than this.
+pub const MAX_CPUS: u32 = 1024;
+/// The longest sweep name, characters.
+pub const MAX_NAME_CHARS: usize = 200;
 
 /// A submitted sweep, before expansion.
 #[derive(Debug, Clone, Serialize, Deserialize, utoipa::ToSchema)]
@@ -130,14 +139,45 @@ pub enum Format {
 }
 
 impl SweepSpec {
-    /// Reads a spec from a request body: first as a document (a syntax error is
-    /// `malformed`), then as a spec (a schema error names its field).
+    /// Reads the one spec of a request body (see [`SweepSpec::parse_all`]); a body
+    /// holding several sweeps is `malformed` here.
     pub fn parse(body: &[u8], format: Format) -> Result<Self, SpecError> {
-        let document: Value = match format {
-            Format::Json => serde_json::from_slice(body).map_err(|err| malformed("JSON", &err)),
-            Format::Yaml => serde_yaml_ng::from_slice(body).map_err(|err| malformed("YAML", &err)),
-        }?;
-        return serde_path_to_error::deserialize(&document).map_err(|err| {
+        let mut specs = Self::parse_all(body, format)?;
+        match specs.len() {
+            1 => Ok(specs.remove(0)),
+            n => Err(SpecError {
+                field: None,
+                message: format!("expected one sweep, the body holds {n}"),
+                malformed: true,
+            }),
+        }
+    }
+
+    /// Reads every spec of a request body (a YAML body may hold several documents):
+    /// first as documents within [`document`]'s bounds (a syntax error or a broken
+    /// bound is `malformed`), then as specs (a schema error names its field; with
+    /// several documents the message names the document).
+    pub fn parse_all(body: &[u8], format: Format) -> Result<Vec<Self>, SpecError> {
+        let documents = document::read_documents(body, format)?;
+        if documents.is_empty() {
+            return Err(SpecError { field: None, message: "the body holds no sweep".into(), malformed: true });
+        }
+        let several = 1 < documents.len();
+        documents
+            .iter()
+            .enumerate()
+            .map(|(index, document)| {
+                Self::from_document(document).map_err(|err| match several {
+                    true => SpecError { message: format!("document {}: {}", index + 1, err.message), ..err },
+                    false => err,
+                })
+            })
+            .collect()
+    }
+
+    /// A spec from one document; a schema error names its field.
+    fn from_document(document: &Value) -> Result<Self, SpecError> {
+        serde_path_to_error::deserialize(document).map_err(|err| {
             let path = err.path().to_string();
             let message = err.into_inner().to_string();
             let field = match path.as_str() {
@@ -150,11 +190,7 @@ impl SweepSpec {
                 _ => Some(path),
             };
             SpecError { field, message, malformed: false }
-        });
-
-        fn malformed(what: &str, err: &dyn std::fmt::Display) -> SpecError {
-            SpecError { field: None, message: format!("malformed {what}: {err}"), malformed: true }
-        }
+        })
     }
 
     /// How many runs the grid and seeds ask for (saturating).
@@ -174,6 +210,12 @@ impl SweepSpec {
         if self.name.trim().is_empty() {
             return Err(SpecError::invalid("name", "must not be empty"));
         }
+        if MAX_NAME_CHARS < self.name.chars().count() {
+            return Err(SpecError::invalid("name", format!("must be at most {MAX_NAME_CHARS} characters")));
+        }
+        if self.name.chars().any(char::is_control) {
+            return Err(SpecError::invalid("name", "must not hold control characters (NUL, newlines, tabs)"));
+        }
         if !self.base.is_object() {
             return Err(SpecError::invalid("base", "must be a mapping of config fields"));
         }
@@ -187,9 +229,12 @@ impl SweepSpec {
             return Err(SpecError::invalid("max_attempts", "must be between 1 and 100"));
         }
         if let Some(requires) = self.requires
-            && requires.cpus == 0
+            && !(1..=MAX_CPUS).contains(&requires.cpus)
         {
-            return Err(SpecError::invalid("requires.cpus", "must be at least 1"));
+            return Err(SpecError::invalid(
+                "requires.cpus",
+                format!("{} is outside 1..={MAX_CPUS}: no worker could claim the runs", requires.cpus),
+            ));
         }
         for (path, values) in &self.grid {
             if path.is_empty() || path.split('.').any(str::is_empty) {
@@ -395,5 +440,111 @@ mod tests {
         assert_eq!(get_path(&config, "model.preset"), Some(&json!("full")));
         let mut scalar = json!({ "model": 3 });
         assert!(set_path(&mut scalar, "model.preset", json!("x")).is_err());
+    }
+}
+
+#[cfg(test)]
+mod ranges {
+    use relnav_worker::job::Registry;
+    use serde_json::{Value, json};
+
+    /// Fields that are absent from a default config but may be set.
+    const OPTIONAL: &[(&str, &[&str])] = &[(
+        "predict.train",
+        &[
+            "model.edge_types",
+            "model.hyperedge_types",
+            "model.max_hyperedges",
+            "model.prediction_period",
+            "model.encoding_horizon",
+            "model.hidden",
+            "model.gru_hidden",
+            "model.tau",
+            "model.output_variance",
+            "model.kl_weight",
+            "model.smoothness_weight",
+            "model.sharpness_weight",
+            "model.sparsity_weight",
+            "dataset.obs_len",
+            "dataset.pred_len",
+            "dataset.stride",
+            "dataset.min_agents",
+            "train.lr_step_epochs",
+            "train.warmup_epochs",
+            "eval.output_sigma",
+        ],
+    )];
+
+    fn numeric_leaves(value: &Value, path: &str, out: &mut Vec<String>) {
+        match value {
+            Value::Object(map) => {
+                for (key, value) in map {
+                    let path = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+                    numeric_leaves(value, &path, out);
+                }
+            }
+            Value::Number(_) => out.push(path.to_owned()),
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn every_numeric_config_field_refuses_values_no_run_could_use() {
+        let registry = Registry::standard();
+        let mut checked = 0;
+        for kind in registry.kinds() {
+            let base = match kind.name() {
+                "predict.train" => json!({ "dataset": { "name": "synthetic" } }),
+                "predict.eval" => json!({ "checkpoint": "c.bpk", "dataset": { "name": "synthetic" } }),
+                _ => json!({}),
+            };
+            let prepared = kind.prepare(&base).unwrap_or_else(|err| panic!("{}: {err:?}", kind.name()));
+            let mut paths = Vec::new();
+            numeric_leaves(&prepared.canonical, "", &mut paths);
+            let optional = OPTIONAL.iter().filter(|(name, _)| *name == kind.name()).flat_map(|(_, paths)| *paths);
+            paths.extend(optional.map(|path| (*path).to_owned()));
+            for path in paths {
+                let with = |value: &Value| {
+                    let mut config = prepared.canonical.clone();
+                    super::set_path(&mut config, &path, value.clone()).expect("a mapping path");
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| kind.prepare(&config)))
+                        .unwrap_or_else(|_| panic!("{}: {path} = {value} panics", kind.name()))
+                };
+                // Counts past 2^63, a trillion seconds or metres or times a weight.
+                for absurd in [json!(9_223_372_036_854_775_808u64), json!(1e12), json!(-1e12), json!(1e300)] {
+                    let err =
+                        with(&absurd).err().unwrap_or_else(|| panic!("{}: {path} = {absurd} accepted", kind.name()));
+                    assert!(err.field.is_some(), "{}: {path} = {absurd}: no field named: {err:?}", kind.name());
+                }
+                for edge in [json!(-1), json!(0), json!(-1.5), json!(1e6)] {
+                    let _ = with(&edge);
+                }
+                checked += 1;
+            }
+        }
+        assert!(100 < checked, "only {checked} fields checked");
+    }
+
+    #[test]
+    fn horizons_and_counts_of_the_issue_are_refused() {
+        let registry = Registry::standard();
+        let nav = registry.get("nav.eval").expect("nav.eval");
+        for (config, field) in [
+            (json!({ "episodes": 9_223_372_036_854_775_808u64 }), "episodes"),
+            (json!({ "orca": { "time_horizon": -1 } }), "orca.time_horizon"),
+            (json!({ "orca": { "time_horizon": 0 } }), "orca.time_horizon"),
+            (
+                json!({ "env": { "world": { "orca": { "time_horizon_obst": -1 } } } }),
+                "env.world.orca.time_horizon_obst",
+            ),
+            (
+                json!({ "env": { "scenario": { "group_size_max": 9_223_372_036_854_775_808u64 } } }),
+                "env.scenario.group_size_max",
+            ),
+            (json!({ "dsoa": { "reactivity": 0 } }), "dsoa.reactivity"),
+        ] {
+            let err = nav.prepare(&config).expect_err("refused");
+            assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");
+        }
     }
 }
