@@ -1,0 +1,134 @@
+# Table VI (navigation in the group crowd), one sweep per row, 3 seeds each; every
+# nav.train run ends with the 500 test episodes (mean actions) and reports nav.eval's
+# metrics, so each sweep's table has the paper's columns:
+#   relnav table SWEEP --rows forecast.kind --metric sr_pct,cr_pct,tr_pct,nt_s,pl_m,itr_pct,sd_m,gi_pct
+# Before submitting, train the two forecasters of experiments/nav-forecasters.yaml and
+# name them: relnav alias set nav-full RUN (model.group dynamic), relnav alias set
+# nav-pairwise RUN (model.group none); the rows that read them are refused until then.
+# Rewards: the paper's rows use the paper's forms of r_goal, r_pred_h and r_dist_o
+# (`form: distance`); the CrowdNav++ row keeps CrowdNav++'s (the defaults). Budget: the
+# issue's 2e7 env steps per run (hours per run on two cores; see BENCHMARKS.md).
+#
+# ORCA and DSOA: the rule-based rows, nav.eval on the same 500 test cases.
+name: table6-rule-based
+kind: nav.eval
+base: { episodes: 500 }
+grid: { policy: [orca, dsoa] }
+seeds: [0, 1, 2]
+table:
+  rows: [policy]
+  metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct]
+---
+# RL (no prediction): the same network and PPO, forecasts = current positions, no
+# prediction reward, no group reward.
+name: table6-rl-no-prediction
+kind: nav.train
+base:
+  forecast: { kind: none }
+  env:
+    reward:
+      use_group: false
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# RL (constant velocity): forecasts extrapolate each human's last step; no group reward.
+name: table6-rl-constant-velocity
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  env:
+    reward:
+      use_group: false
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# Group-Aware: SocialGroupNav's term read as our PPO network with history only (no
+# prediction) and a constant 0.15 penalty per step inside a group's hull of 10 points
+# per member circle (RL.md); its own learners were value-based.
+name: table6-group-aware
+kind: nav.train
+base:
+  forecast: { kind: none }
+  env:
+    reward:
+      use_group: false
+      group_inside_penalty: 0.15
+      group_hull: { shape: member_discs, samples: 10 }
+      group_visible_only: false
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# CrowdNav++: its reward (the defaults) and a learned forecaster; a pairwise-only
+# relational predictor stands in for its GST (which is not reimplemented here).
+name: table6-crowdnav-plus-plus
+kind: nav.train
+base:
+  forecast: { kind: learned, checkpoint: { alias: nav-pairwise, artifact: checkpoint.best.bpk } }
+  env: { reward: { use_group: false } }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# Ours w/o DHG + GR: the pairwise relational predictor, the paper's reward without r_group.
+name: table6-ours-without-dhg-gr
+kind: nav.train
+base:
+  forecast: { kind: learned, checkpoint: { alias: nav-pairwise, artifact: checkpoint.best.bpk } }
+  env:
+    reward:
+      use_group: false
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# Ours w/o GR: the full predictor (DCG + DHG), the paper's reward without r_group.
+name: table6-ours-without-gr
+kind: nav.train
+base:
+  forecast: { kind: learned, checkpoint: { alias: nav-full, artifact: checkpoint.best.bpk } }
+  env:
+    reward:
+      use_group: false
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# Ours: the full predictor and the group reward r_group on the members' hulls.
+name: table6-ours
+kind: nav.train
+base:
+  forecast: { kind: learned, checkpoint: { alias: nav-full, artifact: checkpoint.best.bpk } }
+  env:
+    reward:
+      use_group: true
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# Oracle: the true future positions in place of forecasts, with the group reward.
+name: table6-oracle
+kind: nav.train
+base:
+  forecast: { kind: oracle }
+  env:
+    reward:
+      use_group: true
+      goal: { form: distance }
+      prediction: { form: distance }
+      obstacle_distance: { form: distance }
+seeds: [0, 1, 2]
+table: { rows: [forecast.kind], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
