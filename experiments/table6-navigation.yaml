@@ -1,7 +1,7 @@
 # Table VI (navigation in the group crowd), one sweep per row, 3 seeds each; every
 # nav.train run ends with the 500 test episodes (mean actions) and reports nav.eval's
-# metrics, so each sweep's table has the paper's columns:
-#   relnav table SWEEP --rows forecast.kind --metric sr_pct,cr_pct,tr_pct,nt_s,pl_m,itr_pct,sd_m,gi_pct
+# metrics. The whole table, stacked by sweep, in the paper's column order:
+#   relnav table S1 S2 ... S10 --metric sr_pct,cr_pct,tr_pct,nt_s,pl_m,itr_pct,sd_m,gi_pct
 # Before submitting, train the two forecasters of experiments/nav-forecasters.yaml and
 # name them: relnav alias set nav-full RUN (model.group dynamic), relnav alias set
 # nav-pairwise RUN (model.group none); the rows that read them are refused until then.
@@ -9,15 +9,19 @@
 # (`form: distance`); the CrowdNav++ row keeps CrowdNav++'s (the defaults). Budget: the
 # issue's 2e7 env steps per run (hours per run on two cores; see BENCHMARKS.md).
 #
-# ORCA and DSOA: the rule-based rows, nav.eval on the same 500 test cases.
-name: table6-rule-based
+# ORCA: the robot runs ORCA toward its goal (nav.eval on the same 500 test cases).
+name: table6-orca
 kind: nav.eval
-base: { episodes: 500 }
-grid: { policy: [orca, dsoa] }
+base: { policy: orca, episodes: 500 }
 seeds: [0, 1, 2]
-table:
-  rows: [policy]
-  metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct]
+table: { rows: [policy], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
+---
+# DSOA: dynamical-system modulation around the humans and obstacles.
+name: table6-dsoa
+kind: nav.eval
+base: { policy: dsoa, episodes: 500 }
+seeds: [0, 1, 2]
+table: { rows: [policy], metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct] }
 ---
 # RL (no prediction): the same network and PPO, forecasts = current positions, no
 # prediction reward, no group reward.

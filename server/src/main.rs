@@ -21,6 +21,7 @@ use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_server::table::{Table, TableFormat};
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
 
@@ -181,8 +182,10 @@ struct StatusArgs {
 
 #[derive(Args)]
 struct TableArgs {
-    /// The sweep id.
-    sweep: i64,
+    /// The sweep id; several ids stack their tables under a leading `sweep` label
+    /// (Table VI: `experiments/table6-navigation.yaml` has a sweep per row).
+    #[arg(required = true)]
+    sweeps: Vec<i64>,
     /// Comma-separated config paths labelling the rows.
     #[arg(long)]
     rows: Option<String>,
@@ -432,11 +435,27 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
         rows: args.rows,
         cols: args.cols,
         metric: args.metric,
-        format: Some(args.format),
+        format: Some(args.format.clone()),
         digits: Some(args.digits),
     };
-    let text = client(args.server)?.table(args.sweep, &request).await?;
-    print!("{text}");
+    let client = client(args.server)?;
+    if let [sweep] = args.sweeps[..] {
+        print!("{}", client.table(sweep, &request).await?);
+        return Ok(());
+    }
+    let format: TableFormat = serde_json::from_value(serde_json::Value::String(args.format.clone()))
+        .map_err(|_| anyhow::anyhow!("--format: `{}` is not md, csv, tex or json", args.format))?;
+    let request = TableRequest { format: Some("json".into()), ..request };
+    let mut parts = Vec::with_capacity(args.sweeps.len());
+    for sweep in &args.sweeps {
+        let table: Table = serde_json::from_str(&client.table(*sweep, &request).await?)
+            .with_context(|| format!("sweep {sweep}: reading its table"))?;
+        let name =
+            client.get_json(&format!("/v1/sweeps/{sweep}")).await?["name"].as_str().unwrap_or_default().to_owned();
+        parts.push((name, table));
+    }
+    let stacked = Table::stack(parts).context("stacking the sweeps' tables")?;
+    print!("{}", stacked.render(format, args.digits));
     Ok(())
 }
 

@@ -112,7 +112,7 @@ impl TableSpec {
 }
 
 /// One cell: a metric's statistics for one row and column.
-#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, utoipa::ToSchema)]
 pub struct Cell {
     /// Row labels, one per row path.
     pub row: Vec<String>,
@@ -133,7 +133,7 @@ pub struct Cell {
 }
 
 /// A computed table.
-#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, utoipa::ToSchema)]
 pub struct Table {
     /// The row paths.
     pub rows: Vec<String>,
@@ -147,6 +147,39 @@ pub struct Table {
     pub col_labels: Vec<Option<String>>,
     /// Cells, row-major, then column, then metric.
     pub cells: Vec<Cell>,
+}
+
+impl Table {
+    /// The tables of several sweeps as one, a leading `sweep` row label naming each
+    /// part (Table VI: a sweep per row). The parts must share columns and metrics.
+    pub fn stack(parts: Vec<(String, Table)>) -> Result<Table, TableError> {
+        let mut parts = parts.into_iter();
+        let Some((first_label, first)) = parts.next() else {
+            return Err(TableError { field: "sweep", message: "name at least one sweep".into() });
+        };
+        let mut stacked =
+            Table { rows: vec!["sweep".to_owned()], row_labels: Vec::new(), cells: Vec::new(), ..first.clone() };
+        stacked.rows.extend(first.rows.iter().cloned());
+        for (label, part) in std::iter::once((first_label, first)).chain(parts) {
+            if (&part.cols, &part.metrics, &part.rows) != (&stacked.cols, &stacked.metrics, &stacked.rows[1..].to_vec())
+            {
+                return Err(TableError {
+                    field: "sweep",
+                    message: format!("sweep `{label}`: other rows, columns or metrics"),
+                });
+            }
+            for col in &part.col_labels {
+                if !stacked.col_labels.contains(col) {
+                    stacked.col_labels.push(col.clone());
+                }
+            }
+            let prefixed =
+                |row: &[String]| std::iter::once(label.clone()).chain(row.iter().cloned()).collect::<Vec<_>>();
+            stacked.row_labels.extend(part.row_labels.iter().map(|row| prefixed(row)));
+            stacked.cells.extend(part.cells.into_iter().map(|cell| Cell { row: prefixed(&cell.row), ..cell }));
+        }
+        Ok(stacked)
+    }
 }
 
 /// Why a table cannot be made.
@@ -442,6 +475,29 @@ mod tests {
             run("dsoa", 10, RunStatus::Dead, None),
             run("dsoa", 10, RunStatus::Queued, None),
         ]
+    }
+
+    #[test]
+    fn tables_of_several_sweeps_stack_under_their_names() {
+        let spec = spec(&["policy"], None, &["sr"]);
+        let table = compute(&spec, &rows(&spec)).expect("computes");
+        let stacked = Table::stack(vec![("a".into(), table.clone()), ("b".into(), table.clone())]).expect("stacks");
+        assert_eq!(stacked.rows, ["sweep", "policy"]);
+        let labels: Vec<String> = stacked.row_labels.iter().map(|row| row.join("/")).collect();
+        assert_eq!(labels, ["a/orca", "a/dsoa", "b/orca", "b/dsoa"]);
+        assert_eq!(stacked.cells.len(), 2 * table.cells.len());
+        let md = stacked.render(TableFormat::Md, 2);
+        assert!(md.contains("| b | orca |"), "{md}");
+        // Round trip through JSON, as `relnav table` reads the server's tables.
+        let back: Table = serde_json::from_str(&table.render(TableFormat::Json, 3)).expect("parses");
+        assert_eq!(back.cells.len(), table.cells.len());
+        let other = compute(&spec_other(), &rows(&spec_other())).expect("computes");
+        let err = Table::stack(vec![("a".into(), table), ("c".into(), other)]).expect_err("other metrics");
+        assert!(err.message.contains("sweep `c`"), "{err}");
+    }
+
+    fn spec_other() -> TableSpec {
+        spec(&["policy"], None, &["sr", "episodes"])
     }
 
     #[test]
