@@ -16,6 +16,7 @@ use serde_json::json;
 use super::dataset::CaseSplit;
 use super::env::{EnvConfig, NavEnv, Outcome};
 use super::forecast::{ForecastSource, Forecaster};
+use super::geometry::Vec2;
 use super::metrics::{
     EpisodeRecord, IntrusionRule, collision_rate_pct, group_intrusion_pct, human_collision_rate_pct, intrusion_metrics,
     intrusions, mean_path_length_m, navigation_time_s, obstacle_collision_rate_pct, path_length_m, spread_summary,
@@ -191,16 +192,51 @@ pub fn run_episode(
     let mut policy = (navigator.make)();
     let mut rng = ctx.rng(config.cases.stream(index));
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
-    record_episode(&mut env, policy.as_mut(), observation).map_err(|err| JobError::Failed(err.to_string()))
+    record_episode(&mut env, policy.as_mut(), observation, None).map_err(|err| JobError::Failed(err.to_string()))
 }
 
-/// Plays one episode from `observation` to its end, recording what the metrics need.
+/// The forecasts the robot observed at every state of an episode (for drawing them).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ForecastLog {
+    /// Forecast steps per state.
+    pub steps: usize,
+    /// Human slots.
+    pub n_humans: usize,
+    /// Forecast positions, `[states, steps, n_humans]`.
+    pub predicted: Vec<Vec2>,
+    /// Whether each slot was visible, `[states, n_humans]`.
+    pub visible: Vec<bool>,
+}
+
+impl ForecastLog {
+    fn push(&mut self, observation: &super::env::Observation) {
+        self.n_humans = observation.n_humans;
+        self.steps = observation.predicted.len() / observation.n_humans.max(1);
+        self.predicted.extend_from_slice(&observation.predicted);
+        self.visible.extend_from_slice(&observation.visible);
+    }
+
+    /// Slot `human`'s forecast at `state`, if it was visible then.
+    pub fn at(&self, state: usize, human: usize) -> Option<impl Iterator<Item = Vec2> + '_> {
+        let n = self.n_humans;
+        let seen = *self.visible.get(state * n + human)?;
+        let rows = self.predicted.get(state * self.steps * n..(state + 1) * self.steps * n)?;
+        seen.then(|| rows.chunks_exact(n.max(1)).map(move |row| row[human]))
+    }
+}
+
+/// Plays one episode from `observation` to its end, recording what the metrics need
+/// (and, given a log, the forecasts observed at every state).
 pub fn record_episode(
     env: &mut NavEnv,
     policy: &mut dyn Policy,
     observation: super::env::Observation,
+    mut forecasts: Option<&mut ForecastLog>,
 ) -> Result<(EpisodeRecord, f64), super::env::EnvError> {
     policy.reset();
+    if let Some(log) = forecasts.as_deref_mut() {
+        log.push(&observation);
+    }
     let world = env.world().ok_or(super::env::EnvError::NotReset)?;
     let n_humans = world.humans.len();
     let mut robot_positions = vec![world.robot.position];
@@ -218,6 +254,9 @@ pub fn record_episode(
         human_positions.extend(world.humans.iter().map(|h| h.position));
         world.group_spreads(&mut group_spreads);
         entered |= outcome.info.in_group_hull;
+        if let Some(log) = forecasts.as_deref_mut() {
+            log.push(&outcome.observation);
+        }
         if outcome.done {
             break;
         }

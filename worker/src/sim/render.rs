@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::env::{NavEnv, Outcome};
-use super::eval::{NavEvalConfig, Navigator, record_episode};
+use super::eval::{ForecastLog, NavEvalConfig, Navigator, record_episode};
 use super::geometry::{GroupHull, HullShape, Vec2};
 use super::metrics::{IntrusionRule, intrusions, path_length_m};
 use super::policy::PolicyName;
@@ -61,6 +61,9 @@ pub struct EpisodeTrace {
     pub entered_group_hull: bool,
     /// The hull GI is measured on (the env config's `gi_hull`); drawn for each group.
     pub gi_hull: HullShape,
+    /// The forecasts the robot observed, drawn ahead of each visible human for a
+    /// trained navigator (`policy: rl`); `None` for the baselines, which ignore them.
+    pub forecasts: Option<ForecastLog>,
 }
 
 /// One episode's metrics as `nav.eval` reports them per episode.
@@ -126,8 +129,9 @@ pub fn trace_episode(
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     let world = env.world().ok_or_else(|| JobError::Failed("reset left no world".into()))?.clone();
     let mut policy = (navigator.make)();
-    let (record, _) =
-        record_episode(&mut env, policy.as_mut(), observation).map_err(|err| JobError::Failed(err.to_string()))?;
+    let mut log = (config.policy == PolicyName::Rl).then(ForecastLog::default);
+    let (record, _) = record_episode(&mut env, policy.as_mut(), observation, log.as_mut())
+        .map_err(|err| JobError::Failed(err.to_string()))?;
     Ok(EpisodeTrace {
         policy: config.policy,
         seed,
@@ -145,6 +149,7 @@ pub fn trace_episode(
         intrusion: IntrusionRule { horizon: config.intrusion_horizon, radius: config.intrusion_radius },
         entered_group_hull: record.entered_group_hull,
         gi_hull: config.env.gi_hull,
+        forecasts: log,
     })
 }
 
@@ -335,7 +340,22 @@ fn draw_scene(area: &Area<'_>, trace: &EpisodeTrace, state: usize, whole_paths: 
     let first = if whole_paths { 0 } else { state.saturating_sub(TRAIL_STATES) };
     draw_human_paths(&mut chart, trace, first, state, &pen)?;
     draw_robot_path(&mut chart, trace, state, &pen)?;
+    draw_forecasts(&mut chart, trace, state, &pen)?;
     draw_bodies(&mut chart, trace, state, &pen)
+}
+
+/// Each visible human's observed forecast at `state`: a thin line from its position
+/// through the forecast positions, a dot at each.
+fn draw_forecasts(chart: &mut Chart<'_, '_>, trace: &EpisodeTrace, state: usize, pen: &Pen) -> Drawn {
+    let Some(log) = &trace.forecasts else { return Ok(()) };
+    for (human, (&position, &group)) in trace.humans_at(state).iter().zip(&trace.groups).enumerate() {
+        let Some(ahead) = log.at(state, human) else { continue };
+        let points: Vec<(f64, f64)> = std::iter::once(position).chain(ahead).map(xy).collect();
+        let colour = palette::colour(group);
+        chart.draw_series(std::iter::once(PathElement::new(points.clone(), colour.stroke_width(1))))?;
+        chart.draw_series(points[1..].iter().map(|&p| Circle::new(p, (pen.dot() / 2).max(1), colour.filled())))?;
+    }
+    Ok(())
 }
 
 /// Metres to pixels and the size of tick labels.
@@ -466,6 +486,7 @@ enum Swatch {
     Goal,
     Group(RGBColor),
     Hull,
+    Forecast,
     Obstacle,
     Arena,
 }
@@ -484,6 +505,9 @@ fn legend_rows(trace: &EpisodeTrace, whole_paths: bool) -> Vec<(Swatch, String)>
     }
     let hull = if whole_paths { "group hull, 0 s and end" } else { "group hull" };
     rows.push((Swatch::Hull, hull.to_owned()));
+    if let Some(log) = &trace.forecasts {
+        rows.push((Swatch::Forecast, format!("observed forecast, {} steps", log.steps)));
+    }
     rows.push((Swatch::Obstacle, "obstacle".to_owned()));
     rows.push((Swatch::Arena, "arena boundary".to_owned()));
     rows
@@ -545,6 +569,11 @@ fn draw_swatch(area: &Area<'_>, kind: &Swatch, x: (i32, i32), y: i32, font: u32)
             area.draw(&Rectangle::new(corners, palette::colour(0).mix(0.15).filled()))?;
             area.draw(&Rectangle::new(corners, palette::colour(0).mix(0.6).stroke_width(1)))?;
         }
+        Swatch::Forecast => {
+            let colour = palette::colour(0);
+            area.draw(&PathElement::new(vec![(x.0, y), (x.1, y)], colour.stroke_width(1)))?;
+            area.draw(&Circle::new((mid, y), (r / 3).max(1), colour.filled()))?;
+        }
         Swatch::Obstacle => area.draw(&Circle::new((mid, y), r, OBSTACLE.filled()))?,
         Swatch::Arena => area.draw(&Rectangle::new([(x.0, y - r), (x.1, y + r)], ROBOT.stroke_width(2)))?,
     }
@@ -575,7 +604,38 @@ mod tests {
             intrusion: IntrusionRule { horizon: 1, radius: 1.2 },
             entered_group_hull: true,
             gi_hull: HullShape::default(),
+            forecasts: None,
         }
+    }
+
+    /// A trained navigator's forecasts are drawn ahead of each human it saw, and only then.
+    #[test]
+    fn observed_forecasts_are_drawn_and_listed() {
+        let mut trace = hand_made(Outcome::Success, 0.5);
+        trace.policy = PolicyName::Rl;
+        let log = ForecastLog {
+            steps: 2,
+            n_humans: 1,
+            predicted: [Vec2::new(2.5, 0.5), Vec2::new(3.0, 0.5)].repeat(3),
+            visible: vec![true, true, false],
+        };
+        assert_eq!(log.at(0, 0).map(|f| f.collect::<Vec<_>>()), Some(vec![Vec2::new(2.5, 0.5), Vec2::new(3.0, 0.5)]));
+        assert!(log.at(2, 0).is_none(), "an unseen human has no forecast");
+        let dir = tempfile::tempdir().unwrap();
+        let options = RenderOptions { pixels: 200, frame_delay_ms: 50, frame_stride: 1 };
+        let draw = |trace: &EpisodeTrace, name: &str| {
+            let png = dir.path().join(name);
+            render_episode(trace, &png, None, &options).expect("renders");
+            std::fs::read(png).unwrap()
+        };
+        trace.forecasts = Some(log);
+        assert!(legend_rows(&trace, true).iter().any(|(_, text)| text == "observed forecast, 2 steps"));
+        // The PNG shows the last state, where the human is unseen: draw state 1 instead.
+        trace.robot_positions.truncate(2);
+        trace.human_positions.truncate(2);
+        let with = draw(&trace, "with.png");
+        trace.forecasts = None;
+        assert_ne!(with, draw(&trace, "without.png"), "the forecast changed nothing");
     }
 
     #[test]
