@@ -127,6 +127,15 @@ fn compact(value: &f64) -> String {
     }
 }
 
+/// An x tick: epochs and steps as integers, large counts (env steps) in exponent form.
+fn count(value: &f64) -> String {
+    match (value.abs() >= 1e4, value.fract() == 0.0) {
+        (true, _) => format!("{value:.1e}"),
+        (false, true) => format!("{value:.0}"),
+        (false, false) => format!("{value:.2}"),
+    }
+}
+
 impl LineChart {
     fn finite_points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite())
@@ -138,6 +147,9 @@ fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
     let pad = if hi - lo > 1e-9 { (hi - lo) * 0.05 } else { 0.5 };
     (lo - pad)..(hi + pad)
 }
+
+/// The most points of a series drawn with a marker each.
+const MAX_MARKED_POINTS: usize = 100;
 
 impl Figure for LineChart {
     fn size(&self) -> (u32, u32) {
@@ -164,6 +176,7 @@ impl Figure for LineChart {
             .configure_mesh()
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
+            .x_label_formatter(&count)
             .y_label_formatter(&compact)
             .label_style((FONT, 14))
             .light_line_style(RGBColor(235, 235, 235))
@@ -178,9 +191,12 @@ impl Figure for LineChart {
                 .map_err(|err| err.to_string())?
                 .label(&series.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
-            chart
-                .draw_series(points.into_iter().map(|point| Circle::new(point, 3, style.filled())))
-                .map_err(|err| err.to_string())?;
+            // Markers for per-epoch curves; a per-update curve of thousands is a line alone.
+            if points.len() <= MAX_MARKED_POINTS {
+                chart
+                    .draw_series(points.into_iter().map(|point| Circle::new(point, 3, style.filled())))
+                    .map_err(|err| err.to_string())?;
+            }
         }
         chart
             .configure_series_labels()
