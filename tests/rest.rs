@@ -223,6 +223,20 @@ fn router_routes() -> BTreeSet<(String, String)> {
     routes
 }
 
+/// Every `$ref` in `value`.
+fn collect_refs(value: &Value, refs: &mut Vec<String>) {
+    match value {
+        Value::Object(map) => {
+            if let Some(Value::String(reference)) = map.get("$ref") {
+                refs.push(reference.clone());
+            }
+            map.values().for_each(|value| collect_refs(value, refs));
+        }
+        Value::Array(values) => values.iter().for_each(|value| collect_refs(value, refs)),
+        _ => {}
+    }
+}
+
 async fn openapi_document(router: &Router) -> Value {
     let (status, text) = call(router, get("/v1/openapi.json")).await;
     assert_eq!(status, StatusCode::OK);
@@ -251,6 +265,13 @@ async fn the_openapi_document_is_valid_openapi_3_1_with_unique_operation_ids() {
     assert!(errors.is_empty(), "not a valid OpenAPI 3.1 document: {errors:#?}");
     for (name, component) in document["components"]["schemas"].as_object().expect("component schemas") {
         assert!(jsonschema::meta::is_valid(component), "components.schemas.{name} is not a valid JSON Schema");
+    }
+    let mut refs = Vec::new();
+    collect_refs(&document, &mut refs);
+    assert!(!refs.is_empty());
+    for reference in refs {
+        let pointer = reference.strip_prefix('#').unwrap_or_else(|| panic!("`{reference}` is not local"));
+        assert!(document.pointer(pointer).is_some(), "`{reference}` does not resolve");
     }
     let mut ids = BTreeSet::new();
     for (method, path, operation) in operations(&document) {

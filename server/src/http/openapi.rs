@@ -33,7 +33,7 @@ use super::{aliases, runs, sweeps};
         document,
         super::healthz,
     ),
-    components(schemas(super::ErrorBody)),
+    components(schemas(super::ErrorBody, crate::table::TableFormat, crate::queue::RunStatus)),
     modifiers(&Unauthorized)
 )]
 struct ApiDoc;

@@ -420,7 +420,7 @@ pub(super) async fn artifact<'e, E: Executor<'e, Database = Sqlite>>(
 
 /// A dotted config path as an SQLite JSON path with every key quoted.
 fn json_path(path: &str) -> Result<String> {
-    if path.contains(['"', '\\']) || path.split('.').any(str::is_empty) {
+    if path.contains(['"', '\\']) || path.contains(char::is_control) || path.split('.').any(str::is_empty) {
         return Err(QueueError::Invalid(crate::sweep::SpecError {
             field: Some("path".into()),
             message: format!("`{path}` is not a dotted path of plain keys"),
