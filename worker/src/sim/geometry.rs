@@ -317,12 +317,12 @@ mod tests {
         assert!(HullShape::default().validate().is_ok());
         let refusal = |shape: HullShape| shape.validate().map_err(|e| (e.field, e.message));
         let field = |name: &str, message: &str| Err((Some(name.to_owned()), message.to_owned()));
-        assert_eq!(refusal(HullShape::Positions { buffer: -0.1 }), field("buffer", "must be a finite distance >= 0"));
-        assert_eq!(
-            refusal(HullShape::Positions { buffer: f64::NAN }),
-            field("buffer", "must be a finite distance >= 0")
-        );
-        assert_eq!(refusal(HullShape::MemberDiscs { samples: 2 }), field("samples", "must be at least 3"));
+        let buffer = || field("buffer", "must be a distance in 0..=100 m");
+        assert_eq!(refusal(HullShape::Positions { buffer: -0.1 }), buffer());
+        assert_eq!(refusal(HullShape::Positions { buffer: f64::NAN }), buffer());
+        assert_eq!(refusal(HullShape::Positions { buffer: 1e12 }), buffer());
+        assert_eq!(refusal(HullShape::MemberDiscs { samples: 2 }), field("samples", "must be in 3..=1000"));
+        assert_eq!(refusal(HullShape::MemberDiscs { samples: usize::MAX }), field("samples", "must be in 3..=1000"));
     }
 
     #[test]
