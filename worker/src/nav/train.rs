@@ -307,6 +307,30 @@ fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     rng
 }
 
+/// What a segment starting at an update begins with, all from (seed, update).
+struct Segment {
+    /// The environments, reset to the segment's own cases.
+    envs: VecEnv,
+    /// The action noise.
+    noise: ChaCha8Rng,
+    /// The seed of the minibatch shuffling.
+    shuffle_seed: u64,
+}
+
+impl Segment {
+    fn at(
+        config: &NavTrainConfig,
+        seed: u64,
+        update: u64,
+        forecaster: &Arc<dyn Forecaster>,
+    ) -> Result<Self, TrainError> {
+        let case_seed = segment_rng(seed, streams::CASES, update).random::<u64>() >> 1;
+        let envs = VecEnv::new(config.effective_env(), forecaster.clone(), config.ppo.n_envs, case_seed)?;
+        let noise = segment_rng(seed, streams::ACTIONS, update);
+        Ok(Self { envs, noise, shuffle_seed: segment_rng(seed, streams::SHUFFLE, update).random() })
+    }
+}
+
 /// `seed`'s stream `stream` for the segment starting at `update` (streams are below 16).
 fn segment_rng(seed: u64, stream: u64, update: u64) -> ChaCha8Rng {
     stream_rng(seed, stream + 16 * update)
@@ -331,6 +355,18 @@ impl Trainer {
         device: Device,
         forecaster: Arc<dyn Forecaster>,
     ) -> Result<Self, TrainError> {
+        Self::build(config, seed, net, device, forecaster, Progress::default())
+    }
+
+    /// A trainer at `progress`, its first segment starting there.
+    fn build(
+        config: NavTrainConfig,
+        seed: u64,
+        net: PolicyNet,
+        device: Device,
+        forecaster: Arc<dyn Forecaster>,
+        progress: Progress,
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         if net.config != config.policy {
             return Err(ConfigError::field("policy", "differs from the network's sizes").into());
@@ -340,28 +376,26 @@ impl Trainer {
         let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
         let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
         let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
-        let ppo = Ppo::new(config.ppo.clone(), net, device, 0)?;
-        let envs = Self::segment_envs(&config, seed, 0, &forecaster)?;
-        let mut trainer = Self {
+        let segment = Segment::at(&config, seed, progress.updates, &forecaster)?;
+        let ppo = Ppo::new(config.ppo.clone(), net, device, segment.shuffle_seed)?;
+        Ok(Self {
             seed,
             forecaster,
             ppo,
-            envs,
-            segment: 0,
+            envs: segment.envs,
+            segment: progress.updates,
             rollout,
             gae,
-            noise: stream_rng(seed, streams::ACTIONS),
+            noise: segment.noise,
             hidden: vec![0.0; n_envs * hidden],
             running_returns: vec![0.0; n_envs],
-            recent: VecDeque::with_capacity(RECENT_EPISODES),
-            updates: 0,
-            env_steps: 0,
-            episodes: 0,
-            train_seconds: 0.0,
+            recent: progress.recent.into_iter().collect(),
+            updates: progress.updates,
+            env_steps: progress.env_steps,
+            episodes: progress.episodes,
+            train_seconds: progress.train_seconds,
             config,
-        };
-        trainer.start_segment()?;
-        Ok(trainer)
+        })
     }
 
     /// A trainer continuing from `checkpoint` (with its optimizer state) on the autodiff
@@ -382,39 +416,22 @@ impl Trainer {
                 "the stored checkpoint was trained with another env, forecast, policy or ppo".into(),
             ));
         }
-        let mut trainer = Self::with_net(config, seed, checkpoint.net, device, forecaster)?;
+        let progress = checkpoint.header.progress;
+        let mut trainer = Self::build(config, seed, checkpoint.net, device, forecaster, progress)?;
         if let Some(record) = checkpoint.optimizer {
             trainer.ppo.restore_optimizer(record)?;
         }
-        let progress = checkpoint.header.progress;
-        trainer.updates = progress.updates;
-        trainer.env_steps = progress.env_steps;
-        trainer.episodes = progress.episodes;
-        trainer.recent = progress.recent.into_iter().collect();
-        trainer.train_seconds = progress.train_seconds;
-        trainer.start_segment()?;
         Ok(trainer)
-    }
-
-    /// The environments of the segment starting at `update`, on its own cases.
-    fn segment_envs(
-        config: &NavTrainConfig,
-        seed: u64,
-        update: u64,
-        forecaster: &Arc<dyn Forecaster>,
-    ) -> Result<VecEnv, TrainError> {
-        let case_seed = segment_rng(seed, streams::CASES, update).random::<u64>() >> 1;
-        Ok(VecEnv::new(config.effective_env(), forecaster.clone(), config.ppo.n_envs, case_seed)?)
     }
 
     /// Starts a segment at the current update: fresh cases, zero GRU states, the action
     /// and shuffling streams of (seed, update); episodes in flight are dropped.
     fn start_segment(&mut self) -> Result<(), TrainError> {
-        let update = self.updates;
-        self.envs = Self::segment_envs(&self.config, self.seed, update, &self.forecaster)?;
-        self.segment = update;
-        self.noise = segment_rng(self.seed, streams::ACTIONS, update);
-        self.ppo.reseed(segment_rng(self.seed, streams::SHUFFLE, update).random());
+        let segment = Segment::at(&self.config, self.seed, self.updates, &self.forecaster)?;
+        self.envs = segment.envs;
+        self.segment = self.updates;
+        self.noise = segment.noise;
+        self.ppo.reseed(segment.shuffle_seed);
         self.hidden.fill(0.0);
         self.running_returns.fill(0.0);
         Ok(())
