@@ -11,6 +11,7 @@ use serde_json::{Value, json};
 
 use super::{QueueError, Result, WriteTx};
 use crate::db::queries;
+use crate::quote;
 use crate::sweep::{SpecError, SweepSpec};
 
 /// Resolves `prepared`'s inputs in place (aliases become run ids in its canonical config)
@@ -26,7 +27,9 @@ pub(super) async fn resolve(tx: &mut WriteTx, spec: &SweepSpec, prepared: &mut P
             ArtifactRef::Alias { alias, artifact } => {
                 let run: Option<i64> =
                     sqlx::query_scalar(queries::ALIAS_RUN).bind(alias).fetch_optional(&mut **tx).await?;
-                let run = run.ok_or_else(|| invalid(&field, format!("alias `{}` not found", bounded(alias))))?;
+                let run = run.ok_or_else(|| {
+                    invalid(&field, format!("alias `{}` not found", quote::prefix(alias, quote::QUOTED_BYTES)))
+                })?;
                 (run, artifact.clone())
             }
         };
@@ -56,7 +59,7 @@ async fn check_run(tx: &mut WriteTx, field: &str, run: i64, artifact: &str, kind
     match status.as_str() {
         "failed" | "dead" | "cancelled" => Err(invalid(field, format!("run {run} is {status}; it will never succeed"))),
         "succeeded" if !has_artifact => {
-            Err(invalid(field, format!("run {run} has no artifact `{}`", bounded(artifact))))
+            Err(invalid(field, format!("run {run} has no artifact `{}`", quote::prefix(artifact, quote::QUOTED_BYTES))))
         }
         _ => Ok(()),
     }
@@ -75,14 +78,6 @@ fn set_path(config: &mut Value, path: &str, value: Value) {
         node = &mut node[key];
     }
     *node = value;
-}
-
-/// At most 64 characters of a user's string, for error messages.
-fn bounded(text: &str) -> String {
-    match text.char_indices().nth(64) {
-        Some((end, _)) => format!("{}...", &text[..end]),
-        None => text.to_owned(),
-    }
 }
 
 fn invalid(field: &str, message: String) -> QueueError {
