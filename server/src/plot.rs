@@ -7,7 +7,6 @@
 //! of its test split (read from `--data`, or regenerated into `--cache` for runs that
 //! generate their synthetic crowds).
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
@@ -16,7 +15,7 @@ use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
 use relnav_worker::job::{JobContext, JobKind as _};
-use relnav_worker::nav::figures::{CurveRecord, Curves, learning_curves, read_tsv};
+use relnav_worker::nav::figures::{CurveRecord, Curves, curves, learning_curves, read_tsv};
 use relnav_worker::nav::kinds::NavTrainKind;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
@@ -165,18 +164,13 @@ async fn nav_curves(client: &ApiClient, id: i64) -> anyhow::Result<CurveRecord> 
 /// (a resumed run) keeps the latest attempt's value.
 async fn metric_points(client: &ApiClient, id: i64) -> anyhow::Result<Curves> {
     let points = client.get_json(&format!("/v1/runs/{id}/metrics")).await?;
-    let mut metrics: BTreeMap<String, BTreeMap<u64, f64>> = BTreeMap::new();
-    for point in points.as_array().into_iter().flatten() {
-        if let (Some(name), Some(step), Some(value)) =
-            (point["name"].as_str(), point["step"].as_u64(), point["value"].as_f64())
-        {
-            metrics.entry(name.to_owned()).or_default().insert(step, value);
-        }
-    }
-    Ok(metrics
-        .into_iter()
-        .map(|(name, points)| (name, points.into_iter().map(|(step, value)| (step as f64, value)).collect()))
-        .collect())
+    Ok(curves(
+        points
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|point| Some((point["name"].as_str()?, point["step"].as_u64()?, point["value"].as_f64()?))),
+    ))
 }
 
 /// A succeeded `predict.train` run's config, curves and result from the coordinator.

@@ -55,10 +55,23 @@ pub fn learning_curves(runs: &[CurveRecord]) -> ChartGrid {
     ChartGrid { charts, columns: 3 }
 }
 
+/// Metric points `(name, step, value)` as curves in step order; a step given twice (a
+/// resumed run logs its steps again) keeps the later value.
+pub fn curves<'a>(points: impl IntoIterator<Item = (&'a str, u64, f64)>) -> Curves {
+    let mut by_name: BTreeMap<String, BTreeMap<u64, f64>> = BTreeMap::new();
+    for (name, step, value) in points {
+        by_name.entry(name.to_owned()).or_default().insert(step, value);
+    }
+    by_name
+        .into_iter()
+        .map(|(name, points)| (name, points.into_iter().map(|(step, value)| (step as f64, value)).collect()))
+        .collect()
+}
+
 /// Reads `relnav run --out`'s `metrics.tsv` (`step`, `name`, `value` after a header);
 /// a step logged twice (a resumed run) keeps its latest value.
 pub fn read_tsv(text: &str) -> Result<Curves, String> {
-    let mut by_name: BTreeMap<String, BTreeMap<u64, f64>> = BTreeMap::new();
+    let mut points = Vec::new();
     for (number, line) in text.lines().enumerate().skip(1) {
         let fields: Vec<&str> = line.split('\t').collect();
         let [step, name, value] = fields[..] else {
@@ -66,12 +79,9 @@ pub fn read_tsv(text: &str) -> Result<Curves, String> {
         };
         let step = step.parse::<u64>().map_err(|err| format!("line {}: step {step:?}: {err}", number + 1))?;
         let value = value.parse::<f64>().map_err(|err| format!("line {}: value {value:?}: {err}", number + 1))?;
-        by_name.entry(name.to_owned()).or_default().insert(step, value);
+        points.push((name, step, value));
     }
-    Ok(by_name
-        .into_iter()
-        .map(|(name, points)| (name, points.into_iter().map(|(step, value)| (step as f64, value)).collect()))
-        .collect())
+    Ok(curves(points))
 }
 
 #[cfg(test)]
