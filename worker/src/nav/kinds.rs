@@ -366,6 +366,7 @@ mod tests {
             (json!({ "policy": "rl" }), "checkpoint"),
             (json!({ "policy": "orca", "checkpoint": "x.bpk" }), "checkpoint"),
             (json!({ "episodes": 0 }), "episodes"),
+            (json!({ "forecast": { "kind": "oracle" }, "env": { "world": { "robot_visible": true } } }), "forecast"),
         ] {
             let err = eval.prepare(&config).expect_err(field);
             assert_eq!(err.field.as_deref(), Some(field), "{config}: {err:?}");

@@ -177,18 +177,12 @@ impl NavTrainConfig {
             let message = format!("must be {PREDICTED_POSITIONS}: the network's entity rows hold that many forecasts");
             return Err(ConfigError::field("env.predict_steps", message));
         }
-        if self.forecast == ForecastSource::Oracle && self.env.world.robot_visible {
-            let message = "the oracle needs humans that ignore the robot (world.robot_visible false)";
-            return Err(ConfigError::field("forecast", message));
-        }
-        Ok(())
+        self.forecast.check(&self.env)
     }
 
     /// The environment episodes run in: without a forecast, no prediction reward.
     pub fn effective_env(&self) -> EnvConfig {
-        let mut env = self.env.clone();
-        env.reward.use_prediction &= self.forecast.predicts();
-        env
+        self.forecast.env_for(&self.env)
     }
 
     /// Env steps per update, `n_envs * n_steps`.

@@ -91,6 +91,7 @@ impl NavEvalConfig {
         self.dsoa.validate().map_err(|err| err.within("dsoa"))?;
         ConfigError::check_range("intrusion_horizon", self.intrusion_horizon, 1..=1000)?;
         ConfigError::check_positive("intrusion_radius", self.intrusion_radius, 100.0)?;
+        self.forecast.check(&self.env)?;
         match (self.policy, &self.checkpoint) {
             (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
             (PolicyName::Rl, Some(path)) if path.is_empty() => {
@@ -118,9 +119,7 @@ impl NavEvalConfig {
 
     /// The environment the episodes run in: without a forecast, no prediction reward.
     pub fn effective_env(&self) -> EnvConfig {
-        let mut env = self.env.clone();
-        env.reward.use_prediction &= self.forecast.predicts();
-        env
+        self.forecast.env_for(&self.env)
     }
 }
 
