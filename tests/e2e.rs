@@ -113,11 +113,21 @@ async fn a_stale_lease_token_is_refused_over_grpc() {
     let submitted = submit(&server, json!({ "name": "s", "kind": "test.sleep" })).await;
     let run_id = submitted["run_ids"][0].as_i64().unwrap();
     let mut client = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
-    let register =
-        RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), kinds: vec!["test.sleep".into()] };
+    let register = RegisterRequest {
+        host: "t".into(),
+        cores: 1,
+        code_version: "t".into(),
+        kinds: vec!["test.sleep".into()],
+        ..RegisterRequest::default()
+    };
     let worker_id = client.register(register).await.unwrap().into_inner().worker_id;
-    let lease =
-        client.claim(ClaimRequest { worker_id, cpus: 1, wait_ms: 1000 }).await.unwrap().into_inner().lease.unwrap();
+    let lease = client
+        .claim(ClaimRequest { worker_id, cpus: 1, wait_ms: 1000, sweep_ids: Vec::new() })
+        .await
+        .unwrap()
+        .into_inner()
+        .lease
+        .unwrap();
     let stale = RunToken { run_id, lease_token: lease.lease_token };
     // Play dead past the lease; a real worker then takes and finishes the run.
     tokio::time::sleep(Duration::from_millis(1600)).await;
@@ -217,7 +227,8 @@ async fn a_token_guards_rest_and_grpc_and_open_binds_need_one() {
     let unauthorised = reqwest::get(format!("{}/v1/sweeps", server.rest)).await.unwrap();
     assert_eq!(unauthorised.status(), 401);
     let mut anonymous = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
-    let register = RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), kinds: vec![] };
+    let register =
+        RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), ..RegisterRequest::default() };
     let err = anonymous.register(register.clone()).await.unwrap_err();
     assert_eq!(err.code(), tonic::Code::Unauthenticated);
     let mut trusted = connect(&server.grpc, &Auth::new(Some("s3cret".into())).unwrap(), 1 << 20).unwrap();
@@ -515,4 +526,39 @@ async fn a_trained_predictor_is_served_by_run_id_and_by_alias() {
     let gone = client.get_model(GetModelRequest { model: "tiny-full".into() }).await.unwrap_err();
     assert_eq!(gone.code(), tonic::Code::NotFound);
     assert!(client.get_model(GetModelRequest { model: run_id.to_string() }).await.is_ok(), "the run stays");
+}
+
+/// Waits for a process to exit, up to `timeout`; its status.
+async fn exit_status(child: &mut std::process::Child, timeout: Duration) -> std::process::ExitStatus {
+    eventually("the worker to exit", timeout, || {
+        let status = child.try_wait().expect("try_wait");
+        async move { status }
+    })
+    .await
+}
+
+/// The batch-scheduler options (issue 14): a worker stops by itself, with status 0,
+/// after `--max-runs` runs or once no run was offered for `--exit-when-idle` seconds.
+#[tokio::test]
+async fn a_batch_worker_stops_after_max_runs_or_once_idle_with_status_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
+    let body = json!({ "name": "batch", "kind": "test.sleep", "base": { "sleep_ms": 50 }, "seeds": [0, 1, 2] });
+    let reply = reqwest::Client::new().post(format!("{}/v1/sweeps", server.rest)).json(&body).send().await.unwrap();
+    let sweep = reply.json::<Value>().await.unwrap()["sweep_id"].as_i64().unwrap();
+    let counts = || async { get_json(&format!("{}/v1/sweeps/{sweep}", server.rest)).await["counts"].clone() };
+
+    let mut capped = Worker::start(&server.grpc, &["--max-runs", "2", "--sweep", &sweep.to_string()]);
+    assert!(exit_status(&mut capped.child, Duration::from_secs(60)).await.success());
+    assert_eq!(counts().await, json!({ "succeeded": 2, "queued": 1 }), "two runs, then it stopped");
+
+    let started = std::time::Instant::now();
+    let mut idle = Worker::start(&server.grpc, &["--exit-when-idle", "1"]);
+    assert!(exit_status(&mut idle.child, Duration::from_secs(60)).await.success());
+    assert_eq!(counts().await, json!({ "succeeded": 3 }), "it took the last run before idling out");
+    assert!(started.elapsed() >= Duration::from_secs(1), "it waited at least the idle time");
+
+    let mut refused = Worker::start(&server.grpc, &["--sweep", "999"]);
+    let status = exit_status(&mut refused.child, Duration::from_secs(30)).await;
+    assert!(!status.success(), "a worker asked to drain an unknown sweep stops with an error");
 }

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
 
-use relnav_server::queue::{Failure, Queue, QueueError, RunStatus};
+use relnav_server::queue::{Failure, Offer, Queue, QueueError, RunStatus, WorkerInfo};
 use relnav_worker::job::JobOutput;
 use sqlx::Row;
 use support::{queue, spec};
@@ -25,7 +25,7 @@ fn retryable(error: &str) -> Failure {
 }
 
 async fn worker(queue: &Queue) -> String {
-    queue.register_worker("test", 2, "test", &["test.sleep".to_owned()]).await.unwrap()
+    queue.register_worker(&WorkerInfo::on_host("test", 2, "test", &["test.sleep"])).await.unwrap()
 }
 
 async fn status(queue: &Queue, run_id: i64) -> RunStatus {
@@ -48,7 +48,7 @@ async fn sixteen_claimers_lease_each_run_once() {
         let claimed = claimed.clone();
         let worker_id = worker(&queue).await;
         tasks.push(tokio::spawn(async move {
-            while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+            while let Some(lease) = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap() {
                 *claimed.lock().await.entry(lease.run_id).or_default() += 1;
                 queue.heartbeat(lease.run_id, &lease.token, 0.5).await.unwrap();
                 assert!(queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap());
@@ -86,7 +86,7 @@ async fn completion_is_recorded_exactly_once() {
     let (queue, _dir) = queue().await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
     let worker_id = worker(&queue).await;
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert!(queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap());
     assert!(!queue.complete(run_id, &lease.token, &output(2.0)).await.unwrap());
     let run = queue.run(run_id).await.unwrap();
@@ -105,7 +105,7 @@ async fn expired_leases_are_requeued_and_stale_tokens_refused() {
     let queue = support::queue_at(dir.path(), settings).await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
     let worker_id = worker(&queue).await;
-    let first = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let first = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(queue.reap().await.unwrap(), 0, "a live lease is not reaped");
     tokio::time::sleep(Duration::from_millis(300)).await;
     assert_eq!(queue.reap().await.unwrap(), 1);
@@ -118,7 +118,7 @@ async fn expired_leases_are_requeued_and_stale_tokens_refused() {
     ] {
         assert!(matches!(err, QueueError::StaleLease { .. }), "{err}");
     }
-    let second = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let second = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(second.attempt, 2);
     assert_ne!(second.token, first.token);
     assert!(queue.complete(run_id, &second.token, &output(1.0)).await.unwrap());
@@ -133,7 +133,11 @@ async fn failures_back_off_exponentially_then_die() {
     let worker_id = worker(&queue).await;
     let mut delays = Vec::new();
     for attempt in 1..=3u32 {
-        let lease = queue.claim(&worker_id, 2, Duration::from_secs(3)).await.unwrap().expect("the run comes back");
+        let lease = queue
+            .claim(&worker_id, &Offer::cpus(2), Duration::from_secs(3))
+            .await
+            .unwrap()
+            .expect("the run comes back");
         assert_eq!(lease.attempt, attempt);
         let failed_at = relnav_server::time::now_ms();
         let outcome = queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
@@ -146,7 +150,10 @@ async fn failures_back_off_exponentially_then_die() {
                 .unwrap()
                 .get(0);
             delays.push(not_before - failed_at);
-            assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "backoff holds the run");
+            assert!(
+                queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().is_none(),
+                "backoff holds the run"
+            );
         } else {
             assert_eq!(outcome.status, RunStatus::Dead);
         }
@@ -155,7 +162,7 @@ async fn failures_back_off_exponentially_then_die() {
     assert!((25..=76).contains(&delays[0]), "{delays:?}");
     assert!((50..=151).contains(&delays[1]), "{delays:?}");
     assert_eq!(status(&queue, run_id).await, RunStatus::Dead);
-    assert!(queue.claim(&worker_id, 2, Duration::from_millis(300)).await.unwrap().is_none());
+    assert!(queue.claim(&worker_id, &Offer::cpus(2), Duration::from_millis(300)).await.unwrap().is_none());
 }
 
 #[tokio::test]
@@ -164,7 +171,7 @@ async fn backoff_is_capped() {
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 10")).await.unwrap().run_ids[0];
     let worker_id = worker(&queue).await;
     for _ in 1..=6 {
-        let lease = queue.claim(&worker_id, 2, Duration::from_secs(3)).await.unwrap().unwrap();
+        let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::from_secs(3)).await.unwrap().unwrap();
         let failed_at = relnav_server::time::now_ms();
         queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
         let not_before: i64 = sqlx::query_scalar("SELECT not_before FROM runs WHERE id = ?1")
@@ -182,7 +189,7 @@ async fn errors_that_retrying_cannot_fix_fail_at_once() {
     let (queue, _dir) = queue().await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
     let worker_id = worker(&queue).await;
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     let failure = Failure { error: "bad input".into(), retryable: false, cancelled: false };
     assert_eq!(queue.fail(run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Failed);
     assert_eq!(queue.run(run_id).await.unwrap().run.last_error.as_deref(), Some("bad input"));
@@ -200,11 +207,11 @@ async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
         )))
         .await
         .unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, first.run_ids[0], "the dependency goes first despite lower priority");
-    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "the dependent waits");
+    assert!(queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().is_none(), "the dependent waits");
     queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, then.run_ids[0]);
     queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
 
@@ -223,7 +230,7 @@ async fn dependencies_run_first_and_dead_ones_fail_their_dependents() {
         )))
         .await
         .unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, doomed.run_ids[0]);
     assert_eq!(queue.fail(lease.run_id, &lease.token, &retryable("boom")).await.unwrap().status, RunStatus::Dead);
     let orphan_run = queue.run(orphan.run_ids[0]).await.unwrap();
@@ -242,7 +249,7 @@ async fn cancel_stops_queued_runs_and_reaches_leased_ones_by_heartbeat() {
     let (queue, _dir) = queue().await;
     let worker_id = worker(&queue).await;
     let submitted = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2, 3] }")).await.unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, 0.2).await.unwrap();
     assert!(!cancel);
     assert_eq!(queue.cancel_sweep(submitted.sweep_id).await.unwrap(), 3);
@@ -254,7 +261,7 @@ async fn cancel_stops_queued_runs_and_reaches_leased_ones_by_heartbeat() {
     assert!(cancel, "the heartbeat reply carries the cancel");
     let failure = Failure { error: "cancelled".into(), retryable: false, cancelled: true };
     assert_eq!(queue.fail(lease.run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Cancelled);
-    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none());
+    assert!(queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().is_none());
 }
 
 #[tokio::test]
@@ -273,13 +280,13 @@ async fn retry_requeues_ended_runs_only() {
     let (queue, _dir) = queue().await;
     let worker_id = worker(&queue).await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 1")).await.unwrap().run_ids[0];
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     queue.fail(run_id, &lease.token, &retryable("boom")).await.unwrap();
     assert_eq!(status(&queue, run_id).await, RunStatus::Dead);
     queue.retry_run(run_id).await.unwrap();
     let run = queue.run(run_id).await.unwrap().run;
     assert_eq!((run.status, run.attempts), (RunStatus::Queued, 0));
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.attempt, 1);
     assert!(
         matches!(queue.retry_run(run_id).await.unwrap_err(), QueueError::Conflict(_)),
@@ -301,13 +308,13 @@ async fn higher_priority_and_fitting_runs_are_claimed_first() {
         .unwrap();
     let high = queue.submit(&spec("name: high\nkind: test.sleep\nbase: { value: 3 }\npriority: 5")).await.unwrap();
     let order: Vec<i64> = [
-        queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap().run_id,
-        queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap().run_id,
+        queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap().run_id,
+        queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap().run_id,
     ]
     .into();
     assert_eq!(order, [high.run_ids[0], low.run_ids[0]]);
-    assert!(queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().is_none(), "4 cpus do not fit 2");
-    assert_eq!(queue.claim(&worker_id, 4, Duration::ZERO).await.unwrap().unwrap().run_id, big.run_ids[0]);
+    assert!(queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().is_none(), "4 cpus do not fit 2");
+    assert_eq!(queue.claim(&worker_id, &Offer::cpus(4), Duration::ZERO).await.unwrap().unwrap().run_id, big.run_ids[0]);
 }
 
 #[tokio::test]
@@ -315,9 +322,9 @@ async fn released_leases_do_not_count_as_attempts() {
     let (queue, _dir) = queue().await;
     let worker_id = worker(&queue).await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep\nmax_attempts: 1")).await.unwrap().run_ids[0];
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     queue.release(run_id, &lease.token).await.unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.attempt, 1);
     let outcomes: Vec<String> = queue.run(run_id).await.unwrap().attempts_log.into_iter().map(|a| a.outcome).collect();
     assert_eq!(outcomes, ["released", "running"]);
@@ -328,7 +335,7 @@ async fn metrics_and_artifacts_are_kept_per_run() {
     let (queue, _dir) = queue().await;
     let worker_id = worker(&queue).await;
     let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     let points: Vec<(u64, String, f64)> = (0..1201).map(|step| (step, "loss".to_owned(), step as f64)).collect();
     assert_eq!(queue.report_metrics(run_id, &lease.token, &points).await.unwrap(), 1201);
     queue.report_metrics(run_id, &lease.token, &[(0, "lr".into(), 0.001)]).await.unwrap();
@@ -349,8 +356,8 @@ async fn metrics_and_artifacts_are_kept_per_run() {
 #[tokio::test]
 async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
     let (queue, _dir) = queue().await;
-    let kinds = ["test.sleep", "nav.train", "nav.eval", "predict.train", "predict.eval"].map(str::to_owned);
-    let worker_id = queue.register_worker("test", 2, "test", &kinds).await.unwrap();
+    let kinds = ["test.sleep", "nav.train", "nav.eval", "predict.train", "predict.eval"];
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("test", 2, "test", &kinds)).await.unwrap();
     let train_spec = "name: t\nkind: nav.train\nbase: { policy: compact, train: { total_env_steps: 32 } }";
     let train = queue.submit(&spec(train_spec)).await.unwrap().run_ids[0];
     // Reading a run still queued is accepted: the reader waits for it.
@@ -358,11 +365,11 @@ async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
         "name: e\nkind: nav.eval\nbase: {{ policy: rl, checkpoint: {{ run: {train}, artifact: policy.final.bpk }} }}"
     );
     let eval = queue.submit(&spec(&eval_spec)).await.unwrap().run_ids[0];
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, train, "the reader is not claimable before its input succeeded");
     queue.put_artifact(train, &lease.token, "policy.final.bpk", b"policy").await.unwrap();
     queue.complete(train, &lease.token, &output(1.0)).await.unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, eval);
     let input = queue.get_leased_artifact(eval, &lease.token, train, "policy.final.bpk").await.unwrap();
     assert_eq!(input.unwrap().data, b"policy");
@@ -389,11 +396,11 @@ async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
     assert_eq!(queue.sweeps().await.unwrap().len(), sweeps_before);
 
     // An alias is resolved at submission: the stored config names its run.
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, stranger);
     queue.complete(stranger, &lease.token, &output(1.0)).await.unwrap();
     let predictor = queue.submit(&spec("name: p\nkind: predict.train")).await.unwrap().run_ids[0];
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
     assert_eq!(lease.run_id, predictor);
     queue.put_artifact(predictor, &lease.token, "checkpoint.best.bpk", b"model").await.unwrap();
     queue.complete(predictor, &lease.token, &output(1.0)).await.unwrap();
@@ -403,4 +410,57 @@ async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
     let stored = queue.run(scored).await.unwrap();
     assert_eq!(stored.config["checkpoint"], serde_json::json!({ "run": predictor, "artifact": "checkpoint.best.bpk" }));
     assert_eq!(stored.depends_on, vec![predictor]);
+}
+
+#[tokio::test]
+async fn a_worker_draining_a_sweep_takes_its_runs_and_their_dependencies_only() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let needed = queue.submit(&spec("name: needed\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
+    let other = queue.submit(&spec("name: other\nkind: test.sleep\nbase: { value: 2 }\npriority: 9")).await.unwrap();
+    let drained = queue
+        .submit(&spec(&format!(
+            "name: drained\nkind: test.sleep\nbase: {{ value: 3 }}\ndepends_on: [{{ sweep: {} }}]",
+            needed.sweep_id
+        )))
+        .await
+        .unwrap();
+    let offer = Offer { cpus: 2, sweeps: vec![drained.sweep_id] };
+    let mut taken = Vec::new();
+    while let Some(lease) = queue.claim(&worker_id, &offer, Duration::ZERO).await.unwrap() {
+        taken.push(lease.run_id);
+        queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
+    }
+    assert_eq!(taken, [needed.run_ids[0], drained.run_ids[0]], "the dependency, then the sweep's run; never the other");
+    assert_eq!(status(&queue, other.run_ids[0]).await, RunStatus::Queued);
+    let unknown = Offer { cpus: 2, sweeps: vec![drained.sweep_id + 100] };
+    let err = queue.claim(&worker_id, &unknown, Duration::ZERO).await.unwrap_err();
+    assert!(matches!(&err, QueueError::Invalid(spec) if spec.field.as_deref() == Some("sweep_ids")), "{err}");
+}
+
+#[tokio::test]
+async fn workers_are_listed_with_where_they_run_and_what_they_hold() {
+    let (queue, _dir) = queue().await;
+    let mut task = WorkerInfo::on_host("node3", 8, "test", &["test.sleep"]);
+    task.name = "slurm-41_1@node3".into();
+    task.slurm_job = Some("41".into());
+    let in_job = queue.register_worker(&task).await.unwrap();
+    let outside = worker(&queue).await;
+    let run = queue.submit(&spec("name: one\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&in_job, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a run");
+    assert_eq!(lease.run_id, run);
+
+    let job = queue.workers(Some("41")).await.unwrap();
+    assert_eq!(job.len(), 1);
+    assert_eq!(
+        (job[0].id.as_str(), job[0].name.as_str(), job[0].host.as_str()),
+        (in_job.as_str(), "slurm-41_1@node3", "node3")
+    );
+    assert_eq!(job[0].leased_runs, [run]);
+    let all = queue.workers(None).await.unwrap();
+    let bare = all.iter().find(|w| w.id == outside).expect("the other worker");
+    assert_eq!((bare.name.as_str(), bare.slurm_job.as_deref(), bare.leased_runs.len()), ("test", None, 0));
+    assert!(queue.workers(Some("42")).await.unwrap().is_empty());
+    let attempt = &queue.run(run).await.unwrap().attempts_log[0];
+    assert_eq!(attempt.worker_name.as_deref(), Some("slurm-41_1@node3"), "an attempt says where it ran");
 }

@@ -13,7 +13,7 @@ use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use relnav_server::auth::Auth;
 use relnav_server::http::{AppState, app};
-use relnav_server::queue::Queue;
+use relnav_server::queue::{Offer, Queue, WorkerInfo};
 use relnav_worker::job::JobOutput;
 use serde_json::{Value, json};
 use tower::ServiceExt;
@@ -164,8 +164,8 @@ async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
     let sweep_id = submitted["sweep_id"].as_i64().unwrap();
 
     // Finish the runs as a worker would, reporting value + seed.
-    let worker_id = queue.register_worker("t", 2, "t", &["test.sleep".into()]).await.unwrap();
-    while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
+    while let Some(lease) = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap() {
         let config: Value = serde_json::from_str(&lease.config).unwrap();
         let mut output = JobOutput::default();
         output.metrics.insert("value".into(), config["value"].as_f64().unwrap() + lease.seed as f64);
@@ -292,6 +292,7 @@ async fn every_route_is_documented_with_its_real_parameter_locations_and_content
         let expected: &[&str] = match (method, path) {
             ("get", "/v1/runs") => &["sweep", "status", "kind", "after", "limit"],
             ("get", "/v1/runs/{id}/metrics") => &["name"],
+            ("get", "/v1/workers") => &["slurm_job"],
             ("get", "/v1/sweeps/{id}/table") => &["rows", "cols", "metric", "format", "digits"],
             _ => &[],
         };
@@ -401,8 +402,8 @@ async fn replies_match_the_documented_statuses_content_types_and_schemas() {
     let status =
         check_conforms(&router, &document, "/v1/sweeps", post("/v1/sweeps", "application/yaml", several)).await;
     assert_eq!(status, StatusCode::CREATED);
-    let worker_id = queue.register_worker("t", 2, "t", &["test.sleep".into()]).await.unwrap();
-    let lease = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap().expect("a queued run");
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a queued run");
     queue.put_artifact(lease.run_id, &lease.token, "blob.bin", b"bytes").await.unwrap();
     let mut output = JobOutput::default();
     output.metrics.insert("value".into(), 1.0);
@@ -518,14 +519,15 @@ async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
     let trained = queue.submit(&support::spec(train)).await.unwrap().run_ids;
     let other =
         queue.submit(&support::spec("name: s\nkind: test.sleep\nbase: { sleep_ms: 1 }")).await.unwrap().run_ids[0];
-    let worker_id = queue.register_worker("t", 2, "t", &["predict.train".into(), "test.sleep".into()]).await.unwrap();
+    let worker_id =
+        queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["predict.train", "test.sleep"])).await.unwrap();
 
     // Not succeeded yet: 409, and nothing is stored.
     let (status, _, error) =
         refused(&router, put_json("/v1/aliases/eth-full", &format!("{{\"run_id\": {}}}", trained[0]))).await;
     assert_eq!(status, StatusCode::CONFLICT, "{error}");
     assert!(error.contains("queued"), "{error}");
-    while let Some(lease) = queue.claim(&worker_id, 2, Duration::ZERO).await.unwrap() {
+    while let Some(lease) = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap() {
         if lease.kind == "predict.train" {
             queue.put_artifact(lease.run_id, &lease.token, "checkpoint.best.bpk", b"weights").await.unwrap();
         }

@@ -116,6 +116,7 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
                     cores: 2,
                     code_version: "bench".into(),
                     kinds: vec!["test.sleep".into()],
+                    ..RegisterRequest::default()
                 })
                 .await?
                 .into_inner()
@@ -123,7 +124,7 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
             let mut cycles_ms = Vec::new();
             loop {
                 let start = Instant::now();
-                let request = ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0 };
+                let request = ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0, sweep_ids: Vec::new() };
                 let Some(lease) = client.claim(request).await?.into_inner().lease else { break };
                 let run = RunToken { run_id: lease.run_id, lease_token: lease.lease_token };
                 client.heartbeat(HeartbeatRequest { run: Some(run.clone()), progress: 0.5 }).await?;

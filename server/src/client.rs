@@ -1,5 +1,5 @@
 //! A small REST client for the coordinator, used by `relnav submit`, `status`,
-//! `table` and `quickstart`.
+//! `table`, `quickstart` and `slurm submit`.
 //!
 //! Error replies are turned back into their `{ error, field }` message.
 
@@ -120,6 +120,12 @@ impl ApiClient {
     pub async fn remove_alias(&self, name: &str) -> anyhow::Result<()> {
         let path = format!("/v1/aliases/{}", encode_segment(name));
         self.send_text(self.request(reqwest::Method::DELETE, &path)).await.map(drop)
+    }
+
+    /// The registered workers, only those of one Slurm job when given.
+    pub async fn workers(&self, slurm_job: Option<&str>) -> anyhow::Result<Value> {
+        let query: Vec<(&str, &str)> = slurm_job.map(|job| ("slurm_job", job)).into_iter().collect();
+        self.send(self.request(reqwest::Method::GET, "/v1/workers").query(&query)).await
     }
 
     /// GETs a binary reply (an artifact's bytes).

@@ -18,7 +18,7 @@ use sha2::{Digest, Sha256};
 use tonic::{Request, Response, Status, Streaming};
 
 use crate::auth::Auth;
-use crate::queue::{Failure, Queue, QueueError};
+use crate::queue::{Failure, Offer, Queue, QueueError, WorkerInfo};
 
 /// Bytes per streamed artifact chunk.
 pub const ARTIFACT_CHUNK_BYTES: usize = 1 << 20;
@@ -79,12 +79,16 @@ impl Coordinator for CoordinatorService {
         if request.cores == 0 {
             return Err(Status::invalid_argument("cores must be at least 1"));
         }
-        let worker_id = self
-            .queue
-            .register_worker(&request.host, request.cores, &request.code_version, &request.kinds)
-            .await
-            .map_err(status)?;
-        tracing::info!(worker = %worker_id, host = %request.host, kinds = ?request.kinds, "worker registered");
+        let worker = WorkerInfo {
+            name: if request.name.is_empty() { request.host.clone() } else { request.name },
+            host: request.host,
+            slurm_job: Some(request.slurm_job).filter(|job| !job.is_empty()),
+            cores: request.cores,
+            code_version: request.code_version,
+            kinds: request.kinds,
+        };
+        let worker_id = self.queue.register_worker(&worker).await.map_err(status)?;
+        tracing::info!(worker = %worker_id, name = %worker.name, kinds = ?worker.kinds, "worker registered");
         let settings = self.queue.settings();
         Ok(Response::new(RegisterReply {
             worker_id,
@@ -96,7 +100,8 @@ impl Coordinator for CoordinatorService {
     async fn claim(&self, request: Request<ClaimRequest>) -> Result<Response<ClaimReply>, Status> {
         let request = request.into_inner();
         let wait = Duration::from_millis(u64::from(request.wait_ms)).min(MAX_CLAIM_WAIT);
-        let lease = self.queue.claim(&request.worker_id, request.cpus.max(1), wait).await.map_err(status)?;
+        let offer = Offer { cpus: request.cpus.max(1), sweeps: request.sweep_ids };
+        let lease = self.queue.claim(&request.worker_id, &offer, wait).await.map_err(status)?;
         Ok(Response::new(ClaimReply {
             lease: lease.map(|lease| Lease {
                 run_id: lease.run_id,

@@ -8,6 +8,7 @@ mod local;
 mod plot;
 mod predict;
 mod quickstart;
+mod slurm;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -20,7 +21,7 @@ use relnav_server::auth::Auth;
 use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
-use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_server::runtime::{Placement, StopReason, WorkerConfig, run_worker};
 use relnav_server::table::{Table, TableFormat};
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
@@ -77,6 +78,8 @@ enum Command {
     Render(local::RenderArgs),
     /// Runs a benchmark; the last line printed is a JSON object of figures.
     Bench(bench::BenchArgs),
+    /// Workers on a Slurm cluster: `submit` a job array that drains a sweep.
+    Slurm(slurm::SlurmArgs),
 }
 
 #[derive(Args)]
@@ -133,9 +136,21 @@ struct WorkerArgs {
     /// The coordinator's gRPC URL.
     #[arg(long, default_value = "http://127.0.0.1:50051")]
     coordinator: String,
-    /// Compute threads.
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
+    /// Compute threads [default: the Slurm allocation's SLURM_CPUS_PER_TASK, else the machine's cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Only runs of this sweep and the runs it depends on (repeatable); default: any run.
+    #[arg(long = "sweep", value_name = "ID")]
+    sweeps: Vec<i64>,
+    /// Exit (status 0) once no run was offered for this many seconds.
+    #[arg(long, value_name = "SECS")]
+    exit_when_idle: Option<f64>,
+    /// Exit after this many runs, whatever their outcome.
+    #[arg(long, value_name = "N")]
+    max_runs: Option<u64>,
+    /// The name the coordinator shows [default: the host, or slurm-JOB_TASK@host in a Slurm job].
+    #[arg(long)]
+    name: Option<String>,
     /// Root of the real datasets (ETH-UCY, SDD, NBA).
     #[arg(long, env = "RELNAV_DATA")]
     data: Option<PathBuf>,
@@ -176,6 +191,12 @@ struct SubmitArgs {
 struct StatusArgs {
     /// A sweep id; without it, every sweep is listed.
     sweep: Option<i64>,
+    /// Lists the registered workers instead: where each runs, when last seen, its runs.
+    #[arg(long, conflicts_with = "sweep")]
+    workers: bool,
+    /// Lists the workers of this Slurm job (the id `relnav slurm submit` printed).
+    #[arg(long, value_name = "JOB", conflicts_with = "sweep")]
+    slurm_job: Option<String>,
     #[command(flatten)]
     server: ServerUrl,
 }
@@ -284,6 +305,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Run(args) => tokio::task::spawn_blocking(move || local::run(args)).await?,
         Command::Render(args) => tokio::task::spawn_blocking(move || local::render(args)).await?,
         Command::Bench(args) => bench::run(args).await,
+        Command::Slurm(args) => slurm::run(args).await,
     }
 }
 
@@ -332,10 +354,18 @@ async fn server(args: ServerArgs) -> anyhow::Result<()> {
 }
 
 async fn worker(args: WorkerArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(0 < args.threads, "--threads must be at least 1");
+    let mut placement = Placement::from_env();
+    let threads = args.threads.unwrap_or_else(|| placement.default_threads());
+    anyhow::ensure!(0 < threads, "--threads must be at least 1");
+    anyhow::ensure!(args.max_runs != Some(0), "--max-runs must be at least 1");
+    let exit_when_idle = args.exit_when_idle.map(|secs| seconds("exit-when-idle", secs)).transpose()?;
+    if let Some(name) = args.name {
+        anyhow::ensure!(!name.trim().is_empty(), "--name must not be empty");
+        placement.name = name;
+    }
     let config = WorkerConfig {
         coordinator: args.coordinator,
-        threads: args.threads,
+        threads,
         data_dir: args.data,
         cache_dir: args.cache,
         auth: Auth::new(args.token.token).context("--token")?,
@@ -343,6 +373,10 @@ async fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         claim_wait: Duration::from_secs(10),
         grace: Duration::from_secs(args.grace_secs),
         max_message_bytes: args.max_grpc_message_bytes,
+        placement,
+        sweeps: args.sweeps,
+        exit_when_idle,
+        max_runs: args.max_runs,
     };
     let (stop, stopped) = watch::channel(false);
     tokio::spawn(async move {
@@ -351,7 +385,18 @@ async fn worker(args: WorkerArgs) -> anyhow::Result<()> {
         let _ = stop.send(true);
     });
     let stats = run_worker(config, stopped).await?;
-    tracing::info!(completed = stats.completed, failed = stats.failed, dropped = stats.dropped, "worker stopped");
+    let reason = match stats.reason {
+        StopReason::Signal => "signal",
+        StopReason::Idle => "idle",
+        StopReason::MaxRuns => "max-runs",
+    };
+    tracing::info!(
+        completed = stats.completed,
+        failed = stats.failed,
+        dropped = stats.dropped,
+        reason,
+        "worker stopped"
+    );
     Ok(())
 }
 
@@ -388,6 +433,9 @@ async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
 
 async fn status(args: StatusArgs) -> anyhow::Result<()> {
     let client = client(args.server)?;
+    if args.workers || args.slurm_job.is_some() {
+        return workers(&client, args.slurm_job.as_deref()).await;
+    }
     let sweeps = match args.sweep {
         Some(id) => vec![client.sweep(id).await?],
         None => client.sweeps().await?.as_array().cloned().unwrap_or_default(),
@@ -404,6 +452,32 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
             sweep["name"].as_str().unwrap_or(""),
             sweep["kind"].as_str().unwrap_or(""),
             sweep["total"]
+        );
+    }
+    Ok(())
+}
+
+async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<()> {
+    let workers = client.workers(slurm_job).await?;
+    let workers = workers.as_array().cloned().unwrap_or_default();
+    if let (Some(job), true) = (slurm_job, workers.is_empty()) {
+        anyhow::bail!("no worker of Slurm job {job} has registered (yet)");
+    }
+    let now = relnav_server::time::now_ms();
+    println!("{:<12} {:<32} {:>5} {:>10}  leased runs", "worker", "name", "cores", "last seen");
+    for worker in workers {
+        let seen =
+            worker["last_seen_at"].as_i64().map_or(String::new(), |at| format!("{:.0} s ago", (now - at) as f64 / 1e3));
+        let runs = worker["leased_runs"]
+            .as_array()
+            .map(|runs| runs.iter().map(ToString::to_string).collect::<Vec<_>>().join(" "))
+            .unwrap_or_default();
+        println!(
+            "{:<12} {:<32} {:>5} {:>10}  {runs}",
+            worker["id"].as_str().unwrap_or(""),
+            worker["name"].as_str().unwrap_or(""),
+            worker["cores"],
+            seen
         );
     }
     Ok(())

@@ -13,7 +13,7 @@ use relnav_server::auth::Auth;
 use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
-use relnav_server::runtime::{WorkerConfig, run_worker};
+use relnav_server::runtime::{Placement, WorkerConfig, run_worker};
 use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
@@ -76,6 +76,10 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
             claim_wait: Duration::from_secs(2),
             grace: Duration::from_secs(5),
             max_message_bytes: 16 << 20,
+            placement: Placement::from_env(),
+            sweeps: Vec::new(),
+            exit_when_idle: None,
+            max_runs: None,
         },
         stopped,
     ));

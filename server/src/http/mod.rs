@@ -1,4 +1,4 @@
-//! The REST API: sweeps, runs, metrics, artifacts, result tables and model aliases under `/v1`,
+//! The REST API: sweeps, runs, metrics, artifacts, result tables, model aliases and workers under `/v1`,
 //! the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
 //!
 //! Handlers stay thin: extract, call one queue function, map the error through
@@ -9,6 +9,7 @@ mod error;
 mod openapi;
 mod runs;
 mod sweeps;
+mod workers;
 
 pub use error::{ApiError, ErrorBody};
 
@@ -48,6 +49,7 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .route("/aliases", get(aliases::list))
         .route("/aliases/{name}", get(aliases::get).put(aliases::set).delete(aliases::remove))
         .route("/kinds", get(sweeps::kinds))
+        .route("/workers", get(workers::list))
         .route("/openapi.json", get(openapi::document));
     Router::new()
         .nest("/v1", v1)

@@ -8,7 +8,7 @@ use axum::Json;
 use utoipa::openapi::{ContentBuilder, Ref, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::{aliases, runs, sweeps};
+use super::{aliases, runs, sweeps, workers};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -30,6 +30,7 @@ use super::{aliases, runs, sweeps};
         aliases::get,
         aliases::set,
         aliases::remove,
+        workers::list,
         document,
         super::healthz,
     ),

@@ -9,12 +9,14 @@ mod aliases;
 mod inputs;
 mod read;
 mod status;
+mod workers;
 
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use read::{
     ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, StatusCounts, SweepView,
 };
 pub use status::RunStatus;
+pub use workers::{WorkerInfo, WorkerView};
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -112,6 +114,22 @@ pub struct Lease {
     pub attempt: u32,
     /// When the lease expires, in epoch milliseconds.
     pub expires_at_ms: i64,
+}
+
+/// What a claiming worker takes.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Offer {
+    /// Compute threads it offers; runs needing more are not offered.
+    pub cpus: u32,
+    /// Only runs of these sweeps and the runs they depend on; empty: any run.
+    pub sweeps: Vec<i64>,
+}
+
+impl Offer {
+    /// Any run needing at most `cpus` threads.
+    pub fn cpus(cpus: u32) -> Self {
+        Self { cpus, sweeps: Vec::new() }
+    }
 }
 
 /// The reply to a sweep submission.
@@ -281,38 +299,15 @@ impl Queue {
         Ok(Submitted { sweep_id, run_ids, new, reused })
     }
 
-    /// Registers a worker process and returns its id.
-    pub async fn register_worker(
-        &self,
-        host: &str,
-        cores: u32,
-        code_version: &str,
-        kinds: &[String],
-    ) -> Result<String> {
-        let worker_id = format!("w-{}", random_token(8));
-        let kinds = serde_json::to_string(kinds).expect("kind names serialize");
-        let mut tx = self.db.write().await?;
-        sqlx::query(queries::INSERT_WORKER)
-            .bind(&worker_id)
-            .bind(host)
-            .bind(i64::from(cores))
-            .bind(code_version)
-            .bind(kinds)
-            .bind(now_ms())
-            .execute(&mut *tx)
-            .await?;
-        tx.commit().await?;
-        Ok(worker_id)
-    }
-
-    /// Leases a ready run, waiting up to `wait` for one to become ready.
-    pub async fn claim(&self, worker_id: &str, cpus: u32, wait: Duration) -> Result<Option<Lease>> {
+    /// Leases a ready run that fits `offer`, waiting up to `wait` for one to become ready.
+    pub async fn claim(&self, worker_id: &str, offer: &Offer, wait: Duration) -> Result<Option<Lease>> {
+        let sweeps = self.offered_sweeps(offer).await?;
         let deadline = Instant::now() + wait;
         loop {
             let notified = self.wakeup.notified();
             tokio::pin!(notified);
             notified.as_mut().enable();
-            if let Some(lease) = self.try_claim(worker_id, cpus).await? {
+            if let Some(lease) = self.try_claim(worker_id, offer.cpus, sweeps.as_deref()).await? {
                 return Ok(Some(lease));
             }
             let now = Instant::now();
@@ -328,7 +323,28 @@ impl Queue {
         }
     }
 
-    async fn try_claim(&self, worker_id: &str, cpus: u32) -> Result<Option<Lease>> {
+    /// The offer's sweeps as a JSON array for claim.sql (None: any run), each checked to exist.
+    async fn offered_sweeps(&self, offer: &Offer) -> Result<Option<String>> {
+        if offer.sweeps.is_empty() {
+            return Ok(None);
+        }
+        for &sweep in &offer.sweeps {
+            let found: Option<i64> = sqlx::query_scalar("SELECT id FROM sweeps WHERE id = ?1")
+                .bind(sweep)
+                .fetch_optional(self.db.pool())
+                .await?;
+            if found.is_none() {
+                return Err(QueueError::Invalid(SpecError {
+                    field: Some("sweep_ids".into()),
+                    message: format!("sweep {sweep} does not exist"),
+                    malformed: false,
+                }));
+            }
+        }
+        Ok(Some(serde_json::to_string(&offer.sweeps).expect("ids serialize")))
+    }
+
+    async fn try_claim(&self, worker_id: &str, cpus: u32, sweeps: Option<&str>) -> Result<Option<Lease>> {
         let now = now_ms();
         let token = random_token(16);
         let expires_at_ms = now + duration_ms(self.settings.lease);
@@ -343,6 +359,7 @@ impl Queue {
             .bind(worker_id)
             .bind(now)
             .bind(i64::from(cpus))
+            .bind(sweeps)
             .fetch_optional(&mut *tx)
             .await?;
         let Some(row) = row else {

@@ -104,6 +104,8 @@ pub struct AttemptView {
     pub number: u32,
     /// The worker that ran it.
     pub worker_id: String,
+    /// Where that worker ran (its host, or `slurm-JOB_TASK@host`).
+    pub worker_name: Option<String>,
     /// The worker's git commit.
     pub code_version: String,
     /// running, succeeded, failed, lost, cancelled or released.
@@ -269,8 +271,8 @@ impl Queue {
             .fetch_all(pool)
             .await?;
         let attempts_log = sqlx::query(
-            "SELECT number, worker_id, code_version, outcome, error, started_at, ended_at FROM attempts \
-             WHERE run_id = ?1 ORDER BY id",
+            "SELECT a.number, a.worker_id, w.name AS worker_name, a.code_version, a.outcome, a.error, a.started_at, \
+             a.ended_at FROM attempts a LEFT JOIN workers w ON w.id = a.worker_id WHERE a.run_id = ?1 ORDER BY a.id",
         )
         .bind(run_id)
         .fetch_all(pool)
@@ -279,6 +281,7 @@ impl Queue {
         .map(|row| AttemptView {
             number: row.get::<i64, _>("number") as u32,
             worker_id: row.get("worker_id"),
+            worker_name: row.get("worker_name"),
             code_version: row.get("code_version"),
             outcome: row.get("outcome"),
             error: row.get("error"),

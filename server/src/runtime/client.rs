@@ -11,6 +11,9 @@ use tonic::metadata::{Ascii, MetadataValue};
 use tonic::service::Interceptor;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Channel, Endpoint};
+use tonic_health::pb::HealthCheckRequest;
+use tonic_health::pb::health_check_response::ServingStatus;
+use tonic_health::pb::health_client::HealthClient;
 
 use crate::auth::Auth;
 
@@ -39,6 +42,28 @@ pub type CoordinatorClient = coordinator_client::CoordinatorClient<InterceptedSe
 
 /// A client for the coordinator at `url` (connects on first use).
 pub fn connect(url: &str, auth: &Auth, max_message_bytes: usize) -> anyhow::Result<CoordinatorClient> {
+    let (channel, interceptor) = lazy_channel(url, auth)?;
+    Ok(coordinator_client::CoordinatorClient::with_interceptor(channel, interceptor)
+        .max_decoding_message_size(max_message_bytes)
+        .max_encoding_message_size(max_message_bytes))
+}
+
+/// Checks that a coordinator answers at `url` and accepts `auth`: its gRPC health
+/// service reports the `Coordinator` service as serving, within 5 s.
+pub async fn check_serving(url: &str, auth: &Auth) -> anyhow::Result<()> {
+    let (channel, interceptor) = lazy_channel(url, auth)?;
+    let mut health = HealthClient::with_interceptor(channel, interceptor);
+    let request = HealthCheckRequest { service: "relnav.v1.Coordinator".into() };
+    let reply = tokio::time::timeout(std::time::Duration::from_secs(5), health.check(request))
+        .await
+        .map_err(|_| anyhow::anyhow!("the coordinator at {url} does not answer within 5 s"))?
+        .map_err(|status| anyhow::anyhow!("the coordinator at {url} does not answer: {}", status.message()))?;
+    let serving = reply.into_inner().status == ServingStatus::Serving as i32;
+    anyhow::ensure!(serving, "the coordinator at {url} is not serving");
+    Ok(())
+}
+
+fn lazy_channel(url: &str, auth: &Auth) -> anyhow::Result<(Channel, ClientAuth)> {
     let endpoint = Endpoint::from_str(url)
         .with_context(|| format!("bad coordinator URL `{url}`"))?
         .connect_timeout(std::time::Duration::from_secs(5))
@@ -48,8 +73,5 @@ pub fn connect(url: &str, auth: &Auth, max_message_bytes: usize) -> anyhow::Resu
         .map(|value| MetadataValue::try_from(value.as_str()))
         .transpose()
         .context("the token must be printable ASCII")?;
-    let channel = endpoint.connect_lazy();
-    Ok(coordinator_client::CoordinatorClient::with_interceptor(channel, ClientAuth(header))
-        .max_decoding_message_size(max_message_bytes)
-        .max_encoding_message_size(max_message_bytes))
+    Ok((endpoint.connect_lazy(), ClientAuth(header)))
 }

@@ -3,12 +3,15 @@
 //! artifacts, and reports the outcome. A job's error or panic is reported, never lost.
 //!
 //! On shutdown (SIGTERM) it stops claiming, lets the current run finish within a
-//! grace period, and otherwise cancels it and gives its lease back.
+//! grace period, and otherwise cancels it and gives its lease back. Under a batch
+//! scheduler it also stops by itself: once idle for a while, or after so many runs.
 
 mod client;
+mod placement;
 mod sinks;
 
-pub use client::{ClientAuth, CoordinatorClient, connect};
+pub use client::{ClientAuth, CoordinatorClient, check_serving, connect};
+pub use placement::Placement;
 
 use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;
@@ -47,6 +50,26 @@ pub struct WorkerConfig {
     pub grace: Duration,
     /// The largest gRPC message either way.
     pub max_message_bytes: usize,
+    /// Where it runs (host, Slurm job), as it registers.
+    pub placement: Placement,
+    /// Only runs of these sweeps and the runs they depend on; empty: any run.
+    pub sweeps: Vec<i64>,
+    /// Stop once no run was offered for this long.
+    pub exit_when_idle: Option<Duration>,
+    /// Stop after this many runs (whatever their outcome).
+    pub max_runs: Option<u64>,
+}
+
+/// Why a worker stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum StopReason {
+    /// It was told to (SIGTERM, Ctrl-C).
+    #[default]
+    Signal,
+    /// No run was offered for `exit_when_idle`.
+    Idle,
+    /// It ran `max_runs` runs.
+    MaxRuns,
 }
 
 /// What a worker did before it stopped.
@@ -58,6 +81,14 @@ pub struct WorkerStats {
     pub failed: u64,
     /// Runs dropped because the lease was lost, or given back.
     pub dropped: u64,
+    /// Why it stopped.
+    pub reason: StopReason,
+}
+
+impl WorkerStats {
+    fn runs(&self) -> u64 {
+        self.completed + self.failed + self.dropped
+    }
 }
 
 /// How one run ended, as far as the worker is concerned.
@@ -81,7 +112,22 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
     let mut stats = WorkerStats::default();
     let mut registration = None;
     let mut pause = Duration::from_millis(100);
+    let mut last_offer = tokio::time::Instant::now();
     while !*stop.borrow() {
+        if config.max_runs.is_some_and(|max| stats.runs() >= max) {
+            stats.reason = StopReason::MaxRuns;
+            break;
+        }
+        let idle_left = match config.exit_when_idle {
+            Some(idle) => match idle.checked_sub(last_offer.elapsed()) {
+                Some(left) if !left.is_zero() => Some(left),
+                _ => {
+                    stats.reason = StopReason::Idle;
+                    break;
+                }
+            },
+            None => None,
+        };
         let (worker_id, heartbeat) = match &registration {
             Some(registered) => registered,
             None => match register(&client, &config).await {
@@ -97,10 +143,12 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
                 }
             },
         };
+        let wait = idle_left.map_or(config.claim_wait, |left| left.min(config.claim_wait));
         let request = ClaimRequest {
             worker_id: worker_id.clone(),
             cpus: config.threads as u32,
-            wait_ms: config.claim_wait.as_millis() as u32,
+            wait_ms: wait.as_millis() as u32,
+            sweep_ids: config.sweeps.clone(),
         };
         let lease = match client.clone().claim(request).await {
             Ok(reply) => reply.into_inner().lease,
@@ -108,6 +156,9 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
                 tracing::warn!("the coordinator does not know worker {worker_id}; registering again");
                 registration = None;
                 continue;
+            }
+            Err(status) if status.code() == Code::InvalidArgument => {
+                anyhow::bail!("the coordinator refused to offer runs: {}", status.message());
             }
             Err(status) => {
                 tracing::warn!("claim failed: {}; retrying in {pause:?}", status.message());
@@ -124,24 +175,25 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
             Ending::Failed => stats.failed += 1,
             Ending::Dropped => stats.dropped += 1,
         }
+        // Idle time counts from the end of the last run offered.
+        last_offer = tokio::time::Instant::now();
     }
     Ok(stats)
 }
 
 async fn register(client: &CoordinatorClient, config: &WorkerConfig) -> Result<(String, Duration), tonic::Status> {
-    let host = std::env::var("HOSTNAME")
-        .ok()
-        .or_else(|| std::fs::read_to_string("/etc/hostname").ok().map(|name| name.trim().to_owned()))
-        .unwrap_or_else(|| "unknown".to_owned());
+    let placement = &config.placement;
     let request = RegisterRequest {
-        host,
+        host: placement.host.clone(),
         cores: std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
         code_version: crate::CODE_VERSION.to_owned(),
         kinds: config.registry.names().into_iter().map(str::to_owned).collect(),
+        name: placement.name.clone(),
+        slurm_job: placement.slurm_job.clone().unwrap_or_default(),
     };
     let reply = client.clone().register(request).await?.into_inner();
     let heartbeat = Duration::from_millis(u64::from(reply.heartbeat_interval_ms.max(50)));
-    tracing::info!(worker = %reply.worker_id, "registered");
+    tracing::info!(worker = %reply.worker_id, name = %placement.name, "registered");
     Ok((reply.worker_id, heartbeat))
 }
 

@@ -1,6 +1,8 @@
 -- Leases the highest-priority ready run that fits the worker: queued, past its
 -- backoff, not being cancelled, needing no more threads than offered, of a kind
--- the worker runs, with every dependency succeeded. SQLite serialises writers,
+-- the worker runs, with every dependency succeeded, and, when the worker drains
+-- given sweeps (?6, a JSON array of ids, or NULL for any run), a run of those
+-- sweeps or one they depend on, however indirectly. SQLite serialises writers,
 -- so no two claimers can take the same run.
 UPDATE runs
 SET status = 'leased', lease_token = ?1, lease_expires_at = ?2, worker_id = ?3,
@@ -13,6 +15,12 @@ WHERE id = (
       AND NOT EXISTS (
           SELECT 1 FROM run_deps d JOIN runs p ON p.id = d.depends_on
           WHERE d.run_id = r.id AND p.status <> 'succeeded')
+      AND (?6 IS NULL OR r.id IN (
+          WITH RECURSIVE wanted(id) AS (
+              SELECT run_id FROM sweep_runs WHERE sweep_id IN (SELECT value FROM json_each(?6))
+              UNION
+              SELECT d.depends_on FROM run_deps d JOIN wanted w ON d.run_id = w.id)
+          SELECT id FROM wanted))
     ORDER BY r.priority DESC, r.id
     LIMIT 1)
 RETURNING id, kind, config, seed, attempts

@@ -1,0 +1,114 @@
+//! Workers: registration (where each runs: host, name, Slurm job) and the view of
+//! registered workers with the runs they hold, for `relnav status --workers`.
+
+use serde::Serialize;
+use sqlx::Row;
+
+use super::{Queue, QueueError, random_token};
+use crate::db::queries;
+use crate::time::now_ms;
+
+type Result<T, E = QueueError> = std::result::Result<T, E>;
+
+/// A worker process as it registers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WorkerInfo {
+    /// The machine.
+    pub host: String,
+    /// Where it runs, for people (`slurm-JOB_TASK@host` under Slurm); the host when empty.
+    pub name: String,
+    /// The Slurm job it belongs to (an array's job id), if any.
+    pub slurm_job: Option<String>,
+    /// The machine's cores.
+    pub cores: u32,
+    /// The git commit of its build.
+    pub code_version: String,
+    /// The job kinds it runs.
+    pub kinds: Vec<String>,
+}
+
+impl WorkerInfo {
+    /// A worker outside any batch scheduler, named after its host.
+    pub fn on_host(host: &str, cores: u32, code_version: &str, kinds: &[&str]) -> Self {
+        Self {
+            host: host.to_owned(),
+            name: host.to_owned(),
+            slurm_job: None,
+            cores,
+            code_version: code_version.to_owned(),
+            kinds: kinds.iter().map(|kind| (*kind).to_owned()).collect(),
+        }
+    }
+}
+
+/// A registered worker, as the REST API lists it.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct WorkerView {
+    /// The id its runs and attempts carry.
+    pub id: String,
+    /// Where it runs (`slurm-JOB_TASK@host` under Slurm).
+    pub name: String,
+    /// The machine.
+    pub host: String,
+    /// The Slurm job it belongs to.
+    pub slurm_job: Option<String>,
+    /// The machine's cores.
+    pub cores: u32,
+    /// The git commit of its build.
+    pub code_version: String,
+    /// When it registered (epoch ms).
+    pub registered_at: i64,
+    /// Its last claim or heartbeat (epoch ms).
+    pub last_seen_at: i64,
+    /// The runs it holds leases on now.
+    pub leased_runs: Vec<i64>,
+}
+
+impl Queue {
+    /// Registers a worker process and returns its id.
+    pub async fn register_worker(&self, worker: &WorkerInfo) -> Result<String> {
+        let worker_id = format!("w-{}", random_token(8));
+        let kinds = serde_json::to_string(&worker.kinds).expect("kind names serialize");
+        let name = if worker.name.is_empty() { &worker.host } else { &worker.name };
+        let mut tx = self.db.write().await?;
+        sqlx::query(queries::INSERT_WORKER)
+            .bind(&worker_id)
+            .bind(&worker.host)
+            .bind(i64::from(worker.cores))
+            .bind(&worker.code_version)
+            .bind(kinds)
+            .bind(now_ms())
+            .bind(name)
+            .bind(worker.slurm_job.as_deref())
+            .execute(&mut *tx)
+            .await?;
+        tx.commit().await?;
+        Ok(worker_id)
+    }
+
+    /// Registered workers, newest first; only those of one Slurm job when given.
+    pub async fn workers(&self, slurm_job: Option<&str>) -> Result<Vec<WorkerView>> {
+        let rows = sqlx::query(
+            "SELECT w.id, w.name, w.host, w.slurm_job, w.cores, w.code_version, w.registered_at, w.last_seen_at, \
+             (SELECT json_group_array(r.id) FROM runs r WHERE r.worker_id = w.id AND r.status = 'leased') AS leased \
+             FROM workers w WHERE ?1 IS NULL OR w.slurm_job = ?1 ORDER BY w.registered_at DESC, w.id",
+        )
+        .bind(slurm_job)
+        .fetch_all(self.db.pool())
+        .await?;
+        Ok(rows
+            .iter()
+            .map(|row| WorkerView {
+                id: row.get("id"),
+                name: row.get("name"),
+                host: row.get("host"),
+                slurm_job: row.get("slurm_job"),
+                cores: row.get::<i64, _>("cores") as u32,
+                code_version: row.get("code_version"),
+                registered_at: row.get("registered_at"),
+                last_seen_at: row.get("last_seen_at"),
+                leased_runs: serde_json::from_str(row.get("leased")).expect("json_group_array gives a JSON array"),
+            })
+            .collect())
+    }
+}
