@@ -464,3 +464,28 @@ async fn workers_are_listed_with_where_they_run_and_what_they_hold() {
     let attempt = &queue.run(run).await.unwrap().attempts_log[0];
     assert_eq!(attempt.worker_name.as_deref(), Some("slurm-41_1@node3"), "an attempt says where it ran");
 }
+
+#[tokio::test]
+async fn a_replaced_artifact_keeps_one_blob_and_shared_blobs_stay_while_referenced() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    let blobs = || async {
+        let pool = queue.db().pool();
+        sqlx::query_scalar::<_, i64>("SELECT COUNT(*) FROM blobs").fetch_one(pool).await.unwrap()
+    };
+    for update in 0..5u8 {
+        queue.put_artifact(run_id, &lease.token, "checkpoint.last.bpk", &[update; 64]).await.unwrap();
+    }
+    assert_eq!(blobs().await, 1, "each checkpoint replaced the one before it");
+    // The same bytes under a second name share the blob; replacing one keeps it for the other.
+    queue.put_artifact(run_id, &lease.token, "policy.final.bpk", &[4u8; 64]).await.unwrap();
+    queue.put_artifact(run_id, &lease.token, "checkpoint.last.bpk", b"newer").await.unwrap();
+    assert_eq!(blobs().await, 2);
+    let kept = queue.artifact(run_id, "policy.final.bpk").await.unwrap();
+    assert_eq!(kept.data, [4u8; 64]);
+    // Storing the same bytes again under the same name deletes nothing.
+    queue.put_artifact(run_id, &lease.token, "checkpoint.last.bpk", b"newer").await.unwrap();
+    assert_eq!(queue.artifact(run_id, "checkpoint.last.bpk").await.unwrap().data, b"newer");
+}

@@ -1,8 +1,8 @@
 //! `relnav bench NAME`: benchmarks that print readable lines and, last, one JSON
 //! object of figures. Run them on a release build: `cargo run --release -- bench queue`.
 //!
-//! `queue`: claim + heartbeat + complete cycles per second with 8 concurrent gRPC
-//! workers on loopback. `table`: `GET table` latency on a database of 10,000 runs
+//! `queue`: claim + heartbeat + complete cycles per second with 8 (`--workers`) concurrent
+//! gRPC workers on loopback, claiming any run or (`--drain`) only the sweep's. `table`: `GET table` latency on a database of 10,000 runs
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
 //! `sim`: environment steps per second of the crowd simulator (issue 3).
 //! `ppo`: env steps per second of whole PPO iterations of the navigator (issue 10).
@@ -35,6 +35,9 @@ pub struct BenchArgs {
     /// Runs to cycle through (queue).
     #[arg(long, default_value_t = 4000)]
     runs: usize,
+    /// Workers claim as `relnav worker --sweep ID` does: the sweep's runs and their dependencies (queue).
+    #[arg(long)]
+    drain: bool,
     /// Table requests to time (table).
     #[arg(long, default_value_t = 200)]
     requests: usize,
@@ -102,12 +105,19 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
     let dir = tempfile::tempdir()?;
     let coordinator = start(&dir).await?;
     let submitted = coordinator.queue().submit(&grid_spec("bench-queue", args.runs, 1, 1)?).await?;
-    println!("queue: {} runs queued, {} workers over gRPC on loopback", submitted.run_ids.len(), args.workers);
+    let drained = if args.drain { vec![submitted.sweep_id] } else { Vec::new() };
+    let claims = if args.drain { "the sweep's runs (--sweep)" } else { "any run" };
+    println!(
+        "queue: {} runs queued, {} workers over gRPC on loopback claiming {claims}",
+        submitted.run_ids.len(),
+        args.workers
+    );
     let url = coordinator.grpc_url();
     let begin = Instant::now();
     let mut tasks = Vec::new();
     for index in 0..args.workers {
         let client = connect(&url, &Auth::default(), 16 << 20)?;
+        let sweep_ids = drained.clone();
         tasks.push(tokio::spawn(async move {
             let mut client = client;
             let worker_id = client
@@ -124,7 +134,8 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
             let mut cycles_ms = Vec::new();
             loop {
                 let start = Instant::now();
-                let request = ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0, sweep_ids: Vec::new() };
+                let request =
+                    ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0, sweep_ids: sweep_ids.clone() };
                 let Some(lease) = client.claim(request).await?.into_inner().lease else { break };
                 let run = RunToken { run_id: lease.run_id, lease_token: lease.lease_token };
                 client.heartbeat(HeartbeatRequest { run: Some(run.clone()), progress: 0.5 }).await?;
@@ -148,7 +159,7 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
     println!("queue: cycle latency p50 {p50:.2} ms, p99 {p99:.2} ms");
     println!(
         "{}",
-        json!({ "workers": args.workers, "cycles": cycles, "cycles_per_s": per_s, "cycle_p50_ms": p50, "cycle_p99_ms": p99 })
+        json!({ "workers": args.workers, "drain": args.drain, "cycles": cycles, "cycles_per_s": per_s, "cycle_p50_ms": p50, "cycle_p99_ms": p99 })
     );
     Ok(())
 }

@@ -6,6 +6,8 @@
 pub const ALIAS_RUN: &str = include_str!("queries/alias_run.sql");
 /// `queries/alias_target.sql`.
 pub const ALIAS_TARGET: &str = include_str!("queries/alias_target.sql");
+/// `queries/artifact_sha.sql`.
+pub const ARTIFACT_SHA: &str = include_str!("queries/artifact_sha.sql");
 /// `queries/attempt_outcome.sql`.
 pub const ATTEMPT_OUTCOME: &str = include_str!("queries/attempt_outcome.sql");
 /// `queries/cancel_queued.sql`.
@@ -18,6 +20,8 @@ pub const CLAIM: &str = include_str!("queries/claim.sql");
 pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
 /// `queries/delete_alias.sql`.
 pub const DELETE_ALIAS: &str = include_str!("queries/delete_alias.sql");
+/// `queries/delete_orphan_blob.sql`.
+pub const DELETE_ORPHAN_BLOB: &str = include_str!("queries/delete_orphan_blob.sql");
 /// `queries/end_attempt.sql`.
 pub const END_ATTEMPT: &str = include_str!("queries/end_attempt.sql");
 /// `queries/end_lease.sql`.

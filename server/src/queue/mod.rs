@@ -440,6 +440,8 @@ impl Queue {
         let sha256 = hex::encode(Sha256::digest(bytes));
         let mut tx = self.db.write().await?;
         let attempt = lease_holder(&mut tx, run_id, token).await?.attempt;
+        let replaced: Option<String> =
+            sqlx::query_scalar(queries::ARTIFACT_SHA).bind(run_id).bind(name).fetch_optional(&mut *tx).await?;
         sqlx::query(queries::INSERT_BLOB).bind(&sha256).bind(bytes.len() as i64).bind(bytes).execute(&mut *tx).await?;
         sqlx::query(queries::UPSERT_ARTIFACT)
             .bind(run_id)
@@ -450,6 +452,9 @@ impl Queue {
             .bind(now_ms())
             .execute(&mut *tx)
             .await?;
+        if let Some(replaced) = replaced.filter(|replaced| *replaced != sha256) {
+            sqlx::query(queries::DELETE_ORPHAN_BLOB).bind(replaced).execute(&mut *tx).await?;
+        }
         tx.commit().await?;
         Ok(sha256)
     }

@@ -15,12 +15,15 @@ WHERE id = (
       AND NOT EXISTS (
           SELECT 1 FROM run_deps d JOIN runs p ON p.id = d.depends_on
           WHERE d.run_id = r.id AND p.status <> 'succeeded')
-      AND (?6 IS NULL OR r.id IN (
-          WITH RECURSIVE wanted(id) AS (
-              SELECT run_id FROM sweep_runs WHERE sweep_id IN (SELECT value FROM json_each(?6))
+      AND (?6 IS NULL OR EXISTS (
+          -- r and the runs that depend on it, however indirectly (run_deps_reverse),
+          -- are few; one of them in a wanted sweep (sweep_runs_run) makes r wanted.
+          WITH RECURSIVE dependents(id) AS (
+              SELECT r.id
               UNION
-              SELECT d.depends_on FROM run_deps d JOIN wanted w ON d.run_id = w.id)
-          SELECT id FROM wanted))
+              SELECT d.run_id FROM run_deps d JOIN dependents u ON d.depends_on = u.id)
+          SELECT 1 FROM dependents u JOIN sweep_runs sr ON sr.run_id = u.id
+          WHERE sr.sweep_id IN (SELECT value FROM json_each(?6))))
     ORDER BY r.priority DESC, r.id
     LIMIT 1)
 RETURNING id, kind, config, seed, attempts
