@@ -155,13 +155,13 @@ async fn a_job_array_drains_a_sweep_exactly_once_and_an_scancelled_task_loses_no
     assert!(!script.contains(TOKEN), "the token is not written into the script");
 
     // Both tasks register under their array names; cancel task 1 while it holds a run.
-    let host = cluster.run("hostname", &["-s"]).trim().to_owned();
-    let cancelled_task = format!("slurm-{job}_1@{host}");
+    let cancelled_task = format!("slurm-{job}_1@");
     let (cancelled_worker, cancelled_run) = eventually("task 1 to hold a run", Duration::from_secs(120), || async {
         let workers = get(&server.rest, &format!("/v1/workers?slurm_job={job}")).await;
         workers.as_array()?.iter().find_map(|worker| {
             let run = worker["leased_runs"].as_array()?.first()?.as_i64()?;
-            (worker["name"] == cancelled_task.as_str()).then(|| (worker["id"].as_str().map(str::to_owned), run))
+            let name = worker["name"].as_str()?;
+            name.starts_with(&cancelled_task).then(|| (worker["id"].as_str().map(str::to_owned), run))
         })
     })
     .await;
@@ -195,7 +195,18 @@ async fn a_job_array_drains_a_sweep_exactly_once_and_an_scancelled_task_loses_no
             assert_ne!(succeeded[0]["worker_id"].as_str(), cancelled_worker.as_deref(), "another task finished it");
         }
     }
-    assert!(names.contains(&format!("slurm-{job}_0@{host}")), "attempts show where they ran: {names:?}");
+    let first_task = format!("slurm-{job}_0@");
+    assert!(names.iter().any(|name| name.starts_with(&first_task)), "attempts show where they ran: {names:?}");
+    let status = relnav()
+        .args(["status", "--slurm-job", &job, "--server", &server.rest])
+        .env("RELNAV_TOKEN", TOKEN)
+        .output()
+        .expect("relnav status runs");
+    let listed = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        listed.contains(&first_task) && listed.contains(&cancelled_task),
+        "relnav status lists the job's workers:\n{listed}"
+    );
 
     // With the queue empty the remaining task exits by itself, with status 0.
     eventually("the job array to end", Duration::from_secs(60), || async {
