@@ -6,13 +6,14 @@
 //! * Robot row, [`ROBOT_FEATURES`](crate::nav::features::ROBOT_FEATURES) = 7:
 //!   `[gx - px, gy - py, vx, vy, v_max, radius, |g - p|]`, goal-relative in world axes (the
 //!   paper's w_t; CrowdNav++ feeds world-frame positions and the heading).
-//! * Entity rows, humans by slot then obstacles,
+//! * Entity rows, the visible humans (in slot order) then the obstacles, then absent rows,
 //!   [`FeatureLayout::entity_features`](crate::nav::features::FeatureLayout::entity_features) =
 //!   `2 * (1 + P) + 2` (14 for P = 5): the current position and the P predicted positions, each
 //!   minus the robot's current position (as CrowdNav++'s `spatial_edges`), then radius, then
 //!   is_obstacle (0/1). Obstacles are static and repeat their position for every predicted step.
-//!   Rows are not sorted by distance (CrowdNav++ sorts): attention does not depend on row order,
-//!   and fixed slots keep a human on the same row for the whole episode.
+//!   Rows are not sorted by distance (CrowdNav++ sorts): attention does not depend on row order.
+//!   Present rows come first so that a batch can drop the absent rows after the last present one
+//!   ([`FeatureBatch::used_entities`]): they are masked everywhere and change no output.
 //! * Robot mask, `[max_entities]` (true = attend): visible humans (sensor range) and every
 //!   obstacle. Invisible humans and padding rows are all zeros and masked.
 //! * Pair mask, `[max_entities, max_entities]`, row = query, column = key: a present entity
@@ -328,6 +329,15 @@ impl FeatureBatch {
         [self.n, self.layout.max_entities]
     }
 
+    /// Entity rows in use: one past the last present row of any environment (at least 1).
+    /// Rows after it are absent in every environment, masked everywhere, and change no
+    /// output, so the network may be given only the first `used_entities()` rows.
+    pub fn used_entities(&self) -> usize {
+        let m = self.layout.max_entities;
+        let last_present = |env: &[bool]| env.iter().rposition(|&present| present).map_or(0, |i| i + 1);
+        self.mask.chunks(m).map(last_present).max().unwrap_or(0).max(1)
+    }
+
     /// `[n, max_entities, max_entities]`.
     pub fn pair_mask_shape(&self) -> [usize; 3] {
         [self.n, self.layout.max_entities, self.layout.max_entities]
@@ -383,8 +393,8 @@ fn write_env(
     rows.entities.fill(0.0);
     rows.mask.fill(false);
     is_obstacle.fill(false);
-    write_humans(layout, obs, rows.entities, rows.mask);
-    write_obstacles(layout, obs, rows.entities, rows.mask, is_obstacle);
+    let visible = write_humans(layout, obs, rows.entities, rows.mask);
+    write_obstacles(layout, obs, visible, (rows.entities, rows.mask, is_obstacle));
     // Nothing to attend to: row 0 (zeros) stands in, as CrowdNav++'s padding human.
     if !rows.mask.contains(&true) {
         rows.mask[0] = true;
@@ -402,33 +412,38 @@ fn write_robot(obs: &Observation, robot: &mut [f32]) {
     }
 }
 
-/// Visible humans' rows: current and predicted positions relative to the robot, radius, 0.
-fn write_humans(layout: FeatureLayout, obs: &Observation, entities: &mut [f32], mask: &mut [bool]) {
+/// Visible humans' rows, from row 0 in slot order: current and predicted positions relative
+/// to the robot, radius, 0. Returns how many were written.
+fn write_humans(layout: FeatureLayout, obs: &Observation, entities: &mut [f32], mask: &mut [bool]) -> usize {
     let n = obs.n_humans;
     let width = layout.entity_features();
     let origin = obs.robot.position;
+    let mut index = 0;
     for slot in (0..n).filter(|&slot| obs.visible[slot]) {
-        let row = &mut entities[slot * width..][..width];
+        let row = &mut entities[index * width..][..width];
         put(row, 0, obs.human_positions[slot] - origin);
         for step in 0..layout.predict_steps {
             put(row, step + 1, obs.predicted[step * n + slot] - origin);
         }
         row[width - 2] = obs.human_radii[slot] as f32;
-        mask[slot] = true;
+        mask[index] = true;
+        index += 1;
     }
+    index
 }
 
-/// Obstacles' rows after the humans': the position repeated for every step, radius, 1.
+/// Obstacles' rows from row `first` (after the visible humans'): the position repeated for
+/// every step, radius, 1.
 fn write_obstacles(
     layout: FeatureLayout,
     obs: &Observation,
-    entities: &mut [f32],
-    mask: &mut [bool],
-    is_obstacle: &mut [bool],
+    first: usize,
+    rows: (&mut [f32], &mut [bool], &mut [bool]),
 ) {
+    let (entities, mask, is_obstacle) = rows;
     let width = layout.entity_features();
     for (k, obstacle) in obs.obstacles.iter().enumerate() {
-        let index = obs.n_humans + k;
+        let index = first + k;
         let row = &mut entities[index * width..][..width];
         for step in 0..=layout.predict_steps {
             put(row, step, obstacle.position - obs.robot.position);
@@ -533,18 +548,34 @@ mod tests {
     }
 
     #[test]
-    fn invisible_human_row_is_zero_and_masked() {
+    fn an_invisible_human_has_no_row_and_present_rows_come_first() {
         let obs = observation(&[(2.0, 3.0, false), (1.5, 1.0, true)], &[(6.0, 6.0, 1.0)]);
         let features = filled(&obs, 4);
         let view = features.view();
-        assert_eq!(row(&view, 0), vec![0.0; 8]);
-        assert_eq!(row(&view, 1)[..2], [0.5, 0.0]);
-        assert_eq!(view.mask, &[false, true, true, false]);
-        // No present query sees the invisible human; it attends itself alone.
+        assert_eq!(row(&view, 0)[..2], [0.5, 0.0], "the visible human");
+        assert_eq!(row(&view, 1)[7], 1.0, "the obstacle");
+        assert_eq!(row(&view, 2), vec![0.0; 8]);
+        assert_eq!(view.mask, &[true, true, false, false]);
+        // The absent rows attend themselves alone, and no present query sees them.
         for i in 0..4 {
-            assert_eq!(view.pair_mask[i * 4], i == 0, "query {i}");
+            assert_eq!(view.pair_mask[i * 4 + 2], i == 2, "query {i}");
         }
-        assert_eq!(&view.pair_mask[..4], &[true, false, false, false]);
+        assert_eq!(&view.pair_mask[2 * 4..][..4], &[false, false, true, false]);
+    }
+
+    #[test]
+    fn a_batch_uses_the_rows_up_to_its_last_present_one() {
+        let observations = vec![
+            observation(&[(2.0, 3.0, false), (1.5, 1.0, true)], &[]),
+            observation(&[(2.0, 3.0, true)], &[(6.0, 6.0, 1.0), (-3.0, 0.0, 1.0)]),
+        ];
+        let mut batch = FeatureBatch::new(layout(5), 0);
+        batch.fill(&observations).unwrap();
+        assert_eq!(batch.used_entities(), 3, "one human and two obstacles");
+        batch.fill(&observations[..1]).unwrap();
+        assert_eq!(batch.used_entities(), 1);
+        batch.fill(&[observation(&[(9.0, 9.0, false)], &[])]).unwrap();
+        assert_eq!(batch.used_entities(), 1, "the stand-in row 0");
     }
 
     #[test]
@@ -668,13 +699,14 @@ mod tests {
         features.fill(&obs).unwrap();
         let view = features.view();
         assert_eq!(view.robot, &[0.0, 8.0, 0.0, 0.0, 1.0, 0.3, 8.0]);
-        assert_eq!(view.mask, &[true, false, true, false, false]);
+        // The human 7 m away is out of sensor range: the obstacle follows the near human.
+        assert_eq!(view.mask, &[true, true, false, false, false]);
         let width = 14;
         // The standing human: every predicted position is its current one.
         let mut standing = [3.0, 0.0].repeat(6);
         standing.extend([0.3, 0.0]);
         assert_eq!(&view.entities[..width], standing.as_slice());
-        assert_eq!(&view.entities[width..2 * width], &[0.0; 14]);
-        assert_eq!(&view.entities[2 * width + 12..3 * width], &[0.5, 1.0]);
+        assert_eq!(&view.entities[width + 12..2 * width], &[0.5, 1.0]);
+        assert_eq!(&view.entities[2 * width..3 * width], &[0.0; 14]);
     }
 }

@@ -309,21 +309,42 @@ pub struct SequenceInput {
 }
 
 impl SequenceInput {
-    /// Tensors on `device` from `features` of `steps * batch` rows.
+    /// Tensors on `device` from `features` of `steps * batch` rows, with only the entity
+    /// rows in use ([`FeatureBatch::used_entities`]): the absent rows after them are
+    /// masked everywhere and would change no output, only cost (issue 10, point 9).
     ///
     /// # Panics
     /// If `features.len() != steps * batch`.
     pub fn new(features: &FeatureBatch, steps: usize, batch: usize, device: &Device) -> Self {
         assert_eq!(features.len(), steps * batch, "one feature row per step and environment");
-        let [_, n, f] = features.entity_shape();
+        let [rows, m, f] = features.entity_shape();
         let [_, r] = features.robot_shape();
+        let n = features.used_entities();
+        let entities = leading(features.entities(), rows, m * f, n * f);
+        let mask = leading(features.mask(), rows, m, n);
+        let pair_mask: Vec<bool> = features
+            .pair_mask()
+            .chunks(m)
+            .enumerate()
+            .filter(|(query, _)| query % m < n)
+            .flat_map(|(_, keys)| keys[..n].iter().copied())
+            .collect();
         Self {
             robot: Tensor::from_data(TensorData::new(features.robot().to_vec(), [steps, batch, r]), device),
-            entities: Tensor::from_data(TensorData::new(features.entities().to_vec(), [steps, batch, n, f]), device),
-            mask: Tensor::from_data(TensorData::new(features.mask().to_vec(), [steps, batch, n]), device),
-            pair_mask: Tensor::from_data(TensorData::new(features.pair_mask().to_vec(), [steps, batch, n, n]), device),
+            entities: Tensor::from_data(TensorData::new(entities, [steps, batch, n, f]), device),
+            mask: Tensor::from_data(TensorData::new(mask, [steps, batch, n]), device),
+            pair_mask: Tensor::from_data(TensorData::new(pair_mask, [steps, batch, n, n]), device),
         }
     }
+}
+
+/// The first `keep` values of each of `rows` chunks of `width`.
+fn leading<T: Copy>(values: &[T], rows: usize, width: usize, keep: usize) -> Vec<T> {
+    let mut out = Vec::with_capacity(rows * keep);
+    for chunk in values.chunks(width) {
+        out.extend_from_slice(&chunk[..keep]);
+    }
+    out
 }
 
 fn tensor1(values: &[f32], device: &Device) -> Tensor<1> {
