@@ -47,6 +47,9 @@ pub struct BenchArgs {
     /// Compute threads (predict, ppo).
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Only this network preset (ppo: compact or crowdnav; default: both).
+    #[arg(long)]
+    preset: Option<String>,
     /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
@@ -59,8 +62,8 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
         "table" => table(&args).await,
         "sim" => tokio::task::spawn_blocking(sim).await?,
         "ppo" => {
-            let threads = args.threads;
-            tokio::task::spawn_blocking(move || ppo(threads)).await?
+            let (threads, preset) = (args.threads, args.preset.clone());
+            tokio::task::spawn_blocking(move || ppo(threads, preset.as_deref())).await?
         }
         "predict" => {
             let (data, threads) = (args.data.clone(), args.threads);
@@ -279,7 +282,7 @@ fn sim() -> anyhow::Result<()> {
 
 /// Env steps per second of whole PPO iterations (rollout with constant-velocity or
 /// learned forecasts, update) for the compact and the CrowdNav++-sized network (issue 10).
-fn ppo(threads: usize) -> anyhow::Result<()> {
+fn ppo(threads: usize, only: Option<&str>) -> anyhow::Result<()> {
     use relnav_worker::nav::bench::{PpoBenchOptions, bench_ppo, untrained_learned_forecaster};
     use relnav_worker::nav::network::PolicyConfig;
     use relnav_worker::sim::forecast::ConstantVelocity;
@@ -294,7 +297,12 @@ fn ppo(threads: usize) -> anyhow::Result<()> {
         ("crowdnav", PolicyConfig::crowdnav(), "constant_velocity", constant_velocity),
         ("crowdnav", PolicyConfig::crowdnav(), "learned", learned),
     ];
-    for (preset, policy, forecast, forecaster) in lines {
+    if let Some(only) = only {
+        anyhow::ensure!(lines.iter().any(|line| line.0 == only), "--preset: `{only}` is not compact or crowdnav");
+    }
+    for (preset, policy, forecast, forecaster) in
+        lines.into_iter().filter(|line| only.is_none_or(|only| line.0 == only))
+    {
         let f = bench_ppo(preset, policy, forecast, forecaster, &options)
             .with_context(|| format!("preset {preset}, forecast {forecast}"))?;
         println!(

@@ -49,7 +49,7 @@
 use burn::module::{Module, Param};
 use burn::nn::{Gru, GruConfig, Initializer, Linear, LinearConfig};
 use burn::tensor::activation::{relu, tanh};
-use burn::tensor::{Bool, Device, Tensor};
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::job::ConfigError;
@@ -248,6 +248,66 @@ pub fn masked_softmax<const D: usize>(scores: Tensor<D>, attend: Tensor<D, Bool>
     e / total
 }
 
+/// Where the present entities (those the robot attends: `mask` true) sit among a batch's
+/// `rows * n` padded entity slots. The per-entity layers run on the present entities
+/// only, then [`scatter`](Self::scatter) lays them out padded for the attention, the
+/// absent slots zero: absent slots are masked as keys and unused as queries, so this
+/// changes no output, only the cost (issue 10, point 9).
+pub struct Present {
+    /// `[P]`: the flat slot `row * n + i` of each present entity, in slot order.
+    slots: Tensor<1, Int>,
+    /// `[rows * n]`: each slot's index among the present entities, or `P` (a zero row).
+    positions: Tensor<1, Int>,
+    rows: usize,
+    n: usize,
+    count: usize,
+}
+
+impl Present {
+    /// The present entities of `mask` (`[rows, n]`).
+    pub fn new(mask: &Tensor<2, Bool>) -> Self {
+        let [rows, n] = mask.dims();
+        let device = mask.device();
+        let flags = mask.to_data().convert::<bool>();
+        let flags = flags.as_slice::<bool>().expect("a bool mask");
+        let mut slots = Vec::with_capacity(flags.len());
+        let mut positions = Vec::with_capacity(flags.len());
+        for (slot, &present) in flags.iter().enumerate() {
+            positions.push(if present { slots.len() as i64 } else { -1 });
+            if present {
+                slots.push(slot as i64);
+            }
+        }
+        let count = slots.len();
+        for position in &mut positions {
+            if *position < 0 {
+                *position = count as i64;
+            }
+        }
+        Self {
+            slots: Tensor::from_data(TensorData::new(slots, [count]), &device),
+            positions: Tensor::from_data(TensorData::new(positions, [rows * n]), &device),
+            rows,
+            n,
+            count,
+        }
+    }
+
+    /// The present entities' rows of a padded `[rows, n, d]` tensor: `[P, d]`.
+    pub fn gather(&self, padded: Tensor<3>) -> Tensor<2> {
+        let d = padded.dims()[2];
+        padded.reshape([self.rows * self.n, d]).select(0, self.slots.clone())
+    }
+
+    /// `[P, d]` rows laid out over the `rows * n` slots, absent slots zero: `[rows * n, d]`.
+    pub fn scatter(&self, present: Tensor<2>) -> Tensor<2> {
+        let [count, d] = present.dims();
+        debug_assert_eq!(count, self.count, "one row per present entity");
+        let zero = Tensor::zeros([1, d], &present.device());
+        Tensor::cat(vec![present, zero], 0).select(0, self.positions.clone())
+    }
+}
+
 /// The policy and value network. Should be created with [`PolicyNet::new`].
 #[derive(Module, Debug)]
 pub struct PolicyNet {
@@ -350,30 +410,34 @@ impl PolicyNet {
         mask: Tensor<2, Bool>,
         pair_mask: Tensor<3, Bool>,
     ) -> Tensor<2> {
-        let v_hho = self.entity_attention(entities, mask.clone(), pair_mask);
+        let present = Present::new(&mask);
+        let v_hho = self.entity_attention(&present, entities, mask.clone(), pair_mask); // [P, entity_width]
         let h_r = relu(self.robot_embed.forward(robot)); // [rows, robot_width]
-        let v_rho = self.robot_attention(v_hho, h_r.clone(), mask);
+        let v_rho = self.robot_attention(&present, v_hho, h_r.clone(), mask);
         Tensor::cat(vec![v_rho, h_r], 1) // [rows, entity_width + robot_width]
     }
 
-    /// The human-human/obstacle attention (eq. Q_HHO, K_HHO, V_HHO): v_HHO of every entity.
-    /// Entity i attends to entity j where `pair_mask[i, j]` and `mask[j]` hold.
+    /// The human-human/obstacle attention (eq. Q_HHO, K_HHO, V_HHO): v_HHO of every
+    /// present entity. Entity i attends to entity j where `pair_mask[i, j]` and `mask[j]` hold.
     ///
     /// # Shapes
     /// - `entities`: `[rows, n, 14]`; `mask`: `[rows, n]`; `pair_mask`: `[rows, n, n]`
-    /// - output: `[rows, n, entity_width]`
+    /// - output: `[P, entity_width]`, the present entities' rows in [`Present`]'s order
     pub fn entity_attention(
         &self,
+        present: &Present,
         entities: Tensor<3>,
         mask: Tensor<2, Bool>,
         pair_mask: Tensor<3, Bool>,
-    ) -> Tensor<3> {
+    ) -> Tensor<2> {
         let [rows, n, _] = entities.dims();
         let width = self.config.attention_width;
         let heads = self.config.attention_heads;
         let d_head = width / heads;
-        let x = relu(self.entity_out.forward(relu(self.entity_in.forward(entities)))); // [rows, n, width]
-        let split = |t: Tensor<3>| t.reshape([rows, n, heads, d_head]).swap_dims(1, 2); // [rows, heads, n, d_head]
+        let x = present.gather(entities); // [P, 14]
+        let x = relu(self.entity_out.forward(relu(self.entity_in.forward(x)))); // [P, width]
+        // [rows, heads, n, d_head], absent slots zero
+        let split = |t: Tensor<2>| present.scatter(t).reshape([rows, n, heads, d_head]).swap_dims(1, 2);
         let q = split(self.hho_query.forward(x.clone()));
         let k = split(self.hho_key.forward(x.clone()));
         let v = split(self.hho_value.forward(x));
@@ -384,23 +448,30 @@ impl PolicyNet {
         let attend = pair_mask.bool_and(visible_keys).unsqueeze_dim::<4>(1).expand([rows, heads, n, n]); // [rows, heads, n, n]
         let weights = masked_softmax(scores, attend);
         let attended = weights.matmul(v).swap_dims(1, 2).reshape([rows, n, width]); // [rows, n, width]
-        relu(self.hho_out.forward(attended)) // [rows, n, entity_width]
+        relu(self.hho_out.forward(present.gather(attended))) // [P, entity_width]
     }
 
     /// The robot-human/obstacle attention (eqs. Q_RHO, V_RHO, K_RHO): v_RHO, the
     /// visible entities' values weighted by `softmax_i(q_i . k / sqrt(d))`.
     ///
     /// # Shapes
-    /// - `v_hho`: `[rows, n, entity_width]`; `h_r`: `[rows, robot_width]`; `mask`: `[rows, n]`
+    /// - `v_hho`: `[P, entity_width]`; `h_r`: `[rows, robot_width]`; `mask`: `[rows, n]`
     /// - output: `[rows, entity_width]`
-    pub fn robot_attention(&self, v_hho: Tensor<3>, h_r: Tensor<2>, mask: Tensor<2, Bool>) -> Tensor<2> {
-        let [rows, n, entity_width] = v_hho.dims();
+    pub fn robot_attention(
+        &self,
+        present: &Present,
+        v_hho: Tensor<2>,
+        h_r: Tensor<2>,
+        mask: Tensor<2, Bool>,
+    ) -> Tensor<2> {
+        let [rows, n] = mask.dims();
+        let entity_width = self.config.entity_width;
         let d_rho = self.config.robot_attention_width;
-        let q = self.rho_query.forward(v_hho.clone()); // [rows, n, d_rho]
+        let q = present.scatter(self.rho_query.forward(v_hho.clone())).reshape([rows, n, d_rho]); // [rows, n, d_rho]
         let k = self.rho_key.forward(h_r).unsqueeze_dim::<3>(2); // [rows, d_rho, 1]
         let scores = q.matmul(k).reshape([rows, n]).div_scalar((d_rho as f64).sqrt()); // [rows, n]
         let weights = masked_softmax(scores, mask); // [rows, n]
-        let v = self.rho_value.forward(v_hho); // [rows, n, entity_width]
+        let v = present.scatter(self.rho_value.forward(v_hho)).reshape([rows, n, entity_width]); // [rows, n, entity_width]
         weights.unsqueeze_dim::<3>(1).matmul(v).reshape([rows, entity_width]) // [rows, entity_width]
     }
 
@@ -721,7 +792,11 @@ mod tests {
         let net = PolicyNet::new(&PolicyConfig::compact(), &device);
         let batch = 2;
         let x = inputs(batch, &device);
-        let v_hho = |entities: Tensor<3>| values(net.entity_attention(entities, x.mask.clone(), x.pair_mask.clone()));
+        let present = Present::new(&x.mask);
+        let v_hho = |entities: Tensor<3>| {
+            let v = net.entity_attention(&present, entities, x.mask.clone(), x.pair_mask.clone());
+            values(present.scatter(v)) // [batch * N, width], absent slots zero
+        };
         let mut changed = values(x.entities.clone());
         for b in 0..batch {
             for f in 0..ENTITY_FEATURES {
