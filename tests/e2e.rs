@@ -562,3 +562,49 @@ async fn a_batch_worker_stops_after_max_runs_or_once_idle_with_status_zero() {
     let status = exit_status(&mut refused.child, Duration::from_secs(30)).await;
     assert!(!status.success(), "a worker asked to drain an unknown sweep stops with an error");
 }
+
+/// Issue 10 point 4: a kill -9 of the worker in the middle of a `nav.train` run costs at
+/// most one checkpoint interval. The next worker resumes from the run's stored
+/// `checkpoint.last.bpk`, and the run ends with every update done once in its result.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let mut doomed = Worker::start(&server.grpc, &[]);
+    let (updates, every, steps_per_update) = (400, 4, 16);
+    let train = json!({
+        "name": "killed-train",
+        "kind": "nav.train",
+        "base": {
+            "policy": "compact",
+            "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
+            "train": { "total_env_steps": updates * steps_per_update, "checkpoint_every": every, "eval_episodes": 2 },
+        },
+        "requires": { "cpus": 1 },
+    });
+    let run_id = submit(&server, train).await["run_ids"][0].as_i64().unwrap();
+    // Kill the worker once the run has stored a checkpoint past its first interval.
+    let killed_at = eventually("a checkpoint past the first interval", Duration::from_secs(120), || async {
+        let detail = run(&server, run_id).await;
+        let stored = detail["artifacts"].as_array()?.iter().any(|name| name == "checkpoint.last.bpk");
+        let progress = detail["progress"].as_f64()?;
+        (stored && progress > 2.0 * every as f64 / updates as f64).then_some(progress)
+    })
+    .await;
+    doomed.kill();
+    assert!(killed_at < 0.9, "the run was still early when its worker was killed ({killed_at})");
+    let _survivor = Worker::start(&server.grpc, &[]);
+    eventually("the run to succeed", Duration::from_secs(240), || async {
+        (run(&server, run_id).await["status"] == "succeeded").then_some(())
+    })
+    .await;
+    let detail = run(&server, run_id).await;
+    let outcomes: Vec<&str> =
+        detail["attempts_log"].as_array().unwrap().iter().map(|a| a["outcome"].as_str().unwrap()).collect();
+    assert_eq!(outcomes, ["lost", "succeeded"], "{detail}");
+    let result = &detail["result"];
+    let resumed = result["details"]["resumed_after_updates"].as_u64().expect("the second attempt resumed");
+    assert!(resumed >= every && resumed % every == 0, "resumed from a checkpoint boundary: {resumed}");
+    assert!(resumed as f64 >= (killed_at * updates as f64) - every as f64, "at most one interval lost: {resumed}");
+    assert_eq!(result["metrics"]["train_updates"], json!(updates as f64), "every update done once: {result}");
+}

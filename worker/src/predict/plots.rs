@@ -183,9 +183,13 @@ impl Figure for LineChart {
             .draw()
             .map_err(|err| err.to_string())?;
         for (index, series) in self.series.iter().enumerate() {
-            let style = ShapeStyle::from(&colour(index)).stroke_width(2);
             let points: Vec<(f64, f64)> =
                 series.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+            // A polyline wider than 1 px is drawn as a polygon with mitred joins, whose
+            // spikes at the sharp turns of a dense noisy curve (thousands of PPO updates)
+            // reach far outside the chart; 1 px lines have no joins.
+            let width = if points.len() <= MAX_MARKED_POINTS { 2 } else { 1 };
+            let style = ShapeStyle::from(&colour(index)).stroke_width(width);
             chart
                 .draw_series(LineSeries::new(points.clone(), style))
                 .map_err(|err| err.to_string())?
