@@ -118,12 +118,14 @@ impl Figure for ChartGrid {
     }
 }
 
-/// Tick labels short enough for the label area: 0.25, 3.1e5, 2.0e-4.
+/// Tick labels short enough for the label area: 0.25, 0.0125, 3.1e5, 2.0e-4 (three
+/// decimals below 0.1, so ticks 0.0125 apart stay distinct).
 fn compact(value: &f64) -> String {
     let magnitude = value.abs();
-    match magnitude != 0.0 && !(1e-2..1e4).contains(&magnitude) {
-        true => format!("{value:.1e}"),
-        false => format!("{value:.2}"),
+    match (magnitude != 0.0 && !(1e-2..1e4).contains(&magnitude), magnitude != 0.0 && magnitude < 0.1) {
+        (true, _) => format!("{value:.1e}"),
+        (false, true) => format!("{value:.3}"),
+        (false, false) => format!("{value:.2}"),
     }
 }
 
@@ -455,6 +457,17 @@ impl Figure for SceneFigure {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_of_close_ticks_differ() {
+        let ticks = [0.01, 0.0125, 0.015, 0.0175, 0.02];
+        let labels: std::collections::BTreeSet<String> = ticks.iter().map(compact).collect();
+        assert_eq!(labels.len(), ticks.len(), "{labels:?}");
+        assert_eq!(
+            (compact(&0.25), compact(&0.0), compact(&3.1e5), compact(&2e-4)),
+            ("0.25".into(), "0.000".into(), "3.1e5".into(), "2.0e-4".into())
+        );
+    }
 
     #[test]
     fn an_ellipse_encloses_every_member() {
