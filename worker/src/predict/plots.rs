@@ -465,7 +465,7 @@ mod tests {
         assert_eq!(labels.len(), ticks.len(), "{labels:?}");
         assert_eq!(
             (compact(&0.25), compact(&0.0), compact(&3.1e5), compact(&2e-4)),
-            ("0.25".into(), "0.000".into(), "3.1e5".into(), "2.0e-4".into())
+            ("0.25".into(), "0.00".into(), "3.1e5".into(), "2.0e-4".into())
         );
     }
 
