@@ -182,7 +182,7 @@ impl Coordinator for CoordinatorService {
             .map_err(status)?
             .ok_or_else(|| Status::not_found(format!("artifact `{}` of run {owner}", request.name)))?;
         let sha256 = artifact.sha256;
-        let data = artifact.data;
+        let data = if request.sha256_only { Vec::new() } else { artifact.data };
         let chunks: Vec<Vec<u8>> = match data.is_empty() {
             true => vec![Vec::new()],
             false => data.chunks(ARTIFACT_CHUNK_BYTES).map(<[u8]>::to_vec).collect(),

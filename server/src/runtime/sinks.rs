@@ -103,7 +103,8 @@ impl GrpcArtifacts {
     /// its sha256, checked; `None` when not stored.
     fn fetch(&self, from_run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
         let mut client = self.client.clone();
-        let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run };
+        let request =
+            GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run, sha256_only: false };
         let what = match from_run {
             0 => format!("reading artifact `{name}`"),
             run => format!("reading artifact `{name}` of run {run}"),
@@ -166,5 +167,24 @@ impl ArtifactStore for GrpcArtifacts {
 
     fn get_from(&self, run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
         self.fetch(run, name)
+    }
+
+    fn sha256_from(&self, run: i64, name: &str) -> Result<Option<String>, JobError> {
+        let mut client = self.client.clone();
+        let request =
+            GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run: run, sha256_only: true };
+        let what = format!("looking up artifact `{name}` of run {run}");
+        self.runtime.block_on(async move {
+            let mut stream = match client.get_artifact(request).await {
+                Ok(reply) => reply.into_inner(),
+                Err(status) if status.code() == Code::NotFound => return Ok(None),
+                Err(status) => return Err(job_error(&what, &status)),
+            };
+            match stream.message().await {
+                Ok(Some(chunk)) if !chunk.sha256.is_empty() => Ok(Some(chunk.sha256)),
+                Ok(_) => Err(JobError::Failed(format!("{what}: the reply names no sha256"))),
+                Err(status) => Err(job_error(&what, &status)),
+            }
+        })
     }
 }

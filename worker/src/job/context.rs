@@ -33,6 +33,11 @@ pub trait ArtifactStore: Send + Sync {
         let _ = name;
         Err(JobError::Input(format!("run {run}'s artifacts come from a coordinator; this run has none")))
     }
+    /// The hex sha256 of artifact `name` of run `run` (as [`get_from`](Self::get_from)
+    /// would return it) without its bytes, so a cache by content can skip the transfer.
+    fn sha256_from(&self, run: i64, name: &str) -> Result<Option<String>, JobError> {
+        Ok(self.get_from(run, name)?.map(|(_, sha256)| sha256))
+    }
 }
 
 /// A shared flag that asks a running job to stop.

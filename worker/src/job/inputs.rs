@@ -80,35 +80,35 @@ impl JobContext {
         std::fs::read(&path).map_err(|err| JobError::Input(format!("{}: {err}", path.display())))
     }
 
+    /// The cache is by content alone: the coordinator names the artifact's sha256 first,
+    /// and only bytes not cached under that hash are fetched. (An index by run id would
+    /// go stale: another coordinator, or a fresh database, numbers its runs from 1 again.)
     fn fetch_cached(&self, run: i64, name: &str) -> Result<PathBuf, JobError> {
+        let missing = || JobError::Input(format!("run {run} has no artifact {name:?}"));
         let dir = self.cache_dir().join("artifacts");
-        let index = dir.join(format!("run-{run}")).join(format!("{name}.sha256"));
-        if let Some(path) = cached_blob(&dir, &index) {
+        let sha256 = self.artifacts().sha256_from(run, name)?.ok_or_else(missing)?;
+        if let Some(path) = cached_blob(&dir, &sha256) {
             return Ok(path);
         }
-        let (bytes, sha256) = self
-            .artifacts()
-            .get_from(run, name)?
-            .ok_or_else(|| JobError::Input(format!("run {run} has no artifact {name:?}")))?;
+        let (bytes, served) = self.artifacts().get_from(run, name)?.ok_or_else(missing)?;
         let actual = hex::encode(Sha256::digest(&bytes));
-        if actual != sha256 {
+        if actual != served || actual != sha256 {
             return Err(JobError::Failed(format!(
                 "artifact {name:?} of run {run}: sha256 {actual}, expected {sha256}"
             )));
         }
         let blob = dir.join(&actual);
         write_atomically(&blob, &bytes)?;
-        write_atomically(&index, actual.as_bytes())?;
         Ok(blob)
     }
 }
 
-/// The blob an index file points at, when it is there and still has its hash.
-fn cached_blob(dir: &Path, index: &Path) -> Option<PathBuf> {
-    let sha256 = std::fs::read_to_string(index).ok()?;
-    let blob = dir.join(sha256.trim());
-    let bytes = std::fs::read(&blob).ok()?;
-    (hex::encode(Sha256::digest(&bytes)) == sha256.trim()).then_some(blob)
+/// The cached blob of `sha256`, when it is there and still has that hash.
+fn cached_blob(dir: &Path, sha256: &str) -> Option<PathBuf> {
+    let valid = sha256.len() == 64 && sha256.bytes().all(|b| b.is_ascii_hexdigit());
+    let blob = dir.join(sha256);
+    let bytes = std::fs::read(&blob).ok().filter(|_| valid)?;
+    (hex::encode(Sha256::digest(&bytes)) == sha256).then_some(blob)
 }
 
 /// Writes `bytes` beside `path` and renames, so readers never see half a file.
@@ -130,9 +130,26 @@ mod tests {
     use super::*;
     use crate::job::{ArtifactStore, MemoryMetrics};
 
-    /// A store that serves one other run's artifact and counts fetches.
-    #[derive(Default)]
-    struct Remote(std::sync::Mutex<u32>);
+    /// A coordinator's store that serves `weights` as run 7's `policy.final.bpk` (and,
+    /// as run 8's, bytes whose hash is wrong), counting fetches of bytes.
+    struct Remote {
+        fetches: std::sync::Mutex<u32>,
+        weights: &'static [u8],
+    }
+
+    impl Remote {
+        fn serving(weights: &'static [u8]) -> Self {
+            Self { fetches: Default::default(), weights }
+        }
+
+        fn served(&self, run: i64, name: &str) -> Option<(Vec<u8>, String)> {
+            let sha = match run {
+                7 => hex::encode(Sha256::digest(self.weights)),
+                _ => "0".repeat(64),
+            };
+            (name == "policy.final.bpk").then(|| (self.weights.to_vec(), sha))
+        }
+    }
 
     impl ArtifactStore for Remote {
         fn put(&self, _: &str, _: &[u8]) -> Result<(), JobError> {
@@ -142,14 +159,26 @@ mod tests {
             Ok(None)
         }
         fn get_from(&self, run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
-            *self.0.lock().expect("lock") += 1;
-            let bytes = b"weights".to_vec();
-            let sha = match run {
-                7 => hex::encode(Sha256::digest(&bytes)),
-                _ => "0".repeat(64),
-            };
-            Ok((name == "policy.final.bpk").then_some((bytes, sha)))
+            *self.fetches.lock().expect("lock") += 1;
+            Ok(self.served(run, name))
         }
+        fn sha256_from(&self, run: i64, name: &str) -> Result<Option<String>, JobError> {
+            Ok(self.served(run, name).map(|(_, sha)| sha))
+        }
+    }
+
+    fn context(remote: Arc<Remote>, cache: &Path) -> JobContext {
+        JobContext::new(crate::job::ContextParts {
+            seed: 0,
+            attempt: 1,
+            pool: Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool")),
+            metrics: Arc::new(MemoryMetrics::default()),
+            artifacts: remote,
+            cancel: Default::default(),
+            progress: Default::default(),
+            data_dir: None,
+            cache_dir: cache.to_path_buf(),
+        })
     }
 
     #[test]
@@ -162,22 +191,16 @@ mod tests {
         assert!(serde_json::from_value::<ArtifactRef>(json!({ "run": 7 })).is_err());
 
         let cache = tempfile::tempdir().expect("tempdir");
-        let remote = Arc::new(Remote::default());
-        let ctx = JobContext::new(crate::job::ContextParts {
-            seed: 0,
-            attempt: 1,
-            pool: Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool")),
-            metrics: Arc::new(MemoryMetrics::default()),
-            artifacts: remote.clone(),
-            cancel: Default::default(),
-            progress: Default::default(),
-            data_dir: None,
-            cache_dir: cache.path().to_path_buf(),
-        });
+        let remote = Arc::new(Remote::serving(b"weights"));
+        let ctx = context(remote.clone(), cache.path());
         let reference = ArtifactRef::Run { run: 7, artifact: "policy.final.bpk".into() };
         assert_eq!(ctx.read_input(&reference).expect("fetched"), b"weights");
         assert_eq!(ctx.read_input(&reference).expect("cached"), b"weights");
-        assert_eq!(*remote.0.lock().expect("lock"), 1, "the second read came from the cache");
+        assert_eq!(*remote.fetches.lock().expect("lock"), 1, "the second read came from the cache");
+        // Another coordinator (or a fresh database) numbers its runs from 1 too: its run 7
+        // is other bytes, and the shared cache must serve those, not the first run 7's.
+        let other = Arc::new(Remote::serving(b"retrained weights"));
+        assert_eq!(context(other, cache.path()).read_input(&reference).expect("fetched"), b"retrained weights");
         let corrupt = ArtifactRef::Run { run: 8, artifact: "policy.final.bpk".into() };
         assert!(ctx.read_input(&corrupt).expect_err("bad checksum").to_string().contains("sha256"));
         let missing = ArtifactRef::Run { run: 7, artifact: "nothing".into() };
