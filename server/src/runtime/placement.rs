@@ -21,9 +21,11 @@ impl Placement {
         Self::read(host_name(), |key| std::env::var(key).ok())
     }
 
-    /// Reads a placement from `var` (an environment lookup), on `host`.
+    /// Reads a placement from `var` (an environment lookup), on `host`; inside a Slurm
+    /// job the node's name as Slurm knows it (`SLURMD_NODENAME`) is the host.
     pub fn read(host: String, var: impl Fn(&str) -> Option<String>) -> Self {
         let var = |key: &str| var(key).map(|value| value.trim().to_owned()).filter(|value| !value.is_empty());
+        let host = var("SLURMD_NODENAME").unwrap_or(host);
         let array = var("SLURM_ARRAY_JOB_ID").zip(var("SLURM_ARRAY_TASK_ID"));
         let (slurm_job, task) = match array {
             Some((job, task)) => (Some(job), Some(task)),
@@ -44,11 +46,14 @@ impl Placement {
     }
 }
 
+/// The kernel's host name first: `HOSTNAME` may be inherited from another machine (sbatch
+/// exports the login node's environment, and bash keeps an inherited `HOSTNAME`).
 fn host_name() -> String {
-    std::env::var("HOSTNAME")
-        .ok()
+    let file = |path: &str| std::fs::read_to_string(path).ok().map(|name| name.trim().to_owned());
+    file("/proc/sys/kernel/hostname")
+        .or_else(|| file("/etc/hostname"))
+        .or_else(|| std::env::var("HOSTNAME").ok())
         .filter(|name| !name.is_empty())
-        .or_else(|| std::fs::read_to_string("/etc/hostname").ok().map(|name| name.trim().to_owned()))
         .unwrap_or_else(|| "unknown".to_owned())
 }
 
@@ -72,6 +77,12 @@ mod tests {
         assert_eq!(task.name, "slurm-1234_2@node7");
         assert_eq!(task.slurm_job.as_deref(), Some("1234"), "the id sbatch printed, not the task's own");
         assert_eq!((task.allocated_cpus, task.default_threads()), (Some(4), 4));
+    }
+
+    #[test]
+    fn inside_slurm_the_node_is_the_one_slurm_names() {
+        let task = placement(&[("SLURM_JOB_ID", "5"), ("SLURMD_NODENAME", "gpu12"), ("HOSTNAME", "login1")]);
+        assert_eq!((task.host.as_str(), task.name.as_str()), ("gpu12", "slurm-5@gpu12"));
     }
 
     #[test]
