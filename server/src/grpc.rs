@@ -80,7 +80,7 @@ impl Coordinator for CoordinatorService {
             return Err(Status::invalid_argument("cores must be at least 1"));
         }
         let worker = WorkerInfo {
-            name: if request.name.is_empty() { request.host.clone() } else { request.name },
+            name: request.name,
             host: request.host,
             slurm_job: Some(request.slurm_job).filter(|job| !job.is_empty()),
             cores: request.cores,
@@ -88,7 +88,7 @@ impl Coordinator for CoordinatorService {
             kinds: request.kinds,
         };
         let worker_id = self.queue.register_worker(&worker).await.map_err(status)?;
-        tracing::info!(worker = %worker_id, name = %worker.name, kinds = ?worker.kinds, "worker registered");
+        tracing::info!(worker = %worker_id, host = %worker.host, name = %worker.name, kinds = ?worker.kinds, "worker registered");
         let settings = self.queue.settings();
         Ok(Response::new(RegisterReply {
             worker_id,
@@ -175,14 +175,15 @@ impl Coordinator for CoordinatorService {
             0 => run.run_id,
             other => other,
         };
-        let artifact = self
-            .queue
-            .get_leased_artifact(run.run_id, &run.lease_token, owner, &request.name)
-            .await
-            .map_err(status)?
-            .ok_or_else(|| Status::not_found(format!("artifact `{}` of run {owner}", request.name)))?;
-        let sha256 = artifact.sha256;
-        let data = if request.sha256_only { Vec::new() } else { artifact.data };
+        let not_found = || Status::not_found(format!("artifact `{}` of run {owner}", request.name));
+        let (sha256, data) = if request.sha256_only {
+            let sha256 = self.queue.leased_artifact_sha256(run.run_id, &run.lease_token, owner, &request.name).await;
+            (sha256.map_err(status)?.ok_or_else(not_found)?, Vec::new())
+        } else {
+            let artifact = self.queue.get_leased_artifact(run.run_id, &run.lease_token, owner, &request.name).await;
+            let artifact = artifact.map_err(status)?.ok_or_else(not_found)?;
+            (artifact.sha256, artifact.data)
+        };
         let chunks: Vec<Vec<u8>> = match data.is_empty() {
             true => vec![Vec::new()],
             false => data.chunks(ARTIFACT_CHUNK_BYTES).map(<[u8]>::to_vec).collect(),

@@ -121,10 +121,19 @@ struct JobSpec {
     relnav: PathBuf,
     cache: PathBuf,
     data: Option<PathBuf>,
-    logs: PathBuf,
+    /// Where the script and the tasks' logs go.
+    dir: PathBuf,
 }
 
 impl JobSpec {
+    fn logs(&self) -> PathBuf {
+        self.dir.join("logs")
+    }
+
+    fn script_path(&self) -> PathBuf {
+        self.dir.join(format!("relnav-sweep-{}.sbatch", self.sweeps.join("-")))
+    }
+
     /// The sbatch script: a job array, one `relnav worker` per task.
     fn script(&self) -> String {
         let sweeps = self.sweeps.join(",");
@@ -150,7 +159,7 @@ impl JobSpec {
         if let Some(partition) = &self.partition {
             let _ = writeln!(out, "#SBATCH --partition={partition}");
         }
-        let _ = writeln!(out, "#SBATCH --output={}/relnav-%A_%a.out", self.logs.display());
+        let _ = writeln!(out, "#SBATCH --output={}/relnav-%A_%a.out", self.logs().display());
         let _ = writeln!(out, "#SBATCH --signal=B:TERM@{lead}");
         out.push_str("#SBATCH --export=ALL\n");
         let mut command = vec![
@@ -214,8 +223,9 @@ async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
         print!("{script}");
         return Ok(());
     };
-    std::fs::create_dir_all(&spec.logs).with_context(|| format!("creating {}", spec.logs.display()))?;
-    let path = spec.logs.parent().unwrap_or(&spec.logs).join(format!("relnav-sweep-{}.sbatch", spec.sweeps.join("-")));
+    let logs = spec.logs();
+    std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    let path = spec.script_path();
     std::fs::write(&path, &script).with_context(|| format!("writing {}", path.display()))?;
     let job = sbatch_submit(&sbatch, &path, token.as_deref())?;
     eprintln!(
@@ -223,7 +233,7 @@ async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
         spec.workers,
         spec.sweeps.join(", "),
         path.display(),
-        spec.logs.display()
+        logs.display()
     );
     println!("{job}");
     Ok(())
@@ -267,7 +277,7 @@ fn job_spec(args: &SubmitArgs, sweeps: Vec<String>) -> anyhow::Result<JobSpec> {
         relnav,
         cache: absolute(&args.cache)?,
         data: args.data.as_deref().map(absolute).transpose()?,
-        logs: absolute(&args.dir)?.join("logs"),
+        dir: absolute(&args.dir)?,
     })
 }
 
@@ -322,7 +332,7 @@ mod tests {
             relnav: "/opt/relnav dir/relnav".into(),
             cache: "/scratch/o'neil/cache".into(),
             data: None,
-            logs: "/home/u/.relnav/slurm/logs".into(),
+            dir: "/home/u/.relnav/slurm".into(),
         }
     }
 

@@ -469,20 +469,26 @@ impl Queue {
         name: &str,
     ) -> Result<Option<ArtifactBytes>> {
         let mut tx = self.db.pool().begin().await?;
-        let holder = sqlx::query(queries::LEASE_HOLDER).bind(run_id).bind(token).fetch_optional(&mut *tx).await?;
-        if holder.is_none() {
-            return Err(QueueError::StaleLease { run_id });
-        }
-        if owner != run_id {
-            let dependency: Option<i64> =
-                sqlx::query_scalar(queries::IS_DEPENDENCY).bind(run_id).bind(owner).fetch_optional(&mut *tx).await?;
-            if dependency.is_none() {
-                return Err(QueueError::Forbidden(format!("run {run_id} does not depend on run {owner}")));
-            }
-        }
+        may_read(&mut tx, run_id, token, owner).await?;
         let artifact = read::artifact(&mut *tx, owner, name).await?;
         tx.commit().await?;
         Ok(artifact)
+    }
+
+    /// The sha256 of the artifact [`get_leased_artifact`](Self::get_leased_artifact)
+    /// would read, without reading its bytes (a worker's cache is by content).
+    pub async fn leased_artifact_sha256(
+        &self,
+        run_id: i64,
+        token: &str,
+        owner: i64,
+        name: &str,
+    ) -> Result<Option<String>> {
+        let mut tx = self.db.pool().begin().await?;
+        may_read(&mut tx, run_id, token, owner).await?;
+        let sha256 = sqlx::query_scalar(queries::ARTIFACT_SHA).bind(owner).bind(name).fetch_optional(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(sha256)
     }
 
     /// Records the result of the leased attempt. Returns `false` (and changes
@@ -794,6 +800,23 @@ pub fn config_hash(kind: &str, canonical_text: &str) -> String {
     hasher.update(b"\n");
     hasher.update(canonical_text.as_bytes());
     hex::encode(hasher.finalize())
+}
+
+/// Whether the holder of `run_id`'s lease `token` may read `owner`'s artifacts: its own,
+/// or those of a run it depends on.
+async fn may_read(tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>, run_id: i64, token: &str, owner: i64) -> Result<()> {
+    let holder = sqlx::query(queries::LEASE_HOLDER).bind(run_id).bind(token).fetch_optional(&mut **tx).await?;
+    if holder.is_none() {
+        return Err(QueueError::StaleLease { run_id });
+    }
+    if owner != run_id {
+        let dependency: Option<i64> =
+            sqlx::query_scalar(queries::IS_DEPENDENCY).bind(run_id).bind(owner).fetch_optional(&mut **tx).await?;
+        if dependency.is_none() {
+            return Err(QueueError::Forbidden(format!("run {run_id} does not depend on run {owner}")));
+        }
+    }
+    Ok(())
 }
 
 fn random_token(bytes: usize) -> String {

@@ -15,7 +15,7 @@ type Result<T, E = QueueError> = std::result::Result<T, E>;
 pub struct WorkerInfo {
     /// The machine.
     pub host: String,
-    /// Where it runs, for people (`slurm-JOB_TASK@host` under Slurm); the host when empty.
+    /// Where it runs, for people (`slurm-JOB_TASK@host` under Slurm); stored as the host when empty.
     pub name: String,
     /// The Slurm job it belongs to (an array's job id), if any.
     pub slurm_job: Option<String>,

@@ -102,19 +102,12 @@ impl GrpcArtifacts {
     /// Artifact `name` of the leased run (`from_run` 0) or of a run it depends on, with
     /// its sha256, checked; `None` when not stored.
     fn fetch(&self, from_run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
-        let mut client = self.client.clone();
-        let request =
-            GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run, sha256_only: false };
         let what = match from_run {
             0 => format!("reading artifact `{name}`"),
             run => format!("reading artifact `{name}` of run {run}"),
         };
-        self.runtime.block_on(async move {
-            let mut stream = match client.get_artifact(request).await {
-                Ok(reply) => reply.into_inner(),
-                Err(status) if status.code() == Code::NotFound => return Ok(None),
-                Err(status) => return Err(job_error(&what, &status)),
-            };
+        self.runtime.block_on(async {
+            let Some(mut stream) = self.open(from_run, name, false, &what).await? else { return Ok(None) };
             let mut data = Vec::new();
             let mut expected = String::new();
             loop {
@@ -134,6 +127,23 @@ impl GrpcArtifacts {
                 false => Err(JobError::Failed(format!("{what}: arrived corrupted (sha256 mismatch)"))),
             }
         })
+    }
+
+    /// The GetArtifact stream of `name` of `from_run`, `None` when not stored.
+    async fn open(
+        &self,
+        from_run: i64,
+        name: &str,
+        sha256_only: bool,
+        what: &str,
+    ) -> Result<Option<tonic::Streaming<ArtifactChunk>>, JobError> {
+        let mut client = self.client.clone();
+        let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run, sha256_only };
+        match client.get_artifact(request).await {
+            Ok(reply) => Ok(Some(reply.into_inner())),
+            Err(status) if status.code() == Code::NotFound => Ok(None),
+            Err(status) => Err(job_error(what, &status)),
+        }
     }
 }
 
@@ -170,16 +180,9 @@ impl ArtifactStore for GrpcArtifacts {
     }
 
     fn sha256_from(&self, run: i64, name: &str) -> Result<Option<String>, JobError> {
-        let mut client = self.client.clone();
-        let request =
-            GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run: run, sha256_only: true };
         let what = format!("looking up artifact `{name}` of run {run}");
-        self.runtime.block_on(async move {
-            let mut stream = match client.get_artifact(request).await {
-                Ok(reply) => reply.into_inner(),
-                Err(status) if status.code() == Code::NotFound => return Ok(None),
-                Err(status) => return Err(job_error(&what, &status)),
-            };
+        self.runtime.block_on(async {
+            let Some(mut stream) = self.open(run, name, true, &what).await? else { return Ok(None) };
             match stream.message().await {
                 Ok(Some(chunk)) if !chunk.sha256.is_empty() => Ok(Some(chunk.sha256)),
                 Ok(_) => Err(JobError::Failed(format!("{what}: the reply names no sha256"))),

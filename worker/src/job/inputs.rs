@@ -105,9 +105,12 @@ impl JobContext {
 
 /// The cached blob of `sha256`, when it is there and still has that hash.
 fn cached_blob(dir: &Path, sha256: &str) -> Option<PathBuf> {
-    let valid = sha256.len() == 64 && sha256.bytes().all(|b| b.is_ascii_hexdigit());
+    // A name the coordinator sent: only a hex digest may become a path.
+    if sha256.len() != 64 || !sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return None;
+    }
     let blob = dir.join(sha256);
-    let bytes = std::fs::read(&blob).ok().filter(|_| valid)?;
+    let bytes = std::fs::read(&blob).ok()?;
     (hex::encode(Sha256::digest(&bytes)) == sha256).then_some(blob)
 }
 

@@ -270,18 +270,16 @@ impl Present {
         let device = mask.device();
         let flags = mask.to_data().convert::<bool>();
         let flags = flags.as_slice::<bool>().expect("a bool mask");
-        let mut slots = Vec::with_capacity(flags.len());
+        let count = flags.iter().filter(|&&present| present).count();
+        let mut slots = Vec::with_capacity(count);
         let mut positions = Vec::with_capacity(flags.len());
         for (slot, &present) in flags.iter().enumerate() {
-            positions.push(if present { slots.len() as i64 } else { -1 });
-            if present {
-                slots.push(slot as i64);
-            }
-        }
-        let count = slots.len();
-        for position in &mut positions {
-            if *position < 0 {
-                *position = count as i64;
+            match present {
+                true => {
+                    positions.push(slots.len() as i64);
+                    slots.push(slot as i64);
+                }
+                false => positions.push(count as i64),
             }
         }
         Self {
