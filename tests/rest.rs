@@ -24,7 +24,7 @@ async fn router(token: Option<&str>) -> (Router, Queue, tempfile::TempDir) {
 
 async fn router_with_body_limit(token: Option<&str>, max_body_bytes: usize) -> (Router, Queue, tempfile::TempDir) {
     let (queue, dir) = support::queue().await;
-    let state = AppState { queue: queue.clone(), auth: Auth::new(token.map(str::to_owned)).unwrap() };
+    let state = AppState::new(queue.clone(), Auth::new(token.map(str::to_owned)).unwrap());
     (app(state, max_body_bytes), queue, dir)
 }
 
@@ -292,6 +292,7 @@ async fn every_route_is_documented_with_its_real_parameter_locations_and_content
         let expected: &[&str] = match (method, path) {
             ("get", "/v1/runs") => &["sweep", "status", "kind", "after", "limit"],
             ("get", "/v1/runs/{id}/metrics") => &["name"],
+            ("get", "/v1/runs/{id}/series") => &["after", "name", "limit"],
             ("get", "/v1/workers") => &["slurm_job"],
             ("get", "/v1/sweeps/{id}/table") => &["rows", "cols", "metric", "format", "digits"],
             _ => &[],
@@ -405,6 +406,8 @@ async fn replies_match_the_documented_statuses_content_types_and_schemas() {
     let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
     let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a queued run");
     queue.put_artifact(lease.run_id, &lease.token, "blob.bin", b"bytes").await.unwrap();
+    let points = [(0, "loss".into(), 2.0), (1, "loss".into(), 1.0), (0, "lr".into(), 0.1)];
+    queue.report_metrics(lease.run_id, &lease.token, &points).await.unwrap();
     let mut output = JobOutput::default();
     output.metrics.insert("value".into(), 1.0);
     queue.complete(lease.run_id, &lease.token, &output).await.unwrap();
@@ -434,6 +437,16 @@ async fn replies_match_the_documented_statuses_content_types_and_schemas() {
         ("/v1/runs/{id}", format!("/v1/runs/{beyond}"), StatusCode::BAD_REQUEST),
         ("/v1/runs/{id}/metrics", format!("/v1/runs/{run}/metrics?name=value"), StatusCode::OK),
         ("/v1/runs/{id}/metrics", format!("/v1/runs/{beyond}/metrics"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series"), StatusCode::OK),
+        ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series?after=1&name=loss&limit=2"), StatusCode::OK),
+        ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series?after=-1"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series?limit=0"), StatusCode::BAD_REQUEST),
+        ("/v1/runs/{id}/series", "/v1/runs/99/series".into(), StatusCode::NOT_FOUND),
+        ("/v1/runs/{id}/series", format!("/v1/runs/{beyond}/series"), StatusCode::BAD_REQUEST),
+        ("/v1/sweeps/{id}/fields", "/v1/sweeps/1/fields".into(), StatusCode::OK),
+        ("/v1/sweeps/{id}/fields", "/v1/sweeps/99/fields".into(), StatusCode::NOT_FOUND),
+        ("/v1/sweeps/{id}/fields", format!("/v1/sweeps/{beyond}/fields"), StatusCode::BAD_REQUEST),
+        ("/v1/models", "/v1/models".into(), StatusCode::OK),
         ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{run}/artifacts/blob.bin"), StatusCode::OK),
         ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{run}/artifacts/none"), StatusCode::NOT_FOUND),
         ("/v1/runs/{id}/artifacts/{name}", format!("/v1/runs/{beyond}/artifacts/x"), StatusCode::BAD_REQUEST),
@@ -753,4 +766,141 @@ async fn table_paths_that_are_not_plain_keys_are_a_400_not_a_500() {
         let (status, field_got, error) = refused(&router, get(&format!("/v1/sweeps/{id}/table?{query}"))).await;
         assert_eq!((status, field_got.as_deref()), (StatusCode::BAD_REQUEST, Some(field)), "{query}: {error}");
     }
+}
+
+/// GETs `uri` expecting 200 and a JSON body.
+async fn get_ok(router: &Router, uri: &str) -> Value {
+    let (status, text) = call(router, get(uri)).await;
+    assert_eq!(status, StatusCode::OK, "{uri}: {text}");
+    serde_json::from_str(&text).unwrap_or_else(|_| panic!("{uri}: not JSON: {text}"))
+}
+
+/// A series reply's points as (name, step, value), in reply order.
+fn series_points(page: &Value) -> Vec<(String, u64, f64)> {
+    let mut points = Vec::new();
+    for series in page["series"].as_array().expect("series") {
+        let (steps, values) = (series["steps"].as_array().unwrap(), series["values"].as_array().unwrap());
+        assert_eq!(steps.len(), values.len(), "{series}");
+        for (step, value) in steps.iter().zip(values) {
+            points.push((series["name"].as_str().unwrap().to_owned(), step.as_u64().unwrap(), value.as_f64().unwrap()));
+        }
+    }
+    points
+}
+
+#[tokio::test]
+async fn series_return_only_points_after_the_cursor_grouped_by_name_and_paged_at_the_limit() {
+    let (router, queue, _dir) = router(None).await;
+    let run = queue.submit(&support::spec("name: s\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let uri = |query: &str| format!("/v1/runs/{run}/series{query}");
+    assert_eq!(get_ok(&router, &uri("")).await, json!({ "series": [], "cursor": 0, "more": false }));
+
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
+    let first = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a queued run");
+    let points = [(0, "loss".into(), 3.0), (0, "lr".into(), 0.1), (1, "loss".into(), 2.0), (2, "loss".into(), 1.5)];
+    queue.report_metrics(run, &first.token, &points).await.unwrap();
+    let page = get_ok(&router, &uri("")).await;
+    assert_eq!(
+        page["series"],
+        json!([
+            { "name": "loss", "steps": [0, 1, 2], "values": [3.0, 2.0, 1.5] },
+            { "name": "lr", "steps": [0], "values": [0.1] },
+        ]),
+        "{page}"
+    );
+    assert_eq!(page["more"], json!(false));
+    let cursor = page["cursor"].as_i64().unwrap();
+    assert!(0 < cursor, "{page}");
+    // Nothing new: the cursor stays.
+    let unchanged = get_ok(&router, &uri(&format!("?after={cursor}"))).await;
+    assert_eq!(unchanged, json!({ "series": [], "cursor": cursor, "more": false }));
+
+    // The run resumes in a second attempt that repeats step 2: only the new points
+    // come back, in the order they were reported.
+    queue.release(run, &first.token).await.unwrap();
+    let second = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("requeued");
+    let points = [(2, "loss".into(), 1.4), (3, "loss".into(), 1.2), (1, "lr".into(), 0.05)];
+    queue.report_metrics(run, &second.token, &points).await.unwrap();
+    let new = get_ok(&router, &uri(&format!("?after={cursor}"))).await;
+    let expected = vec![("loss".into(), 2, 1.4), ("loss".into(), 3, 1.2), ("lr".into(), 1, 0.05)];
+    assert_eq!(series_points(&new), expected, "{new}");
+    assert_eq!(new["more"], json!(false));
+    assert!(cursor < new["cursor"].as_i64().unwrap(), "{new}");
+    let loss = get_ok(&router, &uri("?name=loss")).await;
+    assert_eq!(loss["series"], json!([{ "name": "loss", "steps": [0, 1, 2, 2, 3], "values": [3.0, 2.0, 1.5, 1.4, 1.2] }]));
+    assert_eq!(loss["cursor"], new["cursor"], "the last loss point is the last point");
+
+    // Paged at a limit of 3: every point exactly once, in report order, `more` until the last page.
+    let (mut after, mut paged, mut pages) = (0, Vec::new(), 0);
+    loop {
+        let page = get_ok(&router, &uri(&format!("?after={after}&limit=3"))).await;
+        let points = series_points(&page);
+        assert!(points.len() <= 3, "{page}");
+        paged.extend(points);
+        pages += 1;
+        after = page["cursor"].as_i64().unwrap();
+        if page["more"] == json!(false) {
+            break;
+        }
+    }
+    assert_eq!((pages, paged.len(), after), (3, 7, new["cursor"].as_i64().unwrap()));
+    let in_order = get_ok(&router, &uri("?limit=3")).await;
+    let expected = vec![("loss".into(), 0, 3.0), ("loss".into(), 1, 2.0), ("lr".into(), 0, 0.1)];
+    assert_eq!((series_points(&in_order), &in_order["more"]), (expected, &json!(true)), "{in_order}");
+    // A page holding exactly the last points says there is no more.
+    let last = get_ok(&router, &uri(&format!("?after={cursor}&limit=3"))).await;
+    assert_eq!((series_points(&last).len(), &last["more"]), (3, &json!(false)), "{last}");
+
+    for (query, field) in [("?after=-1", "after"), ("?limit=0", "limit"), ("?limit=500001", "limit"), ("?limit=-2", "limit")]
+    {
+        let (status, text) = call(&router, get(&uri(query))).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{query}: {text}");
+        let error: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(error["field"], json!(field), "{query}: {text}");
+    }
+    let (status, text) = call(&router, get("/v1/runs/77/series")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "{text}");
+    assert!(serde_json::from_str::<Value>(&text).unwrap()["error"].as_str().unwrap().contains("run 77 not found"));
+}
+
+#[tokio::test]
+async fn sweep_fields_are_the_grid_paths_and_the_numeric_metrics_of_succeeded_runs() {
+    let (router, queue, _dir) = router(None).await;
+    let body = json!({ "name": "f", "kind": "test.sleep", "grid": { "value": [1.0, 2.0], "steps": [1] }, "seeds": [0] });
+    let (status, text) = call(&router, post("/v1/sweeps", "application/json", body.to_string())).await;
+    assert_eq!(status, StatusCode::CREATED, "{text}");
+    let sweep_id = serde_json::from_str::<Value>(&text).unwrap()["sweep_id"].as_i64().unwrap();
+    let fields = format!("/v1/sweeps/{sweep_id}/fields");
+    assert_eq!(get_ok(&router, &fields).await, json!({ "config_paths": ["steps", "value"], "metrics": [] }));
+
+    // One run succeeds with two numeric metrics and one that is not a number (NaN is
+    // stored as null); the other fails: only the first's numeric names count.
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a queued run");
+    let mut output = JobOutput::default();
+    output.metrics.insert("value".into(), 1.0);
+    output.metrics.insert("loss".into(), 0.5);
+    output.metrics.insert("broken".into(), f64::NAN);
+    queue.complete(lease.run_id, &lease.token, &output).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a second run");
+    let failure = relnav_server::queue::Failure { error: "no".into(), retryable: false, cancelled: false };
+    queue.fail(lease.run_id, &lease.token, &failure).await.unwrap();
+    assert_eq!(get_ok(&router, &fields).await, json!({ "config_paths": ["steps", "value"], "metrics": ["loss", "value"] }));
+
+    let (status, text) = call(&router, get("/v1/sweeps/5/fields")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "{text}");
+    assert!(serde_json::from_str::<Value>(&text).unwrap()["error"].as_str().unwrap().contains("sweep 5 not found"));
+}
+
+#[tokio::test]
+async fn models_list_the_built_in_model_without_a_run() {
+    let (router, _, _dir) = router(None).await;
+    let models = get_ok(&router, "/v1/models").await;
+    let models = models.as_array().expect("a list");
+    let built_in = models.iter().find(|model| model["name"] == "constant-velocity").expect("the built-in model");
+    assert_eq!((&built_in["run_id"], &built_in["config"], &built_in["metrics"]), (&Value::Null, &Value::Null, &json!({})));
+    for field in ["history_len", "max_agents", "max_horizon", "max_samples", "max_sample_values"] {
+        assert!(0 < built_in[field].as_u64().unwrap_or(0), "{field}: {built_in}");
+    }
+    assert!(built_in["description"].as_str().unwrap().contains("constant velocity"), "{built_in}");
 }

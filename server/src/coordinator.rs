@@ -5,6 +5,7 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context as _;
@@ -111,7 +112,12 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
     let (stop, stopped) = watch::channel(false);
     let mut tasks = JoinSet::new();
 
-    let router = app(AppState { queue: queue.clone(), auth: config.auth.clone() }, config.max_body_bytes);
+    // One prediction service for gRPC and REST (`GET /v1/models`): one model cache,
+    // one bound on inference, the same listing.
+    let predictor_service =
+        Arc::new(PredictorService::new(queue.clone(), config.inference_threads, config.max_grpc_message_bytes));
+    let state = AppState::with_predictor(queue.clone(), config.auth.clone(), predictor_service.clone());
+    let router = app(state, config.max_body_bytes);
     let mut rest_stop = stopped.clone();
     tasks.spawn(async move {
         axum::serve(rest, router)
@@ -130,13 +136,9 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()
         .context("building gRPC reflection")?;
-    let predictor = PredictorServer::new(PredictorService::new(
-        queue.clone(),
-        config.inference_threads,
-        config.max_grpc_message_bytes,
-    ))
-    .max_decoding_message_size(config.max_grpc_message_bytes)
-    .max_encoding_message_size(config.max_grpc_message_bytes);
+    let predictor = PredictorServer::from_arc(predictor_service)
+        .max_decoding_message_size(config.max_grpc_message_bytes)
+        .max_encoding_message_size(config.max_grpc_message_bytes);
     let coordinator = CoordinatorServer::new(CoordinatorService::new(queue.clone()))
         .max_decoding_message_size(config.max_grpc_message_bytes)
         .max_encoding_message_size(config.max_grpc_message_bytes);

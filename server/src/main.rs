@@ -121,10 +121,10 @@ struct ServerArgs {
     #[arg(long, default_value_t = 4 << 20)]
     max_body_bytes: usize,
     /// The largest gRPC message, in bytes.
-    #[arg(long, default_value_t = 16 << 20)]
+    #[arg(long, default_value_t = relnav_server::predictor::DEFAULT_MAX_MESSAGE_BYTES)]
     max_grpc_message_bytes: usize,
     /// Predictions the prediction endpoint runs at once.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = relnav_server::predictor::DEFAULT_INFERENCE_THREADS)]
     inference_threads: usize,
     /// Accept the test-only job kinds (for relnav's own tests).
     #[arg(long, hide = true)]

@@ -1,6 +1,9 @@
 //! The `relnav.v1.Predictor` gRPC service (issue 4, point 7): lists the servable
 //! models and samples futures for a scene on a bounded blocking pool.
 //!
+//! The coordinator shares one service between gRPC and REST: `GET /v1/models` is
+//! [`PredictorService::models`], the listing ListModels answers with.
+//!
 //! A model name is looked up as a built-in model, then as an alias (the
 //! `model_aliases` table, read on every call so a moved alias takes effect at
 //! once), then as a `predict.train` run id. Bad requests (empty, ragged, non-finite, too many agents, K or horizon out of
@@ -24,7 +27,7 @@ use tokio::sync::{Mutex, Semaphore};
 
 use tonic::{Request, Response, Status};
 
-use crate::queue::{ArtifactBytes, Queue, RunDetail, RunStatus, SERVED_KIND};
+use crate::queue::{ArtifactBytes, Queue, QueueError, RunDetail, RunStatus, SERVED_KIND};
 
 /// The artifact of a `predict.train` run that is served.
 pub use relnav_worker::predict::train::BEST_CHECKPOINT as CHECKPOINT;
@@ -32,6 +35,10 @@ pub use relnav_worker::predict::train::BEST_CHECKPOINT as CHECKPOINT;
 pub const BUILTIN_MODELS: &[&str] = &[CONSTANT_VELOCITY];
 /// The built-in constant-velocity model.
 const CONSTANT_VELOCITY: &str = "constant-velocity";
+/// Predictions run at once by default (`relnav server --inference-threads`).
+pub const DEFAULT_INFERENCE_THREADS: usize = 2;
+/// The gRPC message limit by default (`relnav server --max-grpc-message-bytes`).
+pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 16 << 20;
 /// Trained runs listed by ListModels at most.
 const MAX_LISTED: usize = 100;
 /// The longest model name a request may give, bytes (aliases are at most 64).
@@ -115,6 +122,30 @@ impl PredictorService {
             permits: Arc::new(Semaphore::new(concurrency.max(1))),
             max_message_bytes,
         }
+    }
+
+    /// The servable models, as ListModels and `GET /v1/models` list them: the
+    /// built-in ones, then every alias, then the first succeeded `predict.train`
+    /// runs by id (at most 100). A run that cannot be served (no checkpoint, an
+    /// unreadable header) is logged and left out; only the database can fail this.
+    pub async fn models(&self) -> Result<Vec<ModelInfo>, QueueError> {
+        let mut models: Vec<ModelInfo> = self.models.values().map(|served| served.info.clone()).collect();
+        let filter = crate::queue::RunFilter {
+            status: Some(RunStatus::Succeeded),
+            kind: Some(SERVED_KIND.into()),
+            limit: MAX_LISTED as u32,
+            ..Default::default()
+        };
+        let page = self.queue.runs(&filter).await?;
+        let aliases = self.queue.aliases().await?;
+        let runs = aliases.iter().map(|alias| (alias.name.clone(), alias.run_id));
+        for (name, run_id) in runs.chain(page.runs.iter().map(|run| (run.id.to_string(), run.id))) {
+            match self.listing(run_id).await {
+                Ok(info) => models.push(ModelInfo { name, ..info }),
+                Err(status) => tracing::warn!(run = run_id, "not servable: {}", status.message()),
+            }
+        }
+        Ok(models)
     }
 
     /// A built-in model, an aliased run, or a succeeded `predict.train` run by id;
@@ -259,22 +290,7 @@ fn check_finite(prediction: &Prediction) -> Result<(), Status> {
 #[tonic::async_trait]
 impl Predictor for PredictorService {
     async fn list_models(&self, _: Request<ListModelsRequest>) -> Result<Response<ListModelsReply>, Status> {
-        let mut models: Vec<ModelInfo> = self.models.values().map(|served| served.info.clone()).collect();
-        let filter = crate::queue::RunFilter {
-            status: Some(RunStatus::Succeeded),
-            kind: Some(SERVED_KIND.into()),
-            limit: MAX_LISTED as u32,
-            ..Default::default()
-        };
-        let page = self.queue.runs(&filter).await.map_err(|err| Status::internal(err.to_string()))?;
-        let aliases = self.queue.aliases().await.map_err(|err| Status::internal(err.to_string()))?;
-        let runs = aliases.iter().map(|alias| (alias.name.clone(), alias.run_id));
-        for (name, run_id) in runs.chain(page.runs.iter().map(|run| (run.id.to_string(), run.id))) {
-            match self.listing(run_id).await {
-                Ok(info) => models.push(ModelInfo { name, ..info }),
-                Err(status) => tracing::warn!(run = run_id, "not servable: {}", status.message()),
-            }
-        }
+        let models = self.models().await.map_err(|err| Status::internal(err.to_string()))?;
         Ok(Response::new(ListModelsReply { models }))
     }
 

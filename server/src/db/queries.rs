@@ -68,6 +68,10 @@ pub const REQUEST_CANCEL: &str = include_str!("queries/request_cancel.sql");
 pub const RETRY_RUN: &str = include_str!("queries/retry_run.sql");
 /// `queries/run_exists.sql`.
 pub const RUN_EXISTS: &str = include_str!("queries/run_exists.sql");
+/// `queries/run_series.sql`.
+pub const RUN_SERIES: &str = include_str!("queries/run_series.sql");
+/// `queries/sweep_fields.sql`.
+pub const SWEEP_FIELDS: &str = include_str!("queries/sweep_fields.sql");
 /// `queries/sweep_run_ids.sql`.
 pub const SWEEP_RUN_IDS: &str = include_str!("queries/sweep_run_ids.sql");
 /// `queries/touch_worker.sql`.

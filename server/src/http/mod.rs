@@ -1,17 +1,21 @@
-//! The REST API: sweeps, runs, metrics, artifacts, result tables, model aliases and workers under `/v1`,
-//! the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
+//! The REST API: sweeps, runs, metrics, artifacts, result tables, model aliases, models and workers under
+//! `/v1`, the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
 //!
 //! Handlers stay thin: extract, call one queue function, map the error through
 //! [`ApiError`]. `app` builds the router apart from serving, so tests need no socket.
 
 mod aliases;
 mod error;
+mod models;
 mod openapi;
 mod runs;
 mod sweeps;
 mod workers;
 
 pub use error::{ApiError, ErrorBody};
+pub use models::ModelView;
+
+use std::sync::Arc;
 
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, Request, State};
@@ -22,6 +26,7 @@ use axum::routing::{get, post};
 use tower_http::trace::TraceLayer;
 
 use crate::auth::Auth;
+use crate::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES, PredictorService};
 use crate::queue::Queue;
 
 /// What every handler can reach (cheap to clone).
@@ -31,6 +36,23 @@ pub struct AppState {
     pub queue: Queue,
     /// The token check.
     pub auth: Auth,
+    /// The prediction endpoint's service, for its model listing (the coordinator
+    /// shares one with the gRPC server, so both list the same models and limits).
+    pub predictor: Arc<PredictorService>,
+}
+
+impl AppState {
+    /// State over `queue` with a prediction service of its own, at `relnav server`'s
+    /// default inference threads and gRPC message limit.
+    pub fn new(queue: Queue, auth: Auth) -> Self {
+        let predictor = PredictorService::new(queue.clone(), DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES);
+        Self::with_predictor(queue, auth, Arc::new(predictor))
+    }
+
+    /// State sharing `predictor` (the one the gRPC server serves).
+    pub fn with_predictor(queue: Queue, auth: Auth, predictor: Arc<PredictorService>) -> Self {
+        Self { queue, auth, predictor }
+    }
 }
 
 /// The REST router. `max_body_bytes` bounds every request body.
@@ -40,14 +62,17 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .route("/sweeps/{id}", get(sweeps::get))
         .route("/sweeps/{id}/cancel", post(sweeps::cancel))
         .route("/sweeps/{id}/table", get(sweeps::table))
+        .route("/sweeps/{id}/fields", get(sweeps::fields))
         .route("/runs", get(runs::list))
         .route("/runs/{id}", get(runs::get))
         .route("/runs/{id}/metrics", get(runs::metrics))
+        .route("/runs/{id}/series", get(runs::series))
         .route("/runs/{id}/retry", post(runs::retry))
         .route("/runs/{id}/cancel", post(runs::cancel))
         .route("/runs/{id}/artifacts/{name}", get(runs::artifact))
         .route("/aliases", get(aliases::list))
         .route("/aliases/{name}", get(aliases::get).put(aliases::set).delete(aliases::remove))
+        .route("/models", get(models::list))
         .route("/kinds", get(sweeps::kinds))
         .route("/workers", get(workers::list))
         .route("/openapi.json", get(openapi::document));

@@ -8,7 +8,7 @@ use axum::Json;
 use utoipa::openapi::{ContentBuilder, Ref, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::{aliases, runs, sweeps, workers};
+use super::{aliases, models, runs, sweeps, workers};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -19,10 +19,12 @@ use super::{aliases, runs, sweeps, workers};
         sweeps::get,
         sweeps::cancel,
         sweeps::table,
+        sweeps::fields,
         sweeps::kinds,
         runs::list,
         runs::get,
         runs::metrics,
+        runs::series,
         runs::retry,
         runs::cancel,
         runs::artifact,
@@ -30,6 +32,7 @@ use super::{aliases, runs, sweeps, workers};
         aliases::get,
         aliases::set,
         aliases::remove,
+        models::list,
         workers::list,
         document,
         super::healthz,

@@ -1,5 +1,5 @@
-//! REST handlers for runs: paged listing, detail, metrics, artifacts, retry and
-//! cancel.
+//! REST handlers for runs: paged listing, detail, metrics (as points, or as series
+//! read incrementally for charts), artifacts, retry and cancel.
 //!
 //! Each handler is one queue call; errors map through `ApiError`.
 
@@ -10,10 +10,12 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
 use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
-use crate::queue::{MetricPointView, RunDetail, RunFilter, RunPage, RunStatus};
+use crate::queue::{MetricPointView, RunDetail, RunFilter, RunPage, RunStatus, SeriesFilter, SeriesPage};
 
 /// The largest page of runs.
 pub const MAX_LIMIT: u32 = 1000;
+/// The most metric points one series reply carries (and its default).
+pub const MAX_SERIES_POINTS: u32 = 500_000;
 
 /// Filters and paging of the run listing.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
@@ -79,6 +81,50 @@ pub async fn metrics(
     ApiQuery(query): ApiQuery<MetricsQuery>,
 ) -> Result<Json<Vec<MetricPointView>>, ApiError> {
     Ok(Json(state.queue.metrics(id, query.name.as_deref()).await?))
+}
+
+/// Which metric points a series reply holds.
+#[derive(Debug, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct SeriesQuery {
+    /// Only points after this cursor (the previous reply's `cursor`; default 0, every point).
+    #[param(minimum = 0)]
+    after: Option<i64>,
+    /// Only this metric.
+    name: Option<String>,
+    /// The most points returned, 1-500000 (default 500000).
+    #[param(minimum = 1, maximum = 500000)]
+    limit: Option<u32>,
+}
+
+/// A run's metric points as columns per metric, for charts that poll: the points
+/// reported after `after`, in report order, with a cursor to pass as the next `after`.
+#[utoipa::path(get, path = "/v1/runs/{id}/series", operation_id = "run_series", params(("id" = i64, Path), SeriesQuery),
+    responses((status = 200, body = SeriesPage),
+        (status = 400, body = ErrorBody, description = "a bad parameter, or an id beyond i64"),
+        (status = 404, body = ErrorBody)))]
+pub async fn series(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<i64>,
+    ApiQuery(query): ApiQuery<SeriesQuery>,
+) -> Result<Json<SeriesPage>, ApiError> {
+    let after = query.after.unwrap_or(0);
+    if after < 0 {
+        return Err(ApiError::BadRequest {
+            message: format!("after: {after} is negative; give a cursor a reply returned, or 0"),
+            field: Some("after".into()),
+        });
+    }
+    let limit = query.limit.unwrap_or(MAX_SERIES_POINTS);
+    if !(1..=MAX_SERIES_POINTS).contains(&limit) {
+        return Err(ApiError::BadRequest {
+            message: format!("limit: {limit} is outside 1..={MAX_SERIES_POINTS}"),
+            field: Some("limit".into()),
+        });
+    }
+    let filter = SeriesFilter { after, name: query.name, limit };
+    Ok(Json(state.queue.series(id, &filter).await?))
 }
 
 /// A run's status after a call.

@@ -1,4 +1,5 @@
-//! REST handlers for sweeps: submit, list, show, cancel, and result tables.
+//! REST handlers for sweeps: submit, list, show, cancel, result tables and the
+//! fields a table can be built from.
 //!
 //! A submission is validated whole before anything is stored (see `crate::sweep`).
 
@@ -12,7 +13,7 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
 use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
-use crate::queue::{Submitted, SweepView};
+use crate::queue::{Submitted, SweepFields, SweepView};
 use crate::sweep::{Format, SweepSpec};
 use crate::table::{self, Table, TableFormat, TableSpec};
 
@@ -150,6 +151,15 @@ pub async fn table(
         TableFormat::Json => "application/json",
     };
     Ok(([(CONTENT_TYPE, content_type)], table.render(format, digits)).into_response())
+}
+
+/// What a result table of a sweep can be built from: its grid's config paths (for
+/// `rows` and `cols`) and the numeric metrics of its succeeded runs (for `metric`).
+#[utoipa::path(get, path = "/v1/sweeps/{id}/fields", operation_id = "sweep_fields", params(("id" = i64, Path)),
+    responses((status = 200, body = SweepFields), (status = 400, body = ErrorBody, description = BAD_ID),
+        (status = 404, body = ErrorBody)))]
+pub async fn fields(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Result<Json<SweepFields>, ApiError> {
+    Ok(Json(state.queue.sweep_fields(id).await?))
 }
 
 /// A job kind users may submit.

@@ -13,7 +13,8 @@ mod workers;
 
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use read::{
-    ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, StatusCounts, SweepView,
+    ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, Series, SeriesFilter,
+    SeriesPage, StatusCounts, SweepFields, SweepView,
 };
 pub use status::RunStatus;
 pub use workers::{WorkerInfo, WorkerView};

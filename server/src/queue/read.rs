@@ -1,10 +1,12 @@
 //! Read-only views of the queue for the REST API and the tables: sweeps with
-//! status counts, paged run listings, a run's attempts, metrics and artifacts.
+//! status counts and table fields, paged run listings, a run's attempts, metrics
+//! (as points, or as columnar series read incrementally) and artifacts.
 //!
 //! Reads run on the pool outside write transactions (WAL lets them overlap writes).
 
 use std::collections::BTreeMap;
 
+use futures::TryStreamExt as _;
 use serde::Serialize;
 use serde_json::Value;
 use sqlx::sqlite::SqliteRow;
@@ -153,6 +155,54 @@ pub struct MetricPointView {
     pub name: String,
     /// Its value.
     pub value: f64,
+}
+
+/// One metric of a run in columnar form: `steps[i]` and `values[i]` are one point.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct Series {
+    /// The metric's name.
+    pub name: String,
+    /// The points' steps, in the order they were reported (a resumed run's later
+    /// attempt may repeat steps an earlier one reported).
+    pub steps: Vec<u64>,
+    /// The points' values, beside `steps`. Stored values are finite (the worker
+    /// protocol refuses others); one that is not would be written as `null`, as in
+    /// `/v1/runs/{id}/metrics`, since JSON has no NaN or infinity.
+    pub values: Vec<f64>,
+}
+
+/// A run's metric points after a cursor, grouped per metric.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct SeriesPage {
+    /// The metrics with new points, by name.
+    pub series: Vec<Series>,
+    /// The largest point id returned, or the `after` asked for when nothing is
+    /// new: pass it as `after` to get only the points reported since.
+    pub cursor: i64,
+    /// Whether more points follow the cursor now (the reply was cut at `limit`).
+    pub more: bool,
+}
+
+/// Which metric points a series page holds.
+#[derive(Debug, Clone, Default)]
+pub struct SeriesFilter {
+    /// Only points with a larger id (the previous page's `cursor`).
+    pub after: i64,
+    /// Only this metric.
+    pub name: Option<String>,
+    /// The most points returned.
+    pub limit: u32,
+}
+
+/// What a result table of a sweep can be built from.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct SweepFields {
+    /// The dotted config paths of the sweep's grid, in the spec's order (the table's
+    /// `rows` and `cols`).
+    pub config_paths: Vec<String>,
+    /// The names of the numeric metrics in the results of its succeeded runs, sorted
+    /// (the table's `metric`).
+    pub metrics: Vec<String>,
 }
 
 /// An artifact's content.
@@ -327,6 +377,61 @@ impl Queue {
                 value: row.get("value"),
             })
             .collect())
+    }
+
+    /// A run's metric points with ids above `filter.after`, at most `filter.limit`,
+    /// grouped per metric (by name), each metric's points in the order they were
+    /// reported. The id is the point's rowid, which only grows (see the migration
+    /// `metrics_by_run`), so polling with the returned cursor misses nothing.
+    pub async fn series(&self, run_id: i64, filter: &SeriesFilter) -> Result<SeriesPage> {
+        self.run_exists(run_id).await?;
+        // One row past the limit tells whether more follow; rows are streamed, so
+        // only the columns are held, never every row at once.
+        let mut rows = sqlx::query(crate::db::queries::RUN_SERIES)
+            .bind(run_id)
+            .bind(filter.after)
+            .bind(filter.name.as_deref())
+            .bind(i64::from(filter.limit) + 1)
+            .fetch(self.db.pool());
+        let mut by_name: BTreeMap<String, Series> = BTreeMap::new();
+        let (mut cursor, mut taken, mut more) = (filter.after, 0u32, false);
+        while let Some(row) = rows.try_next().await? {
+            if taken == filter.limit {
+                more = true;
+                break;
+            }
+            let (name, step, value): (&str, u64, f64) = (row.get("name"), row.get::<i64, _>("step") as u64, row.get("value"));
+            match by_name.get_mut(name) {
+                Some(series) => {
+                    series.steps.push(step);
+                    series.values.push(value);
+                }
+                None => {
+                    let series = Series { name: name.to_owned(), steps: vec![step], values: vec![value] };
+                    by_name.insert(name.to_owned(), series);
+                }
+            }
+            cursor = row.get("id");
+            taken += 1;
+        }
+        Ok(SeriesPage { series: by_name.into_values().collect(), cursor, more })
+    }
+
+    /// A sweep's grid paths and the numeric metrics its succeeded runs' results hold,
+    /// in one query (SQLite's JSON functions; no result is parsed here).
+    pub async fn sweep_fields(&self, sweep_id: i64) -> Result<SweepFields> {
+        let row = sqlx::query(crate::db::queries::SWEEP_FIELDS)
+            .bind(sweep_id)
+            .fetch_optional(self.db.pool())
+            .await?
+            .ok_or_else(|| QueueError::NotFound(format!("sweep {sweep_id}")))?;
+        let names = |column: &str| -> Result<Vec<String>> {
+            let text: String = row.get(column);
+            serde_json::from_str(&text).map_err(|err| {
+                QueueError::Db(sqlx::Error::Decode(format!("{column} is not a JSON array of strings: {err}").into()))
+            })
+        };
+        Ok(SweepFields { config_paths: names("config_paths")?, metrics: names("metrics")? })
     }
 
     /// A run's artifact.
