@@ -19,6 +19,7 @@ use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, 
 use crate::sim::eval::{NavEvalConfig, evaluate};
 use crate::sim::forecast::ForecastSource;
 use crate::sim::policy::PolicyName;
+use crate::sim::render::render_artifacts;
 
 /// The resumable checkpoint of a `nav.train` run.
 pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
@@ -192,7 +193,11 @@ impl JobKind for NavEvalKind {
 
     fn run(config: NavEvalConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let navigator = navigator::for_eval(&config, ctx)?;
-        evaluate(&config, &navigator, ctx)
+        let output = evaluate(&config, &navigator, ctx)?;
+        for (name, bytes) in render_artifacts(&config, &navigator, ctx.seed())? {
+            ctx.put_artifact(&name, &bytes)?;
+        }
+        Ok(output)
     }
 }
 
@@ -322,6 +327,32 @@ mod tests {
         let prepared = eval.prepare(&config).expect("valid");
         let err = eval.run(&prepared.canonical, &JobContext::local(0)).expect_err("trained with constant velocity");
         assert!(err.to_string().contains("forecast"), "{err}");
+    }
+
+    /// `render` stores the asked episodes as pictures, each a PNG of the episode it names
+    /// (a different episode draws a different picture); an episode past `episodes` is refused.
+    #[test]
+    fn nav_eval_draws_the_episodes_render_names() {
+        let registry = Registry::standard();
+        let eval = registry.get("nav.eval").expect("registered");
+        let config = json!({ "policy": "orca", "episodes": 2, "render": { "episodes": [0, 1], "pixels": 96 } });
+        let prepared = eval.prepare(&config).expect("valid");
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        eval.run(&prepared.canonical, &context(&artifacts, &metrics)).expect("evaluates");
+        let picture = |name: &str| artifacts.get(name).expect("store").unwrap_or_else(|| panic!("{name} stored"));
+        let (first, second) = (picture("episode-0.png"), picture("episode-1.png"));
+        for png in [&first, &second] {
+            assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+            let height = u32::from_be_bytes(png[20..24].try_into().expect("IHDR height"));
+            assert_eq!(height, 96);
+        }
+        assert_ne!(first, second);
+        assert!(artifacts.get("episode-0.gif").expect("store").is_none(), "no GIF unless asked");
+        let past = json!({ "episodes": 2, "render": { "episodes": [2] } });
+        let err = eval.prepare(&past).expect_err("episode 2 of 2");
+        assert_eq!(err.field.as_deref(), Some("render.episodes"), "{err}");
+        let plain = eval.prepare(&json!({ "episodes": 2 })).expect("valid");
+        assert!(plain.canonical.get("render").is_none(), "configs without pictures keep their hash");
     }
 
     /// nav.train with the trained (here: untrained) relational predictor read from a file,

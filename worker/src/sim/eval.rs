@@ -64,6 +64,55 @@ pub struct NavEvalConfig {
     /// Intrusion distance for ITR and SD, metres (0.6).
     #[serde(default = "NavEvalConfig::default_intrusion_radius")]
     pub intrusion_radius: f64,
+    /// Episodes drawn as artifacts (none by default; left out of the canonical config then).
+    #[serde(default, skip_serializing_if = "RenderSpec::is_off")]
+    pub render: RenderSpec,
+}
+
+/// Which episodes `nav.eval` draws: `episode-I.png` (the whole paths, titled with the
+/// outcome and metrics) and, with `gif`, `episode-I.gif`, stored as the run's artifacts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderSpec {
+    /// Episode indices, each below `episodes`; at most [`RenderSpec::MAX_EPISODES`].
+    #[serde(default)]
+    pub episodes: Vec<u64>,
+    /// Also an animated GIF of each (slower and larger).
+    #[serde(default)]
+    pub gif: bool,
+    /// Picture height in pixels (480).
+    #[serde(default = "RenderSpec::default_pixels")]
+    pub pixels: u32,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        Self { episodes: Vec::new(), gif: false, pixels: Self::default_pixels() }
+    }
+}
+
+impl RenderSpec {
+    /// The most episodes one run draws.
+    pub const MAX_EPISODES: usize = 16;
+
+    fn default_pixels() -> u32 {
+        480
+    }
+
+    /// Nothing to draw.
+    pub fn is_off(&self) -> bool {
+        self.episodes.is_empty()
+    }
+
+    fn validate(&self, episodes: u64) -> Result<(), ConfigError> {
+        if Self::MAX_EPISODES < self.episodes.len() {
+            return Err(ConfigError::field("episodes", format!("at most {} episodes are drawn", Self::MAX_EPISODES)));
+        }
+        if let Some(&past) = self.episodes.iter().find(|&&episode| episodes <= episode) {
+            return Err(ConfigError::field("episodes", format!("episode {past} is not below `episodes` ({episodes})")));
+        }
+        ConfigError::check_range("pixels", self.pixels, 64..=2160)
+    }
 }
 
 impl NavEvalConfig {
@@ -92,6 +141,7 @@ impl NavEvalConfig {
         ConfigError::check_range("intrusion_horizon", self.intrusion_horizon, 1..=1000)?;
         ConfigError::check_positive("intrusion_radius", self.intrusion_radius, 100.0)?;
         self.forecast.check(&self.env)?;
+        self.render.validate(self.episodes).map_err(|err| err.within("render"))?;
         match (self.policy, &self.checkpoint) {
             (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
             (PolicyName::Rl, Some(path)) if path.is_empty() => {

@@ -125,7 +125,7 @@ pub fn trace_episode(
     let ctx = JobContext::local(seed);
     let mut env = NavEnv::new(config.effective_env(), navigator.forecaster.clone())
         .map_err(|err| JobError::Input(err.to_string()))?;
-    let mut rng = ctx.rng(super::dataset::CaseSplit::NavTest.stream(episode));
+    let mut rng = ctx.rng(config.cases.stream(episode));
     let observation = env.reset_with(&mut rng).map_err(|err| JobError::Input(err.to_string()))?;
     let world = env.world().ok_or_else(|| JobError::Failed("reset left no world".into()))?.clone();
     let mut policy = (navigator.make)();
@@ -249,6 +249,31 @@ pub fn render_episode(
         }
     }
     Ok(())
+}
+
+/// The pictures `config.render` asks for, as (artifact name, bytes): `episode-I.png` and,
+/// with `gif`, `episode-I.gif`, each of the episode `nav.eval` scores as episode I.
+pub fn render_artifacts(
+    config: &NavEvalConfig,
+    navigator: &Navigator,
+    seed: u64,
+) -> Result<Vec<(String, Vec<u8>)>, JobError> {
+    let spec = &config.render;
+    let options = RenderOptions { pixels: spec.pixels, ..RenderOptions::default() };
+    let dir = tempfile::tempdir().map_err(|err| JobError::Failed(format!("a folder for the pictures: {err}")))?;
+    let mut artifacts = Vec::new();
+    for &episode in &spec.episodes {
+        let trace = trace_episode(config, navigator, seed, episode)?;
+        let png = dir.path().join(format!("episode-{episode}.png"));
+        let gif = spec.gif.then(|| dir.path().join(format!("episode-{episode}.gif")));
+        render_episode(&trace, &png, gif.as_deref(), &options).map_err(|err| JobError::Failed(err.to_string()))?;
+        for path in std::iter::once(png).chain(gif) {
+            let bytes = std::fs::read(&path).map_err(|err| JobError::Failed(format!("{}: {err}", path.display())))?;
+            let name = path.file_name().map(|name| name.to_string_lossy().into_owned()).unwrap_or_default();
+            artifacts.push((name, bytes));
+        }
+    }
+    Ok(artifacts)
 }
 
 fn draw_error(err: impl std::fmt::Display) -> RenderError {
