@@ -827,8 +827,16 @@ async fn series_return_only_points_after_the_cursor_grouped_by_name_and_paged_at
     assert_eq!(new["more"], json!(false));
     assert!(cursor < new["cursor"].as_i64().unwrap(), "{new}");
     let loss = get_ok(&router, &uri("?name=loss")).await;
-    assert_eq!(loss["series"], json!([{ "name": "loss", "steps": [0, 1, 2, 2, 3], "values": [3.0, 2.0, 1.5, 1.4, 1.2] }]));
-    assert_eq!(loss["cursor"], new["cursor"], "the last loss point is the last point");
+    assert_eq!(
+        loss["series"],
+        json!([{ "name": "loss", "steps": [0, 1, 2, 2, 3], "values": [3.0, 2.0, 1.5, 1.4, 1.2] }])
+    );
+    // A filtered cursor is the filtered series' last point: the later `lr` point is past it,
+    // and polling the name from there brings nothing.
+    let loss_cursor = loss["cursor"].as_i64().unwrap();
+    assert!(cursor < loss_cursor && loss_cursor < new["cursor"].as_i64().unwrap(), "{loss} {new}");
+    let nothing = get_ok(&router, &uri(&format!("?name=loss&after={loss_cursor}"))).await;
+    assert_eq!(nothing, json!({ "series": [], "cursor": loss_cursor, "more": false }));
 
     // Paged at a limit of 3: every point exactly once, in report order, `more` until the last page.
     let (mut after, mut paged, mut pages) = (0, Vec::new(), 0);
@@ -851,7 +859,8 @@ async fn series_return_only_points_after_the_cursor_grouped_by_name_and_paged_at
     let last = get_ok(&router, &uri(&format!("?after={cursor}&limit=3"))).await;
     assert_eq!((series_points(&last).len(), &last["more"]), (3, &json!(false)), "{last}");
 
-    for (query, field) in [("?after=-1", "after"), ("?limit=0", "limit"), ("?limit=500001", "limit"), ("?limit=-2", "limit")]
+    for (query, field) in
+        [("?after=-1", "after"), ("?limit=0", "limit"), ("?limit=500001", "limit"), ("?limit=-2", "limit")]
     {
         let (status, text) = call(&router, get(&uri(query))).await;
         assert_eq!(status, StatusCode::BAD_REQUEST, "{query}: {text}");
@@ -866,7 +875,8 @@ async fn series_return_only_points_after_the_cursor_grouped_by_name_and_paged_at
 #[tokio::test]
 async fn sweep_fields_are_the_grid_paths_and_the_numeric_metrics_of_succeeded_runs() {
     let (router, queue, _dir) = router(None).await;
-    let body = json!({ "name": "f", "kind": "test.sleep", "grid": { "value": [1.0, 2.0], "steps": [1] }, "seeds": [0] });
+    let body =
+        json!({ "name": "f", "kind": "test.sleep", "grid": { "value": [1.0, 2.0], "steps": [1] }, "seeds": [0] });
     let (status, text) = call(&router, post("/v1/sweeps", "application/json", body.to_string())).await;
     assert_eq!(status, StatusCode::CREATED, "{text}");
     let sweep_id = serde_json::from_str::<Value>(&text).unwrap()["sweep_id"].as_i64().unwrap();
@@ -885,7 +895,10 @@ async fn sweep_fields_are_the_grid_paths_and_the_numeric_metrics_of_succeeded_ru
     let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a second run");
     let failure = relnav_server::queue::Failure { error: "no".into(), retryable: false, cancelled: false };
     queue.fail(lease.run_id, &lease.token, &failure).await.unwrap();
-    assert_eq!(get_ok(&router, &fields).await, json!({ "config_paths": ["steps", "value"], "metrics": ["loss", "value"] }));
+    assert_eq!(
+        get_ok(&router, &fields).await,
+        json!({ "config_paths": ["steps", "value"], "metrics": ["loss", "value"] })
+    );
 
     let (status, text) = call(&router, get("/v1/sweeps/5/fields")).await;
     assert_eq!(status, StatusCode::NOT_FOUND, "{text}");
@@ -898,7 +911,10 @@ async fn models_list_the_built_in_model_without_a_run() {
     let models = get_ok(&router, "/v1/models").await;
     let models = models.as_array().expect("a list");
     let built_in = models.iter().find(|model| model["name"] == "constant-velocity").expect("the built-in model");
-    assert_eq!((&built_in["run_id"], &built_in["config"], &built_in["metrics"]), (&Value::Null, &Value::Null, &json!({})));
+    assert_eq!(
+        (&built_in["run_id"], &built_in["config"], &built_in["metrics"]),
+        (&Value::Null, &Value::Null, &json!({}))
+    );
     for field in ["history_len", "max_agents", "max_horizon", "max_samples", "max_sample_values"] {
         assert!(0 < built_in[field].as_u64().unwrap_or(0), "{field}: {built_in}");
     }

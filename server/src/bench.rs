@@ -174,33 +174,8 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
     let submitted = coordinator.queue().submit(&grid_spec("bench-table", 100, 25, 4)?).await?;
     let pool = coordinator.queue().db().pool();
     let setup = Instant::now();
-    sqlx::query(
-        "INSERT INTO workers (id, host, cores, code_version, kinds, registered_at, last_seen_at) \
-         VALUES ('bench', 'bench', 2, 'bench', '[]', 0, 0)",
-    )
-    .execute(pool)
-    .await?;
-    sqlx::query(
-        "INSERT INTO attempts (run_id, number, worker_id, lease_token, code_version, started_at, ended_at, outcome) \
-         SELECT id, 1, 'bench', 'bench-' || id, 'bench', 0, 1, 'succeeded' FROM runs",
-    )
-    .execute(pool)
-    .await?;
-    sqlx::query("UPDATE runs SET status = 'succeeded', attempts = 1, finished_at = 1").execute(pool).await?;
-    sqlx::query(
-        "INSERT INTO results (run_id, attempt_id, result, created_at) \
-         SELECT r.id, a.id, json_object('metrics', json_object('value', json_extract(r.config, '$.value') + r.seed * 0.1, \
-         'steps', json_extract(r.config, '$.steps'))), 1 FROM runs r JOIN attempts a ON a.run_id = r.id",
-    )
-    .execute(pool)
-    .await?;
-    sqlx::query(
-        "WITH RECURSIVE seq(x) AS (SELECT 0 UNION ALL SELECT x + 1 FROM seq WHERE x < 999999) \
-         INSERT INTO metrics (run_id, attempt, step, name, value) \
-         SELECT 1 + x % 10000, 1, x / 10000, 'loss', (x % 977) / 977.0 FROM seq",
-    )
-    .execute(pool)
-    .await?;
+    relnav_server::fixture::succeed_sweep(pool, submitted.sweep_id).await?;
+    relnav_server::fixture::metric_points(pool, submitted.sweep_id, &["loss"], 100).await?;
     println!(
         "table: {} runs, 1,000,000 metric points stored in {:.1} s",
         submitted.run_ids.len(),

@@ -1,7 +1,9 @@
 //! `relnav quickstart`: a coordinator on `./relnav.db`, one in-process worker, the
 //! sweeps of `experiments/quickstart.yaml`, progress bars, then the result tables.
 //!
-//! Everything goes through the real REST and gRPC paths on loopback ports.
+//! Everything goes through the real REST and gRPC paths on loopback ports; the REST
+//! address (`--listen`, 127.0.0.1:8080 unless taken) also serves the dashboard, which
+//! `--serve` keeps up after the tables until Ctrl-C.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -36,6 +38,12 @@ pub struct QuickstartArgs {
     /// Cache for regenerable files.
     #[arg(long, default_value = ".relnav/cache")]
     cache: PathBuf,
+    /// The REST address, where the dashboard is; a free loopback port when it is taken.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: SocketAddr,
+    /// Keep the coordinator and its dashboard up after the tables, until Ctrl-C.
+    #[arg(long)]
+    serve: bool,
 }
 
 /// Runs the quickstart.
@@ -47,7 +55,7 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
     let loopback: SocketAddr = "127.0.0.1:0".parse().expect("a literal address");
     let coordinator = coordinator::start(CoordinatorConfig {
         db_path: args.db.clone(),
-        rest_addr: loopback,
+        rest_addr: free_or_any(args.listen),
         grpc_addr: loopback,
         auth: Auth::default(),
         queue: QueueSettings::standard(relnav_server::CODE_VERSION),
@@ -64,6 +72,7 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         coordinator.rest_url(),
         coordinator.grpc_url()
     );
+    eprintln!("dashboard: {}/", coordinator.rest_url());
     let (stop, stopped) = watch::channel(false);
     let worker = tokio::spawn(run_worker(
         WorkerConfig {
@@ -148,11 +157,27 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         print!("{}", client.table(*id, &request).await?);
     }
 
+    if args.serve {
+        eprintln!("\ndashboard: {}/ (Ctrl-C stops)", coordinator.rest_url());
+        tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
+    }
     let _ = stop.send(true);
     worker.await.context("the worker task panicked")??;
     coordinator.shutdown().await?;
     anyhow::ensure!(failed_runs == 0, "{failed_runs} runs failed: see `relnav status` and GET /v1/runs?status=dead");
     Ok(())
+}
+
+/// `addr` when it can be bound now, else a free port on the same host (a second
+/// quickstart, or another server on 8080, must not stop this one).
+fn free_or_any(addr: SocketAddr) -> SocketAddr {
+    match std::net::TcpListener::bind(addr) {
+        Ok(_) => addr,
+        Err(err) => {
+            eprintln!("{addr} is not free ({err}); serving on a free port");
+            SocketAddr::new(addr.ip(), 0)
+        }
+    }
 }
 
 /// The metric names of a sweep's first succeeded run, in order.

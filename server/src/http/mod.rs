@@ -1,10 +1,11 @@
 //! The REST API: sweeps, runs, metrics, artifacts, result tables, model aliases, models and workers under
-//! `/v1`, the OpenAPI document at `/v1/openapi.json`, and `/healthz`.
+//! `/v1`, the OpenAPI document at `/v1/openapi.json`, `/healthz`, and the browser dashboard at `/`.
 //!
 //! Handlers stay thin: extract, call one queue function, map the error through
 //! [`ApiError`]. `app` builds the router apart from serving, so tests need no socket.
 
 mod aliases;
+mod dashboard;
 mod error;
 mod models;
 mod openapi;
@@ -76,11 +77,15 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .route("/kinds", get(sweeps::kinds))
         .route("/workers", get(workers::list))
         .route("/openapi.json", get(openapi::document));
-    Router::new()
+    let api = Router::new()
         .nest("/v1", v1)
         .route("/healthz", get(healthz))
         .fallback(|| async { ApiError::NotFound("no such route".into()) })
-        .layer(middleware::from_fn_with_state(state.clone(), require_token))
+        .layer(middleware::from_fn_with_state(state.clone(), require_token));
+    // The dashboard's page and scripts hold no data: served without the token.
+    Router::new()
+        .merge(dashboard::routes())
+        .merge(api)
         .layer(DefaultBodyLimit::max(max_body_bytes))
         .layer(TraceLayer::new_for_http())
         .with_state(state)

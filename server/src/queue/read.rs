@@ -400,7 +400,8 @@ impl Queue {
                 more = true;
                 break;
             }
-            let (name, step, value): (&str, u64, f64) = (row.get("name"), row.get::<i64, _>("step") as u64, row.get("value"));
+            let (name, step, value): (&str, u64, f64) =
+                (row.get("name"), row.get::<i64, _>("step") as u64, row.get("value"));
             match by_name.get_mut(name) {
                 Some(series) => {
                     series.steps.push(step);
