@@ -247,7 +247,7 @@ impl Queue {
         let (mut new, mut reused) = (0, 0);
         for PlannedRun { point, prepared, seed } in planned.iter_mut() {
             let inputs = inputs::resolve(tx, spec, prepared).await?;
-            let hash = config_hash(&spec.kind, &prepared.canonical_text);
+            let hash = config_hash(&spec.kind, prepared.revision, &prepared.canonical_text);
             let seed = i64::try_from(*seed).expect("seeds are at most 2^53");
             let existing: Option<i64> = match spec.rerun {
                 true => None,
@@ -794,10 +794,15 @@ fn check_artifact_name(name: &str) -> Result<()> {
     }
 }
 
-/// The deduplication hash of a run's kind and canonical config.
-pub fn config_hash(kind: &str, canonical_text: &str) -> String {
+/// The deduplication hash of a run's kind, the kind's revision and canonical config.
+/// Revision 1 hashes as before revisions existed, so stored runs of unrevised kinds
+/// are still found.
+pub fn config_hash(kind: &str, revision: u32, canonical_text: &str) -> String {
     let mut hasher = Sha256::new();
     hasher.update(kind.as_bytes());
+    if revision > 1 {
+        hasher.update(format!("@{revision}").as_bytes());
+    }
     hasher.update(b"\n");
     hasher.update(canonical_text.as_bytes());
     hex::encode(hasher.finalize())
@@ -828,4 +833,19 @@ fn random_token(bytes: usize) -> String {
 
 fn duration_ms(duration: Duration) -> i64 {
     i64::try_from(duration.as_millis()).unwrap_or(i64::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_kinds_revision_is_part_of_the_dedup_hash_and_revision_1_hashes_as_before() {
+        let text = r#"{"steps":3}"#;
+        // The hash every run stored before revisions existed.
+        let before = hex::encode(Sha256::digest(format!("test.sleep\n{text}").as_bytes()));
+        assert_eq!(config_hash("test.sleep", 1, text), before);
+        assert_ne!(config_hash("test.sleep", 2, text), before);
+        assert_ne!(config_hash("test.sleep", 2, text), config_hash("test.sleep", 3, text));
+    }
 }

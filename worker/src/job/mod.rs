@@ -63,6 +63,10 @@ pub trait JobKind: Send + Sync + 'static {
     const NAME: &'static str;
     /// One line for listings.
     const DESCRIPTION: &'static str;
+    /// What a config computes, as of which change: bumped when a change alters the
+    /// result of an unchanged config (a default, an equation), so that runs made
+    /// before it are not reused for it. Part of the deduplication key.
+    const REVISION: u32 = 1;
     /// The typed config. It should use `#[serde(deny_unknown_fields)]` and give
     /// every field a default where the paper or its lineage gives one.
     type Config: Serialize + DeserializeOwned + Send + Sync;

@@ -17,8 +17,11 @@ use super::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, tes
 pub struct Prepared {
     /// The config with every default filled in.
     pub canonical: Value,
-    /// `canonical` as compact JSON with sorted keys: the deduplication key.
+    /// `canonical` as compact JSON with sorted keys: with the kind's revision, the
+    /// deduplication key.
     pub canonical_text: String,
+    /// The kind's [`JobKind::REVISION`].
+    pub revision: u32,
     /// What a run of it needs.
     pub requires: Requires,
     /// The artifacts of other runs (or files) it reads.
@@ -73,7 +76,7 @@ impl<K: JobKind> ErasedKind for Typed<K> {
         let canonical = serde_json::to_value(&typed)
             .map_err(|err| ConfigError::whole(format!("config does not serialize: {err}")))?;
         let canonical_text = canonical_text(&canonical);
-        Ok(Prepared { canonical, canonical_text, requires, inputs })
+        Ok(Prepared { canonical, canonical_text, revision: K::REVISION, requires, inputs })
     }
 
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {

@@ -37,10 +37,45 @@ impl Inference {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Attention {
-    /// GAT-style learned weights (the full model).
+    /// GAT-style learned weights in the graph and the hypergraph attention (the full model).
     Learned,
-    /// Every neighbour (member) weighs the same (the "equal attention" ablation).
+    /// Learned graph attention, equal hypergraph-attention weights (every member of a
+    /// hyperedge weighs the same): the paper's equal-attention row, "our method without
+    /// the hypergraph attention" (the `equal_attention` preset).
+    EqualHypergraph,
+    /// Equal weights in both: every neighbour and every member weighs the same.
     Equal,
+}
+
+impl Attention {
+    /// Whether eq. graph_attention's alpha_ij are learned (else equal shares).
+    pub fn graph_learned(self) -> bool {
+        matches!(self, Self::Learned | Self::EqualHypergraph)
+    }
+
+    /// Whether eq. hypergraph_attention's alpha_mi are learned (else equal shares).
+    pub fn hypergraph_learned(self) -> bool {
+        self == Self::Learned
+    }
+}
+
+/// How a variant whose branches are all static decodes the future.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StaticDecoding {
+    /// Through the sliding window, T_p frames per step with the relations inferred at
+    /// beta = 0 kept (default): the dynamic variants' decoder, so a static row differs
+    /// from a dynamic one only by not re-inferring relations, as the paper's ablation reads.
+    SlidingWindow,
+    /// All the future frames in one step (relnav before issue 11).
+    OneShot,
+}
+
+impl StaticDecoding {
+    /// What a checkpoint written before the field existed did.
+    fn of_old_checkpoints() -> Self {
+        Self::OneShot
+    }
 }
 
 /// How node-to-hyperedge membership is sampled from the MLP's logits.
@@ -109,9 +144,13 @@ pub struct ModelSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_hyperedges: Option<usize>,
     /// Prediction period T_p in frames between re-inferences (synthetic: 1;
-    /// eth_ucy, sdd: 4; nba: 5). Static variants decode the whole future at once.
+    /// eth_ucy, sdd: 4; nba: 5); static variants decode T_p frames per step too,
+    /// unless `static_decoding` is `one_shot`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prediction_period: Option<usize>,
+    /// How all-static variants decode: `sliding_window` (default) or `one_shot`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_decoding: Option<StaticDecoding>,
     /// Encoding horizon T_h: frames in the sliding window the encoder reads
     /// (synthetic: 4; eth_ucy, sdd: 8; nba: 5); at most the observed length.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -125,7 +164,10 @@ pub struct ModelSection {
     /// Gumbel-softmax temperature tau (0.5, NRI / EvolveGraph lineage).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tau: Option<f64>,
-    /// Constant variance sigma^2 of the Gaussian displacement output (5e-5, NRI lineage).
+    /// Constant variance sigma^2 of the Gaussian displacement output; L_Rec is its NLL,
+    /// sum (x - mu)^2 / (2 sigma^2). 0.5 (default) makes it the paper's L_Rec =
+    /// sum ||x - mu||^2 (Section IV-F), weighed against KL, SM, SH, SP as the paper
+    /// weighs them; NRI's 5e-5 scales L_Rec by 10^4 and leaves the regularizers near no-ops.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output_variance: Option<f64>,
     /// Weight of the KL to the uniform prior, alpha_KL for both branches (1).
@@ -164,6 +206,9 @@ pub struct ModelConfig {
     pub max_hyperedges: usize,
     /// T_p.
     pub prediction_period: usize,
+    /// How all-static variants decode.
+    #[serde(default = "StaticDecoding::of_old_checkpoints")]
+    pub static_decoding: StaticDecoding,
     /// T_h.
     pub encoding_horizon: usize,
     /// MLP width.
@@ -194,11 +239,12 @@ impl ModelConfig {
         matches!(self.pairwise, Inference::Dynamic) || matches!(self.group, Inference::Dynamic)
     }
 
-    /// Frames decoded per relational step: T_p when dynamic, the whole future otherwise.
+    /// Frames decoded per step of the sliding window: T_p, or the whole future for an
+    /// all-static variant decoded in one shot.
     pub fn period(&self) -> usize {
-        match self.is_dynamic() {
-            true => self.prediction_period.min(self.pred_len),
-            false => self.pred_len,
+        match (self.is_dynamic(), self.static_decoding) {
+            (false, StaticDecoding::OneShot) => self.pred_len,
+            _ => self.prediction_period.min(self.pred_len),
         }
     }
 
@@ -302,7 +348,7 @@ impl ModelSection {
             Preset::DcgDhg => (Dynamic, Dynamic, false, false, false, Attention::Learned),
             Preset::DcgDhgSm => (Dynamic, Dynamic, true, false, false, Attention::Learned),
             Preset::DcgDhgSmSh => (Dynamic, Dynamic, true, true, false, Attention::Learned),
-            Preset::EqualAttention => (Dynamic, Dynamic, true, true, true, Attention::Equal),
+            Preset::EqualAttention => (Dynamic, Dynamic, true, true, true, Attention::EqualHypergraph),
             Preset::Full => (Dynamic, Dynamic, true, true, true, Attention::Learned),
         };
         // NOTES.md section 1: per-dataset types, M, prediction period and encoding horizon.
@@ -323,11 +369,13 @@ impl ModelSection {
             hyperedge_types: self.hyperedge_types.unwrap_or(types),
             max_hyperedges: self.max_hyperedges.unwrap_or(m),
             prediction_period: self.prediction_period.unwrap_or(period),
+            static_decoding: self.static_decoding.unwrap_or(StaticDecoding::SlidingWindow),
             encoding_horizon: self.encoding_horizon.unwrap_or(horizon.min(obs_len)),
             hidden: self.hidden.unwrap_or(128),
             gru_hidden: self.gru_hidden.unwrap_or(128),
             tau: self.tau.unwrap_or(0.5),
-            output_variance: self.output_variance.unwrap_or(5e-5),
+            // The paper's L_Rec (Section IV-F), not NRI's sigma^2 = 5e-5 (issue 11).
+            output_variance: self.output_variance.unwrap_or(0.5),
             kl_weight: self.kl_weight.unwrap_or(1.0),
             smoothness_weight: self.smoothness_weight.unwrap_or(weight(sm)),
             sharpness_weight: self.sharpness_weight.unwrap_or(weight(sh)),
@@ -530,7 +578,7 @@ mod tests {
     #[test]
     fn presets_set_the_paper_variants() {
         use Inference::{Dynamic as D, None as N, Static as S};
-        let (l, e, w) = (Attention::Learned, Attention::Equal, REGULARIZER_WEIGHT);
+        let (l, e, w) = (Attention::Learned, Attention::EqualHypergraph, REGULARIZER_WEIGHT);
         check(Preset::Scg, (S, N, l, [0.0; 3]));
         check(Preset::Shg, (N, S, l, [0.0; 3]));
         check(Preset::ScgShg, (S, S, l, [0.0; 3]));
@@ -552,8 +600,18 @@ mod tests {
         assert_eq!((config.period(), config.n_periods()), (4, 3));
         let synthetic = ModelSection::default().resolve(DatasetName::Synthetic, 8, 12);
         assert_eq!((synthetic.encoding_horizon, synthetic.period(), synthetic.n_periods()), (4, 1, 12));
-        let static_only = ModelSection::preset(Preset::Scg).resolve(DatasetName::Synthetic, 8, 12);
-        assert_eq!((static_only.period(), static_only.n_periods()), (12, 1));
+        // Static variants slide the same window (relations kept), unless decoded in one shot.
+        let static_only = ModelSection::preset(Preset::Scg).resolve(DatasetName::EthUcy, 8, 12);
+        assert_eq!((static_only.period(), static_only.n_periods()), (4, 3));
+        let one_shot =
+            ModelSection { static_decoding: Some(StaticDecoding::OneShot), ..ModelSection::preset(Preset::Scg) };
+        let one_shot = one_shot.resolve(DatasetName::EthUcy, 8, 12);
+        assert_eq!((one_shot.period(), one_shot.n_periods()), (12, 1));
+        // A checkpoint's config from before the field decodes as it was trained.
+        let mut old = serde_json::to_value(&static_only).expect("serializes");
+        old.as_object_mut().expect("an object").remove("static_decoding");
+        let old: ModelConfig = serde_json::from_value(old).expect("an old checkpoint's config");
+        assert_eq!(old.static_decoding, StaticDecoding::OneShot);
     }
 
     #[test]

@@ -145,14 +145,13 @@ impl Encoder {
         let edge_mask = edge_mask * eye.neg().add_scalar(1.0); // [batch, n, n]
 
         // eq. graph_attention: alpha_ij = softmax_j LeakyReLU(a^T [W v_i, W v_j]) over real neighbours.
-        let alpha = match self.attention {
-            Attention::Learned => {
-                let scores = self.attention_a.forward(self.attention_w.forward(v_self.clone())); // [batch, n, 2]
-                let receiver = scores.clone().narrow(2, 0, 1); // [batch, n, 1]
-                let sender = scores.narrow(2, 1, 1).swap_dims(1, 2); // [batch, 1, n]
-                weighted_softmax(leaky_relu(receiver + sender, LEAKY_SLOPE), edge_mask.clone()) // [batch, n, n]
-            }
-            Attention::Equal => edge_mask.clone() / edge_mask.clone().sum_dim(2).add_scalar(EPS), // [batch, n, n]
+        let alpha = if self.attention.graph_learned() {
+            let scores = self.attention_a.forward(self.attention_w.forward(v_self.clone())); // [batch, n, 2]
+            let receiver = scores.clone().narrow(2, 0, 1); // [batch, n, 1]
+            let sender = scores.narrow(2, 1, 1).swap_dims(1, 2); // [batch, 1, n]
+            weighted_softmax(leaky_relu(receiver + sender, LEAKY_SLOPE), edge_mask.clone()) // [batch, n, n]
+        } else {
+            edge_mask.clone() / edge_mask.clone().sum_dim(2).add_scalar(EPS) // [batch, n, n]
         };
         // e^1_ij = f^1_CG,e([alpha_ij / (alpha_ij + alpha_ji) v_i, alpha_ji / (alpha_ij + alpha_ji) v_j]).
         let pair_sum = (alpha.clone() + alpha.clone().swap_dims(1, 2)).add_scalar(EPS); // [batch, n, n]
@@ -187,14 +186,13 @@ impl Encoder {
         let share = weighted.clone() / weighted.sum_dim(2).add_scalar(EPS); // [batch, n, M]
         let e1 = self.hyper_edge1.forward(share.swap_dims(1, 2).matmul(code.v1.clone())); // [batch, M, h]
         // alpha_mi = softmax over members i of LeakyReLU(a^T [W_1 e^1_m, W_2 v^1_i]).
-        let alpha_mi = match self.attention {
-            Attention::Learned => {
-                let edge_side = self.hyper_a.forward(self.hyper_w1.forward(e1.clone())).narrow(2, 0, 1); // [batch, M, 1]
-                let node_side = self.hyper_a.forward(self.hyper_w2.forward(code.v1.clone())).narrow(2, 1, 1); // [batch, n, 1]
-                let scores = leaky_relu(edge_side + node_side.swap_dims(1, 2), LEAKY_SLOPE); // [batch, M, n]
-                weighted_softmax(scores, members_t.clone()) // [batch, M, n]
-            }
-            Attention::Equal => members_t.clone() / members_t.clone().sum_dim(2).add_scalar(EPS), // [batch, M, n]
+        let alpha_mi = if self.attention.hypergraph_learned() {
+            let edge_side = self.hyper_a.forward(self.hyper_w1.forward(e1.clone())).narrow(2, 0, 1); // [batch, M, 1]
+            let node_side = self.hyper_a.forward(self.hyper_w2.forward(code.v1.clone())).narrow(2, 1, 1); // [batch, n, 1]
+            let scores = leaky_relu(edge_side + node_side.swap_dims(1, 2), LEAKY_SLOPE); // [batch, M, n]
+            weighted_softmax(scores, members_t.clone()) // [batch, M, n]
+        } else {
+            members_t.clone() / members_t.clone().sum_dim(2).add_scalar(EPS) // [batch, M, n]
         };
         // v^1_HG,i = f^1_HG,v(sum_{m: i in H_m} alpha_mi e^1_m); alpha_mi is zero outside H_m.
         let v1_hg = self.hyper_node1.forward(alpha_mi.swap_dims(1, 2).matmul(e1)); // [batch, n, h]
@@ -257,6 +255,57 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 3 * m);
+    }
+
+    fn values<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
+        tensor.into_data().try_to_vec::<f32>().expect("f32")
+    }
+
+    #[test]
+    fn the_equal_attention_variant_flattens_only_the_hypergraph_attention() {
+        let device = Device::flex();
+        device.seed(5);
+        let config = fixtures::model_config(Preset::Full);
+        let learned = Encoder::new(&config, &device);
+        let (b, n, m) = (1, 4, config.max_hyperedges);
+        let window = Tensor::<4>::random([b, n, config.encoding_horizon, 2], Distribution::Normal(0.0, 2.0), &device);
+        let mask = Tensor::<2>::ones([b, n], &device);
+        let incidence = Tensor::<3>::random([b, n, m], Distribution::Uniform(0.2, 0.8), &device);
+        let run = |attention: Attention| {
+            let encoder = Encoder { attention, ..learned.clone() };
+            let code = encoder.pairwise(window.clone(), mask.clone());
+            let group = encoder.group(&code, incidence.clone());
+            (values(code.alpha), values(code.v1), values(group))
+        };
+        let (full, paper, both) = (run(Attention::Learned), run(Attention::EqualHypergraph), run(Attention::Equal));
+        // The preset is the paper's row.
+        assert_eq!(fixtures::model_config(Preset::EqualAttention).attention, Attention::EqualHypergraph);
+        // Graph attention untouched: the same alpha_ij and node codes as the full model ...
+        assert_eq!((&paper.0, &paper.1), (&full.0, &full.1));
+        // ... and those learned weights are not equal shares (each row of 3 neighbours).
+        let shares: Vec<f32> = full.0.iter().map(|&a| if a > 0.0 { 1.0 / 3.0 } else { 0.0 }).collect();
+        assert!(full.0.iter().zip(&shares).any(|(a, s)| (a - s).abs() > 1e-3), "{:?}", full.0);
+        assert_eq!(
+            both.0.iter().map(|a| (a * 1e4).round()).collect::<Vec<_>>(),
+            shares.iter().map(|a| (a * 1e4).round()).collect::<Vec<_>>()
+        );
+        // Hypergraph attention flattened: its weights are not read at all (other weights,
+        // the same hyperedge logits), where the full model's logits depend on them.
+        device.seed(6);
+        let other = Encoder::new(&config, &device);
+        let swapped = |attention: Attention| {
+            let encoder = Encoder {
+                attention,
+                hyper_a: other.hyper_a.clone(),
+                hyper_w1: other.hyper_w1.clone(),
+                hyper_w2: other.hyper_w2.clone(),
+                ..learned.clone()
+            };
+            let code = encoder.pairwise(window.clone(), mask.clone());
+            values(encoder.group(&code, incidence.clone()))
+        };
+        assert_eq!(swapped(Attention::EqualHypergraph), paper.2);
+        assert_ne!(swapped(Attention::Learned), full.2);
     }
 
     fn code_without_grad(code: &PairwiseCode) -> PairwiseCode {

@@ -103,17 +103,14 @@ pub fn evaluate(
         if let (Some(membership), false) = (&rollout.membership, batch.groups.is_empty()) {
             let m = membership.dims()[2];
             let probs: Vec<f32> = membership.clone().into_data().try_to_vec::<f32>().expect("memberships are f32");
-            for w in 0..b {
-                let agents = batch.n_agents[w];
-                let truth: Vec<i64> =
-                    (0..agents).map(|a| batch.groups[(w * n + a) * batch.n_frames + batch.obs_len - 1]).collect();
-                let predicted: Vec<i64> = (0..agents)
-                    .map(|a| {
-                        let row = &probs[(w * n + a) * m..(w * n + a + 1) * m];
-                        argmax(row) as i64
-                    })
-                    .collect();
-                ari_sum += adjusted_rand_index(&truth, &predicted);
+            let truth: Vec<Vec<i64>> = (0..b)
+                .map(|w| {
+                    let last_observed = |a: usize| batch.groups[(w * n + a) * batch.n_frames + batch.obs_len - 1];
+                    (0..batch.n_agents[w]).map(last_observed).collect()
+                })
+                .collect();
+            for ari in membership_aris(&probs, n, m, &truth) {
+                ari_sum += ari;
                 ari_count += 1;
             }
         }
@@ -129,6 +126,21 @@ pub fn evaluate(
     }
 }
 
+/// The ARI of each window's argmax hyperedge membership against its true groups:
+/// `probs` is `[windows, n, M]`, `truth[w]` the groups of window w's real agents, which
+/// come first (the padded rows after them are not read).
+fn membership_aris(probs: &[f32], n: usize, m: usize, truth: &[Vec<i64>]) -> Vec<f64> {
+    truth
+        .iter()
+        .enumerate()
+        .map(|(w, groups)| {
+            let predicted: Vec<i64> =
+                (0..groups.len()).map(|a| argmax(&probs[(w * n + a) * m..(w * n + a + 1) * m]) as i64).collect();
+            adjusted_rand_index(groups, &predicted)
+        })
+        .collect()
+}
+
 fn argmax(row: &[f32]) -> usize {
     row.iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (i, &v)| if best.1 < v { (i, v) } else { best }).0
 }
@@ -142,5 +154,37 @@ fn mean_stats(stats: &[RelationStats]) -> RelationStats {
         hyperedge_no_relation: mean(|s| s.hyperedge_no_relation),
         hyperedge_entropy: mean(|s| s.hyperedge_entropy),
         membership: mean(|s| s.membership),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn membership_is_scored_per_window_on_real_agents_only() {
+        let (n, m) = (3, 2);
+        #[rustfmt::skip]
+        let probs = [
+            // Window 0: agents 0 and 1 in hyperedge 1, agent 2 in hyperedge 0.
+            0.2, 0.8,  0.1, 0.9,  0.7, 0.3,
+            // Window 1: both real agents in hyperedge 0; the padded row says otherwise.
+            0.6, 0.4,  0.9, 0.1,  0.0, 1.0,
+        ];
+        // Window 0's groups match up to the labels: ARI 1. Window 1's two people are in
+        // two groups but predicted together: a single cluster scores 0.
+        let aris = membership_aris(&probs, n, m, &[vec![7, 7, 9], vec![1, 2]]);
+        assert_eq!(aris.len(), 2);
+        assert!((aris[0] - 1.0).abs() < 1e-12, "{aris:?}");
+        assert!(aris[1].abs() < 1e-12, "{aris:?}");
+        // Relabelled hyperedges score the same.
+        let swapped: Vec<f32> = probs.chunks(2).flat_map(|row| [row[1], row[0]]).collect();
+        assert_eq!(membership_aris(&swapped, n, m, &[vec![7, 7, 9], vec![1, 2]]), aris);
+    }
+
+    #[test]
+    fn argmax_takes_the_first_of_equal_maxima() {
+        assert_eq!(argmax(&[0.1, 0.7, 0.7]), 1);
+        assert_eq!(argmax(&[0.5]), 0);
     }
 }

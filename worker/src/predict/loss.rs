@@ -1,6 +1,9 @@
 //! The training loss L = L_Rec + L_KL + L_SM + L_SH + L_SP (Section IV-E and IV-F).
 //! Implements the Gaussian reconstruction NLL, the KL to the uniform prior and the three relation regularizers.
 //!
+//! L_Rec is sum (x - mu)^2 / (2 sigma^2): at the default sigma^2 = 1/2 exactly the
+//! paper's sum ||x - mu||^2, so the paper's weights (KL 1, SM / SH / SP 0.001) keep the
+//! paper's ratios to it; NRI's sigma^2 = 5e-5 stays available (`model.output_variance`).
 //! Normalisation follows the NRI lineage (NOTES.md section 1): sums over edges,
 //! hyperedges, steps and coordinates divided by the number of real agents in
 //! the batch (NRI's N * batch). Over relational steps beta the relation terms
@@ -21,7 +24,8 @@ const LOG_EPS: f64 = 1e-10;
 /// The loss terms of one batch, each a scalar tensor (weights not applied).
 #[derive(Debug, Clone)]
 pub struct LossTerms {
-    /// L_Rec: sum over steps and coordinates of (x - mu)^2 / (2 sigma^2), per real agent.
+    /// L_Rec: sum over steps and coordinates of (x - mu)^2 / (2 sigma^2), per real agent
+    /// (sigma^2 = 1/2 by default: the paper's squared error).
     pub reconstruction: Tensor<1>,
     /// KL(q || uniform) of edges and hyperedges.
     pub kl: Tensor<1>,
@@ -170,5 +174,177 @@ impl RelationStats {
             hyperedge_entropy: mean_hyperedges(&|q| entropy3(q)),
             membership,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::{Device, TensorData};
+
+    use super::*;
+    use crate::predict::config::Preset;
+    use crate::predict::fixtures;
+
+    /// q of edge (i, j) at two relational steps over two types: the real edges are
+    /// (0, 1) and (1, 0); agent 2 is padding, and every edge touching it (and the
+    /// diagonal) holds a distribution the loss must ignore.
+    const EDGES: [[[f64; 2]; 2]; 2] = [[[0.8, 0.2], [0.5, 0.5]], [[0.6, 0.4], [0.5, 0.5]]];
+    /// q of hyperedge m at two steps over two types.
+    const HYPEREDGES: [[[f64; 2]; 2]; 2] = [[[0.9, 0.1], [0.3, 0.7]], [[0.7, 0.3], [0.3, 0.7]]];
+    const IGNORED: [f64; 2] = [0.1, 0.9];
+
+    /// The batch of one window: means, future, mask and the rollout.
+    fn scene(padded_error: f32, ignored: [f64; 2]) -> (Rollout, Tensor<4>, Tensor<2>) {
+        let device = Device::flex();
+        let (n, steps) = (3, 2);
+        let mut means = vec![0.0f32; n * 2 * 2];
+        means[8..].iter_mut().for_each(|v| *v = padded_error); // agent 2's prediction is off by anything
+        // Agent 0 misses by (1, 0) then (0, 2), agent 1 by (3, 0) then (0, 0).
+        let future = vec![1.0f32, 0.0, 0.0, 2.0, 3.0, 0.0, 0.0, 0.0, 5.0, 5.0, 5.0, 5.0];
+        let edge_probs = (0..steps)
+            .map(|step| {
+                let mut q = Vec::new();
+                for i in 0..n {
+                    for j in 0..n {
+                        let p = match (i, j) {
+                            (0, 1) => EDGES[step][0],
+                            (1, 0) => EDGES[step][1],
+                            _ => ignored,
+                        };
+                        q.extend(p.map(|v| v as f32));
+                    }
+                }
+                Tensor::<4>::from_data(TensorData::new(q, [1, n, n, 2]), &device)
+            })
+            .collect();
+        let hyperedge_probs = (0..steps)
+            .map(|step| {
+                let q: Vec<f32> = HYPEREDGES[step].iter().flatten().map(|&v| v as f32).collect();
+                Tensor::<3>::from_data(TensorData::new(q, [1, 2, 2]), &device)
+            })
+            .collect();
+        let mut edge_mask = vec![0.0f32; n * n];
+        edge_mask[1] = 1.0; // (0, 1)
+        edge_mask[n] = 1.0; // (1, 0)
+        let rollout = Rollout {
+            means: Tensor::from_data(TensorData::new(means, [1, n, 2, 2]), &device),
+            edge_probs,
+            hyperedge_probs,
+            membership: None,
+            incidences: Vec::new(),
+            edge_mask: Tensor::from_data(TensorData::new(edge_mask, [1, n, n]), &device),
+        };
+        let future = Tensor::from_data(TensorData::new(future, [1, n, 2, 2]), &device);
+        let mask = Tensor::from_data(TensorData::new(vec![1.0f32, 1.0, 0.0], [1, n]), &device);
+        (rollout, future, mask)
+    }
+
+    fn config() -> ModelConfig {
+        let mut config = fixtures::model_config(Preset::Full);
+        (config.kl_weight, config.smoothness_weight, config.sharpness_weight, config.sparsity_weight) =
+            (1.0, 0.1, 0.01, 0.001);
+        config.output_variance = 0.5;
+        config
+    }
+
+    fn scalar(t: &Tensor<1>) -> f64 {
+        f64::from(t.clone().into_scalar::<f32>())
+    }
+
+    /// Sum over both steps' relations of `term`, averaged over steps.
+    fn by_hand(term: impl Fn(&[f64; 2]) -> f64) -> f64 {
+        let edges: f64 = EDGES.iter().flatten().map(&term).sum();
+        let hyperedges: f64 = HYPEREDGES.iter().flatten().map(&term).sum();
+        (edges + hyperedges) / 2.0
+    }
+
+    fn close(got: f64, want: f64, what: &str) {
+        assert!((got - want).abs() < 1e-5 * (1.0 + want.abs()), "{what}: {got}, by hand {want}");
+    }
+
+    #[test]
+    fn every_term_has_its_hand_computed_value_per_real_agent() {
+        let (rollout, future, mask) = scene(0.0, IGNORED);
+        let terms = loss(&rollout, future, mask, &config());
+        let agents = 2.0;
+        // The paper's L_Rec: squared misses 1 + 4 + 9, agent 2 left out.
+        close(scalar(&terms.reconstruction), 14.0 / agents, "L_Rec");
+        let ln = |v: f64| v.ln();
+        close(scalar(&terms.kl), by_hand(|q| q.iter().map(|&p| p * ln(2.0 * p)).sum()) / agents, "KL to uniform");
+        close(scalar(&terms.sharpness), by_hand(|q| q.iter().map(|&p| -p * ln(p)).sum()) / agents, "L_SH");
+        close(scalar(&terms.sparsity), by_hand(|q| -ln(q[0])) / agents, "L_SP");
+        // L_SM: KL(q_1 || q_2) of each relation, one pair of steps.
+        let kl = |p: &[f64; 2], q: &[f64; 2]| p.iter().zip(q).map(|(&a, &b)| a * ln(a / b)).sum::<f64>();
+        let smooth = kl(&EDGES[0][0], &EDGES[1][0])
+            + kl(&EDGES[0][1], &EDGES[1][1])
+            + kl(&HYPEREDGES[0][0], &HYPEREDGES[1][0])
+            + kl(&HYPEREDGES[0][1], &HYPEREDGES[1][1]);
+        close(scalar(&terms.smoothness), smooth / agents, "L_SM");
+        let weighted = scalar(&terms.reconstruction)
+            + scalar(&terms.kl)
+            + 0.1 * scalar(&terms.smoothness)
+            + 0.01 * scalar(&terms.sharpness)
+            + 0.001 * scalar(&terms.sparsity);
+        close(scalar(&terms.total), weighted, "the weighted total");
+    }
+
+    #[test]
+    fn regularizers_point_the_way_their_names_say() {
+        let (rollout, future, mask) = scene(0.0, IGNORED);
+        let terms = loss(&rollout, future, mask, &config());
+        // Every term is a divergence, an entropy or a negative log-probability: >= 0.
+        for (name, term) in
+            [("KL", &terms.kl), ("SM", &terms.smoothness), ("SH", &terms.sharpness), ("SP", &terms.sparsity)]
+        {
+            assert!(scalar(term) >= 0.0, "{name} is negative: {}", scalar(term));
+        }
+        // Identical consecutive steps are perfectly smooth; sharper and sparser relations
+        // lower SH and SP.
+        let device = Device::flex();
+        let constant = |q: [f32; 2]| Tensor::<4>::from_data(TensorData::new([q; 9].concat(), [1, 3, 3, 2]), &device);
+        let with = |q: [f32; 2]| Rollout {
+            edge_probs: vec![constant(q), constant(q)],
+            hyperedge_probs: Vec::new(),
+            ..rollout.clone()
+        };
+        let (_, future, mask) = scene(0.0, IGNORED);
+        let of = |q: [f32; 2]| loss(&with(q), future.clone(), mask.clone(), &config());
+        let (soft, sharp, none) = (of([0.5, 0.5]), of([0.05, 0.95]), of([0.95, 0.05]));
+        assert_eq!(scalar(&soft.smoothness), 0.0);
+        assert!(scalar(&sharp.sharpness) < scalar(&soft.sharpness), "a sharper q has less entropy");
+        assert!(scalar(&none.sparsity) < scalar(&sharp.sparsity), "more 'no relation' costs less sparsity");
+        assert!(scalar(&soft.kl).abs() < 1e-6, "a uniform q is the prior");
+    }
+
+    #[test]
+    fn padded_agents_and_their_edges_change_nothing() {
+        let config = config();
+        let (rollout, future, mask) = scene(0.0, IGNORED);
+        let base = loss(&rollout, future, mask, &config);
+        let (rollout, future, mask) = scene(40.0, [0.999, 0.001]);
+        let moved = loss(&rollout, future, mask, &config);
+        for (name, a, b) in [
+            ("L_Rec", &base.reconstruction, &moved.reconstruction),
+            ("KL", &base.kl, &moved.kl),
+            ("SM", &base.smoothness, &moved.smoothness),
+            ("SH", &base.sharpness, &moved.sharpness),
+            ("SP", &base.sparsity, &moved.sparsity),
+        ] {
+            assert_eq!(scalar(a), scalar(b), "{name} saw a padded agent");
+        }
+    }
+
+    #[test]
+    fn the_reconstruction_weight_is_the_papers_by_default() {
+        // sigma^2 = 1/2: L_Rec is the plain squared error, so an NRI-scale sigma^2 (5e-5)
+        // would weigh it 10^4 times more against the same regularizers.
+        let config =
+            crate::predict::config::ModelSection::default().resolve(crate::predict::data::DatasetName::EthUcy, 8, 12);
+        assert_eq!(config.output_variance, 0.5);
+        let (rollout, future, mask) = scene(0.0, IGNORED);
+        let paper = loss(&rollout, future.clone(), mask.clone(), &config);
+        let nri = loss(&rollout, future, mask, &ModelConfig { output_variance: 5e-5, ..config });
+        close(scalar(&paper.reconstruction), 7.0, "L_Rec at the default");
+        close(scalar(&nri.reconstruction) / scalar(&paper.reconstruction), 1e4, "NRI's scale");
     }
 }

@@ -6,8 +6,9 @@
 //! model's own predicted means as the window slides into the future), samples
 //! the relations and decodes `period` frames. A dynamic branch passes each
 //! step's relation distribution through its GRU; a static branch infers once at
-//! beta = 0 and keeps that sample. Static variants decode the whole future at
-//! once. The encoder's first step runs once for all K samples.
+//! beta = 0 and keeps that sample while the window still slides (`static_decoding:
+//! one_shot` decodes the whole future at once instead). The encoder's first step runs
+//! once for all K samples.
 
 use std::sync::Arc;
 

@@ -328,9 +328,16 @@ mod tests {
 
     /// Trains `steps` steps of `preset` on one fixed batch and returns the total losses.
     fn losses(preset: Preset, steps: usize) -> Vec<f64> {
-        let root = fixtures::dataset_root(&format!("falls-{preset:?}"));
-        let set = fixtures::load(&root, Part::Train);
         let config = fixtures::model_config(preset);
+        step_losses(&config, &format!("falls-{preset:?}"), steps).iter().map(|step| step.total).collect()
+    }
+
+    /// Trains `steps` steps of `config` on one fixed batch (the same initial model and
+    /// noise for every config) and returns each step's losses.
+    fn step_losses(config: &ModelConfig, tag: &str, steps: usize) -> Vec<StepLosses> {
+        let root = fixtures::dataset_root(tag);
+        let set = fixtures::load(&root, Part::Train);
+        let config = config.clone();
         let device = training_device();
         device.seed(7);
         let mut model = Predictor::new(&config, &device);
@@ -341,10 +348,44 @@ mod tests {
         for _ in 0..steps {
             let (next, step) = train_step(model, &mut optimizer, &batch, &config, 5e-3, &mut noise).expect("finite");
             model = next;
-            out.push(step.total);
+            out.push(step);
         }
         std::fs::remove_dir_all(&root).expect("clean up");
         out
+    }
+
+    /// One term of a step's losses.
+    type Term = fn(&StepLosses) -> f64;
+
+    /// The mean of `term` over the last three steps.
+    fn tail(steps: &[StepLosses], term: Term) -> f64 {
+        steps[steps.len() - 3..].iter().map(term).sum::<f64>() / 3.0
+    }
+
+    #[test]
+    fn each_regularizer_moves_the_relations_the_way_its_name_says() {
+        // The dynamic model without regularizers, then with one at a time, weighed so
+        // that 30 steps show the direction its gradient pushes (1; 100 for SM, whose term
+        // is a thousandth of the others here); the paper's 0.001 is the presets' default. SM: consecutive relational steps agree more (smaller KL);
+        // SH: sharper relations (less entropy); SP: more "no relation" (smaller -log q0).
+        let off = ModelConfig {
+            smoothness_weight: 0.0,
+            sharpness_weight: 0.0,
+            sparsity_weight: 0.0,
+            ..fixtures::model_config(Preset::DcgDhg)
+        };
+        let steps = 30;
+        let without = step_losses(&off, "regularizers-off", steps);
+        let cases: [(&str, ModelConfig, Term); 3] = [
+            ("SM", ModelConfig { smoothness_weight: 100.0, ..off.clone() }, |l| l.smoothness),
+            ("SH", ModelConfig { sharpness_weight: 1.0, ..off.clone() }, |l| l.sharpness),
+            ("SP", ModelConfig { sparsity_weight: 1.0, ..off.clone() }, |l| l.sparsity),
+        ];
+        for (name, on, term) in cases {
+            let with = step_losses(&on, &format!("regularizers-{name}"), steps);
+            let (a, b) = (tail(&with, term), tail(&without, term));
+            assert!(a < b, "{name} on: its term ends at {a}, off: {b}");
+        }
     }
 
     fn check_falls(preset: Preset) {

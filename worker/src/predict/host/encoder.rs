@@ -155,33 +155,30 @@ impl HostEncoder {
     /// neighbours j of LeakyReLU(a^T [W v_i, W v_j]) (learned), or equal shares.
     fn attention(&self, v_self: &[f32], edge_mask: &[f32], batch: usize, n: usize) -> Vec<f32> {
         let mut alpha = vec![0.0f32; batch * n * n];
-        match self.attention {
-            Attention::Learned => {
-                let (mut projected, mut scores) = (Vec::new(), Vec::new());
-                self.attention_w.apply(v_self, batch * n, &mut projected);
-                self.attention_a.apply(&projected, batch * n, &mut scores); // [nodes, 2]: receiver, sender
-                for b in 0..batch {
-                    for i in 0..n {
-                        let row = &mut alpha[(b * n + i) * n..(b * n + i + 1) * n];
-                        let receiver = scores[(b * n + i) * 2];
-                        for (j, a) in row.iter_mut().enumerate() {
-                            let x = receiver + scores[(b * n + j) * 2 + 1];
-                            *a = if x >= 0.0 { x } else { LEAKY_SLOPE as f32 * x };
-                        }
-                        // weighted_softmax: the max over every j, the weights zero the rest.
-                        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                        let weights = &edge_mask[(b * n + i) * n..(b * n + i + 1) * n];
-                        row.iter_mut().zip(weights).for_each(|(a, w)| *a = (*a - max).exp() * w);
-                        let total: f32 = row.iter().sum::<f32>() + 1e-10;
-                        row.iter_mut().for_each(|a| *a /= total);
+        if self.attention.graph_learned() {
+            let (mut projected, mut scores) = (Vec::new(), Vec::new());
+            self.attention_w.apply(v_self, batch * n, &mut projected);
+            self.attention_a.apply(&projected, batch * n, &mut scores); // [nodes, 2]: receiver, sender
+            for b in 0..batch {
+                for i in 0..n {
+                    let row = &mut alpha[(b * n + i) * n..(b * n + i + 1) * n];
+                    let receiver = scores[(b * n + i) * 2];
+                    for (j, a) in row.iter_mut().enumerate() {
+                        let x = receiver + scores[(b * n + j) * 2 + 1];
+                        *a = if x >= 0.0 { x } else { LEAKY_SLOPE as f32 * x };
                     }
+                    // weighted_softmax: the max over every j, the weights zero the rest.
+                    let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    let weights = &edge_mask[(b * n + i) * n..(b * n + i + 1) * n];
+                    row.iter_mut().zip(weights).for_each(|(a, w)| *a = (*a - max).exp() * w);
+                    let total: f32 = row.iter().sum::<f32>() + 1e-10;
+                    row.iter_mut().for_each(|a| *a /= total);
                 }
             }
-            Attention::Equal => {
-                for (row, weights) in alpha.chunks_exact_mut(n).zip(edge_mask.chunks_exact(n)) {
-                    let total: f32 = weights.iter().sum::<f32>() + EPS as f32;
-                    row.iter_mut().zip(weights).for_each(|(a, w)| *a = w / total);
-                }
+        } else {
+            for (row, weights) in alpha.chunks_exact_mut(n).zip(edge_mask.chunks_exact(n)) {
+                let total: f32 = weights.iter().sum::<f32>() + EPS as f32;
+                row.iter_mut().zip(weights).for_each(|(a, w)| *a = w / total);
             }
         }
         alpha
@@ -207,7 +204,7 @@ mod tests {
     fn the_host_encoder_computes_what_the_burn_encoder_does() {
         let device = Device::flex();
         device.seed(4);
-        for attention in [Attention::Learned, Attention::Equal] {
+        for attention in [Attention::Learned, Attention::EqualHypergraph, Attention::Equal] {
             let mut config = fixtures::model_config(Preset::Full);
             config.attention = attention;
             let encoder = Encoder::new(&config, &device);
