@@ -41,7 +41,9 @@ pub struct TrainJobConfig {
     #[serde(default)]
     pub eval: EvalConfig,
     /// For `dataset.name: synthetic`: make (or find in the cache) the crowd
-    /// dataset with this simulator config instead of reading `dataset.split`.
+    /// dataset with this simulator config instead of reading `dataset.split`. A
+    /// synthetic dataset with neither a split nor this section is generated with the
+    /// section's defaults, so the shortest synthetic config runs as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generate: Option<GenerateSection>,
 }
@@ -64,6 +66,13 @@ impl TrainJobConfig {
     /// The resolved model config for this config's dataset.
     pub fn model_config(&self) -> ModelConfig {
         resolve_model(&self.model, &self.dataset)
+    }
+
+    /// The synthetic crowds this run makes for itself: its `generate` section, or the
+    /// default one for a synthetic dataset named by no split.
+    pub fn generated(&self) -> Option<GenerateSection> {
+        let by_default = self.dataset.name == DatasetName::Synthetic && self.dataset.split.is_none();
+        self.generate.clone().or_else(|| by_default.then(GenerateSection::default))
     }
 }
 
@@ -110,7 +119,7 @@ impl JobKind for TrainKind {
 
     fn validate(config: &TrainJobConfig) -> Result<(), ConfigError> {
         config.dataset.validate().map_err(|err| err.within("dataset"))?;
-        if let Some(generate) = &config.generate {
+        if let Some(generate) = &config.generated() {
             if config.dataset.name != DatasetName::Synthetic {
                 return Err(ConfigError::field("generate", "only synthetic datasets can be generated"));
             }
@@ -200,7 +209,7 @@ impl TrainJobConfig {
     /// Loads `part` of the run's dataset: from the data root, or for a run with a
     /// `generate` section from the synthetic crowds it writes (or finds) in the cache.
     pub fn load(&self, part: Part, ctx: &JobContext) -> Result<WindowSet, JobError> {
-        let (dataset, root) = match &self.generate {
+        let (dataset, root) = match &self.generated() {
             Some(generate) => {
                 let (dir, _) = crate::sim::dataset::write_dataset(&generate.crowd, &ctx.reseeded(generate.seed))?;
                 // The cache may be given relative to the worker's folder; the loader needs it whole.
@@ -344,6 +353,19 @@ mod tests {
         assert!(err.to_string().contains("unknown field `epoch`"), "{err}");
         let eval = registry.get("predict.eval").expect("registered");
         assert!(eval.prepare(&json!({})).is_err(), "predict.eval needs a checkpoint");
+    }
+
+    #[test]
+    fn the_shortest_synthetic_config_generates_its_crowds() {
+        let parse = |config: serde_json::Value| -> TrainJobConfig { serde_json::from_value(config).expect("parses") };
+        let shortest = parse(json!({ "dataset": { "name": "synthetic" }, "train": { "epochs": 1 } }));
+        assert_eq!(shortest.generated(), Some(GenerateSection::default()));
+        let named = parse(json!({ "dataset": { "name": "synthetic", "split": "tiny" } }));
+        assert_eq!(named.generated(), None, "a split names data that exists");
+        let sized = parse(json!({ "generate": { "seed": 3 } }));
+        assert_eq!(sized.generated().map(|g| g.seed), Some(3));
+        let real = parse(json!({ "dataset": { "name": "eth_ucy" } }));
+        assert_eq!(real.generated(), None);
     }
 
     #[test]
