@@ -21,6 +21,7 @@ use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::connect;
 use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
+use relnav_worker::predict::config::Preset;
 use relnav_worker::sim::bench::{BenchOptions, bench_env};
 use serde_json::json;
 
@@ -47,7 +48,9 @@ pub struct BenchArgs {
     /// Compute threads (predict, ppo).
     #[arg(long, default_value_t = 2)]
     threads: usize,
-    /// Only this network preset (ppo: compact or crowdnav; default: both).
+    /// ppo: only this network preset (compact or crowdnav; default: both). predict: the
+    /// variant to time (scg, shg, scg_shg, dcg_dhg, dcg_dhg_sm, dcg_dhg_sm_sh,
+    /// equal_attention or full; default full).
     #[arg(long)]
     preset: Option<String>,
     /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
@@ -66,8 +69,9 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
             tokio::task::spawn_blocking(move || ppo(threads, preset.as_deref())).await?
         }
         "predict" => {
+            let preset = predictor_preset(args.preset.as_deref())?;
             let (data, threads) = (args.data.clone(), args.threads);
-            tokio::task::spawn_blocking(move || predict(data, threads)).await?
+            tokio::task::spawn_blocking(move || predict(data, threads, preset)).await?
         }
         "serve" => {
             let checkpoint = args.checkpoint.clone();
@@ -296,14 +300,24 @@ fn ppo(threads: usize, only: Option<&str>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Training samples per second of the full model on ETH-UCY eth (issue 4).
-fn predict(data: PathBuf, threads: usize) -> anyhow::Result<()> {
+/// `--preset` of `bench predict`: a predictor variant by its config name (default full).
+fn predictor_preset(name: Option<&str>) -> anyhow::Result<Preset> {
+    let Some(name) = name else { return Ok(Preset::Full) };
+    serde_json::from_value(json!(name)).map_err(|_| {
+        anyhow::anyhow!(
+            "--preset: `{name}` is not a predictor variant (scg, shg, scg_shg, dcg_dhg, dcg_dhg_sm, dcg_dhg_sm_sh, equal_attention, full)"
+        )
+    })
+}
+
+/// Training samples per second of a predictor variant on ETH-UCY eth (issue 4; `--preset`, issue 11).
+fn predict(data: PathBuf, threads: usize, preset: Preset) -> anyhow::Result<()> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
-    let options = relnav_worker::predict::bench::BenchOptions::default();
+    let options = relnav_worker::predict::bench::BenchOptions { preset, ..Default::default() };
     let figures = relnav_worker::predict::bench::bench_train(&data, &pool, &options)
         .with_context(|| format!("ETH-UCY under {}", data.display()))?;
     println!(
-        "predict: full model, ETH-UCY eth train, batch {}, {} threads: {:.1} samples/s overall, {:.0} ms/step median (p10 {:.0}, p90 {:.0})",
+        "predict: {preset:?}, ETH-UCY eth train, batch {}, {} threads: {:.1} samples/s overall, {:.0} ms/step median (p10 {:.0}, p90 {:.0})",
         figures.batch_size,
         figures.threads,
         figures.samples_per_second,
@@ -343,4 +357,18 @@ fn percentiles(values: &mut [f64]) -> (f64, f64) {
     values.sort_by(f64::total_cmp);
     let at = |q: f64| values.get(((values.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
     (at(0.5), at(0.99))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_predict_takes_every_variant_by_its_config_name() {
+        assert_eq!(predictor_preset(None).unwrap(), Preset::Full);
+        assert_eq!(predictor_preset(Some("scg")).unwrap(), Preset::Scg);
+        assert_eq!(predictor_preset(Some("equal_attention")).unwrap(), Preset::EqualAttention);
+        let err = predictor_preset(Some("fast")).unwrap_err().to_string();
+        assert!(err.starts_with("--preset: `fast`"), "{err}");
+    }
 }
