@@ -132,6 +132,13 @@ impl Browser {
         }
     }
 
+    /// Clicks the element `css` selects.
+    async fn click(&self, css: &str) {
+        let element =
+            self.client.find(fantoccini::Locator::Css(css)).await.unwrap_or_else(|err| panic!("{css}: {err}"));
+        element.click().await.unwrap_or_else(|err| panic!("clicking {css}: {err}"));
+    }
+
     async fn open(&self, url: &str) {
         self.client.goto(url).await.unwrap_or_else(|err| panic!("opening {url}: {err}"));
     }
@@ -272,7 +279,7 @@ async fn a_researcher_submits_a_sweep_and_watches_it_finish_in_the_browser() {
     browser.assert_clean_console("the token prompt", false).await;
     let field = browser.client.find(fantoccini::Locator::Id("token")).await.expect("the token field");
     field.send_keys(TOKEN).await.expect("types the token");
-    browser.client.find(fantoccini::Locator::Css("#login button")).await.expect("the button").click().await.unwrap();
+    browser.click("#login button").await;
     browser.until("the sweeps table", "document.querySelector('#sweeps tbody tr')", Duration::from_secs(20)).await;
 
     // 2. The hostile name is text, not markup.
@@ -295,14 +302,7 @@ async fn a_researcher_submits_a_sweep_and_watches_it_finish_in_the_browser() {
     browser.open(&format!("{rest}/?poll=250#/submit")).await;
     browser.until("the submit form", "document.getElementById('sweep-yaml')", Duration::from_secs(10)).await;
     fill_editor(&browser, &bad).await;
-    browser
-        .client
-        .find(fantoccini::Locator::Css("#submit-form button[type=submit]"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    browser.click("#submit-form button[type=submit]").await;
     browser.until("the submission error", "document.getElementById('submit-error')", Duration::from_secs(10)).await;
     let shown = browser.js("return document.querySelector('#submit-error code.field').innerText;").await;
     assert_eq!(shown, json!(named));
@@ -311,14 +311,7 @@ async fn a_researcher_submits_a_sweep_and_watches_it_finish_in_the_browser() {
 
     // 4. A good one opens its sweep page, where its runs finish live.
     fill_editor(&browser, DEMO_SWEEP).await;
-    browser
-        .client
-        .find(fantoccini::Locator::Css("#submit-form button[type=submit]"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    browser.click("#submit-form button[type=submit]").await;
     browser
         .until(
             "the sweep page",
