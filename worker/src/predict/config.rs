@@ -519,10 +519,18 @@ pub struct EvalConfig {
     pub max_batches: usize,
     /// Draws each sample's positions from the predicted Gaussian N(mu, sigma^2 I)
     /// with this sigma (in the data's unit, per step, fed back into the sliding
-    /// window). Left out: the samples are the means, as NRI evaluates, and differ only
-    /// by their sampled relations; the model's own sigma^2 (5e-5) would change nothing.
+    /// window), so samples differ through relations and outputs jointly. Left out: the
+    /// samples are the means, as NRI evaluates, and differ only by their sampled
+    /// relations. The training variance (`model.output_variance`) sets L_Rec's weight,
+    /// not a calibrated spread, so it is not used here.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output_sigma: Option<f64>,
+    /// Picks `output_sigma` on validation windows instead (issue 11): after training,
+    /// the best checkpoint's validation minADE_K is measured with the means and with
+    /// each of these sigmas (at most 16), and the best is used on test
+    /// (`selected_output_sigma`, 0 for the means). Never picked on test.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub output_sigma_candidates: Vec<f64>,
 }
 
 impl EvalConfig {
@@ -541,8 +549,18 @@ impl EvalConfig {
         }
         ConfigError::check_range("batch_size", self.batch_size, 1..=65_536)?;
         ConfigError::check_range("max_batches", self.max_batches, 0..=1_000_000_000)?;
-        if self.output_sigma.is_some_and(|sigma| !(0.0 < sigma && sigma <= 1e6)) {
+        let bad = |sigma: &f64| !(0.0 < *sigma && *sigma <= 1e6);
+        if self.output_sigma.as_ref().is_some_and(bad) {
             return Err(ConfigError::field("output_sigma", "must be finite and positive"));
+        }
+        if self.output_sigma_candidates.iter().any(bad) || 16 < self.output_sigma_candidates.len() {
+            return Err(ConfigError::field("output_sigma_candidates", "at most 16 values, each finite and positive"));
+        }
+        if self.output_sigma.is_some() && !self.output_sigma_candidates.is_empty() {
+            return Err(ConfigError::field(
+                "output_sigma_candidates",
+                "give output_sigma or candidates to pick it from, not both",
+            ));
         }
         Ok(())
     }
@@ -555,6 +573,7 @@ impl Default for EvalConfig {
             batch_size: Self::default_batch_size(),
             max_batches: 0,
             output_sigma: None,
+            output_sigma_candidates: Vec::new(),
         }
     }
 }

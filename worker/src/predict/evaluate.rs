@@ -2,7 +2,9 @@
 //! Implements the protocol of the paper's Section VI-B (Tables I-III) plus the hyperedge-vs-group score of issue 4.
 //!
 //! Every window is predicted K times with hard (straight-through one-hot)
-//! relation samples; the K samples differ through the sampled relations. The
+//! relation samples; the K samples differ through the sampled relations and, with
+//! `output_sigma`, through positions drawn around the means (the scale picked on
+//! validation windows by `predict.train`'s `eval.output_sigma_candidates`). The
 //! per-agent minimum over samples is taken by [`MetricAccumulator`]. On data
 //! with ground-truth groups, each window's argmax hyperedge membership of the
 //! first relational step is scored against the groups at the last observed frame

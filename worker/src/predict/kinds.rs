@@ -11,12 +11,15 @@
 
 use std::path::{Path, PathBuf};
 
+use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
+use serde_json::json;
 
 use super::checkpoint;
 use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
 use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
 use super::evaluate::{EvalOptions, Evaluation, evaluate};
+use super::model::Predictor;
 use super::nn::Noise;
 use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
 use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
@@ -143,12 +146,23 @@ impl JobKind for TrainKind {
             .pool()
             .install(|| train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx))?;
         ctx.check_cancelled()?;
-        let options = eval_options(&config.eval, &config.dataset);
-        let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
         let device = train::training_device().inner();
+        let (sigma, sigma_scores) =
+            ctx.pool().install(|| pick_output_sigma(&trained.best, &val_set, &config, &device, ctx));
+        let options = EvalOptions { output_sigma: sigma, ..eval_options(&config.eval, &config.dataset) };
+        let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
         let scores = ctx.pool().install(|| evaluate(&trained.best, &test_set, &options, &device, &mut noise));
+        // K = 1 beside K: how much of minADE_K the samples' diversity buys.
+        let single = EvalOptions { samples: 1, output_sigma: None, difficult: None, ..options.clone() };
+        let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE + 1));
+        let one = ctx.pool().install(|| evaluate(&trained.best, &test_set, &single, &device, &mut noise));
         let mut output = report(&scores, "test");
         let metrics = &mut output.metrics;
+        metrics.insert("test_min_ade_1".into(), one.overall.min_ade);
+        metrics.insert("test_min_fde_1".into(), one.overall.min_fde);
+        if !sigma_scores.is_empty() {
+            metrics.insert("selected_output_sigma".into(), sigma.unwrap_or(0.0));
+        }
         metrics.insert("val_best_min_ade".into(), trained.best_val.0);
         metrics.insert("val_best_epoch".into(), trained.best_val.1 as f64);
         metrics.insert("train_seconds".into(), trained.train_seconds);
@@ -159,9 +173,42 @@ impl JobKind for TrainKind {
             "resumed_after_epochs": trained.resumed_after,
             "artifacts": [BEST_CHECKPOINT, LAST_CHECKPOINT],
             "test": details(&scores),
+            "output_sigma_val_min_ade": sigma_scores.iter().map(|(s, ade)| json!([s, ade.is_finite().then_some(*ade)])).collect::<Vec<_>>(),
         });
         Ok(output)
     }
+}
+
+/// `eval.output_sigma`, or the one of the means (0) and `eval.output_sigma_candidates`
+/// with the lowest validation minADE_K (the same noise for each), with every score.
+fn pick_output_sigma(
+    model: &Predictor,
+    val: &WindowSet,
+    config: &TrainJobConfig,
+    device: &Device,
+    ctx: &JobContext,
+) -> (Option<f64>, Vec<(f64, f64)>) {
+    let eval = &config.eval;
+    if eval.output_sigma_candidates.is_empty() {
+        return (eval.output_sigma, Vec::new());
+    }
+    let base = EvalOptions {
+        samples: eval.samples,
+        batch_size: eval.batch_size,
+        max_batches: config.train.max_val_batches,
+        difficult: None,
+        output_sigma: None,
+    };
+    let scores: Vec<(f64, f64)> = std::iter::once(0.0)
+        .chain(eval.output_sigma_candidates.iter().copied())
+        .map(|sigma| {
+            let options = EvalOptions { output_sigma: (0.0 < sigma).then_some(sigma), ..base.clone() };
+            let mut noise = Noise::new(ctx.rng(streams::SIGMA_NOISE));
+            (sigma, evaluate(model, val, &options, device, &mut noise).overall.min_ade)
+        })
+        .collect();
+    let best = scores.iter().filter(|(_, ade)| ade.is_finite()).min_by(|a, b| a.1.total_cmp(&b.1)).map(|&(s, _)| s);
+    (best.filter(|&sigma| 0.0 < sigma), scores)
 }
 
 impl JobKind for EvalKind {
@@ -391,11 +438,28 @@ mod tests {
         let best = artifacts.get(BEST_CHECKPOINT).expect("store").expect("best checkpoint stored");
         assert!(artifacts.get(LAST_CHECKPOINT).expect("store").is_some());
 
-        // Re-leased with more epochs: it resumes after the 2 done.
-        let prepared = kind.prepare(&tiny_config(3)).expect("valid");
+        assert!(output.metrics["test_min_ade_1"].is_finite(), "minADE_1 beside minADE_K");
+        assert!(!output.metrics.contains_key("selected_output_sigma"), "nothing to pick from");
+
+        // Re-leased with more epochs: it resumes after the 2 done, and now picks its
+        // sampling scale on validation windows from the means and two candidates.
+        let mut config = tiny_config(3);
+        config["eval"]["output_sigma_candidates"] = json!([0.05, 0.2]);
+        let prepared = kind.prepare(&config).expect("valid");
         let output = kind.run(&prepared.canonical, &context(&root, artifacts.clone(), metrics)).expect("resumes");
         assert_eq!(output.details["resumed_after_epochs"], 2);
         assert_eq!(output.details["val_curve"].as_array().map(Vec::len), Some(3));
+        let scored: Vec<(f64, f64)> = output.details["output_sigma_val_min_ade"]
+            .as_array()
+            .expect("the validation scores")
+            .iter()
+            .map(|pair| (pair[0].as_f64().expect("sigma"), pair[1].as_f64().expect("finite")))
+            .collect();
+        assert_eq!(scored.iter().map(|(sigma, _)| *sigma).collect::<Vec<_>>(), [0.0, 0.05, 0.2]);
+        let lowest = scored.iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("scores").0;
+        assert_eq!(output.metrics["selected_output_sigma"], lowest);
+        let err = kind.prepare(&json!({ "eval": { "output_sigma": 0.1, "output_sigma_candidates": [0.2] } }));
+        assert_eq!(err.expect_err("both").field.as_deref(), Some("eval.output_sigma_candidates"));
 
         // predict.eval scores the stored best checkpoint.
         let path = root.join("best.bpk");

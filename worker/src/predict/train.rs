@@ -46,6 +46,8 @@ pub(crate) mod streams {
     pub const VAL_NOISE: u64 = 3_000_000;
     /// Gumbel noise of the test evaluation.
     pub const TEST_NOISE: u64 = 4_000_000;
+    /// Noise of the validation scoring that picks `eval.output_sigma` (the same draws for every candidate).
+    pub const SIGMA_NOISE: u64 = 5_000_000;
 }
 
 /// The outcome of a training run.
