@@ -161,7 +161,37 @@ fn mean_stats(stats: &[RelationStats]) -> RelationStats {
 
 #[cfg(test)]
 mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
     use super::*;
+    use crate::predict::config::Preset;
+    use crate::predict::data::{AgentCount, Part};
+    use crate::predict::fixtures;
+
+    #[test]
+    fn the_difficult_subset_scores_exactly_the_windows_its_rule_selects() {
+        let root = fixtures::dataset_root("evaluate-difficult");
+        let set = fixtures::load(&root, Part::Test);
+        let device = Device::flex();
+        device.seed(2);
+        let model = Predictor::new(&fixtures::model_config(Preset::Scg), &device);
+        let agents: Vec<usize> = (0..set.len()).map(|i| set.window(i).n_agents()).collect();
+        let fewest = *agents.iter().min().expect("windows");
+        assert!(agents.iter().any(|&n| fewest < n), "the fixture needs windows of different sizes: {agents:?}");
+        // Difficult: more agents than the smallest window has.
+        let rule = DifficultRule { more_than: fewest, count: AgentCount::CompleteInWindow };
+        let picked = set.difficult_indices(&rule);
+        let options =
+            EvalOptions { samples: 2, batch_size: 3, max_batches: 0, difficult: Some(rule), output_sigma: None };
+        let scores = evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(1)));
+        let difficult = scores.difficult.expect("some windows are difficult");
+        assert_eq!(difficult.n_scenes, picked.len());
+        assert_eq!(difficult.n_agents, picked.iter().map(|&i| agents[i]).sum::<usize>());
+        assert_eq!((scores.overall.n_scenes, scores.overall.n_agents), (set.len(), agents.iter().sum::<usize>()));
+        assert!(difficult.min_ade.is_finite() && scores.overall.min_ade.is_finite());
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
 
     #[test]
     fn membership_is_scored_per_window_on_real_agents_only() {
