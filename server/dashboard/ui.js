@@ -7,6 +7,13 @@ import htm from 'htm';
 export const html = htm.bind(h);
 
 export const STATUSES = ['queued', 'leased', 'succeeded', 'failed', 'dead', 'cancelled'];
+/** The statuses a run does not leave by itself. */
+export const FINISHED = ['succeeded', 'failed', 'dead', 'cancelled'];
+
+/** Runs of a sweep's `counts` that have finished. */
+export function finishedCount(counts) {
+  return FINISHED.reduce((sum, status) => sum + (counts[status] ?? 0), 0);
+}
 
 export function Status({ status }) {
   return html`<span class=${`status status-${status}`}>${status}</span>`;
@@ -69,6 +76,11 @@ export function Failure({ error, what }) {
 
 export function Loading() {
   return html`<p class="muted">Loading…</p>`;
+}
+
+/** What a view shows before its first reply: the failure, or that it is loading. */
+export function Pending({ error, what }) {
+  return error ? html`<${Failure} error=${error} what=${what} />` : html`<${Loading} />`;
 }
 
 export function Json({ value }) {

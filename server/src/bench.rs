@@ -17,6 +17,7 @@ use anyhow::Context as _;
 use relnav_proto::v1::{ClaimRequest, CompleteRequest, HeartbeatRequest, RegisterRequest, RunToken};
 use relnav_server::auth::Auth;
 use relnav_server::coordinator::{self, CoordinatorConfig, RunningCoordinator};
+use relnav_server::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::connect;
 use relnav_server::sweep::{Format, SweepSpec};
@@ -91,9 +92,9 @@ async fn start(dir: &tempfile::TempDir) -> anyhow::Result<RunningCoordinator> {
         queue: QueueSettings::standard(relnav_server::CODE_VERSION),
         registry: Registry::with_test_kinds(),
         max_body_bytes: 4 << 20,
-        max_grpc_message_bytes: 16 << 20,
+        max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         reap_interval: Duration::from_secs(1),
-        inference_threads: 2,
+        inference_threads: DEFAULT_INFERENCE_THREADS,
     })
     .await
 }

@@ -14,6 +14,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use relnav_server::auth::Auth;
 use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
 use relnav_server::coordinator::{self, CoordinatorConfig};
+use relnav_server::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{Placement, WorkerConfig, run_worker};
 use relnav_server::sweep::{Format, SweepSpec};
@@ -61,9 +62,9 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         queue: QueueSettings::standard(relnav_server::CODE_VERSION),
         registry: Registry::standard(),
         max_body_bytes: 4 << 20,
-        max_grpc_message_bytes: 16 << 20,
+        max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         reap_interval: Duration::from_millis(500),
-        inference_threads: 2,
+        inference_threads: DEFAULT_INFERENCE_THREADS,
     })
     .await?;
     eprintln!(

@@ -7,7 +7,6 @@ import { POLL_MS } from '../poll.js';
 import { html } from '../ui.js';
 
 const COLOURS = ['#1f77b4', '#d62728', '#2ca02c', '#ff7f0e', '#9467bd', '#8c564b', '#e377c2', '#17becf'];
-const TERMINAL = ['succeeded', 'failed', 'dead', 'cancelled'];
 
 /** A run's points so far: per metric name, steps ascending (a re-reported step keeps its last value). */
 class RunSeries {
@@ -174,4 +173,3 @@ function Chart({ name, runs, store, version }) {
   return html`<div class="chart" data-metric=${name} ref=${box}></div>`;
 }
 
-export { TERMINAL };

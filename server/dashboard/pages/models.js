@@ -3,7 +3,7 @@
 
 import { request } from '../api.js';
 import { usePoll } from '../poll.js';
-import { Failure, Loading, RunLink, Time, html, number } from '../ui.js';
+import { Pending, RunLink, Time, html, number } from '../ui.js';
 
 export function ModelsPage() {
   const models = usePoll(() => request('/v1/models'), 'models');
@@ -12,7 +12,7 @@ export function ModelsPage() {
     <h1>Models</h1>
     <p class="muted">Served by the gRPC <code>relnav.v1.Predictor</code> endpoint: pass a name as <code>PredictRequest.model</code>.</p>
     ${models.data === undefined
-      ? models.error ? html`<${Failure} error=${models.error} what="the models" />` : html`<${Loading} />`
+      ? html`<${Pending} error=${models.error} what="the models" />`
       : html`<table class="grid" id="models">
           <thead><tr><th>name</th><th>run</th><th>description</th><th>history</th><th>agents</th><th>horizon</th><th>samples</th><th>test metrics</th></tr></thead>
           <tbody>${models.data.map((model) => html`<tr key=${model.name}>
@@ -25,7 +25,7 @@ export function ModelsPage() {
         </table>`}
     <h2>Aliases</h2>
     ${aliases.data === undefined
-      ? aliases.error ? html`<${Failure} error=${aliases.error} what="the aliases" />` : html`<${Loading} />`
+      ? html`<${Pending} error=${aliases.error} what="the aliases" />`
       : aliases.data.length === 0
         ? html`<p class="muted">No aliases. Set one with <code>PUT /v1/aliases/NAME</code>.</p>`
         : html`<table class="grid" id="aliases">

@@ -3,13 +3,13 @@
 
 import { useEffect, useState } from 'preact/hooks';
 import { query, request } from '../api.js';
-import { download, html, number } from '../ui.js';
+import { FINISHED, download, html, number } from '../ui.js';
 
 const EXTENSIONS = { md: 'md', csv: 'csv', tex: 'tex' };
 
 export function ResultTable({ sweep }) {
   // Fields and the table change only when runs end: refetch on the finished counts.
-  const ended = ['succeeded', 'failed', 'dead', 'cancelled'].map((s) => sweep.counts[s] ?? 0).join('/');
+  const ended = FINISHED.map((s) => sweep.counts[s] ?? 0).join('/');
   const [fields, setFields] = useState(null);
   const [choice, setChoice] = useState(null);
   const [table, setTable] = useState(null);

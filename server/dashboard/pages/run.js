@@ -4,9 +4,9 @@
 import { useEffect, useRef, useState } from 'preact/hooks';
 import { request } from '../api.js';
 import { usePoll } from '../poll.js';
-import { Failure, Json, Loading, Progress, RunLink, Status, SweepLink, Time, download, html, number } from '../ui.js';
+import { FINISHED, Json, Pending, Progress, RunLink, Status, SweepLink, Time, download, html, number } from '../ui.js';
 import { RunActions } from './actions.js';
-import { RunCharts, TERMINAL } from './charts.js';
+import { RunCharts } from './charts.js';
 
 const IMAGE_TYPES = { png: 'image/png', gif: 'image/gif', svg: 'image/svg+xml', jpg: 'image/jpeg', jpeg: 'image/jpeg', webp: 'image/webp' };
 
@@ -14,8 +14,8 @@ export function RunPage({ id }) {
   const { data: run, error, reload } = usePoll(() => request(`/v1/runs/${id}`), `run-${id}`);
   const live = useRef(true);
   const [overlay, setOverlay] = useState([]);
-  if (run === undefined) return error ? html`<${Failure} error=${error} what=${`Run ${id}`} />` : html`<${Loading} />`;
-  live.current = !TERMINAL.includes(run.status);
+  if (run === undefined) return html`<${Pending} error=${error} what=${`Run ${id}`} />`;
+  live.current = !FINISHED.includes(run.status);
   return html`<section class="run">
     <h1>Run ${run.id} <${Status} status=${run.status} /></h1>
     <p class="meta"><code>${run.kind}</code> · seed ${run.seed} · <${Progress} value=${run.progress} /> ${(100 * run.progress).toFixed(0)} %

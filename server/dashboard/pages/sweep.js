@@ -4,7 +4,7 @@
 import { useState } from 'preact/hooks';
 import { query, request } from '../api.js';
 import { usePoll } from '../poll.js';
-import { Counts, Failure, Json, Loading, Progress, RunLink, STATUSES, Status, StatusBar, Time, html } from '../ui.js';
+import { Counts, Json, Pending, Progress, RunLink, STATUSES, Status, StatusBar, Time, finishedCount, html } from '../ui.js';
 import { RunActions, SweepActions } from './actions.js';
 import { ResultTable } from './results.js';
 
@@ -12,8 +12,8 @@ const PAGE = 100;
 
 export function SweepPage({ id }) {
   const { data: sweep, error, reload } = usePoll(() => request(`/v1/sweeps/${id}`), `sweep-${id}`);
-  if (sweep === undefined) return error ? html`<${Failure} error=${error} what=${`Sweep ${id}`} />` : html`<${Loading} />`;
-  const finished = (sweep.counts.succeeded ?? 0) + (sweep.counts.failed ?? 0) + (sweep.counts.dead ?? 0) + (sweep.counts.cancelled ?? 0);
+  if (sweep === undefined) return html`<${Pending} error=${error} what=${`Sweep ${id}`} />`;
+  const finished = finishedCount(sweep.counts);
   return html`<section class="sweep">
     <h1 id="sweep-name">${sweep.name}</h1>
     <p class="meta">sweep ${sweep.id} · <code>${sweep.kind}</code> · submitted <${Time} ms=${sweep.created_at} />
@@ -50,7 +50,7 @@ function RunList({ sweep }) {
       <span class="muted">page ${pages.length}</span>
     </p>
     ${runs.data === undefined
-      ? runs.error ? html`<${Failure} error=${runs.error} what="the runs" />` : html`<${Loading} />`
+      ? html`<${Pending} error=${runs.error} what="the runs" />`
       : html`<table class="grid" id="runs">
           <thead><tr><th>run</th><th>seed</th><th>status</th><th>progress</th><th>attempts</th><th>worker</th><th>ended</th><th>last error</th><th></th></tr></thead>
           <tbody>${runs.data.runs.map((run) => html`<tr key=${run.id} data-run=${run.id}>

@@ -3,13 +3,11 @@
 
 import { request } from '../api.js';
 import { usePoll } from '../poll.js';
-import { Counts, Failure, Loading, StatusBar, SweepLink, Time, html } from '../ui.js';
-
-const FINISHED = ['succeeded', 'failed', 'dead', 'cancelled'];
+import { Counts, Pending, StatusBar, SweepLink, Time, finishedCount, html } from '../ui.js';
 
 export function SweepsPage() {
   const { data, error } = usePoll(() => request('/v1/sweeps'), 'sweeps');
-  if (data === undefined) return error ? html`<${Failure} error=${error} what="the sweeps" />` : html`<${Loading} />`;
+  if (data === undefined) return html`<${Pending} error=${error} what="the sweeps" />`;
   return html`<section>
     <h1>Sweeps</h1>
     ${data.length === 0
@@ -22,7 +20,7 @@ export function SweepsPage() {
 }
 
 function SweepRow({ sweep }) {
-  const done = FINISHED.reduce((sum, status) => sum + (sweep.counts[status] ?? 0), 0);
+  const done = finishedCount(sweep.counts);
   return html`<tr>
     <td>${sweep.id}</td>
     <td><${SweepLink} id=${sweep.id} name=${sweep.name} />${sweep.cancelled_at ? html` <span class="muted">(cancelled)</span>` : ''}</td>

@@ -3,11 +3,11 @@
 
 import { request } from '../api.js';
 import { usePoll } from '../poll.js';
-import { Failure, Loading, RunLink, Time, html } from '../ui.js';
+import { Pending, RunLink, Time, html } from '../ui.js';
 
 export function WorkersPage() {
   const { data, error } = usePoll(() => request('/v1/workers'), 'workers');
-  if (data === undefined) return error ? html`<${Failure} error=${error} what="the workers" />` : html`<${Loading} />`;
+  if (data === undefined) return html`<${Pending} error=${error} what="the workers" />`;
   return html`<section>
     <h1>Workers</h1>
     ${data.length === 0

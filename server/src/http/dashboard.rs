@@ -107,7 +107,7 @@ async fn page() -> Response {
         (CACHE_CONTROL, HeaderValue::from_static("no-cache")),
         (X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")),
     ];
-    (StatusCode::OK, headers, index.html.clone()).into_response()
+    (StatusCode::OK, headers, index.html.as_str()).into_response()
 }
 
 async fn file(Path(path): Path<String>) -> Result<Response, ApiError> {

@@ -192,13 +192,7 @@ fn pick_output_sigma(
     if eval.output_sigma_candidates.is_empty() {
         return (eval.output_sigma, Vec::new());
     }
-    let base = EvalOptions {
-        samples: eval.samples,
-        batch_size: eval.batch_size,
-        max_batches: config.train.max_val_batches,
-        difficult: None,
-        output_sigma: None,
-    };
+    let base = train::validation_options(eval, &config.train);
     let scores: Vec<(f64, f64)> = std::iter::once(0.0)
         .chain(eval.output_sigma_candidates.iter().copied())
         .map(|sigma| {

@@ -165,6 +165,18 @@ pub fn train_step(
     Ok((model, losses))
 }
 
+/// How validation windows are scored: `eval`'s samples and batches, at most
+/// `train.max_val_batches` of them, with no difficult subset.
+pub(crate) fn validation_options(eval: &EvalConfig, train: &TrainConfig) -> EvalOptions {
+    EvalOptions {
+        samples: eval.samples,
+        batch_size: eval.batch_size,
+        max_batches: train.max_val_batches,
+        difficult: None,
+        output_sigma: eval.output_sigma,
+    }
+}
+
 /// Trains a model of `config` on `train` and selects it on `val`, reporting
 /// through `ctx` and resuming from its `checkpoint.last.bpk` artifact if one exists.
 /// Call it inside `ctx.pool().install(..)` so that burn's kernels use the job's threads.
@@ -220,13 +232,7 @@ pub fn train(
         true => options.warmup(),
         false => 0,
     };
-    let eval_options = EvalOptions {
-        samples: eval.samples,
-        batch_size: eval.batch_size,
-        max_batches: options.max_val_batches,
-        difficult: None,
-        output_sigma: eval.output_sigma,
-    };
+    let eval_options = validation_options(eval, options);
     let n_batches = {
         let all = train.len().div_ceil(options.batch_size);
         match options.max_batches_per_epoch {
