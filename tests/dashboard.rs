@@ -437,25 +437,33 @@ async fn a_researcher_submits_a_sweep_and_watches_it_finish_in_the_browser() {
     }
     browser.client.set_window_size(1280, 800).await.expect("resizes");
 
-    // 11. A page left open polls one call at a time, at its interval, and keeps its
-    // heap flat: measured over 200 polls of a finished run's page (100 ms apart).
+    // 11. A page left open polls each of its views one call at a time, no more often
+    // than its interval, and keeps its heap flat: 20 s of a finished run's page at
+    // 100 ms polls (200 intervals).
     browser.open(&format!("{rest}/?poll=100#/runs/{run_id}")).await;
     browser.until("the loss curve", curve, Duration::from_secs(20)).await;
     tokio::time::sleep(Duration::from_secs(2)).await;
-    let sample = "window.gc(); return [performance.memory.usedJSHeapSize, window.relnavStats.requests];";
+    let sample = "window.gc(); return [performance.memory.usedJSHeapSize, window.relnavStats.requests, \
+        Object.fromEntries(Object.entries(window.relnavStats.byPath).map(([p, s]) => [p, s.requests]))];";
     let before = browser.js(sample).await;
     tokio::time::sleep(Duration::from_secs(20)).await;
     let after = browser.js(sample).await;
     let (heap_before, heap_after) = (before[0].as_f64().unwrap(), after[0].as_f64().unwrap());
     let requests = after[1].as_f64().unwrap() - before[1].as_f64().unwrap();
-    let max_in_flight = browser.js("return window.relnavStats.maxInFlight;").await;
+    let by_path = browser.js("return window.relnavStats.byPath;").await;
     println!(
-        "dashboard: 20 s of a run page at 100 ms polls: {requests} requests, heap {:.0} -> {:.0} kB, at most {max_in_flight} in flight",
+        "dashboard: 20 s of a run page at 100 ms polls: {requests} requests, heap {:.0} -> {:.0} kB, per path {by_path}",
         heap_before / 1e3,
         heap_after / 1e3
     );
-    assert!((10.0..=200.0).contains(&requests), "{requests} requests in 20 s at one poll per 100 ms");
-    assert!(max_in_flight.as_u64().expect("a count") <= 3, "{max_in_flight} calls in flight at once");
+    assert!(10.0 <= requests, "the page stopped polling: {requests} requests in 20 s");
+    for (path, counts) in by_path.as_object().expect("per-path counters") {
+        let count = |sample: &Value| sample[2][path].as_f64().unwrap_or(0.0);
+        let polled = count(&after) - count(&before);
+        // One call per 100 ms interval at most (the interval runs after each reply).
+        assert!(polled <= 201.0, "{path}: {polled} requests in 20 s at one poll per 100 ms");
+        assert_eq!(counts["maxInFlight"], json!(1), "{path}: more than one call in flight at once");
+    }
     assert!(heap_after - heap_before < 1e6, "the heap grew from {heap_before} to {heap_after} bytes");
 
     // 12. The server goes away: "disconnected", then back on the same address.

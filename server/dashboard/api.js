@@ -3,8 +3,11 @@
 
 const TOKEN_KEY = 'relnav.token';
 
-/** Counters the browser test reads: requests sent, and those that failed to connect. */
-export const stats = { requests: 0, unreachable: 0, inFlight: 0, maxInFlight: 0 };
+/**
+ * Counters the browser test reads: requests sent, those that failed to connect, calls
+ * in flight, and per path (query left out) the requests and the most in flight at once.
+ */
+export const stats = { requests: 0, unreachable: 0, inFlight: 0, maxInFlight: 0, byPath: {} };
 window.relnavStats = stats;
 
 /** A reply with an error status: the server's `{error, field}` body. */
@@ -62,6 +65,10 @@ export async function request(path, { method = 'GET', body, contentType, as = 'j
   stats.requests += 1;
   stats.inFlight += 1;
   stats.maxInFlight = Math.max(stats.maxInFlight, stats.inFlight);
+  const perPath = (stats.byPath[path.split('?')[0]] ??= { requests: 0, inFlight: 0, maxInFlight: 0 });
+  perPath.requests += 1;
+  perPath.inFlight += 1;
+  perPath.maxInFlight = Math.max(perPath.maxInFlight, perPath.inFlight);
   try {
     let response;
     try {
@@ -83,6 +90,7 @@ export async function request(path, { method = 'GET', body, contentType, as = 'j
     return await response.json();
   } finally {
     stats.inFlight -= 1;
+    perPath.inFlight -= 1;
   }
 }
 
