@@ -193,6 +193,59 @@ mod tests {
         std::fs::remove_dir_all(&root).expect("clean up");
     }
 
+    /// Per agent: the smallest mean and the smallest final displacement over `k`
+    /// sample-major rollouts (`means[s * b + w]`), averaged over the real agents.
+    fn hand_min_ade_fde(means: &[f32], batch: &Batch, k: usize, pred_len: usize) -> (f64, f64) {
+        let (b, n, frames, obs) = (batch.batch_size, batch.max_agents, batch.n_frames, batch.obs_len);
+        let (mut ade_sum, mut fde_sum, mut agents) = (0.0, 0.0, 0usize);
+        for w in 0..b {
+            for a in (0..n).filter(|&a| batch.mask[w * n + a] == 1.0) {
+                let distance = |s: usize, t: usize| {
+                    let p = &means[(((s * b + w) * n + a) * pred_len + t) * 2..][..2];
+                    let x = &batch.positions[((w * n + a) * frames + obs + t) * 2..][..2];
+                    f64::from(p[0] - x[0]).hypot(f64::from(p[1] - x[1]))
+                };
+                let ade = |s: usize| (0..pred_len).map(|t| distance(s, t)).sum::<f64>() / pred_len as f64;
+                ade_sum += (0..k).map(ade).fold(f64::INFINITY, f64::min);
+                fde_sum += (0..k).map(|s| distance(s, pred_len - 1)).fold(f64::INFINITY, f64::min);
+                agents += 1;
+            }
+        }
+        (ade_sum / agents as f64, fde_sum / agents as f64)
+    }
+
+    #[test]
+    fn min_ade_and_fde_are_per_agent_minima_over_the_samples_evaluate_drew() {
+        let root = fixtures::dataset_root("evaluate-min-ade");
+        let set = fixtures::load(&root, Part::Test);
+        let device = Device::flex();
+        device.seed(3);
+        // The full model: its K samples differ through the sampled relations.
+        let model = Predictor::new(&fixtures::model_config(Preset::Full), &device);
+        let k = 4;
+        let options =
+            EvalOptions { samples: k, batch_size: set.len(), max_batches: 0, difficult: None, output_sigma: None };
+        let scores = evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(9)));
+
+        // The same one batch, drawn again with the same noise, scored by hand.
+        let mut batch = Batch::default();
+        batch.fill(&set, &(0..set.len()).collect::<Vec<_>>());
+        let (observed, _, mask) = batch_tensors(&batch, &device);
+        let kernels = Kernels::Host(Arc::new(model.host_kernels().expect("flex kernels")));
+        let input = RolloutInput { observed, mask, output_sigma: None, kernels };
+        let rollout = model.rollout(&input, &model.config, k, true, &mut Noise::new(ChaCha8Rng::seed_from_u64(9)));
+        let means: Vec<f32> = rollout.means.into_data().try_to_vec::<f32>().expect("f32");
+        let pred_len = set.protocol().pred_len;
+        let (ade, fde) = hand_min_ade_fde(&means, &batch, k, pred_len);
+        let single = hand_min_ade_fde(&means, &batch, 1, pred_len);
+
+        assert!((scores.overall.min_ade - ade).abs() < 1e-5, "{} vs {ade}", scores.overall.min_ade);
+        assert!((scores.overall.min_fde - fde).abs() < 1e-5, "{} vs {fde}", scores.overall.min_fde);
+        // More samples can only lower a minimum, and here they differ.
+        assert!(ade < single.0 && fde <= single.1, "K = {k}: {ade} / {fde}; K = 1: {single:?}");
+        std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
     #[test]
     fn membership_is_scored_per_window_on_real_agents_only() {
         let (n, m) = (3, 2);
