@@ -608,3 +608,46 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
     assert!(resumed as f64 >= (killed_at * updates as f64) - every as f64, "at most one interval lost: {resumed}");
     assert_eq!(result["metrics"]["train_updates"], json!(updates as f64), "every update done once: {result}");
 }
+
+/// Issue 11 point 6 (Fig. 7 c of a local run): `relnav plot --dir` draws a finished
+/// `relnav run predict.train --out DIR` from its files alone, no coordinator: the
+/// validation curve, the losses, and a scene with its incidence map per window.
+#[tokio::test(flavor = "multi_thread")]
+async fn plot_draws_a_local_training_run_from_its_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("tiny-full");
+    let config = json!({
+        "dataset": { "name": "synthetic" },
+        "generate": { "crowd": { "train_cases": 4, "val_cases": 2, "test_cases": 2 } },
+        "model": { "preset": "full", "hidden": 8, "gru_hidden": 8, "prediction_period": 6 },
+        "train": { "epochs": 2, "warmup_epochs": 1, "max_batches_per_epoch": 1, "max_val_batches": 1 },
+        "eval": { "max_batches": 1, "samples": 2 },
+    });
+    let trained = relnav()
+        .current_dir(dir.path())
+        .args(["run", "predict.train", "--threads", "1", "--config", &config.to_string(), "--out"])
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    assert!(trained.status.success(), "{}", String::from_utf8_lossy(&trained.stderr));
+    let figures = dir.path().join("figures");
+    let plotted = relnav()
+        .current_dir(dir.path())
+        .args(["plot", "--windows", "1", "--samples", "2", "--server", "http://127.0.0.1:9", "--dir"])
+        .arg(&run_dir)
+        .arg("--out")
+        .arg(&figures)
+        .output()
+        .unwrap();
+    assert!(plotted.status.success(), "{}", String::from_utf8_lossy(&plotted.stderr));
+    let written = String::from_utf8(plotted.stdout).unwrap();
+    for stem in ["val-min-ade", "tiny-full-losses", "-incidence"] {
+        let file = written.lines().find(|line| line.contains(stem) && line.ends_with(".png"));
+        let file = file.unwrap_or_else(|| panic!("no {stem} PNG among {written}"));
+        assert!(0 < std::fs::metadata(file).unwrap().len(), "{file} is empty");
+    }
+    // A folder that holds no run says which file it lacks.
+    let missing = relnav().args(["plot", "--dir"]).arg(dir.path()).output().unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("output.json"), "{missing:?}");
+}

@@ -1,13 +1,14 @@
 //! `relnav plot`: the figures of stored `predict.train` runs (the paper's Fig. 7 (a)-(c),
 //! 8 and 9) and the learning curves of `nav.train` runs (Section V), as PNG and SVG.
 //!
-//! Curves come from the runs' metric points and results over REST (or, for navigator
-//! runs trained locally, from `relnav run --out`'s `metrics.tsv`); scenes and incidence
+//! Curves come from the runs' metric points and results over REST (or, for runs
+//! trained locally with `relnav run --out DIR`, from its `metrics.tsv`, `output.json` and
+//! `checkpoint.best.bpk`); scenes and incidence
 //! heat maps from each predictor run's best checkpoint, run here on the busiest windows
 //! of its test split (read from `--data`, or regenerated into `--cache` for runs that
 //! generate their synthetic crowds).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use relnav_server::auth::Auth;
@@ -36,6 +37,11 @@ pub struct PlotArgs {
     /// with the nav.train runs; repeatable.
     #[arg(long)]
     tsv: Vec<PathBuf>,
+    /// A finished local predict.train run's folder (`relnav run predict.train --out DIR`):
+    /// its config and test result from `output.json`, curves from `metrics.tsv`, scenes
+    /// and incidence maps from `checkpoint.best.bpk`; repeatable.
+    #[arg(long)]
+    dir: Vec<PathBuf>,
     /// The coordinator's REST URL.
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     server: String,
@@ -62,18 +68,25 @@ pub struct PlotArgs {
     seed: u64,
 }
 
-/// One run as the coordinator stores it.
+/// One predict.train run, stored by the coordinator or in a local folder.
 struct StoredRun {
     record: RunRecord,
     config: TrainJobConfig,
     seed: u64,
     eval_samples: usize,
+    /// The start of its figures' file names (`run7`, or the local folder's name).
+    stem: String,
+    /// Its best checkpoint.
+    checkpoint: Vec<u8>,
 }
 
 /// Draws every figure and prints the files written.
 pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     anyhow::ensure!(0 < args.samples && args.samples <= 100, "--samples: must be 1 to 100, not {}", args.samples);
-    anyhow::ensure!(!args.runs.is_empty() || !args.tsv.is_empty(), "name runs to draw, or --tsv files");
+    anyhow::ensure!(
+        !args.runs.is_empty() || !args.tsv.is_empty() || !args.dir.is_empty(),
+        "name runs to draw, or --tsv files, or --dir folders"
+    );
     let client = ApiClient::new(&args.server, Auth::new(args.token.clone()).context("--token")?);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let mut stored = Vec::with_capacity(args.runs.len());
@@ -86,6 +99,9 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
             }
             _ => stored.push(fetch(&client, id, &detail).await.with_context(|| format!("run {id}"))?),
         }
+    }
+    for dir in &args.dir {
+        stored.push(local_run(dir).with_context(|| format!("--dir {}", dir.display()))?);
     }
     for path in &args.tsv {
         let text = std::fs::read_to_string(path).with_context(|| format!("--tsv {}", path.display()))?;
@@ -111,16 +127,12 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     if !horizon.series.is_empty() && !stored.is_empty() {
         written.extend(save(&horizon, &args.out.join("min-ade-by-horizon"))?);
     }
-    for run in &stored {
+    for run in stored {
         let losses = loss_curves(&run.record);
         if !losses.charts.is_empty() {
-            written.extend(save(&losses, &args.out.join(format!("run{}-losses", run.record.id)))?);
+            written.extend(save(&losses, &args.out.join(format!("{}-losses", run.stem)))?);
         }
-        let bytes = client
-            .get_bytes(&format!("/v1/runs/{}/artifacts/{CHECKPOINT}", run.record.id))
-            .await
-            .with_context(|| format!("run {}: fetching {CHECKPOINT}", run.record.id))?;
-        let (config, seed, label, id) = (run.config.clone(), run.seed, run.record.label.clone(), run.record.id);
+        let (config, seed, label, stem, bytes) = (run.config, run.seed, run.record.label, run.stem, run.checkpoint);
         let (data, cache, out) = (args.data.clone(), args.cache.clone(), args.out.clone());
         let (windows, samples, noise_seed) = (args.windows, args.samples, args.seed);
         let files = tokio::task::spawn_blocking(move || -> anyhow::Result<Vec<PathBuf>> {
@@ -131,13 +143,10 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
             let figures = window_figures(&model, &test, &indices, samples, noise_seed, &label)?;
             let mut files = Vec::new();
             for figure in figures {
-                let stem = out.join(format!("run{id}-window{}", figure.index));
-                files.extend(save(&figure.scene, &stem)?);
+                let scene = out.join(format!("{stem}-window{}", figure.index));
+                files.extend(save(&figure.scene, &scene)?);
                 if let Some(heatmap) = &figure.incidence {
-                    files.extend(save(
-                        heatmap,
-                        &stem.with_file_name(format!("run{id}-window{}-incidence", figure.index)),
-                    )?);
+                    files.extend(save(heatmap, &out.join(format!("{stem}-window{}-incidence", figure.index)))?);
                 }
             }
             Ok(files)
@@ -190,10 +199,42 @@ async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<St
     // A generated dataset's split is a cache path: not worth a legend.
     let split = dataset["split"].as_str().filter(|split| !split.contains('/')).map(|split| format!(" {split}"));
     let label = format!("run {id} {preset} {}{}", dataset["name"].as_str().unwrap_or("?"), split.unwrap_or_default());
+    let checkpoint = client
+        .get_bytes(&format!("/v1/runs/{id}/artifacts/{CHECKPOINT}"))
+        .await
+        .with_context(|| format!("fetching {CHECKPOINT}"))?;
     Ok(StoredRun {
-        record: RunRecord { id, label, metrics, ade_by_horizon },
+        record: RunRecord { label, metrics, ade_by_horizon },
         eval_samples: config.eval.samples,
         config,
         seed,
+        stem: format!("run{id}"),
+        checkpoint: checkpoint.to_vec(),
+    })
+}
+
+/// A finished `relnav run predict.train --out DIR`: `output.json` (kind, seed, config,
+/// output), `metrics.tsv` and the best checkpoint.
+fn local_run(dir: &Path) -> anyhow::Result<StoredRun> {
+    let read = |name: &str| std::fs::read(dir.join(name)).with_context(|| format!("reading {name}"));
+    let record: Value = serde_json::from_slice(&read("output.json")?).context("output.json is not JSON")?;
+    let kind = record["kind"].as_str().unwrap_or_default();
+    anyhow::ensure!(kind == SERVED_KIND, "a {kind} run; plots are drawn for {SERVED_KIND} runs");
+    let config: TrainJobConfig = serde_json::from_value(record["config"].clone())
+        .context("output.json's config is not a predict.train config")?;
+    let seed = record["seed"].as_u64().context("output.json has no seed")?;
+    let test = &record["output"]["details"]["test"];
+    let ade_by_horizon = test["min_ade_by_horizon"].as_array().into_iter().flatten().map(Value::as_f64).collect();
+    let text = String::from_utf8(read("metrics.tsv")?).context("metrics.tsv is not UTF-8")?;
+    let metrics = read_tsv(&text).map_err(anyhow::Error::msg).context("metrics.tsv")?;
+    let stem = dir.file_name().map_or_else(|| "local".to_owned(), |name| name.to_string_lossy().into_owned());
+    let preset = record["config"]["model"]["preset"].as_str().unwrap_or("?");
+    Ok(StoredRun {
+        record: RunRecord { label: format!("{stem} {preset}"), metrics, ade_by_horizon },
+        eval_samples: config.eval.samples,
+        config,
+        seed,
+        checkpoint: read(CHECKPOINT)?,
+        stem,
     })
 }

@@ -20,8 +20,6 @@ pub const LOSS_METRICS: [&str; 6] = ["loss", "loss_rec", "loss_kl", "loss_sm", "
 /// A run's stored curves.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RunRecord {
-    /// The run id.
-    pub id: i64,
     /// The legend's text (run id, preset, split).
     pub label: String,
     /// Per-epoch metric points by name, `(epoch, value)` in epoch order.
@@ -220,9 +218,8 @@ mod tests {
         metrics.insert("val_min_ade".to_owned(), vec![(1.0, 0.9), (2.0, 0.6)]);
         metrics.insert("loss".to_owned(), vec![(1.0, 3.0), (2.0, 2.0)]);
         metrics.insert("loss_kl".to_owned(), vec![(1.0, 0.5)]);
-        let run =
-            RunRecord { id: 4, label: "run 4 full".into(), metrics, ade_by_horizon: vec![Some(0.1), None, Some(0.3)] };
-        let empty = RunRecord { id: 5, label: "run 5".into(), ..RunRecord::default() };
+        let run = RunRecord { label: "run 4 full".into(), metrics, ade_by_horizon: vec![Some(0.1), None, Some(0.3)] };
+        let empty = RunRecord { label: "run 5".into(), ..RunRecord::default() };
         let val = val_curves(&[run.clone(), empty.clone()], 20);
         assert_eq!(val.series.len(), 1, "a run without the metric draws no line");
         assert_eq!(val.series[0].points, vec![(1.0, 0.9), (2.0, 0.6)]);
