@@ -465,6 +465,7 @@ mod ranges {
             "model.smoothness_weight",
             "model.sharpness_weight",
             "model.sparsity_weight",
+            "model.membership_information_weight",
             "dataset.obs_len",
             "dataset.pred_len",
             "dataset.stride",

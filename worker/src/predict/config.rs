@@ -182,6 +182,10 @@ pub struct ModelSection {
     /// Weight of the sparsity loss L_SP (0.001 where the preset has SP, else 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparsity_weight: Option<f64>,
+    /// Weight of L_IM, minus the mutual information of nodes and hyperedges (0: the
+    /// paper has no membership term; see [`ModelConfig::membership_information_weight`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub membership_information_weight: Option<f64>,
 }
 
 /// Every setting of the model, resolved. Stored in checkpoints.
@@ -227,6 +231,13 @@ pub struct ModelConfig {
     pub sharpness_weight: f64,
     /// alpha_SP.
     pub sparsity_weight: f64,
+    /// Weight of L_IM, minus the mutual information between a window's nodes and its
+    /// hyperedges (loss.rs; not in the paper, which has no term on I_PIM). Without it
+    /// the memberships stay near their initial 1/2, or, sharpened alone, put every
+    /// node in the same hyperedges, and score ARI 0 (issue 11, point 6). Absent in
+    /// checkpoints before it: 0.
+    #[serde(default)]
+    pub membership_information_weight: f64,
     /// Observed frames of the data the model was built for.
     pub obs_len: usize,
     /// Predicted frames of the data the model was built for.
@@ -263,6 +274,7 @@ impl ModelConfig {
             smoothness_weight: 0.0,
             sharpness_weight: 0.0,
             sparsity_weight: 0.0,
+            membership_information_weight: 0.0,
             ..self.clone()
         }
     }
@@ -310,6 +322,7 @@ impl ModelConfig {
             ("smoothness_weight", self.smoothness_weight),
             ("sharpness_weight", self.sharpness_weight),
             ("sparsity_weight", self.sparsity_weight),
+            ("membership_information_weight", self.membership_information_weight),
         ] {
             if !(0.0..=1e6).contains(&weight) {
                 return field(name, "must be finite and not negative, at most 1e6");
@@ -380,6 +393,7 @@ impl ModelSection {
             smoothness_weight: self.smoothness_weight.unwrap_or(weight(sm)),
             sharpness_weight: self.sharpness_weight.unwrap_or(weight(sh)),
             sparsity_weight: self.sparsity_weight.unwrap_or(weight(sp)),
+            membership_information_weight: self.membership_information_weight.unwrap_or(0.0),
             obs_len,
             pred_len,
         }

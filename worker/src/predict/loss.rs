@@ -11,7 +11,12 @@
 //! value is a true KL >= 0; gradients are the same. Sparsity is the usable form
 //! of KL(q || one-hot "no relation"): the cross-entropy -log q(no relation)
 //! (NOTES.md section 1). Only edges between two real agents and hyperedges of
-//! windows with agents count.
+//! windows with agents count. An optional term beyond the paper, L_IM
+//! (`model.membership_information_weight`, 0 by default), is minus the mutual
+//! information between a window's real nodes and their hyperedges (Krause et al.'s
+//! regularized information maximization): the mean entropy of each node's
+//! membership row (I_PIM normalised over the M hyperedges) less the entropy of the
+//! window's mean row, so every node is decisive and the hyperedges are all used.
 
 use burn::tensor::Tensor;
 
@@ -35,6 +40,9 @@ pub struct LossTerms {
     pub sharpness: Tensor<1>,
     /// L_SP: -log q(no relation).
     pub sparsity: Tensor<1>,
+    /// L_IM: minus the node-hyperedge mutual information of the memberships, per
+    /// real agent (zero without a group branch).
+    pub membership_information: Tensor<1>,
     /// The weighted total.
     pub total: Tensor<1>,
 }
@@ -62,12 +70,33 @@ pub fn loss(rollout: &Rollout, future: Tensor<4>, mask: Tensor<2>, config: &Mode
     let smoothness = per_agent(edges.smoothness() + hyperedges.smoothness());
     let sharpness = per_agent(edges.entropy() + hyperedges.entropy());
     let sparsity = per_agent(edges.sparsity() + hyperedges.sparsity());
+    let membership_information = match &rollout.membership {
+        Some(probs) => per_agent(membership_information(probs.clone(), mask)),
+        None => n_agents.clone().mul_scalar(0.0),
+    };
     let total = reconstruction.clone()
         + kl.clone().mul_scalar(config.kl_weight)
         + smoothness.clone().mul_scalar(config.smoothness_weight)
         + sharpness.clone().mul_scalar(config.sharpness_weight)
-        + sparsity.clone().mul_scalar(config.sparsity_weight);
-    LossTerms { reconstruction, kl, smoothness, sharpness, sparsity, total }
+        + sparsity.clone().mul_scalar(config.sparsity_weight)
+        + membership_information.clone().mul_scalar(config.membership_information_weight);
+    LossTerms { reconstruction, kl, smoothness, sharpness, sparsity, membership_information, total }
+}
+
+/// Sum over windows of sum_i H(q_i) - n_w H(mean_i q_i), q_i node i's memberships
+/// normalised over the hyperedges, over the window's n_w real nodes.
+///
+/// # Shapes
+/// - `probs`: `[batch, n, M]` (I_PIM); `mask`: `[batch, n]`
+fn membership_information(probs: Tensor<3>, mask: Tensor<2>) -> Tensor<1> {
+    let entropy = |q: Tensor<3>| (q.clone() * q.clamp_min(LOG_EPS).log()).neg().sum_dim(2); // [.., .., 1]
+    let real = mask.unsqueeze_dim::<3>(2); // [batch, n, 1]
+    let rows = probs.clone() / probs.sum_dim(2).clamp_min(LOG_EPS); // [batch, n, M]
+    let nodes = (entropy(rows.clone()) * real.clone()).sum(); // [1]
+    let count = real.clone().sum_dim(1); // [batch, 1, 1]
+    let mean = (rows * real).sum_dim(1) / count.clone().clamp_min(1.0); // [batch, 1, M]
+    let windows = (entropy(mean) * count).sum(); // [1]
+    nodes - windows
 }
 
 /// Masked sums over the relations of each step, averaged over steps.
@@ -332,6 +361,45 @@ mod tests {
         ] {
             assert_eq!(scalar(a), scalar(b), "{name} saw a padded agent");
         }
+    }
+
+    #[test]
+    fn membership_information_is_node_entropy_less_window_entropy() {
+        let device = Device::flex();
+        let (rollout, future, mask) = scene(0.0, IGNORED);
+        // Agents 0 and 1 are real (rows normalised to (0.75, 0.25) and (0.2, 0.8));
+        // agent 2's row is padding and must not count.
+        let probs = [[0.9f32, 0.3], [0.2, 0.8], [0.5, 0.5]];
+        let membership = Tensor::<3>::from_data(TensorData::new(probs.concat(), [1, 3, 2]), &device);
+        let rollout = Rollout { membership: Some(membership), ..rollout };
+        let mut config = config();
+        config.membership_information_weight = 0.5;
+        let h = |q: &[f64]| q.iter().map(|&p| -p * p.ln()).sum::<f64>();
+        let (q0, q1) = ([0.75, 0.25], [0.2, 0.8]);
+        let mean = [(q0[0] + q1[0]) / 2.0, (q0[1] + q1[1]) / 2.0];
+        let want = (h(&q0) + h(&q1) - 2.0 * h(&mean)) / 2.0;
+        let terms = loss(&rollout, future.clone(), mask.clone(), &config);
+        close(scalar(&terms.membership_information), want, "L_IM");
+        let off = ModelConfig { membership_information_weight: 0.0, ..config.clone() };
+        let without = loss(&rollout, future.clone(), mask.clone(), &off);
+        close(scalar(&terms.total) - scalar(&without.total), 0.5 * want, "its weight in the total");
+        // Its lowest value: decisive nodes spread evenly over the hyperedges (-ln 2 per
+        // agent); everyone in the same hyperedge scores 0, as does indecision.
+        let of = |rows: [[f32; 2]; 3]| {
+            let membership = Tensor::<3>::from_data(TensorData::new(rows.concat(), [1, 3, 2]), &device);
+            let rollout = Rollout { membership: Some(membership), ..rollout.clone() };
+            scalar(&loss(&rollout, future.clone(), mask.clone(), &config).membership_information)
+        };
+        close(of([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]), -(2.0f64).ln(), "split");
+        close(of([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), 0.0, "together");
+        close(of([[0.5, 0.5], [0.5, 0.5], [1.0, 0.0]]), 0.0, "undecided");
+        // Off by default: the paper has no such term.
+        let paper = crate::predict::config::ModelSection::default().resolve(
+            crate::predict::data::DatasetName::Synthetic,
+            8,
+            12,
+        );
+        assert_eq!(paper.membership_information_weight, 0.0);
     }
 
     #[test]

@@ -103,6 +103,8 @@ pub struct StepLosses {
     pub sharpness: f64,
     /// L_SP (unweighted).
     pub sparsity: f64,
+    /// L_IM (unweighted).
+    pub membership_information: f64,
 }
 
 impl StepLosses {
@@ -113,6 +115,7 @@ impl StepLosses {
         self.smoothness += other.smoothness;
         self.sharpness += other.sharpness;
         self.sparsity += other.sparsity;
+        self.membership_information += other.membership_information;
     }
 
     fn scaled(&self, factor: f64) -> Self {
@@ -123,6 +126,7 @@ impl StepLosses {
             smoothness: self.smoothness * factor,
             sharpness: self.sharpness * factor,
             sparsity: self.sparsity * factor,
+            membership_information: self.membership_information * factor,
         }
     }
 }
@@ -156,6 +160,7 @@ pub fn train_step(
         smoothness: scalar(&terms.smoothness),
         sharpness: scalar(&terms.sharpness),
         sparsity: scalar(&terms.sparsity),
+        membership_information: scalar(&terms.membership_information),
     };
     if !losses.total.is_finite() {
         return Err(PredictError::Diverged(format!("loss {losses:?}")));
@@ -279,6 +284,7 @@ pub fn train(
             ("loss_sm", means.smoothness),
             ("loss_sh", means.sharpness),
             ("loss_sp", means.sparsity),
+            ("loss_im", means.membership_information),
             ("lr", lr),
             ("warm_up", f64::from(u8::from(epoch < warmup))),
             ("val_min_ade", ade),
