@@ -381,19 +381,22 @@ mod tests {
         // The dynamic model without regularizers, then with one at a time, weighed so
         // that 30 steps show the direction its gradient pushes (1; 100 for SM, whose term
         // is a thousandth of the others here); the paper's 0.001 is the presets' default. SM: consecutive relational steps agree more (smaller KL);
-        // SH: sharper relations (less entropy); SP: more "no relation" (smaller -log q0).
+        // SH: sharper relations (less entropy); SP: more "no relation" (smaller -log q0);
+        // L_IM (beyond the paper): more node-hyperedge mutual information (a lower L_IM).
         let off = ModelConfig {
             smoothness_weight: 0.0,
             sharpness_weight: 0.0,
             sparsity_weight: 0.0,
+            membership_information_weight: 0.0,
             ..fixtures::model_config(Preset::DcgDhg)
         };
         let steps = 30;
         let without = step_losses(&off, "regularizers-off", steps);
-        let cases: [(&str, ModelConfig, Term); 3] = [
+        let cases: [(&str, ModelConfig, Term); 4] = [
             ("SM", ModelConfig { smoothness_weight: 100.0, ..off.clone() }, |l| l.smoothness),
             ("SH", ModelConfig { sharpness_weight: 1.0, ..off.clone() }, |l| l.sharpness),
             ("SP", ModelConfig { sparsity_weight: 1.0, ..off.clone() }, |l| l.sparsity),
+            ("IM", ModelConfig { membership_information_weight: 1.0, ..off.clone() }, |l| l.membership_information),
         ];
         for (name, on, term) in cases {
             let with = step_losses(&on, &format!("regularizers-{name}"), steps);
