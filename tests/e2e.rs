@@ -641,7 +641,7 @@ async fn plot_draws_a_local_training_run_from_its_folder() {
         .unwrap();
     assert!(plotted.status.success(), "{}", String::from_utf8_lossy(&plotted.stderr));
     let written = String::from_utf8(plotted.stdout).unwrap();
-    for stem in ["val-min-ade", "tiny-full-losses", "-incidence"] {
+    for stem in ["val-min-ade", "val-ari", "tiny-full-losses", "-incidence"] {
         let file = written.lines().find(|line| line.contains(stem) && line.ends_with(".png"));
         let file = file.unwrap_or_else(|| panic!("no {stem} PNG among {written}"));
         assert!(0 < std::fs::metadata(file).unwrap().len(), "{file} is empty");

@@ -20,7 +20,7 @@ use relnav_worker::nav::figures::{CurveRecord, Curves, curves, learning_curves, 
 use relnav_worker::nav::kinds::NavTrainKind;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
-    RunRecord, busiest_windows, horizon_curves, loss_curves, val_curves, window_figures,
+    RunRecord, ari_curves, busiest_windows, horizon_curves, loss_curves, val_curves, window_figures,
 };
 use relnav_worker::predict::kinds::TrainJobConfig;
 use relnav_worker::predict::plots::save;
@@ -122,6 +122,10 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     let val = val_curves(&records, k);
     if !val.series.is_empty() && !stored.is_empty() {
         written.extend(save(&val, &args.out.join("val-min-ade"))?);
+    }
+    let ari = ari_curves(&records);
+    if !ari.series.is_empty() {
+        written.extend(save(&ari, &args.out.join("val-ari"))?);
     }
     let horizon = horizon_curves(&records, k);
     if !horizon.series.is_empty() && !stored.is_empty() {

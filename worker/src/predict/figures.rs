@@ -15,7 +15,7 @@ use super::plots::{ChartGrid, Corner, Heatmap, LineChart, SceneFigure, Series};
 use super::serving::TrainedModel;
 
 /// Per-epoch metrics drawn as the loss chart.
-pub const LOSS_METRICS: [&str; 6] = ["loss", "loss_rec", "loss_kl", "loss_sm", "loss_sh", "loss_sp"];
+pub const LOSS_METRICS: [&str; 7] = ["loss", "loss_rec", "loss_kl", "loss_sm", "loss_sh", "loss_sp", "loss_im"];
 
 /// A run's stored curves.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -43,6 +43,18 @@ pub fn val_curves(runs: &[RunRecord], k: usize) -> LineChart {
         y_label: format!("minADE{k}"),
         series: runs.iter().filter_map(|run| run.series("val_min_ade", run.label.clone())).collect(),
         legend: Corner::UpperRight,
+    }
+}
+
+/// Validation ARI of the hyperedges against the true groups per epoch, one line per
+/// run that has groups to score (issue 11 point 6).
+pub fn ari_curves(runs: &[RunRecord]) -> LineChart {
+    LineChart {
+        title: "validation ARI, hyperedges vs groups, per epoch".into(),
+        x_label: "epoch".into(),
+        y_label: "ARI".into(),
+        series: runs.iter().filter_map(|run| run.series("val_ari", run.label.clone())).collect(),
+        legend: Corner::UpperLeft,
     }
 }
 
@@ -223,6 +235,10 @@ mod tests {
         let val = val_curves(&[run.clone(), empty.clone()], 20);
         assert_eq!(val.series.len(), 1, "a run without the metric draws no line");
         assert_eq!(val.series[0].points, vec![(1.0, 0.9), (2.0, 0.6)]);
+        assert!(ari_curves(&[run.clone(), empty.clone()]).series.is_empty(), "no groups, no ARI line");
+        let mut grouped = run.clone();
+        grouped.metrics.insert("val_ari".to_owned(), vec![(1.0, 0.2), (2.0, 0.5)]);
+        assert_eq!(ari_curves(&[grouped, empty.clone()]).series[0].points, vec![(1.0, 0.2), (2.0, 0.5)]);
         let losses = loss_curves(&run);
         assert_eq!(losses.charts.iter().map(|c| c.title.as_str()).collect::<Vec<_>>(), ["loss", "loss_kl"]);
         let horizon = horizon_curves(&[run, empty], 20);
