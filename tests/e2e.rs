@@ -651,3 +651,25 @@ async fn plot_draws_a_local_training_run_from_its_folder() {
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("output.json"), "{missing:?}");
 }
+
+/// `relnav run` reads the real datasets from `--data` (or RELNAV_DATA); without either
+/// it says how to give them, and a wrong folder is named in the error.
+#[tokio::test(flavor = "multi_thread")]
+async fn relnav_run_names_its_data_folder() {
+    let config = r#"{"dataset": {"name": "eth_ucy", "split": "hotel"}, "train": {"epochs": 1}}"#;
+    let run = |data: Option<&str>| {
+        let mut command = relnav();
+        command.env_remove("RELNAV_DATA").args(["run", "predict.train", "--threads", "1", "--config", config]);
+        if let Some(dir) = data {
+            command.args(["--data", dir]);
+        }
+        command.output().unwrap()
+    };
+    let without = run(None);
+    assert!(!without.status.success());
+    let said = String::from_utf8_lossy(&without.stderr);
+    assert!(said.contains("--data DIR") && said.contains("RELNAV_DATA"), "{said}");
+    let wrong = run(Some("/nonexistent-relnav-data"));
+    assert!(!wrong.status.success());
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("/nonexistent-relnav-data"), "{wrong:?}");
+}

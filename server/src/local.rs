@@ -32,6 +32,9 @@ pub struct RunArgs {
     /// `metrics.tsv` and write `output.json`; run again with the same folder to resume.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Root of the real datasets (ETH-UCY, SDD, NBA), for predict.train and predict.eval.
+    #[arg(long, env = "RELNAV_DATA")]
+    data: Option<PathBuf>,
 }
 
 /// Options of `relnav render`.
@@ -82,6 +85,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let ctx = match &args.out {
         Some(dir) => context_in(dir, args.seed, args.threads)?,
         None => JobContext::local_with_threads(args.seed, args.threads),
+    };
+    let ctx = match args.data.clone() {
+        Some(dir) => ctx.with_data_dir(dir),
+        None => ctx,
     };
     let started = Instant::now();
     let output = kind.run(&prepared.canonical, &ctx)?;

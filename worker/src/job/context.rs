@@ -140,6 +140,12 @@ impl JobContext {
         Self { metrics, artifacts, ..Self::local_with_threads(seed, threads) }
     }
 
+    /// The same context reading the real datasets under `data_dir`.
+    #[must_use]
+    pub fn with_data_dir(self, data_dir: PathBuf) -> Self {
+        Self { data_dir: Some(data_dir), ..self }
+    }
+
     /// [`JobContext::local_with_threads`] reading data under `data_dir` and caching
     /// under `cache_dir`.
     ///
@@ -247,9 +253,11 @@ impl JobContext {
 
     /// The root of the real datasets, or an input error saying how to give one.
     pub fn data_dir(&self) -> Result<&Path, JobError> {
-        self.data_dir
-            .as_deref()
-            .ok_or_else(|| JobError::Input("no data directory: start the worker with --data DIR".into()))
+        self.data_dir.as_deref().ok_or_else(|| {
+            JobError::Input(
+                "no data directory: give the worker (or `relnav run`) --data DIR, or set RELNAV_DATA".into(),
+            )
+        })
     }
 
     /// The cache directory for regenerable files.
