@@ -188,15 +188,9 @@ async fn metric_points(client: &ApiClient, id: i64) -> anyhow::Result<Curves> {
 
 /// A succeeded `predict.train` run's config, curves and result from the coordinator.
 async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<StoredRun> {
-    let kind = detail["kind"].as_str().unwrap_or_default();
-    anyhow::ensure!(kind == SERVED_KIND, "a {kind} run; plots are drawn for {SERVED_KIND} runs");
     let status = detail["status"].as_str().unwrap_or_default();
     anyhow::ensure!(status == "succeeded", "the run is {status}; plots need a succeeded run");
-    let config: TrainJobConfig =
-        serde_json::from_value(detail["config"].clone()).context("the stored config is not a predict.train config")?;
-    let seed = detail["seed"].as_u64().context("the run has no seed")?;
-    let test = &detail["result"]["details"]["test"];
-    let ade_by_horizon = test["min_ade_by_horizon"].as_array().into_iter().flatten().map(Value::as_f64).collect();
+    let (config, seed, ade_by_horizon) = training_run(detail, &detail["result"])?;
     let metrics = metric_points(client, id).await?;
     let preset = detail["config"]["model"]["preset"].as_str().unwrap_or("?");
     let dataset = &detail["config"]["dataset"];
@@ -213,8 +207,22 @@ async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<St
         config,
         seed,
         stem: format!("run{id}"),
-        checkpoint: checkpoint.to_vec(),
+        checkpoint,
     })
+}
+
+/// What a coordinator's run and a local run's `output.json` both hold: the kind (which
+/// must be predict.train), config and seed in `record`, and the test error by horizon
+/// in its `result` (`{metrics, details}`).
+fn training_run(record: &Value, result: &Value) -> anyhow::Result<(TrainJobConfig, u64, Vec<Option<f64>>)> {
+    let kind = record["kind"].as_str().unwrap_or_default();
+    anyhow::ensure!(kind == SERVED_KIND, "a {kind} run; plots are drawn for {SERVED_KIND} runs");
+    let config: TrainJobConfig =
+        serde_json::from_value(record["config"].clone()).context("the config is not a predict.train config")?;
+    let seed = record["seed"].as_u64().context("the run has no seed")?;
+    let test = &result["details"]["test"];
+    let ade_by_horizon = test["min_ade_by_horizon"].as_array().into_iter().flatten().map(Value::as_f64).collect();
+    Ok((config, seed, ade_by_horizon))
 }
 
 /// A finished `relnav run predict.train --out DIR`: `output.json` (kind, seed, config,
@@ -222,13 +230,7 @@ async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<St
 fn local_run(dir: &Path) -> anyhow::Result<StoredRun> {
     let read = |name: &str| std::fs::read(dir.join(name)).with_context(|| format!("reading {name}"));
     let record: Value = serde_json::from_slice(&read("output.json")?).context("output.json is not JSON")?;
-    let kind = record["kind"].as_str().unwrap_or_default();
-    anyhow::ensure!(kind == SERVED_KIND, "a {kind} run; plots are drawn for {SERVED_KIND} runs");
-    let config: TrainJobConfig = serde_json::from_value(record["config"].clone())
-        .context("output.json's config is not a predict.train config")?;
-    let seed = record["seed"].as_u64().context("output.json has no seed")?;
-    let test = &record["output"]["details"]["test"];
-    let ade_by_horizon = test["min_ade_by_horizon"].as_array().into_iter().flatten().map(Value::as_f64).collect();
+    let (config, seed, ade_by_horizon) = training_run(&record, &record["output"]).context("output.json")?;
     let text = String::from_utf8(read("metrics.tsv")?).context("metrics.tsv is not UTF-8")?;
     let metrics = read_tsv(&text).map_err(anyhow::Error::msg).context("metrics.tsv")?;
     let stem = dir.file_name().map_or_else(|| "local".to_owned(), |name| name.to_string_lossy().into_owned());

@@ -26,6 +26,11 @@ use super::model::Rollout;
 /// Guards the logarithms of probabilities.
 const LOG_EPS: f64 = 1e-10;
 
+/// -q log q element by element: summed over a distribution's last axis, its entropy.
+fn neg_q_log_q<const D: usize>(q: Tensor<D>) -> Tensor<D> {
+    (q.clone() * q.clamp_min(LOG_EPS).log()).neg()
+}
+
 /// The loss terms of one batch, each a scalar tensor (weights not applied).
 #[derive(Debug, Clone)]
 pub struct LossTerms {
@@ -89,7 +94,7 @@ pub fn loss(rollout: &Rollout, future: Tensor<4>, mask: Tensor<2>, config: &Mode
 /// # Shapes
 /// - `probs`: `[batch, n, M]` (I_PIM); `mask`: `[batch, n]`
 fn membership_information(probs: Tensor<3>, mask: Tensor<2>) -> Tensor<1> {
-    let entropy = |q: Tensor<3>| (q.clone() * q.clamp_min(LOG_EPS).log()).neg().sum_dim(2); // [.., .., 1]
+    let entropy = |q: Tensor<3>| neg_q_log_q(q).sum_dim(2); // [.., .., 1]
     let real = mask.unsqueeze_dim::<3>(2); // [batch, n, 1]
     let rows = probs.clone() / probs.sum_dim(2).clamp_min(LOG_EPS); // [batch, n, M]
     let nodes = (entropy(rows.clone()) * real.clone()).sum(); // [1]
@@ -130,7 +135,7 @@ impl<const D: usize, F: Fn(Tensor<D>) -> Tensor<D>> RelationSet<'_, D, F> {
 
     /// sum -q log q.
     fn entropy(&self) -> Tensor<1> {
-        self.mean_over_steps(|q| (q.clone() * q.clamp_min(LOG_EPS).log()).neg())
+        self.mean_over_steps(neg_q_log_q)
     }
 
     /// sum -log q(type 0).
@@ -189,8 +194,6 @@ impl RelationStats {
                 .sum();
             sum / count
         };
-        let entropy4 = |q: Tensor<4>| (q.clone() * q.clamp_min(LOG_EPS).log()).neg();
-        let entropy3 = |q: Tensor<3>| (q.clone() * q.clamp_min(LOG_EPS).log()).neg();
         let membership = rollout.membership.as_ref().map_or(f64::NAN, |m| {
             let [_, _, n_hyper] = m.dims();
             let real = mask.clone().sum().into_scalar::<f32>() as f64;
@@ -198,9 +201,9 @@ impl RelationStats {
         });
         Self {
             edge_no_relation: mean_edges(&|q| q.narrow(3, 0, 1)),
-            edge_entropy: mean_edges(&|q| entropy4(q).sum_dim(3)),
+            edge_entropy: mean_edges(&|q| neg_q_log_q(q).sum_dim(3)),
             hyperedge_no_relation: mean_hyperedges(&|q| q.narrow(2, 0, 1)),
-            hyperedge_entropy: mean_hyperedges(&|q| entropy3(q)),
+            hyperedge_entropy: mean_hyperedges(&|q| neg_q_log_q(q)),
             membership,
         }
     }
