@@ -54,6 +54,10 @@ pub struct BenchArgs {
     /// equal_attention or full; default full).
     #[arg(long)]
     preset: Option<String>,
+    /// predict: train each batch in one pass (`train.split_batches: false`) instead of
+    /// splitting crowded batches.
+    #[arg(long)]
+    one_pass: bool,
     /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
@@ -71,8 +75,8 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
         }
         "predict" => {
             let preset = predictor_preset(args.preset.as_deref())?;
-            let (data, threads) = (args.data.clone(), args.threads);
-            tokio::task::spawn_blocking(move || predict(data, threads, preset)).await?
+            let (data, threads, one_pass) = (args.data.clone(), args.threads, args.one_pass);
+            tokio::task::spawn_blocking(move || predict(data, threads, preset, one_pass)).await?
         }
         "serve" => {
             let checkpoint = args.checkpoint.clone();
@@ -312,11 +316,21 @@ fn predictor_preset(name: Option<&str>) -> anyhow::Result<Preset> {
 }
 
 /// Training samples per second of a predictor variant on ETH-UCY eth (issue 4; `--preset`, issue 11).
-fn predict(data: PathBuf, threads: usize, preset: Preset) -> anyhow::Result<()> {
+fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool) -> anyhow::Result<()> {
+    use relnav_worker::predict::bench::{BenchOptions, bench_train};
+    use relnav_worker::predict::train::Passes;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
-    let options = relnav_worker::predict::bench::BenchOptions { preset, ..Default::default() };
-    let figures = relnav_worker::predict::bench::bench_train(&data, &pool, &options)
-        .with_context(|| format!("ETH-UCY under {}", data.display()))?;
+    let mut options = BenchOptions { preset, ..Default::default() };
+    if one_pass {
+        options.passes = Passes::One;
+    }
+    let figures = bench_train(&data, &pool, &options).with_context(|| format!("ETH-UCY under {}", data.display()))?;
+    for (index, step) in figures.per_step.iter().enumerate() {
+        println!(
+            "  step {index:2}: {:3} agent rows, {:6} real / {:6} padded pairs, {:7.0} ms",
+            step.rows, step.real_pairs, step.padded_pairs, step.ms
+        );
+    }
     println!(
         "predict: {preset:?}, ETH-UCY eth train, batch {}, {} threads: {:.1} samples/s overall, {:.0} ms/step median (p10 {:.0}, p90 {:.0})",
         figures.batch_size,

@@ -16,11 +16,11 @@ use rand_chacha::ChaCha8Rng;
 
 use super::PredictError;
 use super::checkpoint::new_optimizer;
-use super::config::{ModelSection, Preset};
+use super::config::{ModelSection, Preset, TrainConfig};
 use super::data::{Batch, DatasetConfig, DatasetName, Part, epoch_order};
 use super::model::Predictor;
 use super::nn::Noise;
-use super::train::{bucketed_batches, train_step, training_device};
+use super::train::{Passes, bucketed_batches, train_step, training_device};
 
 /// What to time.
 #[derive(Debug, Clone)]
@@ -35,11 +35,20 @@ pub struct BenchOptions {
     pub steps: usize,
     /// Seed of initialisation, shuffling and noise.
     pub seed: u64,
+    /// One pass per batch, or crowded batches split (the trainer's default).
+    pub passes: Passes,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { preset: Preset::Full, batch_size: 32, warmup_steps: 3, steps: 20, seed: 0 }
+        Self {
+            preset: Preset::Full,
+            batch_size: 32,
+            warmup_steps: 3,
+            steps: 20,
+            seed: 0,
+            passes: Passes::of(&TrainConfig::default()),
+        }
     }
 }
 
@@ -68,8 +77,26 @@ pub struct TrainBench {
     pub steps: usize,
     /// The variant timed.
     pub preset: Preset,
+    /// Whether crowded batches were split ([`Passes::Split`]).
+    pub split_batches: bool,
     /// Learnable scalars in the model.
     pub parameters: usize,
+    /// Each timed step, in order (not in the JSON figures).
+    #[serde(skip)]
+    pub per_step: Vec<StepTime>,
+}
+
+/// One timed step of [`bench_train`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepTime {
+    /// Agent rows of the batch (its largest window).
+    pub rows: usize,
+    /// Sum over windows of n^2 (real agent pairs, self-pairs included).
+    pub real_pairs: usize,
+    /// windows x rows^2: the pairs of the padded batch.
+    pub padded_pairs: usize,
+    /// Milliseconds.
+    pub ms: f64,
 }
 
 /// Times training steps of `options.preset` on ETH-UCY eth under `data_root`,
@@ -98,15 +125,22 @@ pub fn bench_train(
         let all = bucketed_batches(&set, &order, options.batch_size, &mut rng);
         let mut batches = all.iter().filter(|batch| batch.len() == options.batch_size).cycle();
         let mut batch = Batch::default();
-        let (mut times, mut agents, mut rows) = (Vec::new(), 0usize, 0usize);
+        let (mut times, mut timed, mut agents, mut rows) = (Vec::new(), Vec::new(), 0usize, 0usize);
         for step in 0..options.warmup_steps + options.steps {
             let indices = batches.next().expect("a cycle over at least one batch never ends");
             let started = Instant::now();
             batch.fill_rotated(&set, indices, &mut rng);
-            let (next, _) = train_step(model, &mut optimizer, &batch, &config, 1e-3, &mut noise)?;
+            let (next, _) = train_step(model, &mut optimizer, &batch, &config, 1e-3, &mut noise, options.passes)?;
             model = next;
             if options.warmup_steps <= step {
-                times.push(started.elapsed().as_secs_f64() * 1e3);
+                let ms = started.elapsed().as_secs_f64() * 1e3;
+                timed.push(StepTime {
+                    rows: batch.max_agents,
+                    real_pairs: batch.n_agents.iter().map(|n| n * n).sum(),
+                    padded_pairs: batch.batch_size * batch.max_agents * batch.max_agents,
+                    ms,
+                });
+                times.push(ms);
                 agents += batch.n_agents.iter().sum::<usize>();
                 rows += batch.max_agents;
             }
@@ -127,7 +161,9 @@ pub fn bench_train(
             mean_max_agents: rows as f64 / steps,
             steps: times.len(),
             preset: options.preset,
+            split_batches: options.passes != Passes::One,
             parameters,
+            per_step: timed,
         })
     })
 }

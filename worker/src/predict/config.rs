@@ -431,6 +431,11 @@ pub struct TrainConfig {
     /// Random rotation augmentation of training windows (true).
     #[serde(default = "TrainConfig::default_rotate")]
     pub rotate: bool,
+    /// Cut each batch into sub-batches of similar agent counts when that saves padded
+    /// pair work ([`split`](super::split)): the same loss and gradient, Gumbel noise drawn
+    /// per sub-batch (true; false trains each batch in one pass, as before 2026-12-16).
+    #[serde(default = "TrainConfig::default_split_batches")]
+    pub split_batches: bool,
     /// At most this many batches per epoch, for quick runs (0: all).
     #[serde(default)]
     pub max_batches_per_epoch: usize,
@@ -461,6 +466,10 @@ impl TrainConfig {
     }
 
     fn default_rotate() -> bool {
+        true
+    }
+
+    fn default_split_batches() -> bool {
         true
     }
 
@@ -512,6 +521,7 @@ impl Default for TrainConfig {
             warmup_epochs: None,
             grad_clip: Self::default_grad_clip(),
             rotate: Self::default_rotate(),
+            split_batches: Self::default_split_batches(),
             max_batches_per_epoch: 0,
             max_val_batches: 0,
         }

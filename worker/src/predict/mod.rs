@@ -48,6 +48,8 @@ pub mod nn;
 pub mod plots;
 /// Serving a trained checkpoint through the prediction endpoint's model trait, and its latency bench.
 pub mod serving;
+/// Crowded training batches cut into sub-batches with the same loss.
+pub mod split;
 /// The training loop and checkpoints of a run.
 pub mod train;
 

@@ -260,21 +260,29 @@ impl<'a> Evolution<'a> {
 /// Host-side source of the run's randomness for the model (Gumbel noise, output noise).
 #[derive(Debug, Clone)]
 pub struct Noise {
-    rng: ChaCha8Rng,
+    /// `None`: every draw is zero.
+    rng: Option<ChaCha8Rng>,
 }
 
 impl Noise {
     /// Noise drawn from `rng`.
     pub fn new(rng: ChaCha8Rng) -> Self {
-        Self { rng }
+        Self { rng: Some(rng) }
+    }
+
+    /// No noise: every draw is zero (Gumbel-softmax becomes the plain softmax at
+    /// temperature tau), for comparing computations that would draw differently.
+    pub fn silent() -> Self {
+        Self { rng: None }
     }
 
     /// Gumbel(0, 1) samples g = -log(eps - log(U + eps)) of `shape`.
     pub fn gumbel<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        let Some(rng) = &mut self.rng else { return Tensor::zeros(shape, device) };
         let len = shape.iter().product();
         let values: Vec<f32> = (0..len)
             .map(|_| {
-                let u: f64 = self.rng.random();
+                let u: f64 = rng.random();
                 (-(GUMBEL_EPS - (u + GUMBEL_EPS).ln()).ln()) as f32
             })
             .collect();
@@ -283,11 +291,12 @@ impl Noise {
 
     /// Standard normal samples of `shape` (Box-Muller).
     pub fn normal<const D: usize>(&mut self, shape: [usize; D], device: &Device) -> Tensor<D> {
+        let Some(rng) = &mut self.rng else { return Tensor::zeros(shape, device) };
         let len = shape.iter().product();
         let values: Vec<f32> = (0..len)
             .map(|_| {
-                let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
-                let u2: f64 = self.rng.random();
+                let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+                let u2: f64 = rng.random();
                 ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
             })
             .collect();

@@ -12,10 +12,11 @@
 //! crash resumes from the latter. Every epoch's randomness depends only on the
 //! seed and the epoch number, so a resumed run continues as an uninterrupted one.
 
+use std::borrow::Cow;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
+use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::Device;
 use rand::RngCore;
 
@@ -27,6 +28,7 @@ use super::evaluate::{EvalOptions, batch_tensors, evaluate};
 use super::loss::loss;
 use super::model::{Kernels, Predictor, RolloutInput};
 use super::nn::Noise;
+use super::split;
 use crate::job::JobContext;
 
 /// Artifact name of the best-validation checkpoint.
@@ -137,8 +139,34 @@ pub fn training_device() -> Device {
     Device::flex().autodiff()
 }
 
+/// How [`train_step`] runs a batch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Passes {
+    /// The whole batch in one forward and backward pass.
+    One,
+    /// Sub-batches of similar agent counts ([`split::plan`] with this run cost in
+    /// padded pairs), their gradients summed before one optimizer step.
+    Split {
+        /// The fixed cost of a sub-batch, in padded agent pairs.
+        run_cost: usize,
+    },
+}
+
+impl Passes {
+    /// What `train.split_batches` asks for.
+    pub fn of(options: &TrainConfig) -> Self {
+        match options.split_batches {
+            true => Self::Split { run_cost: split::RUN_COST_PAIRS },
+            false => Self::One,
+        }
+    }
+}
+
 /// One optimisation step of `model` on `batch` with the branches of `variant`;
-/// returns the updated model and the step's losses.
+/// returns the updated model and the step's losses. With [`Passes::Split`] each
+/// sub-batch's loss is scaled by its share of the batch's real agents, so the
+/// summed losses and gradients are the whole batch's (the loss divides sums over
+/// windows by the batch's real agents, [`loss`]).
 pub fn train_step(
     model: Predictor,
     optimizer: &mut burn::optim::ModuleOptimizer,
@@ -146,7 +174,37 @@ pub fn train_step(
     variant: &ModelConfig,
     lr: f64,
     noise: &mut Noise,
+    passes: Passes,
 ) -> Result<(Predictor, StepLosses), PredictError> {
+    let runs = match passes {
+        Passes::Split { run_cost } => split::plan(&batch.n_agents, run_cost),
+        Passes::One => std::iter::once(0..batch.batch_size).collect(),
+    };
+    let all_agents = batch.n_agents.iter().sum::<usize>().max(1) as f64;
+    let mut accumulator = GradientsAccumulator::<Predictor>::new();
+    let mut losses = StepLosses::default();
+    for run in runs {
+        let part = match run.len() == batch.batch_size {
+            true => Cow::Borrowed(batch),
+            false => Cow::Owned(batch.select(run)),
+        };
+        let share = part.n_agents.iter().sum::<usize>().max(1) as f64 / all_agents;
+        let (total, part_losses) = forward(&model, &part, variant, noise)?;
+        losses.add(&part_losses.scaled(share));
+        accumulator.accumulate(&model, GradientsParams::from_grads(total.mul_scalar(share).backward(), &model));
+    }
+    let model = optimizer.step(lr, model, accumulator.grads());
+    Ok((model, losses))
+}
+
+/// The loss of `model` on `batch` (one soft sample per window): its weighted total,
+/// to differentiate, and its terms as numbers.
+fn forward(
+    model: &Predictor,
+    batch: &Batch,
+    variant: &ModelConfig,
+    noise: &mut Noise,
+) -> Result<(burn::tensor::Tensor<1>, StepLosses), PredictError> {
     let device = training_device();
     let (observed, future, mask) = batch_tensors(batch, &device);
     let input = RolloutInput { observed, mask: mask.clone(), output_sigma: None, kernels: Kernels::Burn };
@@ -165,9 +223,7 @@ pub fn train_step(
     if !losses.total.is_finite() {
         return Err(PredictError::Diverged(format!("loss {losses:?}")));
     }
-    let grads = GradientsParams::from_grads(terms.total.backward(), &model);
-    let model = optimizer.step(lr, model, grads);
-    Ok((model, losses))
+    Ok((terms.total, losses))
 }
 
 /// How validation windows are scored: `eval`'s samples and batches, at most
@@ -245,6 +301,7 @@ pub fn train(
             limit => all.min(limit),
         }
     };
+    let passes = Passes::of(options);
     let mut batch = Batch::default();
     for epoch in header.epochs_done..options.epochs {
         let epoch_started = Instant::now();
@@ -264,7 +321,7 @@ pub fn train(
                 true => batch.fill_rotated(train, indices, &mut shuffle),
                 false => batch.fill(train, indices),
             }
-            let (next, losses) = train_step(model, &mut optimizer, &batch, &variant, lr, &mut noise)?;
+            let (next, losses) = train_step(model, &mut optimizer, &batch, &variant, lr, &mut noise, passes)?;
             model = next;
             sums.add(&losses);
             let done = (epoch * n_batches + step + 1) as u64;
@@ -340,6 +397,52 @@ mod tests {
     use crate::predict::data::Part;
     use crate::predict::fixtures;
 
+    #[test]
+    fn split_batches_train_as_the_whole_batch() {
+        // Without noise the runs of a split batch must give the whole batch's losses
+        // and gradient: the same model after two Adam steps, for every branch kind.
+        let root = fixtures::dataset_root("split-batches");
+        let set = fixtures::load(&root, Part::Train);
+        let mut indices: Vec<usize> = (0..set.len().min(12)).collect();
+        indices.sort_by_key(|&index| set.window(index).n_agents());
+        let batch = Batch::assemble(&set, &indices);
+        assert!(1 < split::plan(&batch.n_agents, 0).len(), "fixtures have windows of several sizes");
+        for preset in [Preset::Full, Preset::Scg, Preset::ScgShg] {
+            let config = fixtures::model_config(preset);
+            let run = |passes: Passes| {
+                let device = training_device();
+                device.seed(11);
+                let mut model = Predictor::new(&config, &device);
+                let mut optimizer = checkpoint::new_optimizer(1.0);
+                let mut losses = Vec::new();
+                for _ in 0..2 {
+                    let (next, step) =
+                        train_step(model, &mut optimizer, &batch, &config, 5e-3, &mut Noise::silent(), passes)
+                            .expect("finite");
+                    (model, losses) =
+                        (next, [losses, vec![step.total, step.reconstruction, step.kl, step.sparsity]].concat());
+                }
+                let valid = model.valid();
+                let (observed, _, mask) = batch_tensors(&batch, &valid.devices()[0]);
+                let input = RolloutInput { observed, mask, output_sigma: None, kernels: Kernels::Burn };
+                let means = valid.rollout(&input, &config, 1, true, &mut Noise::silent()).means;
+                (losses, means.into_data().try_to_vec::<f32>().expect("f32"))
+            };
+            let (whole, split) = (run(Passes::One), run(Passes::Split { run_cost: 0 }));
+            for (a, b) in whole.0.iter().zip(&split.0) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * a.abs().max(1.0),
+                    "{preset:?}: losses {:?} whole, {:?} split",
+                    whole.0,
+                    split.0
+                );
+            }
+            let worst = whole.1.iter().zip(&split.1).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{preset:?}: predictions after training differ by {worst}");
+            assert!(whole.1.iter().any(|&v| v != 0.0));
+        }
+    }
+
     /// Trains `steps` steps of `preset` on one fixed batch and returns the total losses.
     fn losses(preset: Preset, steps: usize) -> Vec<f64> {
         let config = fixtures::model_config(preset);
@@ -360,7 +463,8 @@ mod tests {
         let batch = Batch::assemble(&set, &(0..8).collect::<Vec<_>>());
         let mut out = Vec::new();
         for _ in 0..steps {
-            let (next, step) = train_step(model, &mut optimizer, &batch, &config, 5e-3, &mut noise).expect("finite");
+            let (next, step) =
+                train_step(model, &mut optimizer, &batch, &config, 5e-3, &mut noise, Passes::One).expect("finite");
             model = next;
             out.push(step);
         }

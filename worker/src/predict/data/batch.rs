@@ -146,6 +146,32 @@ impl Batch {
         }
     }
 
+    /// Windows `windows` of this batch as a batch of their own, padded to the largest
+    /// agent count among them (their positions, rotations and offsets as drawn here).
+    ///
+    /// # Panics
+    /// If the range is out of bounds.
+    pub fn select(&self, windows: std::ops::Range<usize>) -> Batch {
+        let (n, frames) = (self.max_agents, self.n_frames);
+        let n_agents = self.n_agents[windows.clone()].to_vec();
+        let rows = n_agents.iter().copied().max().unwrap_or(0);
+        Batch {
+            batch_size: windows.len(),
+            max_agents: rows,
+            n_frames: frames,
+            obs_len: self.obs_len,
+            positions: agent_rows(&self.positions, windows.clone(), n, rows, frames * 2),
+            mask: agent_rows(&self.mask, windows.clone(), n, rows, 1),
+            n_agents,
+            offsets: self.offsets[windows.start * 2..windows.end * 2].to_vec(),
+            rotations: self.rotations[windows.clone()].to_vec(),
+            agent_types: agent_rows(&self.agent_types, windows.clone(), n, rows, 1),
+            groups: agent_rows(&self.groups, windows.clone(), n, rows, frames),
+            n_visible_at_last_obs: self.n_visible_at_last_obs[windows.clone()].to_vec(),
+            window_indices: self.window_indices[windows].to_vec(),
+        }
+    }
+
     /// Maps normalised points of window `b` back to the set's frame, in place:
     /// `x = R(-angle) x' + c`. `points` is any number of `(x, y)` pairs (a
     /// `[.., 2]` buffer such as one agent's predicted track).
@@ -170,6 +196,15 @@ pub fn epoch_order<R: Rng + ?Sized>(n_windows: usize, rng: &mut R) -> Vec<usize>
     let mut order: Vec<usize> = (0..n_windows).collect();
     order.shuffle(rng);
     order
+}
+
+/// The first `rows` agent rows (`width` values each) of windows `windows` of a
+/// buffer with `n` agent rows per window; empty for an empty buffer.
+fn agent_rows<T: Copy>(buffer: &[T], windows: std::ops::Range<usize>, n: usize, rows: usize, width: usize) -> Vec<T> {
+    if buffer.is_empty() {
+        return Vec::new();
+    }
+    windows.flat_map(|b| &buffer[b * n * width..(b * n + rows) * width]).copied().collect()
 }
 
 fn reset<T: Copy>(buffer: &mut Vec<T>, len: usize, value: T) {
@@ -272,6 +307,34 @@ mod tests {
         assert_eq!(batch.positions, vec![-1.0, -1.0, 0.0, 0.0, 1.0, 1.0]);
         assert_eq!(batch.mask, vec![1.0]);
         assert_eq!(batch.window_indices, vec![0]);
+    }
+
+    #[test]
+    fn a_selection_is_the_batch_of_its_windows() {
+        let set = set_of(&[
+            vec![[0.0, 0.0, 1.0, 1.0, 2.0, 2.0]],
+            vec![[0.0, 0.0, 3.0, 0.0, 6.0, 0.0], [0.0, 3.0, 0.0, 6.0, 0.0, 9.0]],
+            vec![[0.0, 0.0, 3.0, 0.0, 6.0, 0.0], [0.0, 3.0, 0.0, 6.0, 0.0, 9.0], [9.0, 9.0, 6.0, 3.0, 3.0, -3.0]],
+        ]);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut whole = Batch::default();
+        whole.fill_rotated(&set, &[0, 1, 2], &mut rng);
+        // Windows 0 and 1 repacked to 2 agent rows, their rotations kept.
+        let part = whole.select(0..2);
+        let mut alone = Batch::default();
+        alone.fill_with(&set, &[0, 1], |b| whole.rotations[b]);
+        assert_eq!((part.batch_size, part.max_agents), (2, 2));
+        for (got, want) in
+            [(&part.positions, &alone.positions), (&part.mask, &alone.mask), (&part.offsets, &alone.offsets)]
+        {
+            assert_eq!(got, want);
+        }
+        assert_eq!(
+            (&part.groups, &part.n_agents, &part.window_indices),
+            (&alone.groups, &alone.n_agents, &alone.window_indices)
+        );
+        assert_eq!((&part.rotations, &part.n_visible_at_last_obs), (&alone.rotations, &alone.n_visible_at_last_obs));
+        assert_eq!(whole.select(2..3).positions, whole.positions[2 * 3 * 6..]);
     }
 
     #[test]

@@ -1,0 +1,109 @@
+//! Crowded training batches cut into sub-batches of similar agent counts: less padded O(N^2) pair work, the same loss.
+//! Section IV-F's loss is a sum over windows divided by the batch's real agents, so sub-batch losses add up to it exactly.
+//!
+//! A batch is padded to its largest window, and every pairwise part of the model
+//! (the encoder's pair MLPs, GRU-CG, the decoder's edge functions) runs on
+//! `windows x rows^2` pairs, padding included. One crowded window among ordinary
+//! ones (ETH-UCY eth: 57 agents beside 34-48) doubles the pair work of its batch.
+//! [`plan`] cuts a batch, in its own order, into contiguous runs of windows that
+//! minimise the padded pairs plus a fixed cost per run (each run is one more
+//! forward and backward pass of many small ops). Training sums the runs' gradients,
+//! each loss scaled by its share of the batch's real agents, and steps the
+//! optimizer once: the gradient of the whole batch's loss, except that the Gumbel
+//! noise is drawn per run (same distribution, other draws).
+
+use std::ops::Range;
+
+/// The fixed cost of one more sub-batch, in padded agent pairs: about 60 ms of
+/// small-op overhead per forward and backward pass against about 130 us per padded
+/// pair (the full model, `relnav bench predict`, ETH-UCY eth, 2026-12-16).
+pub const RUN_COST_PAIRS: usize = 512;
+
+/// Contiguous runs of windows covering `0..n_agents.len()` that minimise the sum over
+/// runs of `run_cost + windows * max_agents^2` (dynamic programming over the cut
+/// points; best for windows sorted by agent count, as [`bucketed_batches`] makes
+/// them). An empty batch has no runs.
+///
+/// [`bucketed_batches`]: super::train::bucketed_batches
+pub fn plan(n_agents: &[usize], run_cost: usize) -> Vec<Range<usize>> {
+    let len = n_agents.len();
+    // best[j]: the least cost of windows 0..j, reached by a last run starting at from[j].
+    let mut best = vec![0usize; len + 1];
+    let mut from = vec![0usize; len + 1];
+    for end in 1..=len {
+        let mut rows = 0;
+        best[end] = usize::MAX;
+        for start in (0..end).rev() {
+            rows = rows.max(n_agents[start]);
+            let cost = best[start].saturating_add(run_cost + (end - start) * rows * rows);
+            if cost < best[end] {
+                (best[end], from[end]) = (cost, start);
+            }
+        }
+    }
+    let mut runs = Vec::new();
+    let mut end = len;
+    while 0 < end {
+        runs.push(from[end]..end);
+        end = from[end];
+    }
+    runs.reverse();
+    runs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The padded pairs and run costs of `runs`.
+    fn cost(n_agents: &[usize], runs: &[Range<usize>], run_cost: usize) -> usize {
+        runs.iter().map(|run| run_cost + run.len() * n_agents[run.clone()].iter().max().map_or(0, |n| n * n)).sum()
+    }
+
+    #[test]
+    fn runs_cover_the_batch_in_order() {
+        let n = [2, 3, 3, 9, 9, 30, 31, 57];
+        for run_cost in [0, 10, RUN_COST_PAIRS, 1 << 20] {
+            let runs = plan(&n, run_cost);
+            assert_eq!(runs.first().map(|run| run.start), Some(0));
+            assert_eq!(runs.last().map(|run| run.end), Some(n.len()));
+            assert!(runs.windows(2).all(|pair| pair[0].end == pair[1].start), "{runs:?}");
+            assert!(runs.iter().all(|run| !run.is_empty()));
+        }
+        assert!(plan(&[], RUN_COST_PAIRS).is_empty());
+    }
+
+    #[test]
+    fn similar_windows_stay_together_and_a_crowded_one_goes_alone() {
+        // Padding one window of 3 to 4 rows costs 7 pairs, far below a run's cost.
+        assert_eq!(plan(&[3, 4, 4, 4], RUN_COST_PAIRS), vec![0..4]);
+        // 31 windows of 40 padded to 57 cost 31 * (57^2 - 40^2) pairs.
+        let mut crowded = vec![40; 31];
+        crowded.push(57);
+        assert_eq!(plan(&crowded, RUN_COST_PAIRS), vec![0..31, 31..32]);
+        // At a tiny run cost every change of agent count is a cut; at a huge one, none.
+        assert_eq!(plan(&[2, 2, 5, 7, 7], 1), vec![0..2, 2..3, 3..5]);
+        assert_eq!(plan(&[2, 2, 5, 7, 7], 1 << 20), vec![0..5]);
+    }
+
+    #[test]
+    fn no_other_cut_is_cheaper() {
+        // Every partition of a small batch into contiguous runs, by its cut mask.
+        let n = [3, 5, 6, 6, 11, 12, 20, 34];
+        for run_cost in [0, 16, 100, RUN_COST_PAIRS] {
+            let planned = cost(&n, &plan(&n, run_cost), run_cost);
+            for mask in 0u32..1 << (n.len() - 1) {
+                let mut runs = Vec::new();
+                let mut start = 0;
+                for cut in 1..n.len() {
+                    if mask & (1 << (cut - 1)) != 0 {
+                        runs.push(start..cut);
+                        start = cut;
+                    }
+                }
+                runs.push(start..n.len());
+                assert!(planned <= cost(&n, &runs, run_cost), "cost {run_cost}: {runs:?} beats the plan");
+            }
+        }
+    }
+}
