@@ -10,7 +10,7 @@ use burn::module::Module;
 use burn::nn::{Gru, GruConfig, Linear, LinearConfig};
 use burn::tensor::activation::{relu, softmax};
 use burn::tensor::{Device, Tensor, TensorData};
-use rand::Rng;
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::host::{HostGru, HostGruState, to_host};
@@ -274,6 +274,11 @@ impl Noise {
     /// temperature tau), for comparing computations that would draw differently.
     pub fn silent() -> Self {
         Self { rng: None }
+    }
+
+    /// A new source seeded from this one's next draw (silent stays silent).
+    pub fn fork(&mut self) -> Self {
+        Self { rng: self.rng.as_mut().map(|rng| ChaCha8Rng::seed_from_u64(rng.next_u64())) }
     }
 
     /// Gumbel(0, 1) samples g = -log(eps - log(U + eps)) of `shape`.

@@ -13,12 +13,14 @@
 //! seed and the epoch number, so a resumed run continues as an uninterrupted one.
 
 use std::borrow::Cow;
+use std::ops::Range;
 use std::time::Instant;
 
 use burn::module::Module;
 use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::tensor::Device;
 use rand::RngCore;
+use rayon::prelude::*;
 
 use super::PredictError;
 use super::checkpoint::{self, CheckpointHeader};
@@ -176,22 +178,40 @@ pub fn train_step(
     noise: &mut Noise,
     passes: Passes,
 ) -> Result<(Predictor, StepLosses), PredictError> {
-    let runs = match passes {
-        Passes::Split { run_cost } => split::plan(&batch.n_agents, run_cost),
-        Passes::One => std::iter::once(0..batch.batch_size).collect(),
-    };
+    // Replicas (below) must copy drawn parameters, not each draw their own.
+    let model = crate::init::materialised(model);
     let all_agents = batch.n_agents.iter().sum::<usize>().max(1) as f64;
-    let mut accumulator = GradientsAccumulator::<Predictor>::new();
-    let mut losses = StepLosses::default();
-    for run in runs {
+    let pass = |model: &Predictor, run: Range<usize>, noise: &mut Noise| {
         let part = match run.len() == batch.batch_size {
             true => Cow::Borrowed(batch),
             false => Cow::Owned(batch.select(run)),
         };
         let share = part.n_agents.iter().sum::<usize>().max(1) as f64 / all_agents;
-        let (total, part_losses) = forward(&model, &part, variant, noise)?;
-        losses.add(&part_losses.scaled(share));
-        accumulator.accumulate(&model, GradientsParams::from_grads(total.mul_scalar(share).backward(), &model));
+        let (total, losses) = forward(model, &part, variant, noise)?;
+        let grads = GradientsParams::from_grads(total.mul_scalar(share).backward(), model);
+        Ok::<_, PredictError>((grads, losses.scaled(share)))
+    };
+    let passes = match passes {
+        Passes::One => vec![pass(&model, 0..batch.batch_size, noise)],
+        Passes::Split { run_cost } => {
+            // Each run draws from its own stream, forked in run order: the same draws on any thread count.
+            let runs: Vec<_> = split::plan(&batch.n_agents, run_cost, split::PARALLEL_RUNS)
+                .into_iter()
+                .map(|run| (run, noise.fork()))
+                .collect();
+            // Each run differentiates its own replica of the parameters (the same ParamIds,
+            // so the gradients add up on the model): burn-autodiff 0.22 deadlocks when threads
+            // run backward on graphs that share leaves (a lock-order inversion between its
+            // global graph locator and a graph's own lock).
+            runs.into_par_iter().map(|(run, mut noise)| pass(&model.valid().train(), run, &mut noise)).collect()
+        }
+    };
+    let mut accumulator = GradientsAccumulator::<Predictor>::new();
+    let mut losses = StepLosses::default();
+    for result in passes {
+        let (grads, part) = result?;
+        accumulator.accumulate(&model, grads);
+        losses.add(&part);
     }
     let model = optimizer.step(lr, model, accumulator.grads());
     Ok((model, losses))
@@ -406,7 +426,7 @@ mod tests {
         let mut indices: Vec<usize> = (0..set.len().min(12)).collect();
         indices.sort_by_key(|&index| set.window(index).n_agents());
         let batch = Batch::assemble(&set, &indices);
-        assert!(1 < split::plan(&batch.n_agents, 0).len(), "fixtures have windows of several sizes");
+        assert!(1 < split::plan(&batch.n_agents, 0, 1).len(), "fixtures have windows of several sizes");
         for preset in [Preset::Full, Preset::Scg, Preset::ScgShg] {
             let config = fixtures::model_config(preset);
             let run = |passes: Passes| {
