@@ -14,10 +14,11 @@
 
 use std::ops::Range;
 
-/// The fixed cost of one more sub-batch, in padded agent pairs: about 60 ms of
-/// small-op overhead per forward and backward pass against about 130 us per padded
-/// pair (the full model, `relnav bench predict`, ETH-UCY eth, 2026-12-16).
-pub const RUN_COST_PAIRS: usize = 512;
+/// The fixed cost of one more sub-batch, in padded agent pairs: picked by training
+/// speed (`relnav bench predict`, full model, ETH-UCY eth train batches, two runs
+/// side by side, AMD EPYC host, 2026-12-16): 0 / 32 / 64 / 128 / 512 / 2,048 gave
+/// 41-45 / 49.9 / 51.3 / 51.4-51.6 / 44.9 / 42.7 samples/s.
+pub const RUN_COST_PAIRS: usize = 128;
 
 /// Runs per batch at least, where it has the windows: burn-flex runs element-wise ops
 /// on one thread, so two runs side by side are what use a second core. A constant,
