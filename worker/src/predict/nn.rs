@@ -1,18 +1,20 @@
 //! Building blocks of the predictor: the 3-layer MLPs, the pair MLP with a split first layer,
 //! Gumbel-softmax (Section IV "Inferring relation patterns") and the stacked GRU of the evolution.
 //!
-//! Every function here is backend-agnostic: tensors live on whatever [`Device`]
-//! their inputs are on, so the same code runs on burn-flex, CUDA or wgpu. Gumbel
-//! noise is drawn on the host from a seeded `ChaCha8Rng` and uploaded, so a run
-//! is reproducible from its seed on any backend.
+//! Tensors live on whatever [`Device`] their inputs are on, so the code runs on any
+//! burn backend; the evolution steps its GRU on fused gates ([`FusedGru`], a flex
+//! extension) on flex and on burn-nn's GRU elsewhere.
+//! Gumbel noise is drawn on the host from a seeded `ChaCha8Rng` and uploaded, so a
+//! run is reproducible from its seed.
 
 use burn::module::Module;
 use burn::nn::{Gru, GruConfig, Linear, LinearConfig};
 use burn::tensor::activation::{relu, softmax};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::gru_gates::gru_gates;
 use super::host::{HostGru, HostGruState, to_host};
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
@@ -173,19 +175,134 @@ impl StackedGru {
     }
 }
 
+/// A [`StackedGru`] stepped on the fused [`gru_gates`] op: per layer the input and the
+/// recurrent products of the three gates side by side (two products instead of
+/// burn-nn's six) and one pass for the gates, with a hand-written backward. Built
+/// once per rollout, so the weights are put side by side once, not per step; the
+/// same values as [`StackedGru::step`] within float rounding (tested, gradients too).
+#[derive(Debug)]
+pub struct FusedGru<'a> {
+    gru: &'a StackedGru,
+    layers: Vec<GateWeights>,
+}
+
+/// One layer's W_i, b_i (`[d_in, 3 hidden]`, `[3 hidden]`) and W_h, b_h, gates r | z | n.
+#[derive(Debug, Clone)]
+struct GateWeights {
+    input: (Tensor<2>, Tensor<1>),
+    recurrent: (Tensor<2>, Tensor<1>),
+    hidden: usize,
+}
+
+impl<'a> FusedGru<'a> {
+    /// # Panics
+    /// If a layer is not `reset_after` or clips its state ([`StackedGru::new`] builds neither).
+    pub fn new(gru: &'a StackedGru) -> Self {
+        let layers = gru
+            .layers
+            .iter()
+            .map(|layer| {
+                assert!(layer.reset_after && layer.clip.is_none(), "the fused gates are reset_after, unclipped");
+                let gates = [&layer.reset_gate, &layer.update_gate, &layer.new_gate];
+                let input = side_by_side(gates.map(|gate| &gate.input_transform));
+                let recurrent = side_by_side(gates.map(|gate| &gate.hidden_transform));
+                GateWeights { input, recurrent, hidden: layer.d_hidden }
+            })
+            .collect();
+        Self { gru, layers }
+    }
+
+    /// One step, as [`StackedGru::step`].
+    pub fn step(&self, x: Tensor<2>, state: Option<Vec<Tensor<2>>>) -> (Tensor<2>, Vec<Tensor<2>>) {
+        let mut input = x;
+        let mut next = Vec::with_capacity(self.layers.len());
+        for (layer, weights) in self.layers.iter().enumerate() {
+            let previous = state.as_ref().map(|state| state[layer].clone());
+            let h = weights.step(input, previous);
+            next.push(h.clone());
+            input = h;
+        }
+        (self.gru.head.forward(input), next)
+    }
+}
+
+impl GateWeights {
+    /// h' from `x` (`[rows, d_in]`) and h (zeros when `None`: its product is then b_h alone).
+    fn step(&self, x: Tensor<2>, state: Option<Tensor<2>>) -> Tensor<2> {
+        let [rows, _] = x.dims();
+        let three = 3 * self.hidden;
+        let input = x.matmul(self.input.0.clone()) + self.input.1.clone().unsqueeze();
+        let (recurrent, state) = match state {
+            Some(h) => (h.clone().matmul(self.recurrent.0.clone()) + self.recurrent.1.clone().unsqueeze(), h),
+            None => {
+                let device = input.device();
+                (
+                    self.recurrent.1.clone().unsqueeze::<2>().expand([rows, three]),
+                    Tensor::zeros([rows, self.hidden], &device),
+                )
+            }
+        };
+        gru_gates(input, recurrent, state)
+    }
+}
+
+/// Three linear maps' weights and biases side by side (a missing bias as zeros).
+fn side_by_side(linears: [&Linear; 3]) -> (Tensor<2>, Tensor<1>) {
+    let weights = Tensor::cat(linears.iter().map(|linear| linear.weight.val()).collect(), 1);
+    let biases = linears
+        .iter()
+        .map(|linear| match &linear.bias {
+            Some(bias) => bias.val(),
+            None => {
+                let [_, d_out] = linear.weight.dims();
+                Tensor::zeros([d_out], &linear.weight.device())
+            }
+        })
+        .collect();
+    (weights, Tensor::cat(biases, 0))
+}
+
 /// A [`StackedGru`] stepped through the relational steps of one rollout, with its
-/// state: on burn's ops, or on the fused [`HostGru`] kernel where no gradient is
-/// needed on the CPU (the same values; `host` tests check them against each other).
+/// state: on burn's ops (the differentiable [`FusedGru`] on flex), or on the
+/// [`HostGru`] kernel where no gradient is needed (the same values; tests check both
+/// against burn-nn's GRU).
 #[derive(Debug)]
 pub struct Evolution<'a> {
-    gru: &'a StackedGru,
     engine: Engine<'a>,
+    /// The head's outputs.
+    d_output: usize,
 }
 
 #[derive(Debug)]
 enum Engine<'a> {
-    Tensor(Option<Vec<Tensor<2>>>),
+    /// burn's ops: the fused gates on flex, burn-nn's GRU on any other backend.
+    Tensor(Stepper<'a>, Option<Vec<Tensor<2>>>),
     Host(&'a HostGru, Option<HostGruState>),
+}
+
+/// How [`Engine::Tensor`] steps the stack.
+#[derive(Debug)]
+enum Stepper<'a> {
+    Fused(FusedGru<'a>),
+    Burn(&'a StackedGru),
+}
+
+impl<'a> Stepper<'a> {
+    /// The fused gates where they run (flex, with or without autodiff), else burn-nn's GRU.
+    fn new(gru: &'a StackedGru) -> Self {
+        let device = gru.head.weight.device();
+        match device == Device::flex() || device == Device::flex().autodiff() {
+            true => Self::Fused(FusedGru::new(gru)),
+            false => Self::Burn(gru),
+        }
+    }
+
+    fn step(&self, x: Tensor<2>, state: Option<Vec<Tensor<2>>>) -> (Tensor<2>, Vec<Tensor<2>>) {
+        match self {
+            Self::Fused(gru) => gru.step(x, state),
+            Self::Burn(gru) => gru.step(x, state),
+        }
+    }
 }
 
 impl<'a> Evolution<'a> {
@@ -195,26 +312,42 @@ impl<'a> Evolution<'a> {
     pub fn new(gru: &'a StackedGru, host: Option<&'a HostGru>) -> Self {
         let engine = match host {
             Some(kernel) => Engine::Host(kernel, None),
-            None => Engine::Tensor(None),
+            None => Engine::Tensor(Stepper::new(gru), None),
         };
-        Self { gru, engine }
+        Self { engine, d_output: gru.head.weight.dims()[1] }
     }
 
     /// One step on `x` (`[rows, d_input]`), returning the head's logits `[rows, d_output]`.
     ///
-    /// `keep` (`[rows]`, 0 or 1) names the rows anything downstream reads: the host
-    /// kernel steps only those (their logits are 0 elsewhere) and keeps their state
-    /// alone, so every step of one evolution must keep the same rows of each copy;
-    /// burn's ops step every row.
+    /// `keep` (`[rows]`, 0 or 1) names the rows anything downstream reads: both
+    /// engines step only those (their logits are 0 elsewhere, with no gradient) and
+    /// keep their state alone, so every step of one evolution must keep the same rows
+    /// of each copy.
     ///
     /// # Panics
-    /// On the host kernel, if `x` is not f32 or the kept rows do not match the state's.
+    /// If `x` is not f32 or the kept rows do not match the state's.
     pub fn step(&mut self, x: Tensor<2>, keep: Option<Tensor<1>>) -> Tensor<2> {
         match &mut self.engine {
-            Engine::Tensor(state) => {
-                let (logits, next) = self.gru.step(x, state.take());
+            Engine::Tensor(gru, state) => {
+                let Some(keep) = keep else {
+                    let (logits, next) = gru.step(x, state.take());
+                    *state = Some(next);
+                    return logits;
+                };
+                // Self-loops and padded pairs are never read: gather the kept rows, step
+                // them, scatter their logits back into zeros.
+                let [rows, _] = x.dims();
+                let device = x.device();
+                let keep = to_host(keep);
+                let kept: Vec<i64> = (0..rows).filter(|&row| keep[row] != 0.0).map(|row| row as i64).collect();
+                let n_kept = kept.len();
+                if n_kept == 0 {
+                    return Tensor::zeros([rows, self.d_output], &device);
+                }
+                let index = Tensor::<1, Int>::from_data(TensorData::new(kept, [n_kept]), &device);
+                let (logits, next) = gru.step(x.select(0, index.clone()), state.take());
                 *state = Some(next);
-                logits
+                Tensor::zeros([rows, self.d_output], &device).select_assign(0, index, logits, IndexingUpdateOp::Add)
             }
             Engine::Host(kernel, state) => {
                 let [rows, d_in] = x.dims();
@@ -249,7 +382,7 @@ impl<'a> Evolution<'a> {
     /// `s * rows + r` is copy s of row r): burn's state is repeated, the host
     /// kernel's is read by row modulo and stays as it is.
     pub fn share(&mut self, copies: usize) {
-        if let (Engine::Tensor(Some(state)), true) = (&mut self.engine, 1 < copies) {
+        if let (Engine::Tensor(_, Some(state)), true) = (&mut self.engine, 1 < copies) {
             for layer in state.iter_mut() {
                 *layer = layer.clone().repeat_dim(0, copies);
             }
@@ -344,6 +477,7 @@ pub fn weighted_softmax<const D: usize>(scores: Tensor<D>, weights: Tensor<D>) -
 
 #[cfg(test)]
 mod tests {
+    use burn::tensor::Gradients;
     use rand::SeedableRng;
 
     use super::*;
@@ -389,6 +523,50 @@ mod tests {
         let var = g.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / g.len() as f64;
         assert!((mean - 0.5772).abs() < 0.02, "mean {mean}");
         assert!((var - std::f64::consts::PI.powi(2) / 6.0).abs() < 0.05, "variance {var}");
+    }
+
+    /// Two steps of a 2-layer GRU (zero state, then the first step's state), fused and
+    /// on burn-nn's ops: the logits, and the gradients of a weighted sum of them with
+    /// respect to the input and every weight and bias of every gate, agree.
+    #[test]
+    fn the_fused_gru_steps_and_differentiates_as_burns_gru() {
+        let device = Device::flex().autodiff();
+        let (rows, d_in) = (37, 3);
+        let gru = StackedGru::new(d_in, 16, 4, 2, &device);
+        let draw = |shape: [usize; 2], seed: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let values: Vec<f32> = (0..shape[0] * shape[1]).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+            Tensor::<2>::from_data(TensorData::new(values, shape), &device)
+        };
+        let (x, weights) = (draw([rows, d_in], 1).require_grad(), draw([rows, 4], 2));
+        let objective = |step: &dyn Fn(Tensor<2>, Option<Vec<Tensor<2>>>) -> (Tensor<2>, Vec<Tensor<2>>)| {
+            let (first, state) = step(x.clone(), None);
+            let (second, _) = step(x.clone().mul_scalar(0.5), Some(state));
+            ((first + second.clone()) * weights.clone()).sum()
+        };
+        let fused = FusedGru::new(&gru);
+        let (burn_loss, fused_loss) = (objective(&|x, s| gru.step(x, s)), objective(&|x, s| fused.step(x, s)));
+        let values = |tensor: Tensor<2>| tensor.into_data().try_to_vec::<f32>().expect("f32");
+        let close = |name: &str, want: Vec<f32>, got: Vec<f32>| {
+            let worst = want.iter().zip(&got).map(|(a, b)| (a - b).abs() / (1.0 + a.abs())).fold(0.0f32, f32::max);
+            assert!(want.len() == got.len() && worst < 1e-5, "{name}: worst relative error {worst}");
+        };
+        close("loss", vec![burn_loss.clone().into_scalar()], vec![fused_loss.clone().into_scalar()]);
+        let (burn_grads, fused_grads) = (burn_loss.backward(), fused_loss.backward());
+        let grad = |tensor: Tensor<2>, grads: &Gradients| values(tensor.grad(grads).expect("a gradient"));
+        close("d x", grad(x.clone(), &burn_grads), grad(x.clone(), &fused_grads));
+        for (index, layer) in gru.layers.iter().enumerate() {
+            for (gate, controller) in [("r", &layer.reset_gate), ("z", &layer.update_gate), ("n", &layer.new_gate)] {
+                for (side, linear) in [("input", &controller.input_transform), ("hidden", &controller.hidden_transform)]
+                {
+                    let name = format!("layer {index} gate {gate} {side}");
+                    close(&name, grad(linear.weight.val(), &burn_grads), grad(linear.weight.val(), &fused_grads));
+                    let bias = linear.bias.as_ref().expect("bias").val();
+                    let bias_grad = |grads: &Gradients| values(bias.grad(grads).expect("a gradient").unsqueeze::<2>());
+                    close(&format!("{name} bias"), bias_grad(&burn_grads), bias_grad(&fused_grads));
+                }
+            }
+        }
     }
 
     #[test]

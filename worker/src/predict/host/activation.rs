@@ -42,6 +42,42 @@ pub fn tanh<const FMA: bool>(x: f32) -> f32 {
     1.0 - 2.0 / (exp::<FMA>(2.0 * x) + 1.0)
 }
 
+/// A loop body compiled for the widest vector unit this CPU has: [`vectorised`]
+/// inlines `run` into copies built with AVX-512 or AVX2 + FMA and picks one at run
+/// time, so plain loops over slices vectorise; `FMA` says whether `mul_add` fuses.
+pub trait Kernel {
+    /// Runs the loop (mark it `#[inline(always)]` so it inlines into the copies).
+    fn run<const FMA: bool>(self);
+}
+
+/// Runs `kernel` on AVX-512, AVX2 + FMA, or portable code, whichever this CPU has.
+pub fn vectorised<K: Kernel>(kernel: K) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: this CPU has AVX-512F (checked on the line above).
+            return unsafe { run_avx512(kernel) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: this CPU has AVX2 and FMA (checked on the line above).
+            return unsafe { run_avx2(kernel) };
+        }
+    }
+    kernel.run::<false>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+fn run_avx512<K: Kernel>(kernel: K) {
+    kernel.run::<true>()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2<K: Kernel>(kernel: K) {
+    kernel.run::<true>()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,7 @@
 use burn::nn::{Gru, Linear};
 
 use super::HostError;
-use super::activation::{sigmoid, tanh};
+use super::activation::{Kernel, sigmoid, tanh, vectorised};
 use super::dense::Dense;
 
 /// A [`StackedGru`](crate::predict::nn::StackedGru)'s weights, copied to the host for [`HostGru::step`].
@@ -184,18 +184,20 @@ impl Layer {
             previous,
             clip: self.clip.unwrap_or(f32::INFINITY),
         };
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: this CPU has AVX-512F (checked on the line above).
-                return unsafe { rows.apply_avx512(out) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                // SAFETY: this CPU has AVX2 and FMA (checked on the line above).
-                return unsafe { rows.apply_avx2(out) };
-            }
-        }
-        rows.apply::<false>(out);
+        vectorised(GateLoop { rows: &rows, out });
+    }
+}
+
+/// [`Rows::apply`] as a [`Kernel`], so it is compiled for the CPU's vector unit.
+struct GateLoop<'a, 'b> {
+    rows: &'a Rows<'b>,
+    out: &'a mut [f32],
+}
+
+impl Kernel for GateLoop<'_, '_> {
+    #[inline(always)]
+    fn run<const FMA: bool>(self) {
+        self.rows.apply::<FMA>(self.out);
     }
 }
 
@@ -214,23 +216,9 @@ struct Rows<'a> {
 }
 
 impl Rows<'_> {
-    /// The gate loop compiled for AVX-512 (the loop body vectorises to 16 lanes).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,fma")]
-    fn apply_avx512(&self, out: &mut [f32]) {
-        self.apply::<true>(out);
-    }
-
-    /// The gate loop compiled for AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn apply_avx2(&self, out: &mut [f32]) {
-        self.apply::<true>(out);
-    }
-
     /// Writes every row of `out` (`[rows, hidden]`). Plain loops over equal-length
-    /// slices, inlined into the `target_feature` copies above so they vectorise there;
-    /// `FMA` fuses the activations' multiply-adds (only where `fma` is enabled).
+    /// slices, inlined into [`vectorised`]'s copies so they vectorise there; `FMA`
+    /// fuses the activations' multiply-adds (only where `fma` is enabled).
     #[inline(always)]
     fn apply<const FMA: bool>(&self, out: &mut [f32]) {
         let h = self.hidden;

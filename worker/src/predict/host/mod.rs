@@ -22,6 +22,7 @@ pub mod pairs;
 
 use burn::tensor::Tensor;
 
+pub use activation::{Kernel, sigmoid, tanh, vectorised};
 pub use encoder::HostEncoder;
 pub use gru::{HostGru, HostGruState};
 pub use pairs::HostPairMlp;
