@@ -34,8 +34,8 @@ mod error;
 pub mod evaluate;
 /// The figures of stored runs: curves, incidence heat maps, scenes (Fig. 7-9).
 pub mod figures;
-/// The GRU gates as one differentiable op (training's GRU-CG / GRU-HG).
-pub mod gru_gates;
+/// Differentiable fused ops for training on flex (backend extensions with hand-written backward passes).
+pub mod fused;
 /// Fused CPU kernels for inference (the GRU-CG / GRU-HG step).
 pub mod host;
 /// The job kinds.

@@ -14,7 +14,7 @@ use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::gru_gates::gru_gates;
+use super::fused::{self, gru_gates, linear};
 use super::host::{HostGru, HostGruState, to_host};
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
@@ -53,10 +53,33 @@ impl Mlp {
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         let last = self.layers.len() - 1;
         self.layers.iter().enumerate().fold(x, |x, (i, layer)| match i == last {
-            true => layer.forward(x),
-            false => relu(layer.forward(x)),
+            true => dense(layer, x),
+            false => relu(dense(layer, x)),
         })
     }
+}
+
+/// `layer` on the last axis of `x`: the fused [`linear`] op where it runs (flex), else
+/// burn-nn's `Linear`; the same values.
+pub fn dense<const D: usize>(layer: &Linear, x: Tensor<D>) -> Tensor<D> {
+    if !fused::runs_on(&x.device()) {
+        return layer.forward(x);
+    }
+    let bias = match &layer.bias {
+        Some(bias) => bias.val(),
+        None => Tensor::zeros([layer.weight.dims()[1]], &x.device()),
+    };
+    on_rows(x, |rows| linear(rows, layer.weight.val(), bias))
+}
+
+/// `f` on `x` flattened to `[rows, last axis]`, reshaped back with `f`'s last axis.
+fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>) -> Tensor<D> {
+    let mut dims = x.dims();
+    let d_in = dims[D - 1];
+    let rows = dims[..D - 1].iter().product();
+    let y = f(x.reshape([rows, d_in]));
+    dims[D - 1] = y.dims()[1];
+    y.reshape(dims)
 }
 
 /// An MLP on the concatenation `[a_i, b_j]` of two per-node features, for every
@@ -106,8 +129,15 @@ impl PairMlp {
         let [batch, n, _] = a.dims();
         let bias = self.left.bias.as_ref().map(|bias| bias.val());
         // W_a a_i without bias, then the bias once per pair.
-        let pa = a.matmul(self.left.weight.val().unsqueeze_dim(0)).unsqueeze_dim::<4>(2); // [batch, n, 1, hidden]
-        let pb = self.right.forward(b).unsqueeze_dim::<4>(1); // [batch, 1, n, hidden]
+        let pa = match fused::runs_on(&a.device()) {
+            true => {
+                let zeros = Tensor::zeros([self.left.weight.dims()[1]], &a.device());
+                on_rows(a, |rows| linear(rows, self.left.weight.val(), zeros))
+            }
+            false => a.matmul(self.left.weight.val().unsqueeze_dim(0)),
+        };
+        let pa = pa.unsqueeze_dim::<4>(2); // [batch, n, 1, hidden]
+        let pb = dense(&self.right, b).unsqueeze_dim::<4>(1); // [batch, 1, n, hidden]
         let pa = match left_scale {
             Some(scale) => pa * scale.unsqueeze_dim::<4>(3), // [batch, n, n, hidden]
             None => pa,
@@ -222,7 +252,7 @@ impl<'a> FusedGru<'a> {
             next.push(h.clone());
             input = h;
         }
-        (self.gru.head.forward(input), next)
+        (dense(&self.gru.head, input), next)
     }
 }
 
@@ -231,9 +261,9 @@ impl GateWeights {
     fn step(&self, x: Tensor<2>, state: Option<Tensor<2>>) -> Tensor<2> {
         let [rows, _] = x.dims();
         let three = 3 * self.hidden;
-        let input = x.matmul(self.input.0.clone()) + self.input.1.clone().unsqueeze();
+        let input = linear(x, self.input.0.clone(), self.input.1.clone());
         let (recurrent, state) = match state {
-            Some(h) => (h.clone().matmul(self.recurrent.0.clone()) + self.recurrent.1.clone().unsqueeze(), h),
+            Some(h) => (linear(h.clone(), self.recurrent.0.clone(), self.recurrent.1.clone()), h),
             None => {
                 let device = input.device();
                 (
@@ -290,8 +320,7 @@ enum Stepper<'a> {
 impl<'a> Stepper<'a> {
     /// The fused gates where they run (flex, with or without autodiff), else burn-nn's GRU.
     fn new(gru: &'a StackedGru) -> Self {
-        let device = gru.head.weight.device();
-        match device == Device::flex() || device == Device::flex().autodiff() {
+        match fused::runs_on(&gru.head.weight.device()) {
             true => Self::Fused(FusedGru::new(gru)),
             false => Self::Burn(gru),
         }
@@ -478,6 +507,8 @@ pub fn weighted_softmax<const D: usize>(scores: Tensor<D>, weights: Tensor<D>) -
 #[cfg(test)]
 mod tests {
     use burn::tensor::Gradients;
+
+    use crate::predict::fused::testing::assert_close;
     use rand::SeedableRng;
 
     use super::*;
@@ -547,10 +578,7 @@ mod tests {
         let fused = FusedGru::new(&gru);
         let (burn_loss, fused_loss) = (objective(&|x, s| gru.step(x, s)), objective(&|x, s| fused.step(x, s)));
         let values = |tensor: Tensor<2>| tensor.into_data().try_to_vec::<f32>().expect("f32");
-        let close = |name: &str, want: Vec<f32>, got: Vec<f32>| {
-            let worst = want.iter().zip(&got).map(|(a, b)| (a - b).abs() / (1.0 + a.abs())).fold(0.0f32, f32::max);
-            assert!(want.len() == got.len() && worst < 1e-5, "{name}: worst relative error {worst}");
-        };
+        let close = |name: &str, want: Vec<f32>, got: Vec<f32>| assert_close(name, &want, &got);
         close("loss", vec![burn_loss.clone().into_scalar()], vec![fused_loss.clone().into_scalar()]);
         let (burn_grads, fused_grads) = (burn_loss.backward(), fused_loss.backward());
         let grad = |tensor: Tensor<2>, grads: &Gradients| values(tensor.grad(grads).expect("a gradient"));

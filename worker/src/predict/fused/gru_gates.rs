@@ -17,9 +17,10 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Dispatch, Flex, backend_extension};
-use burn::tensor::{Shape, Tensor, TensorData};
+use burn::tensor::{Shape, Tensor};
 
-use super::host::{sigmoid, tanh, vectorised};
+use super::flex::{tensor, values};
+use crate::predict::host::{Kernel, sigmoid, tanh, vectorised};
 
 /// The fused gate op, on flex with and without autodiff.
 #[backend_extension(Flex, Autodiff)]
@@ -98,20 +99,6 @@ impl Backward<Flex, 3> for GateBackward {
     }
 }
 
-/// A tensor's f32 values, contiguous (copied only when they are not).
-fn values(tensor: &FlexTensor) -> std::borrow::Cow<'_, [f32]> {
-    match tensor.as_slice::<f32>() {
-        Some(values) => std::borrow::Cow::Borrowed(values),
-        None => std::borrow::Cow::Owned(
-            tensor.to_contiguous().as_slice::<f32>().expect("the GRU's tensors are f32").to_vec(),
-        ),
-    }
-}
-
-fn tensor(values: Vec<f32>, shape: [usize; 2]) -> FlexTensor {
-    FlexTensor::from_data(TensorData::new(values, shape))
-}
-
 /// `[rows, hidden]` of the state, checked against the products' `[rows, 3 hidden]`.
 fn dims(input: &FlexTensor, recurrent: &FlexTensor, state: &FlexTensor) -> [usize; 2] {
     let shape = |tensor: &FlexTensor| -> Shape { tensor.shape() };
@@ -166,7 +153,7 @@ struct Forward<'a> {
     gates: &'a mut [f32],
 }
 
-impl super::host::Kernel for Forward<'_> {
+impl Kernel for Forward<'_> {
     #[inline(always)]
     fn run<const FMA: bool>(self) {
         let h = self.hidden;
@@ -215,7 +202,7 @@ struct Backwards<'a> {
     d_state: &'a mut [f32],
 }
 
-impl super::host::Kernel for Backwards<'_> {
+impl Kernel for Backwards<'_> {
     /// With g = ∂L/∂h': ∂n = g (1 - z), ∂z = g (h - n), ∂h = g z; through tanh and σ,
     /// ∂a_n = ∂n (1 - n²), ∂a_z = ∂z z (1 - z), ∂a_r = ∂a_n h_n r (1 - r); the input
     /// products get ∂a, the recurrent ones the same but ∂a_n r for their n block.
