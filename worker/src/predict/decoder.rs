@@ -14,7 +14,7 @@ use super::config::ModelConfig;
 use super::encoder::PairwiseCode;
 use super::host::pairs::Pair;
 use super::host::{HostError, HostPairMlp, to_host};
-use super::nn::{Mlp, PairMlp};
+use super::nn::{Mlp, PairMlp, Pairs};
 
 /// The decoder's modules. Should be created with [`Decoder::new`].
 #[derive(Module, Debug)]
@@ -96,6 +96,21 @@ impl Decoder {
         // matmul over (j, l): [k, (j, l)] weights times [(j, l), h] messages for each (row, i).
         let edge_messages = match (&relations.edges, host) {
             (Some(z), Some(host)) => host.messages(z, code, pairs),
+            // One sample per window (training): the edge functions on the real pairs only.
+            (Some(z), None) if k == 1 => {
+                let pairs_at = Pairs::of(&code.edge_mask);
+                let types = self.edge_fns.len();
+                let z = pairs_at.rows(z.clone().narrow(3, 1, types)); // [P, L]
+                let v1 = &pairs.v1;
+                let sums = self.edge_fns.iter().enumerate().map(|(index, f)| {
+                    let weights = z.clone().narrow(1, index, 1).reshape([pairs_at.len()]); // [P]
+                    f.weighted_sum_at(v1.clone(), v1.clone(), &pairs_at, (None, None), weights) // [batch, n, h]
+                });
+                match sums.reduce(|sum, next| sum + next) {
+                    Some(sum) => sum.div_scalar(types as f64), // [batch, n, h]
+                    None => Tensor::zeros([rows, n, h], &device),
+                }
+            }
             (Some(z), None) => {
                 let types = self.edge_fns.len();
                 let messages: Vec<Tensor<4>> =

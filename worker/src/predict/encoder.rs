@@ -16,7 +16,7 @@ use burn::tensor::activation::leaky_relu;
 use burn::tensor::{Device, Tensor};
 
 use super::config::{Attention, ModelConfig};
-use super::nn::{Mlp, PairMlp, weighted_softmax};
+use super::nn::{Mlp, PairMlp, Pairs, weighted_softmax};
 
 /// Negative slope of the GAT LeakyReLU (GAT's value; the paper gives none).
 pub(crate) const LEAKY_SLOPE: f64 = 0.2;
@@ -156,14 +156,18 @@ impl Encoder {
         // e^1_ij = f^1_CG,e([alpha_ij / (alpha_ij + alpha_ji) v_i, alpha_ji / (alpha_ij + alpha_ji) v_j]).
         let pair_sum = (alpha.clone() + alpha.clone().swap_dims(1, 2)).add_scalar(EPS); // [batch, n, n]
         let share = alpha.clone() / pair_sum; // [batch, n, n]
-        let e1 = self.edge1.forward(v_self.clone(), v_self.clone(), Some(share.clone()), Some(share.swap_dims(1, 2))); // [batch, n, n, h]
+        // The pair MLPs run on the real pairs only (alpha is 0 elsewhere, edge logits are
+        // masked downstream): P = sum_b n_b (n_b - 1) rows instead of batch n^2.
+        let pairs = Pairs::of(&edge_mask);
+        let (left, right) = (pairs.at(share.clone(), false), pairs.at(share, true)); // [P]
         // v^social_i = f^1_CG,v(sum_j alpha_ij e^1_ij).
-        let h = e1.dims()[3];
-        let aggregated = (e1 * alpha.clone().unsqueeze_dim::<4>(3)).sum_dim(2).reshape([batch, n, h]); // [batch, n, h]
+        let weights = pairs.at(alpha.clone(), false); // [P]
+        let aggregated =
+            self.edge1.weighted_sum_at(v_self.clone(), v_self.clone(), &pairs, (Some(left), Some(right)), weights); // [batch, n, h]
         let v_social = self.node1.forward(aggregated); // [batch, n, h]
         // v^1_CG = [v^self, v^social]; e^2_CG = f^2_CG,e([v^1_i, v^1_j]).
         let v1 = Tensor::cat(vec![v_self.clone(), v_social], 2) * node_mask.clone().unsqueeze_dim::<3>(2); // [batch, n, 2h]
-        let edge_logits = self.edge2.forward(v1.clone(), v1.clone(), None, None); // [batch, n, n, L_CG]
+        let edge_logits = pairs.scatter(self.edge2.forward_at(v1.clone(), v1.clone(), &pairs, None, None)); // [batch, n, n, L_CG]
         // I_PIM = f_PIM(V^1_CG).
         let membership_logits = self.incidence.forward(v1.clone()); // [batch, n, M]
         PairwiseCode { v_self, v1, alpha, edge_logits, membership_logits, node_mask, edge_mask }

@@ -154,6 +154,173 @@ impl PairMlp {
         let pre = pre.expand([batch, n, n, hidden]); // [batch, n, n, hidden]
         self.rest.forward(relu(pre))
     }
+
+    /// [`PairMlp::forward`] at `pairs` only: `[P, d_output]`, row p the MLP on pair p
+    /// with its scales (`[P]` each), the same values as the dense form there.
+    pub fn forward_at(
+        &self,
+        a: Tensor<3>,
+        b: Tensor<3>,
+        pairs: &Pairs,
+        left_scale: Option<Tensor<1>>,
+        right_scale: Option<Tensor<1>>,
+    ) -> Tensor<2> {
+        dense(self.last(), self.hidden_at(a, b, pairs, left_scale, right_scale))
+    }
+
+    /// sum_j w_ij f([s_ij a_i, r_ij b_j]) over each receiver i's pairs, `[batch, n,
+    /// d_output]` (`weights` `[P]`). The last layer is linear, so this is W (sum_j w_ij
+    /// u_ij) + (sum_j w_ij) b with u the last hidden activations: the last layer runs on
+    /// the n receivers, not on the P pairs (the same value up to float rounding).
+    pub fn weighted_sum_at(
+        &self,
+        a: Tensor<3>,
+        b: Tensor<3>,
+        pairs: &Pairs,
+        scales: (Option<Tensor<1>>, Option<Tensor<1>>),
+        weights: Tensor<1>,
+    ) -> Tensor<3> {
+        let hidden = self.hidden_at(a, b, pairs, scales.0, scales.1); // [P, hidden]
+        let weights = weights.unsqueeze_dim::<2>(1); // [P, 1]
+        let summed = pairs.sum_by_receiver(hidden * weights.clone()); // [batch, n, hidden]
+        let total = pairs.sum_by_receiver(weights); // [batch, n, 1]
+        let last = self.last();
+        let d_output = last.weight.dims()[1];
+        let zeros = Tensor::zeros([d_output], &summed.device());
+        let product = on_rows(summed, |rows| match fused::runs_on(&rows.device()) {
+            true => linear(rows, last.weight.val(), zeros),
+            false => rows.matmul(last.weight.val()),
+        });
+        match &last.bias {
+            Some(bias) => product + total * bias.val().unsqueeze::<3>(),
+            None => product,
+        }
+    }
+
+    /// The activations before the last layer at `pairs`, `[P, hidden]`.
+    fn hidden_at(
+        &self,
+        a: Tensor<3>,
+        b: Tensor<3>,
+        pairs: &Pairs,
+        left_scale: Option<Tensor<1>>,
+        right_scale: Option<Tensor<1>>,
+    ) -> Tensor<2> {
+        let [batch, n, _] = a.dims();
+        let hidden = self.left.weight.dims()[1];
+        let bias = match &self.left.bias {
+            Some(bias) => bias.val(),
+            None => Tensor::zeros([hidden], &a.device()),
+        };
+        let zeros = Tensor::zeros([hidden], &a.device());
+        let node_rows = |x: Tensor<3>| {
+            let d = x.dims()[2];
+            x.reshape([batch * n, d])
+        };
+        let pa = self.left_product(node_rows(a), zeros).select(0, pairs.receivers.clone()); // [P, hidden]
+        let pb = dense(&self.right, node_rows(b)).select(0, pairs.senders.clone()); // [P, hidden]
+        let scaled = |p: Tensor<2>, scale: Option<Tensor<1>>| match scale {
+            Some(scale) => p * scale.unsqueeze_dim::<2>(1),
+            None => p,
+        };
+        let pre = scaled(pa, left_scale) + scaled(pb, right_scale) + bias.unsqueeze::<2>(); // [P, hidden]
+        let inner = &self.rest.layers[..self.rest.layers.len() - 1];
+        inner.iter().fold(relu(pre), |x, layer| relu(dense(layer, x)))
+    }
+
+    /// The last layer (linear, no activation after it).
+    fn last(&self) -> &Linear {
+        self.rest.layers.last().expect("a pair MLP has at least two layers")
+    }
+
+    /// `x W_a` without the bias (`x`: `[rows, d_node]`).
+    fn left_product(&self, x: Tensor<2>, zeros: Tensor<1>) -> Tensor<2> {
+        match fused::runs_on(&x.device()) {
+            true => linear(x, self.left.weight.val(), zeros),
+            false => x.matmul(self.left.weight.val()),
+        }
+    }
+}
+
+/// The real pairs of a batch (i != j, both agents real), for pair functions computed
+/// only where their output is read: the dense `[batch, n, n, ..]` tensors' other
+/// entries (self-loops, padding) are masked out downstream, so their values never
+/// matter. Indices are row numbers: receiver b n + i, sender b n + j, pair (b n + i) n + j.
+#[derive(Debug, Clone)]
+pub struct Pairs {
+    receivers: Tensor<1, Int>,
+    senders: Tensor<1, Int>,
+    flat: Tensor<1, Int>,
+    reversed: Tensor<1, Int>,
+    batch: usize,
+    n: usize,
+}
+
+impl Pairs {
+    /// The pairs where `edge_mask` (`[batch, n, n]`, 0 or 1) is 1.
+    pub fn of(edge_mask: &Tensor<3>) -> Self {
+        let [batch, n, _] = edge_mask.dims();
+        let device = edge_mask.device();
+        let mask = to_host(edge_mask.clone());
+        let (mut receivers, mut senders, mut flat, mut reversed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (index, _) in mask.iter().enumerate().filter(|(_, value)| **value != 0.0) {
+            let (b, i, j) = (index / (n * n), index / n % n, index % n);
+            receivers.push((b * n + i) as i64);
+            senders.push((b * n + j) as i64);
+            flat.push(index as i64);
+            reversed.push(((b * n + j) * n + i) as i64);
+        }
+        let tensor = |values: Vec<i64>| {
+            let len = values.len();
+            Tensor::<1, Int>::from_data(TensorData::new(values, [len]), &device)
+        };
+        Self {
+            receivers: tensor(receivers),
+            senders: tensor(senders),
+            flat: tensor(flat),
+            reversed: tensor(reversed),
+            batch,
+            n,
+        }
+    }
+
+    /// The number of pairs.
+    pub fn len(&self) -> usize {
+        self.flat.dims()[0]
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `values[b, i, j]` at each pair (`[batch, n, n]` -> `[P]`); `reversed` reads `values[b, j, i]`.
+    pub fn at(&self, values: Tensor<3>, reversed: bool) -> Tensor<1> {
+        let index = if reversed { &self.reversed } else { &self.flat };
+        values.reshape([self.batch * self.n * self.n]).select(0, index.clone())
+    }
+
+    /// `values[b, i, j, :]` at each pair: `[batch, n, n, d]` -> `[P, d]`.
+    pub fn rows(&self, values: Tensor<4>) -> Tensor<2> {
+        let d = values.dims()[3];
+        values.reshape([self.batch * self.n * self.n, d]).select(0, self.flat.clone())
+    }
+
+    /// The pairs' rows `[P, d]` placed in zeros `[batch, n, n, d]`.
+    pub fn scatter(&self, compact: Tensor<2>) -> Tensor<4> {
+        let [_, d] = compact.dims();
+        let (batch, n) = (self.batch, self.n);
+        let dense = Tensor::zeros([batch * n * n, d], &compact.device());
+        dense.select_assign(0, self.flat.clone(), compact, IndexingUpdateOp::Add).reshape([batch, n, n, d])
+    }
+
+    /// sum_j over each receiver's pairs: `[P, d]` -> `[batch, n, d]`.
+    pub fn sum_by_receiver(&self, compact: Tensor<2>) -> Tensor<3> {
+        let [_, d] = compact.dims();
+        let (batch, n) = (self.batch, self.n);
+        let sums = Tensor::zeros([batch * n, d], &compact.device());
+        sums.select_assign(0, self.receivers.clone(), compact, IndexingUpdateOp::Add).reshape([batch, n, d])
+    }
 }
 
 /// A stack of GRU layers stepped one relational step at a time, the GRU-CG / GRU-HG
@@ -595,6 +762,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The pair MLP at the real pairs of a padded batch (window 0: 3 real agents of 4,
+    /// window 1: all 4) equals the dense form read at those pairs, scales included, and
+    /// the scatter and receiver sums put the rows back where the dense form has them.
+    #[test]
+    fn the_pair_mlp_at_the_real_pairs_is_the_dense_one_read_there() {
+        let device = device();
+        let (batch, n, d) = (2, 4, 5);
+        let mlp = PairMlp::new(d, 8, 3, 3, &device);
+        let a = Tensor::<3>::random([batch, n, d], burn::tensor::Distribution::Default, &device);
+        let b = Tensor::<3>::random([batch, n, d], burn::tensor::Distribution::Default, &device);
+        let scale = Tensor::<3>::random([batch, n, n], burn::tensor::Distribution::Default, &device);
+        let node = Tensor::<2>::from_data(
+            TensorData::new(vec![1.0f32, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0], [batch, n]),
+            &device,
+        );
+        let eye = Tensor::<2>::eye(n, &device).unsqueeze::<3>();
+        let mask = node.clone().unsqueeze_dim::<3>(2) * node.unsqueeze_dim::<3>(1) * eye.neg().add_scalar(1.0);
+        let pairs = Pairs::of(&mask);
+        assert_eq!(pairs.len(), 3 * 2 + 4 * 3);
+        let dense = mlp.forward(a.clone(), b.clone(), Some(scale.clone()), Some(scale.clone().swap_dims(1, 2)));
+        let (a_again, b_again, scale_again) = (a.clone(), b.clone(), scale.clone());
+        let (left, right) = (pairs.at(scale.clone(), false), pairs.at(scale, true));
+        let compact = mlp.forward_at(a, b, &pairs, Some(left), Some(right));
+        let values = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32");
+        assert_close("pairs", &values(pairs.rows(dense.clone())), &values(compact.clone()));
+        let masked = dense * mask.clone().unsqueeze_dim::<4>(3);
+        let flat = |t: Tensor<4>| t.into_data().try_to_vec::<f32>().expect("f32");
+        assert_close("scatter", &flat(masked.clone()), &flat(pairs.scatter(compact.clone())));
+        let sums = masked.clone().sum_dim(2).reshape([batch * n, 3]);
+        assert_close("sums", &values(sums), &values(pairs.sum_by_receiver(compact).reshape([batch * n, 3])));
+        // sum_j w_ij f_ij with the last layer after the sum.
+        let w = Tensor::<3>::random([batch, n, n], burn::tensor::Distribution::Default, &device);
+        let want = (masked * w.clone().unsqueeze_dim::<4>(3)).sum_dim(2).reshape([batch * n, 3]);
+        let scales = (Some(pairs.at(scale_again.clone(), false)), Some(pairs.at(scale_again, true)));
+        let got = mlp.weighted_sum_at(a_again.clone(), b_again, &pairs, scales, pairs.at(w, false));
+        assert_close("weighted sums", &values(want), &values(got.reshape([batch * n, 3])));
     }
 
     #[test]
