@@ -14,7 +14,7 @@ use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::fused::{self, gru_gates, linear};
+use super::fused::{self, bias_of, dense, gru_gates, linear, on_rows, product};
 use super::host::{HostGru, HostGruState, to_host};
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
@@ -57,29 +57,6 @@ impl Mlp {
             false => relu(dense(layer, x)),
         })
     }
-}
-
-/// `layer` on the last axis of `x`: the fused [`linear`] op where it runs (flex), else
-/// burn-nn's `Linear`; the same values.
-pub fn dense<const D: usize>(layer: &Linear, x: Tensor<D>) -> Tensor<D> {
-    if !fused::runs_on(&x.device()) {
-        return layer.forward(x);
-    }
-    let bias = match &layer.bias {
-        Some(bias) => bias.val(),
-        None => Tensor::zeros([layer.weight.dims()[1]], &x.device()),
-    };
-    on_rows(x, |rows| linear(rows, layer.weight.val(), bias))
-}
-
-/// `f` on `x` flattened to `[rows, last axis]`, reshaped back with `f`'s last axis.
-fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>) -> Tensor<D> {
-    let mut dims = x.dims();
-    let d_in = dims[D - 1];
-    let rows = dims[..D - 1].iter().product();
-    let y = f(x.reshape([rows, d_in]));
-    dims[D - 1] = y.dims()[1];
-    y.reshape(dims)
 }
 
 /// An MLP on the concatenation `[a_i, b_j]` of two per-node features, for every
@@ -129,14 +106,7 @@ impl PairMlp {
         let [batch, n, _] = a.dims();
         let bias = self.left.bias.as_ref().map(|bias| bias.val());
         // W_a a_i without bias, then the bias once per pair.
-        let pa = match fused::runs_on(&a.device()) {
-            true => {
-                let zeros = Tensor::zeros([self.left.weight.dims()[1]], &a.device());
-                on_rows(a, |rows| linear(rows, self.left.weight.val(), zeros))
-            }
-            false => a.matmul(self.left.weight.val().unsqueeze_dim(0)),
-        };
-        let pa = pa.unsqueeze_dim::<4>(2); // [batch, n, 1, hidden]
+        let pa = on_rows(a, |rows| product(rows, self.left.weight.val())).unsqueeze_dim::<4>(2); // [batch, n, 1, hidden]
         let pb = dense(&self.right, b).unsqueeze_dim::<4>(1); // [batch, 1, n, hidden]
         let pa = match left_scale {
             Some(scale) => pa * scale.unsqueeze_dim::<4>(3), // [batch, n, n, hidden]
@@ -185,16 +155,8 @@ impl PairMlp {
         let summed = pairs.sum_by_receiver(hidden * weights.clone()); // [batch, n, hidden]
         let total = pairs.sum_by_receiver(weights); // [batch, n, 1]
         let last = self.last();
-        let d_output = last.weight.dims()[1];
-        let zeros = Tensor::zeros([d_output], &summed.device());
-        let product = on_rows(summed, |rows| match fused::runs_on(&rows.device()) {
-            true => linear(rows, last.weight.val(), zeros),
-            false => rows.matmul(last.weight.val()),
-        });
-        match &last.bias {
-            Some(bias) => product + total * bias.val().unsqueeze::<3>(),
-            None => product,
-        }
+        let product = on_rows(summed, |rows| product(rows, last.weight.val())); // [batch, n, d_output]
+        product + total * bias_of(last).unsqueeze::<3>()
     }
 
     /// The activations before the last layer at `pairs`, `[P, hidden]`.
@@ -207,23 +169,17 @@ impl PairMlp {
         right_scale: Option<Tensor<1>>,
     ) -> Tensor<2> {
         let [batch, n, _] = a.dims();
-        let hidden = self.left.weight.dims()[1];
-        let bias = match &self.left.bias {
-            Some(bias) => bias.val(),
-            None => Tensor::zeros([hidden], &a.device()),
-        };
-        let zeros = Tensor::zeros([hidden], &a.device());
         let node_rows = |x: Tensor<3>| {
             let d = x.dims()[2];
             x.reshape([batch * n, d])
         };
-        let pa = self.left_product(node_rows(a), zeros).select(0, pairs.receivers.clone()); // [P, hidden]
+        let pa = product(node_rows(a), self.left.weight.val()).select(0, pairs.receivers.clone()); // [P, hidden]
         let pb = dense(&self.right, node_rows(b)).select(0, pairs.senders.clone()); // [P, hidden]
         let scaled = |p: Tensor<2>, scale: Option<Tensor<1>>| match scale {
             Some(scale) => p * scale.unsqueeze_dim::<2>(1),
             None => p,
         };
-        let pre = scaled(pa, left_scale) + scaled(pb, right_scale) + bias.unsqueeze::<2>(); // [P, hidden]
+        let pre = scaled(pa, left_scale) + scaled(pb, right_scale) + bias_of(&self.left).unsqueeze::<2>(); // [P, hidden]
         let inner = &self.rest.layers[..self.rest.layers.len() - 1];
         inner.iter().fold(relu(pre), |x, layer| relu(dense(layer, x)))
     }
@@ -231,14 +187,6 @@ impl PairMlp {
     /// The last layer (linear, no activation after it).
     fn last(&self) -> &Linear {
         self.rest.layers.last().expect("a pair MLP has at least two layers")
-    }
-
-    /// `x W_a` without the bias (`x`: `[rows, d_node]`).
-    fn left_product(&self, x: Tensor<2>, zeros: Tensor<1>) -> Tensor<2> {
-        match fused::runs_on(&x.device()) {
-            true => linear(x, self.left.weight.val(), zeros),
-            false => x.matmul(self.left.weight.val()),
-        }
     }
 }
 
@@ -446,16 +394,7 @@ impl GateWeights {
 /// Three linear maps' weights and biases side by side (a missing bias as zeros).
 fn side_by_side(linears: [&Linear; 3]) -> (Tensor<2>, Tensor<1>) {
     let weights = Tensor::cat(linears.iter().map(|linear| linear.weight.val()).collect(), 1);
-    let biases = linears
-        .iter()
-        .map(|linear| match &linear.bias {
-            Some(bias) => bias.val(),
-            None => {
-                let [_, d_out] = linear.weight.dims();
-                Tensor::zeros([d_out], &linear.weight.device())
-            }
-        })
-        .collect();
+    let biases = linears.iter().map(|linear| bias_of(linear)).collect();
     (weights, Tensor::cat(biases, 0))
 }
 

@@ -1,5 +1,5 @@
 //! The GRU cell's gate arithmetic (Section IV-D's GRU-CG / GRU-HG, PyTorch's `reset_after` form) as one differentiable op.
-//! A burn backend extension on flex with a hand-written backward; the two products around it stay burn matmuls.
+//! A burn backend extension on flex with a hand-written backward; the products around it are `fused::linear` ops.
 //!
 //! burn-nn's `Gru` steps a layer with six products and about twenty element-wise ops,
 //! each its own pass over `[rows, hidden]` memory and its own autodiff node, with

@@ -15,7 +15,8 @@ pub mod gru_gates;
 /// `y = x W + b` on rows.
 pub mod linear;
 
-use burn::tensor::Device;
+use burn::nn::Linear;
+use burn::tensor::{Device, Tensor};
 
 pub use gru_gates::gru_gates;
 pub use linear::linear;
@@ -23,6 +24,46 @@ pub use linear::linear;
 /// Whether the fused ops run on `device`: flex, with or without autodiff.
 pub fn runs_on(device: &Device) -> bool {
     *device == Device::flex() || *device == Device::flex().autodiff()
+}
+
+/// `layer` on the last axis of `x`: the fused [`linear`] op where it runs (flex), else
+/// burn-nn's `Linear`; the same values.
+pub fn dense<const D: usize>(layer: &Linear, x: Tensor<D>) -> Tensor<D> {
+    if !runs_on(&x.device()) {
+        return layer.forward(x);
+    }
+    let bias = bias_of(layer);
+    on_rows(x, |rows| linear(rows, layer.weight.val(), bias))
+}
+
+/// `x W` without a bias (`x` `[rows, d_in]`, `W` `[d_in, d_out]`): the fused [`linear`]
+/// op where it runs, burn's matmul elsewhere.
+pub fn product(x: Tensor<2>, weight: Tensor<2>) -> Tensor<2> {
+    match runs_on(&x.device()) {
+        true => {
+            let zeros = Tensor::zeros([weight.dims()[1]], &x.device());
+            linear(x, weight, zeros)
+        }
+        false => x.matmul(weight),
+    }
+}
+
+/// A layer's bias, zeros where it has none.
+pub fn bias_of(layer: &Linear) -> Tensor<1> {
+    match &layer.bias {
+        Some(bias) => bias.val(),
+        None => Tensor::zeros([layer.weight.dims()[1]], &layer.weight.device()),
+    }
+}
+
+/// `f` on `x` flattened to `[rows, last axis]`, reshaped back with `f`'s last axis.
+pub fn on_rows<const D: usize>(x: Tensor<D>, f: impl FnOnce(Tensor<2>) -> Tensor<2>) -> Tensor<D> {
+    let mut dims = x.dims();
+    let d_in = dims[D - 1];
+    let rows = dims[..D - 1].iter().product();
+    let y = f(x.reshape([rows, d_in]));
+    dims[D - 1] = y.dims()[1];
+    y.reshape(dims)
 }
 
 /// Comparisons for the fused ops' tests.
