@@ -53,6 +53,7 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::job::ConfigError;
+use crate::predict::fused::dense;
 
 pub use super::features::ROBOT_FEATURES;
 pub use super::rollout::ACTION_DIM;
@@ -410,7 +411,7 @@ impl PolicyNet {
     ) -> Tensor<2> {
         let present = Present::new(&mask);
         let v_hho = self.entity_attention(&present, entities, mask.clone(), pair_mask); // [P, entity_width]
-        let h_r = relu(self.robot_embed.forward(robot)); // [rows, robot_width]
+        let h_r = relu(dense(&self.robot_embed, robot)); // [rows, robot_width]
         let v_rho = self.robot_attention(&present, v_hho, h_r.clone(), mask);
         Tensor::cat(vec![v_rho, h_r], 1) // [rows, entity_width + robot_width]
     }
@@ -433,12 +434,12 @@ impl PolicyNet {
         let heads = self.config.attention_heads;
         let d_head = width / heads;
         let x = present.gather(entities); // [P, 14]
-        let x = relu(self.entity_out.forward(relu(self.entity_in.forward(x)))); // [P, width]
+        let x = relu(dense(&self.entity_out, relu(dense(&self.entity_in, x)))); // [P, width]
         // [rows, heads, n, d_head], absent slots zero
         let split = |t: Tensor<2>| present.scatter(t).reshape([rows, n, heads, d_head]).swap_dims(1, 2);
-        let q = split(self.hho_query.forward(x.clone()));
-        let k = split(self.hho_key.forward(x.clone()));
-        let v = split(self.hho_value.forward(x));
+        let q = split(dense(&self.hho_query, x.clone()));
+        let k = split(dense(&self.hho_key, x.clone()));
+        let v = split(dense(&self.hho_value, x));
         let scores = q.matmul(k.swap_dims(2, 3)).div_scalar((d_head as f64).sqrt()); // [rows, heads, n, n]
         // Keys are also restricted to visible entities, so an invisible entity feeds
         // no one even if `pair_mask` allowed it.
@@ -446,7 +447,7 @@ impl PolicyNet {
         let attend = pair_mask.bool_and(visible_keys).unsqueeze_dim::<4>(1).expand([rows, heads, n, n]); // [rows, heads, n, n]
         let weights = masked_softmax(scores, attend);
         let attended = weights.matmul(v).swap_dims(1, 2).reshape([rows, n, width]); // [rows, n, width]
-        relu(self.hho_out.forward(present.gather(attended))) // [P, entity_width]
+        relu(dense(&self.hho_out, present.gather(attended))) // [P, entity_width]
     }
 
     /// The robot-human/obstacle attention (eqs. Q_RHO, V_RHO, K_RHO): v_RHO, the
@@ -465,11 +466,11 @@ impl PolicyNet {
         let [rows, n] = mask.dims();
         let entity_width = self.config.entity_width;
         let d_rho = self.config.robot_attention_width;
-        let q = present.scatter(self.rho_query.forward(v_hho.clone())).reshape([rows, n, d_rho]); // [rows, n, d_rho]
-        let k = self.rho_key.forward(h_r).unsqueeze_dim::<3>(2); // [rows, d_rho, 1]
+        let q = present.scatter(dense(&self.rho_query, v_hho.clone())).reshape([rows, n, d_rho]); // [rows, n, d_rho]
+        let k = dense(&self.rho_key, h_r).unsqueeze_dim::<3>(2); // [rows, d_rho, 1]
         let scores = q.matmul(k).reshape([rows, n]).div_scalar((d_rho as f64).sqrt()); // [rows, n]
         let weights = masked_softmax(scores, mask); // [rows, n]
-        let v = present.scatter(self.rho_value.forward(v_hho)).reshape([rows, n, entity_width]); // [rows, n, entity_width]
+        let v = present.scatter(dense(&self.rho_value, v_hho)).reshape([rows, n, entity_width]); // [rows, n, entity_width]
         weights.unsqueeze_dim::<3>(1).matmul(v).reshape([rows, entity_width]) // [rows, entity_width]
     }
 
@@ -494,10 +495,10 @@ impl PolicyNet {
     /// - output: `(mean [rows, 2], value [rows])`
     pub fn heads(&self, hidden: Tensor<2>) -> (Tensor<2>, Tensor<1>) {
         let [rows, _] = hidden.dims();
-        let actor = self.actor.iter().fold(hidden.clone(), |x, layer| tanh(layer.forward(x)));
-        let critic = self.critic.iter().fold(hidden, |x, layer| tanh(layer.forward(x)));
-        let value = self.critic_value.forward(critic).reshape([rows]); // [rows]
-        (self.actor_mean.forward(actor), value)
+        let actor = self.actor.iter().fold(hidden.clone(), |x, layer| tanh(dense(layer, x)));
+        let critic = self.critic.iter().fold(hidden, |x, layer| tanh(dense(layer, x)));
+        let value = dense(&self.critic_value, critic).reshape([rows]); // [rows]
+        (dense(&self.actor_mean, actor), value)
     }
 
     /// One time step for a batch of environments.

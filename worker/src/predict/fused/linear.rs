@@ -192,8 +192,20 @@ unsafe fn gemm_into(dst: *mut f32, read_dst: bool, a: Operand<'_>, b: Operand<'_
             false,
             false,
             false,
-            gemm::Parallelism::None,
+            parallelism(m, n, k),
         );
+    }
+}
+
+/// Products of at least 192^3 multiply-adds split over the rayon pool, smaller ones run
+/// on the calling thread (burn-flex's own threshold for its matmul): a training step's
+/// side-by-side sub-batches then share the threads, and a lone pass (the PPO update)
+/// uses them all.
+fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
+    const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
+    match m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
+        true => gemm::Parallelism::Rayon(0),
+        false => gemm::Parallelism::None,
     }
 }
 
