@@ -66,7 +66,7 @@ pub struct PairwiseCode {
     pub v1: Tensor<3>,
     /// alpha_ij, rows summing to 1 over real neighbours, `[batch, n, n]`.
     pub alpha: Tensor<3>,
-    /// e^2_CG edge-type logits, `[batch, n, n, edge_types]`.
+    /// e^2_CG edge-type logits, `[batch, n, n, edge_types]` (0 where `edge_mask` is 0).
     pub edge_logits: Tensor<4>,
     /// f_PIM membership logits, `[batch, n, M]`.
     pub membership_logits: Tensor<3>,
