@@ -5,8 +5,9 @@
 //! allocates each product's output zeroed and then copied (to align it). These ops
 //! compute on host slices with `gemm` and the host kernels' vectorising activations,
 //! allocate their outputs once, and differentiate by hand; each is tested against the
-//! burn ops it replaces, values and gradients. On other backends the callers use
-//! burn's ops (`nn.rs`).
+//! burn ops it replaces, values and gradients. The helpers here ([`dense`],
+//! [`product`]; used by the predictor's `nn.rs` and the nav network) fall back to
+//! burn's ops on any other backend.
 
 /// Host views of flex tensors and back.
 mod flex;
