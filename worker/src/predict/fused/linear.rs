@@ -11,6 +11,7 @@ use burn::backend::{Autodiff, Backend, Dispatch, Flex, TensorMetadata, backend_e
 use burn::tensor::Tensor;
 
 use super::flex::{tensor, values};
+use crate::predict::host::dense::{Operand, Threads, gemm_into};
 
 /// The fused linear op, on flex with and without autodiff.
 #[backend_extension(Flex, Autodiff)]
@@ -110,27 +111,8 @@ fn forward(x: &FlexTensor, weight: &FlexTensor, bias: &FlexTensor) -> FlexTensor
     tensor(out, [rows, d_out])
 }
 
-/// A row-major matrix read directly (`rows`) or transposed (`transposed`) by its strides.
-#[derive(Clone, Copy)]
-struct Operand<'a> {
-    values: &'a [f32],
-    /// (column stride, row stride) of the matrix as the product reads it.
-    strides: (isize, isize),
-}
-
-impl<'a> Operand<'a> {
-    /// The row-major matrix with `columns` columns.
-    fn rows(values: &'a [f32], columns: usize) -> Self {
-        Self { values, strides: (1, columns as isize) }
-    }
-
-    /// The transpose of the row-major matrix with `columns` columns.
-    fn transposed(values: &'a [f32], columns: usize) -> Self {
-        Self { values, strides: (columns as isize, 1) }
-    }
-}
-
-/// `a b` (`[m, k]` by `[k, n]`), a new row-major buffer (written by gemm, never zeroed first).
+/// `a b` (`[m, k]` by `[k, n]`), a new row-major buffer (written by gemm, never zeroed first;
+/// large products over the rayon pool).
 fn product(a: Operand<'_>, b: Operand<'_>, m: usize, k: usize, n: usize) -> Vec<f32> {
     let mut out = Vec::with_capacity(m * n);
     if k == 0 {
@@ -140,73 +122,20 @@ fn product(a: Operand<'_>, b: Operand<'_>, m: usize, k: usize, n: usize) -> Vec<
     // SAFETY: the spare capacity holds m n elements and is not read (read_dst = false);
     // gemm then wrote every one of them.
     unsafe {
-        gemm_into(out.spare_capacity_mut().as_mut_ptr().cast::<f32>(), false, a, b, m, k, n);
+        gemm_into(out.spare_capacity_mut().as_mut_ptr().cast::<f32>(), false, a, b, m, k, n, Threads::PoolWhenLarge);
         out.set_len(m * n);
     }
     out
 }
 
-/// `out += a b` with `out` row-major `[m, n]`, on this thread.
+/// `out += a b` with `out` row-major `[m, n]` (large products over the rayon pool).
 ///
 /// # Panics
 /// If a buffer's length does not match its shape.
 fn accumulate(out: &mut [f32], a: Operand<'_>, b: Operand<'_>, m: usize, k: usize, n: usize) {
     assert_eq!(out.len(), m * n, "fused_linear: output buffer");
     // SAFETY: `out` holds m n initialised elements (checked above).
-    unsafe { gemm_into(out.as_mut_ptr(), true, a, b, m, k, n) };
-}
-
-/// dst := a b, or dst += a b when `read_dst`, for a row-major `[m, n]` dst.
-///
-/// # Safety
-/// `dst` must be valid for m n writes, alias neither operand, and be initialised when
-/// `read_dst`.
-///
-/// # Panics
-/// If an operand's length does not match its shape.
-unsafe fn gemm_into(dst: *mut f32, read_dst: bool, a: Operand<'_>, b: Operand<'_>, m: usize, k: usize, n: usize) {
-    assert!(a.values.len() == m * k && b.values.len() == k * n, "fused_linear: operand sizes");
-    if m == 0 || n == 0 || k == 0 {
-        return;
-    }
-    // SAFETY: the operands hold exactly their [rows, columns] elements (checked above)
-    // and their strides index a row-major matrix or its transpose inside them; dst is
-    // the caller's (this function's contract).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst,
-            1,
-            n as isize,
-            read_dst,
-            a.values.as_ptr(),
-            a.strides.0,
-            a.strides.1,
-            b.values.as_ptr(),
-            b.strides.0,
-            b.strides.1,
-            if read_dst { 1.0f32 } else { 0.0f32 },
-            1.0f32,
-            false,
-            false,
-            false,
-            parallelism(m, n, k),
-        );
-    }
-}
-
-/// Products of at least 192^3 multiply-adds split over the rayon pool, smaller ones run
-/// on the calling thread (burn-flex's own threshold for its matmul): a training step's
-/// side-by-side sub-batches then share the threads, and a lone pass (the PPO update)
-/// uses them all.
-fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
-    const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
-    match m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
-        true => gemm::Parallelism::Rayon(0),
-        false => gemm::Parallelism::None,
-    }
+    unsafe { gemm_into(out.as_mut_ptr(), true, a, b, m, k, n, Threads::PoolWhenLarge) };
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! `y = x W + b` on host buffers for the inference kernels (the linear layers of every MLP of Section IV).
-//! Weights are copied from burn's `Linear` (row-major `[d_in, d_out]`); products go through `gemm` on the calling thread.
+//! Weights are copied from burn's `Linear` (row-major `[d_in, d_out]`); products go through one `gemm` wrapper, which the fused training ops share.
 
 use std::mem::MaybeUninit;
 
@@ -74,42 +74,13 @@ impl Dense {
 /// # Panics
 /// If a slice's length does not match its shape.
 pub fn matmul(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, accumulate: bool) {
-    assert_eq!(a.len(), m * k, "lhs of {} values for [{m}, {k}]", a.len());
-    assert_eq!(b.len(), k * n, "rhs of {} values for [{k}, {n}]", b.len());
     assert_eq!(out.len(), m * n, "output of {} values for [{m}, {n}]", out.len());
     if k == 0 && !accumulate {
         out.fill(0.0);
     }
-    if m == 0 || n == 0 || k == 0 {
-        return;
-    }
-    let (k_i, n_i) = (k as isize, n as isize);
-    // SAFETY: the three slices hold exactly [m, k], [k, n] and [m, n] row-major
-    // elements (checked above), so every index gemm forms from these strides is in
-    // bounds; `out` is borrowed mutably and does not alias `a` or `b`.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            out.as_mut_ptr(),
-            1,
-            n_i,
-            accumulate,
-            a.as_ptr(),
-            1,
-            k_i,
-            b.as_ptr(),
-            1,
-            n_i,
-            1.0f32,
-            1.0f32,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
+    // SAFETY: `out` holds m n initialised elements (checked above) and is borrowed
+    // mutably, so it aliases neither input.
+    unsafe { gemm_into(out.as_mut_ptr(), accumulate, Operand::rows(a, k), Operand::rows(b, n), m, k, n, Threads::One) };
 }
 
 /// `out = a b` into uninitialised memory (no zero-fill first) for row-major `a`
@@ -118,41 +89,113 @@ pub fn matmul(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usiz
 /// # Panics
 /// If a slice's length does not match its shape.
 pub fn matmul_into(a: &[f32], b: &[f32], out: &mut [MaybeUninit<f32>], m: usize, k: usize, n: usize) {
-    assert_eq!(a.len(), m * k, "lhs of {} values for [{m}, {k}]", a.len());
-    assert_eq!(b.len(), k * n, "rhs of {} values for [{k}, {n}]", b.len());
     assert_eq!(out.len(), m * n, "output of {} values for [{m}, {n}]", out.len());
-    if m == 0 || n == 0 {
-        return;
-    }
     if k == 0 {
         out.fill(MaybeUninit::new(0.0));
         return;
     }
-    let (k_i, n_i) = (k as isize, n as isize);
-    // SAFETY: as in `matmul`; with `read_dst = false` gemm only writes `out` (dst :=
-    // lhs rhs, every element), so no uninitialised value is read, and `MaybeUninit<f32>`
-    // has the layout of `f32`.
+    // SAFETY: `out` holds m n elements, borrowed mutably; with read_dst = false gemm only
+    // writes them, and `MaybeUninit<f32>` has the layout of `f32`.
+    unsafe {
+        gemm_into(
+            out.as_mut_ptr().cast::<f32>(),
+            false,
+            Operand::rows(a, k),
+            Operand::rows(b, n),
+            m,
+            k,
+            n,
+            Threads::One,
+        )
+    };
+}
+
+/// A row-major matrix as a product reads it: directly, or transposed by its strides
+/// (no copy).
+#[derive(Debug, Clone, Copy)]
+pub struct Operand<'a> {
+    values: &'a [f32],
+    /// (column stride, row stride) of the matrix as the product reads it.
+    strides: (isize, isize),
+}
+
+impl<'a> Operand<'a> {
+    /// The row-major matrix with `columns` columns.
+    pub fn rows(values: &'a [f32], columns: usize) -> Self {
+        Self { values, strides: (1, columns as isize) }
+    }
+
+    /// The transpose of the row-major matrix with `columns` columns.
+    pub fn transposed(values: &'a [f32], columns: usize) -> Self {
+        Self { values, strides: (columns as isize, 1) }
+    }
+}
+
+/// Where a product runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Threads {
+    /// On the calling thread.
+    One,
+    /// Split over the rayon pool when it has at least 192^3 multiply-adds (burn-flex's
+    /// threshold for its matmul), on the calling thread otherwise.
+    PoolWhenLarge,
+}
+
+/// dst := a b, or dst += a b when `read_dst`, for `a` `[m, k]`, `b` `[k, n]` and a
+/// row-major `[m, n]` dst; nothing to do when a dimension is 0.
+///
+/// # Safety
+/// `dst` must be valid for m n writes, alias neither operand, and be initialised when
+/// `read_dst`.
+///
+/// # Panics
+/// If an operand's length does not match its shape.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn gemm_into(
+    dst: *mut f32,
+    read_dst: bool,
+    a: Operand<'_>,
+    b: Operand<'_>,
+    m: usize,
+    k: usize,
+    n: usize,
+    threads: Threads,
+) {
+    assert_eq!(a.values.len(), m * k, "lhs of {} values for [{m}, {k}]", a.values.len());
+    assert_eq!(b.values.len(), k * n, "rhs of {} values for [{k}, {n}]", b.values.len());
+    if m == 0 || n == 0 || k == 0 {
+        return;
+    }
+    const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
+    let parallelism =
+        match threads == Threads::PoolWhenLarge && PARALLEL_THRESHOLD <= m.saturating_mul(n).saturating_mul(k) {
+            true => gemm::Parallelism::Rayon(0),
+            false => gemm::Parallelism::None,
+        };
+    // SAFETY: the operands hold exactly their [rows, columns] elements (checked above)
+    // and their strides index a row-major matrix or its transpose inside them; dst is
+    // the caller's (this function's contract).
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            out.as_mut_ptr().cast::<f32>(),
+            dst,
             1,
-            n_i,
-            false,
-            a.as_ptr(),
-            1,
-            k_i,
-            b.as_ptr(),
-            1,
-            n_i,
-            0.0f32,
+            n as isize,
+            read_dst,
+            a.values.as_ptr(),
+            a.strides.0,
+            a.strides.1,
+            b.values.as_ptr(),
+            b.strides.0,
+            b.strides.1,
+            if read_dst { 1.0f32 } else { 0.0f32 },
             1.0f32,
             false,
             false,
             false,
-            gemm::Parallelism::None,
+            parallelism,
         );
     }
 }
