@@ -209,24 +209,20 @@ impl Pairs {
     pub fn of(edge_mask: &Tensor<3>) -> Self {
         let [batch, n, _] = edge_mask.dims();
         let device = edge_mask.device();
-        let mask = to_host(edge_mask.clone());
-        let (mut receivers, mut senders, mut flat, mut reversed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (index, _) in mask.iter().enumerate().filter(|(_, value)| **value != 0.0) {
-            let (b, i, j) = (index / (n * n), index / n % n, index % n);
-            receivers.push((b * n + i) as i64);
-            senders.push((b * n + j) as i64);
-            flat.push(index as i64);
-            reversed.push(((b * n + j) * n + i) as i64);
+        let flat = nonzero(&to_host(edge_mask.clone()));
+        let (mut receivers, mut senders, mut reversed) = (Vec::new(), Vec::new(), Vec::new());
+        for &pair in &flat {
+            let (b, i, j) = (pair / (n * n), pair / n % n, pair % n);
+            receivers.push(b * n + i);
+            senders.push(b * n + j);
+            reversed.push((b * n + j) * n + i);
         }
-        let tensor = |values: Vec<i64>| {
-            let len = values.len();
-            Tensor::<1, Int>::from_data(TensorData::new(values, [len]), &device)
-        };
+        let index = |indices: Vec<usize>| index_tensor(indices.into_iter(), &device);
         Self {
-            receivers: tensor(receivers),
-            senders: tensor(senders),
-            flat: tensor(flat),
-            reversed: tensor(reversed),
+            receivers: index(receivers),
+            senders: index(senders),
+            flat: index(flat),
+            reversed: index(reversed),
             batch,
             n,
         }
@@ -269,6 +265,18 @@ impl Pairs {
         let sums = Tensor::zeros([batch * n, d], &compact.device());
         sums.select_assign(0, self.receivers.clone(), compact, IndexingUpdateOp::Add).reshape([batch, n, d])
     }
+}
+
+/// The positions of the non-zero entries of a 0 / 1 mask.
+fn nonzero(mask: &[f32]) -> Vec<usize> {
+    mask.iter().enumerate().filter(|(_, value)| **value != 0.0).map(|(index, _)| index).collect()
+}
+
+/// Row indices as an index tensor for `select` / `select_assign`.
+fn index_tensor(indices: impl ExactSizeIterator<Item = usize>, device: &Device) -> Tensor<1, Int> {
+    let len = indices.len();
+    let values: Vec<i64> = indices.map(|index| index as i64).collect();
+    Tensor::from_data(TensorData::new(values, [len]), device)
 }
 
 /// A stack of GRU layers stepped one relational step at a time, the GRU-CG / GRU-HG
@@ -473,13 +481,11 @@ impl<'a> Evolution<'a> {
                 // them, scatter their logits back into zeros.
                 let [rows, _] = x.dims();
                 let device = x.device();
-                let keep = to_host(keep);
-                let kept: Vec<i64> = (0..rows).filter(|&row| keep[row] != 0.0).map(|row| row as i64).collect();
-                let n_kept = kept.len();
-                if n_kept == 0 {
+                let kept = nonzero(&to_host(keep));
+                if kept.is_empty() {
                     return Tensor::zeros([rows, self.d_output], &device);
                 }
-                let index = Tensor::<1, Int>::from_data(TensorData::new(kept, [n_kept]), &device);
+                let index = index_tensor(kept.into_iter(), &device);
                 let (logits, next) = gru.step(x.select(0, index.clone()), state.take());
                 *state = Some(next);
                 Tensor::zeros([rows, self.d_output], &device).select_assign(0, index, logits, IndexingUpdateOp::Add)
@@ -496,7 +502,7 @@ impl<'a> Evolution<'a> {
                         logits
                     }
                     Some(keep) => {
-                        let kept: Vec<usize> = (0..rows).filter(|&row| keep[row] != 0.0).collect();
+                        let kept = nonzero(&keep);
                         let compact: Vec<f32> =
                             kept.iter().flat_map(|&row| values[row * d_in..(row + 1) * d_in].iter().copied()).collect();
                         let (compact_logits, next) = kernel.step(&compact, kept.len(), state.as_ref());
