@@ -61,6 +61,7 @@ impl<C: CheckpointStrategy> GruGateOps for Autodiff<Flex, C> {
         match prepared {
             OpsKind::Tracked(prep) => {
                 let (output, gates) = forward(input.primitive(), recurrent.primitive(), state.primitive(), true);
+                let gates = gates.expect("forward keeps the gates when asked to");
                 let saved = Saved { gates, recurrent: recurrent.into_primitive(), state: state.into_primitive() };
                 prep.finish(saved, output)
             }
@@ -109,14 +110,19 @@ fn dims(input: &FlexTensor, recurrent: &FlexTensor, state: &FlexTensor) -> [usiz
 }
 
 /// h' and, when `save`, the gates r | z | n.
-fn forward(input: &FlexTensor, recurrent: &FlexTensor, state: &FlexTensor, save: bool) -> (FlexTensor, FlexTensor) {
+fn forward(
+    input: &FlexTensor,
+    recurrent: &FlexTensor,
+    state: &FlexTensor,
+    save: bool,
+) -> (FlexTensor, Option<FlexTensor>) {
     let [rows, hidden] = dims(input, recurrent, state);
     let (i, hr, h) = (values(input), values(recurrent), values(state));
     let mut out = vec![0.0f32; rows * hidden];
     let mut gates = vec![0.0f32; if save { rows * 3 * hidden } else { 0 }];
     let kernel = Forward { hidden, input: &i, recurrent: &hr, state: &h, out: &mut out, gates: &mut gates };
     vectorised(kernel);
-    let gates = if save { tensor(gates, [rows, 3 * hidden]) } else { tensor(Vec::new(), [0, 3 * hidden]) };
+    let gates = save.then(|| tensor(gates, [rows, 3 * hidden]));
     (tensor(out, [rows, hidden]), gates)
 }
 
