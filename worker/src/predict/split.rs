@@ -35,8 +35,8 @@ pub const PARALLEL_RUNS: usize = 2;
 pub fn plan(n_agents: &[usize], run_cost: usize, min_runs: usize) -> Vec<Range<usize>> {
     let mut runs = cheapest(n_agents, run_cost);
     while runs.len() < min_runs {
-        let cost = |run: &Range<usize>| run.len() * n_agents[run.clone()].iter().max().map_or(0, |n| n * n);
-        let Some((at, run)) = runs.iter().enumerate().filter(|(_, run)| 1 < run.len()).max_by_key(|(_, run)| cost(run))
+        let Some((at, run)) =
+            runs.iter().enumerate().filter(|(_, run)| 1 < run.len()).max_by_key(|(_, run)| padded_pairs(n_agents, run))
         else {
             break;
         };
@@ -44,6 +44,11 @@ pub fn plan(n_agents: &[usize], run_cost: usize, min_runs: usize) -> Vec<Range<u
         runs.splice(at..=at, [start..middle, middle..end]);
     }
     runs
+}
+
+/// windows x rows^2 of a run: the agent pairs of its padded sub-batch.
+fn padded_pairs(n_agents: &[usize], run: &Range<usize>) -> usize {
+    run.len() * n_agents[run.clone()].iter().max().map_or(0, |n| n * n)
 }
 
 /// The runs of [`plan`] before any halving.
@@ -79,7 +84,7 @@ mod tests {
 
     /// The padded pairs and run costs of `runs`.
     fn cost(n_agents: &[usize], runs: &[Range<usize>], run_cost: usize) -> usize {
-        runs.iter().map(|run| run_cost + run.len() * n_agents[run.clone()].iter().max().map_or(0, |n| n * n)).sum()
+        runs.iter().map(|run| run_cost + padded_pairs(n_agents, run)).sum()
     }
 
     #[test]
