@@ -20,7 +20,8 @@ use relnav_worker::nav::figures::{CurveRecord, Curves, curves, learning_curves, 
 use relnav_worker::nav::kinds::NavTrainKind;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
-    RunRecord, ari_curves, busiest_windows, horizon_curves, loss_curves, val_curves, window_figures,
+    RunRecord, SeedGroup, ari_curves, busiest_windows, horizon_curves, horizon_curves_over_seeds, loss_curves,
+    val_curves, val_curves_over_seeds, window_figures,
 };
 use relnav_worker::predict::kinds::TrainJobConfig;
 use relnav_worker::predict::plots::save;
@@ -57,6 +58,11 @@ pub struct PlotArgs {
     /// Where generated synthetic crowds are written (or found).
     #[arg(long, default_value = ".relnav/cache")]
     cache: PathBuf,
+    /// Draw the validation and horizon curves (Fig. 7 a, b) as one line per config: the
+    /// mean over the runs that differ only in their seed, shaded one standard deviation
+    /// either side.
+    #[arg(long)]
+    over_seeds: bool,
     /// Test windows drawn per run (the ones with the most agents).
     #[arg(long, default_value_t = 3)]
     windows: usize,
@@ -119,7 +125,12 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     }
     let records: Vec<RunRecord> = stored.iter().map(|run| run.record.clone()).collect();
     let k = stored.first().map_or(20, |run| run.eval_samples);
-    let val = val_curves(&records, k);
+    let (val, horizon) = if args.over_seeds {
+        let groups = seed_groups(&stored)?;
+        (val_curves_over_seeds(&groups, k), horizon_curves_over_seeds(&groups, k))
+    } else {
+        (val_curves(&records, k), horizon_curves(&records, k))
+    };
     if !val.series.is_empty() && !stored.is_empty() {
         written.extend(save(&val, &args.out.join("val-min-ade"))?);
     }
@@ -127,7 +138,6 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     if !ari.series.is_empty() {
         written.extend(save(&ari, &args.out.join("val-ari"))?);
     }
-    let horizon = horizon_curves(&records, k);
     if !horizon.series.is_empty() && !stored.is_empty() {
         written.extend(save(&horizon, &args.out.join("min-ade-by-horizon"))?);
     }
@@ -164,6 +174,34 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The runs grouped by their config (so by everything but the seed), each group in the
+/// order of its first run and labelled with its preset and dataset.
+fn seed_groups(stored: &[StoredRun]) -> anyhow::Result<Vec<SeedGroup>> {
+    let mut groups: Vec<(String, SeedGroup)> = Vec::new();
+    for run in stored {
+        let config = serde_json::to_value(&run.config).context("a stored config")?;
+        let key = config.to_string();
+        let at = match groups.iter().position(|(seen, _)| *seen == key) {
+            Some(at) => at,
+            None => {
+                groups.push((key, SeedGroup { label: config_label(&config), runs: Vec::new() }));
+                groups.len() - 1
+            }
+        };
+        groups[at].1.runs.push(run.record.clone());
+    }
+    Ok(groups.into_iter().map(|(_, group)| group).collect())
+}
+
+/// `preset dataset split` of a predict.train config (a generated dataset's cache path is
+/// left out of the legend).
+fn config_label(config: &Value) -> String {
+    let preset = config["model"]["preset"].as_str().unwrap_or("?");
+    let dataset = &config["dataset"];
+    let split = dataset["split"].as_str().filter(|split| !split.contains('/')).map(|split| format!(" {split}"));
+    format!("{preset} {}{}", dataset["name"].as_str().unwrap_or("?"), split.unwrap_or_default())
+}
+
 /// A `nav.train` run's metric points, labelled with its id, forecast and seed.
 async fn nav_curves(client: &ApiClient, id: i64) -> anyhow::Result<CurveRecord> {
     let detail = client.get_json(&format!("/v1/runs/{id}")).await?;
@@ -192,11 +230,7 @@ async fn fetch(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<St
     anyhow::ensure!(status == "succeeded", "the run is {status}; plots need a succeeded run");
     let (config, seed, ade_by_horizon) = training_run(detail, &detail["result"])?;
     let metrics = metric_points(client, id).await?;
-    let preset = detail["config"]["model"]["preset"].as_str().unwrap_or("?");
-    let dataset = &detail["config"]["dataset"];
-    // A generated dataset's split is a cache path: not worth a legend.
-    let split = dataset["split"].as_str().filter(|split| !split.contains('/')).map(|split| format!(" {split}"));
-    let label = format!("run {id} {preset} {}{}", dataset["name"].as_str().unwrap_or("?"), split.unwrap_or_default());
+    let label = format!("run {id} {}", config_label(&detail["config"]));
     let checkpoint = client
         .get_bytes(&format!("/v1/runs/{id}/artifacts/{CHECKPOINT}"))
         .await

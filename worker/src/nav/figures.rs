@@ -45,7 +45,7 @@ pub fn learning_curves(runs: &[CurveRecord]) -> ChartGrid {
                 .iter()
                 .filter_map(|run| {
                     let points = run.metrics.get(metric).filter(|p| !p.is_empty())?.clone();
-                    Some(Series { label: run.label.clone(), points })
+                    Some(Series { label: run.label.clone(), points, ..Series::default() })
                 })
                 .collect(),
             legend,

@@ -31,8 +31,61 @@ pub struct RunRecord {
 impl RunRecord {
     fn series(&self, metric: &str, label: String) -> Option<Series> {
         let points = self.metrics.get(metric)?.clone();
-        (!points.is_empty()).then_some(Series { label, points })
+        (!points.is_empty()).then_some(Series { label, points, ..Series::default() })
     }
+
+    /// Test minADE_K by predicted step (1-based), gaps skipped.
+    fn horizon_points(&self) -> Vec<(f64, f64)> {
+        self.ade_by_horizon.iter().enumerate().filter_map(|(t, v)| Some(((t + 1) as f64, (*v)?))).collect()
+    }
+}
+
+/// Runs of one configuration under different seeds, drawn as one line (Fig. 7 a, b).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SeedGroup {
+    /// The legend's text.
+    pub label: String,
+    /// The runs, one per seed.
+    pub runs: Vec<RunRecord>,
+}
+
+/// The mean over `curves` at every x that all of them have, with a band of one standard
+/// deviation over them on each side. The paper's Fig. 7 shades "variance" without saying
+/// over what; read as the spread over random initialisations (seeds), as its text says.
+fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
+    let first = curves.first()?;
+    let values_at = |x: f64| -> Option<Vec<f64>> {
+        curves.iter().map(|curve| curve.iter().find(|(at, _)| *at == x).map(|&(_, y)| y)).collect()
+    };
+    let (mut points, mut band) = (Vec::new(), Vec::new());
+    for values in first.iter().filter_map(|&(x, _)| Some((x, values_at(x)?))) {
+        let (x, ys) = values;
+        let mean = ys.iter().sum::<f64>() / ys.len() as f64;
+        let std = (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / ys.len() as f64).sqrt();
+        points.push((x, mean));
+        band.push((x, mean - std, mean + std));
+    }
+    let label = format!("{label} ({} seeds)", curves.len());
+    (!points.is_empty()).then_some(Series { label, points, band })
+}
+
+/// [`val_curves`] with one line per seed group: the mean over its seeds and their spread.
+pub fn val_curves_over_seeds(groups: &[SeedGroup], k: usize) -> LineChart {
+    let curve = |run: &RunRecord| run.metrics.get("val_min_ade").cloned();
+    let series = groups.iter().filter_map(|group| mean_over(&group.label, &curves(group, curve))).collect();
+    LineChart { series, ..val_curves(&[], k) }
+}
+
+/// [`horizon_curves`] with one line per seed group: the mean over its seeds and their spread.
+pub fn horizon_curves_over_seeds(groups: &[SeedGroup], k: usize) -> LineChart {
+    let curve = |run: &RunRecord| Some(run.horizon_points());
+    let series = groups.iter().filter_map(|group| mean_over(&group.label, &curves(group, curve))).collect();
+    LineChart { series, ..horizon_curves(&[], k) }
+}
+
+/// The group's non-empty curves.
+fn curves(group: &SeedGroup, curve: impl Fn(&RunRecord) -> Option<Vec<(f64, f64)>>) -> Vec<Vec<(f64, f64)>> {
+    group.runs.iter().filter_map(curve).filter(|points| !points.is_empty()).collect()
 }
 
 /// Validation minADE_K per epoch, one line per run (Fig. 7 a).
@@ -76,17 +129,13 @@ pub fn loss_curves(run: &RunRecord) -> ChartGrid {
 
 /// Test minADE_K against the prediction step, one line per run (Fig. 7 b).
 pub fn horizon_curves(runs: &[RunRecord], k: usize) -> LineChart {
-    let line = |values: &[Option<f64>], label: String| Series {
-        label,
-        points: values.iter().enumerate().filter_map(|(t, v)| Some(((t + 1) as f64, (*v)?))).collect(),
-    };
     LineChart {
         title: format!("test minADE{k} vs prediction horizon"),
         x_label: "predicted step".into(),
         y_label: format!("minADE{k}"),
         series: runs
             .iter()
-            .map(|run| line(&run.ade_by_horizon, run.label.clone()))
+            .map(|run| Series { label: run.label.clone(), points: run.horizon_points(), ..Series::default() })
             .filter(|series| !series.points.is_empty())
             .collect(),
         legend: Corner::UpperLeft,
@@ -244,5 +293,32 @@ mod tests {
         let horizon = horizon_curves(&[run, empty], 20);
         assert_eq!(horizon.series.len(), 1);
         assert_eq!(horizon.series[0].points, vec![(1.0, 0.1), (3.0, 0.3)], "steps are 1-based, gaps skipped");
+    }
+
+    #[test]
+    fn seeds_become_a_mean_line_with_a_one_std_band_where_every_seed_has_a_point() {
+        let run = |val: Vec<(f64, f64)>, horizon: Vec<Option<f64>>| {
+            let metrics = BTreeMap::from([("val_min_ade".to_owned(), val)]);
+            RunRecord { label: String::new(), metrics, ade_by_horizon: horizon }
+        };
+        let runs = vec![
+            run(vec![(1.0, 1.0), (2.0, 0.5), (3.0, 0.4)], vec![Some(0.1), Some(0.3)]),
+            run(vec![(1.0, 3.0), (2.0, 0.5)], vec![Some(0.3), Some(0.5)]),
+        ];
+        let groups = [
+            SeedGroup { label: "scg".into(), runs },
+            SeedGroup { label: "none".into(), runs: vec![RunRecord::default()] },
+        ];
+        let val = val_curves_over_seeds(&groups, 20);
+        assert_eq!(val.series.len(), 1, "a group without curves draws no line");
+        let line = &val.series[0];
+        assert_eq!(line.label, "scg (2 seeds)");
+        assert_eq!(line.points, vec![(1.0, 2.0), (2.0, 0.5)], "epoch 3 is missing from one seed");
+        assert_eq!(line.band, vec![(1.0, 1.0, 3.0), (2.0, 0.5, 0.5)], "population std: 1 and 0");
+        let horizon = horizon_curves_over_seeds(&groups, 20);
+        assert_eq!(horizon.title, horizon_curves(&[], 20).title);
+        let means: Vec<(f64, f64)> =
+            horizon.series[0].points.iter().map(|&(x, y)| (x, (y * 1e9).round() / 1e9)).collect();
+        assert_eq!(means, vec![(1.0, 0.2), (2.0, 0.4)]);
     }
 }

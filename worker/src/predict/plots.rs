@@ -55,12 +55,15 @@ pub fn save(figure: &impl Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError
 }
 
 /// One named line of a [`LineChart`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Series {
     /// The legend's text.
     pub label: String,
     /// Points in x order; non-finite ones are skipped.
     pub points: Vec<(f64, f64)>,
+    /// A shaded spread around the line, `(x, low, high)` in x order (Fig. 7 a, b:
+    /// the spread over seeds); empty for none.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// Where a chart's legend goes: away from where its lines are expected to be.
@@ -139,8 +142,14 @@ fn count(value: &f64) -> String {
 }
 
 impl LineChart {
+    /// Every finite point of the lines and of their bands' edges.
     fn finite_points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
-        self.series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite())
+        let bands = self.series.iter().flat_map(|s| s.band.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]));
+        self.series
+            .iter()
+            .flat_map(|s| s.points.iter().copied())
+            .chain(bands)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
     }
 }
 
@@ -185,6 +194,12 @@ impl Figure for LineChart {
             .draw()
             .map_err(|err| err.to_string())?;
         for (index, series) in self.series.iter().enumerate() {
+            if let Some(outline) = band_outline(&series.band) {
+                let fill = colour(index).mix(0.18).filled();
+                chart.draw_series(std::iter::once(Polygon::new(outline, fill))).map_err(|err| err.to_string())?;
+            }
+        }
+        for (index, series) in self.series.iter().enumerate() {
             let points: Vec<(f64, f64)> =
                 series.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
             // A polyline wider than 1 px is drawn as a polygon with mitred joins, whose
@@ -216,6 +231,16 @@ impl Figure for LineChart {
             .draw()
             .map_err(|err| err.to_string())
     }
+}
+
+/// A band's outline, its upper edge left to right and then its lower edge back;
+/// `None` for fewer than two finite points.
+fn band_outline(band: &[(f64, f64, f64)]) -> Option<Vec<(f64, f64)>> {
+    let finite: Vec<_> = band.iter().filter(|(x, lo, hi)| x.is_finite() && lo.is_finite() && hi.is_finite()).collect();
+    (2 <= finite.len()).then(|| {
+        let upper = finite.iter().map(|&&(x, _, hi)| (x, hi));
+        upper.chain(finite.iter().rev().map(|&&(x, lo, _)| (x, lo))).collect()
+    })
 }
 
 /// A matrix of values in [0, 1] with each cell's value written in it: the
@@ -496,6 +521,14 @@ mod tests {
     }
 
     #[test]
+    fn a_band_outline_runs_along_the_top_and_back_along_the_bottom() {
+        let band = [(1.0, 0.0, 2.0), (2.0, f64::NAN, 3.0), (3.0, 1.0, 4.0)];
+        let outline = band_outline(&band).expect("two finite points");
+        assert_eq!(outline, vec![(1.0, 2.0), (3.0, 4.0), (3.0, 1.0), (1.0, 0.0)]);
+        assert_eq!(band_outline(&band[..2]), None, "one finite point is no area");
+    }
+
+    #[test]
     fn every_figure_writes_a_png_and_an_svg() {
         let dir = tempfile::tempdir().expect("temp dir");
         let chart = LineChart {
@@ -503,8 +536,12 @@ mod tests {
             x_label: "epoch".into(),
             y_label: "m".into(),
             series: vec![
-                Series { label: "scg".into(), points: vec![(1.0, 0.8), (2.0, 0.5), (3.0, f64::NAN), (4.0, 0.4)] },
-                Series { label: "full".into(), points: vec![(1.0, 0.7), (2.0, 3.0e5)] },
+                Series {
+                    label: "scg".into(),
+                    points: vec![(1.0, 0.8), (2.0, 0.5), (3.0, f64::NAN), (4.0, 0.4)],
+                    band: vec![(1.0, 0.7, 0.9), (2.0, 0.45, 0.55), (4.0, 0.3, 0.5)],
+                },
+                Series { label: "full".into(), points: vec![(1.0, 0.7), (2.0, 3.0e5)], ..Series::default() },
             ],
             legend: Corner::UpperLeft,
         };
