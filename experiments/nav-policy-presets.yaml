@@ -1,0 +1,18 @@
+# Issue 10 point 2: does the compact network learn at least as well as CrowdNav++'s
+# sizes (`crowdnav`, the default until shown) on the same budget and seeds? Constant-
+# velocity forecasts, CrowdNav++'s PPO defaults and reward forms, the group reward on.
+# 2e6 env steps per run: about 21 min (compact) and 80 min (crowdnav) on two cores,
+# so the sweep is about 5 h of one worker. Return and SR curves: `relnav plot` on the
+# runs' metrics; the 500 test episodes of each run: the table below.
+#   relnav table nav-policy-presets --rows policy --metric sr_pct,cr_pct,tr_pct,mean_return
+name: nav-policy-presets
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  train: { total_env_steps: 2000000 }
+grid:
+  policy: [compact, crowdnav]
+seeds: [0, 1, 2]
+table:
+  rows: [policy]
+  metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct, mean_return]
