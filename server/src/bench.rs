@@ -6,7 +6,9 @@
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
 //! `sim`: environment steps per second of the crowd simulator (issue 3).
 //! `ppo`: env steps per second of whole PPO iterations of the navigator (issue 10).
-//! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4).
+//! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4);
+//! `--dump-batches PATH` also writes the batches it trained as JSON, for the PyTorch anchor
+//! (`experiments/anchors/`, issue 11).
 //! `serve`: Predict latency for N = 20, K = 20 through the serving model (issue 4).
 
 use std::net::SocketAddr;
@@ -58,6 +60,10 @@ pub struct BenchArgs {
     /// splitting crowded batches.
     #[arg(long)]
     one_pass: bool,
+    /// predict: also write every batch trained (warm-up ones marked), the model's config
+    /// and its parameter shapes to this JSON file, for `experiments/anchors/torch_scg.py`.
+    #[arg(long, value_name = "PATH")]
+    dump_batches: Option<PathBuf>,
     /// A `checkpoint.best.bpk` to time (serve; default: an untrained full model of ETH-UCY size).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
@@ -76,7 +82,8 @@ pub async fn run(args: BenchArgs) -> anyhow::Result<()> {
         "predict" => {
             let preset = predictor_preset(args.preset.as_deref())?;
             let (data, threads, one_pass) = (args.data.clone(), args.threads, args.one_pass);
-            tokio::task::spawn_blocking(move || predict(data, threads, preset, one_pass)).await?
+            let dump = args.dump_batches.clone();
+            tokio::task::spawn_blocking(move || predict(data, threads, preset, one_pass, dump)).await?
         }
         "serve" => {
             let checkpoint = args.checkpoint.clone();
@@ -315,16 +322,32 @@ fn predictor_preset(name: Option<&str>) -> anyhow::Result<Preset> {
     })
 }
 
-/// Training samples per second of a predictor variant on ETH-UCY eth (issue 4; `--preset`, issue 11).
-fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool) -> anyhow::Result<()> {
+/// Training samples per second of a predictor variant on ETH-UCY eth (issue 4; `--preset`, issue 11),
+/// and with `dump` the batches it trained written there as JSON.
+fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool, dump: Option<PathBuf>) -> anyhow::Result<()> {
     use relnav_worker::predict::bench::{BenchOptions, bench_train};
     use relnav_worker::predict::train::Passes;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
-    let mut options = BenchOptions { preset, ..Default::default() };
+    let mut options = BenchOptions { preset, record_batches: dump.is_some(), ..Default::default() };
     if one_pass {
         options.passes = Passes::One;
     }
     let figures = bench_train(&data, &pool, &options).with_context(|| format!("ETH-UCY under {}", data.display()))?;
+    if let (Some(path), Some(batches)) = (&dump, &figures.batches) {
+        let write = || -> anyhow::Result<()> {
+            let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+            serde_json::to_writer(&mut file, batches)?;
+            std::io::Write::flush(&mut file)?;
+            Ok(())
+        };
+        write().with_context(|| format!("writing the batches to {}", path.display()))?;
+        println!(
+            "predict: wrote {} batches ({} warm-up) to {}",
+            batches.batches.len(),
+            batches.warmup_steps,
+            path.display()
+        );
+    }
     for (index, step) in figures.per_step.iter().enumerate() {
         println!(
             "  step {index:2}: {:3} agent rows, {:6} real / {:6} padded pairs, {:7.0} ms",
