@@ -59,7 +59,7 @@ pub struct PlotArgs {
     #[arg(long, default_value = ".relnav/cache")]
     cache: PathBuf,
     /// Draw the validation and horizon curves (Fig. 7 a, b) as one line per config: the
-    /// mean over the runs that differ only in their seed, shaded one standard deviation
+    /// mean over the runs that differ only in their seed, shaded one sample standard deviation
     /// either side.
     #[arg(long)]
     over_seeds: bool,

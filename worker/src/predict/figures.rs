@@ -49,9 +49,10 @@ pub struct SeedGroup {
     pub runs: Vec<RunRecord>,
 }
 
-/// The mean over `curves` at every x that all of them have, with a band of one standard
-/// deviation over them on each side. The paper's Fig. 7 shades "variance" without saying
-/// over what; read as the spread over random initialisations (seeds), as its text says.
+/// The mean over `curves` at every x that all of them have, with a band of one sample
+/// standard deviation (n - 1, as `relnav table` reports it; 0 for one curve) on each side.
+/// The paper's Fig. 7 shades "variance" without saying over what; read as the spread over
+/// random initialisations (seeds), as its text says.
 fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
     let first = curves.first()?;
     let values_at = |x: f64| -> Option<Vec<f64>> {
@@ -61,7 +62,8 @@ fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
     for values in first.iter().filter_map(|&(x, _)| Some((x, values_at(x)?))) {
         let (x, ys) = values;
         let mean = ys.iter().sum::<f64>() / ys.len() as f64;
-        let std = (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / ys.len() as f64).sqrt();
+        let dof = ys.len().saturating_sub(1).max(1) as f64;
+        let std = (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / dof).sqrt();
         points.push((x, mean));
         band.push((x, mean - std, mean + std));
     }
@@ -314,7 +316,8 @@ mod tests {
         let line = &val.series[0];
         assert_eq!(line.label, "scg (2 seeds)");
         assert_eq!(line.points, vec![(1.0, 2.0), (2.0, 0.5)], "epoch 3 is missing from one seed");
-        assert_eq!(line.band, vec![(1.0, 1.0, 3.0), (2.0, 0.5, 0.5)], "population std: 1 and 0");
+        let root2 = 2f64.sqrt();
+        assert_eq!(line.band, vec![(1.0, 2.0 - root2, 2.0 + root2), (2.0, 0.5, 0.5)], "sample std: sqrt 2 and 0");
         let horizon = horizon_curves_over_seeds(&groups, 20);
         assert_eq!(horizon.title, horizon_curves(&[], 20).title);
         let means: Vec<(f64, f64)> =
