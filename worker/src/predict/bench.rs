@@ -30,7 +30,6 @@ use super::config::{ModelConfig, ModelSection, Preset, TrainConfig};
 use super::data::{Batch, DatasetConfig, DatasetName, Part, WindowSet, epoch_order};
 use super::model::Predictor;
 use super::nn::Noise;
-use super::split;
 use super::train::{Passes, bucketed_batches, train_step, training_device};
 
 /// The learning rate of every benchmarked step (the trainer's first epoch).
@@ -195,13 +194,7 @@ pub struct DumpedBatch {
 
 impl DumpedBatch {
     fn of(batch: &Batch, step: usize, warmup: bool, passes: Passes) -> Self {
-        let runs = match passes {
-            Passes::One => vec![[0, batch.batch_size]],
-            Passes::Split { run_cost } => split::plan(&batch.n_agents, run_cost, split::PARALLEL_RUNS)
-                .into_iter()
-                .map(|run| [run.start, run.end])
-                .collect(),
-        };
+        let runs = passes.runs(&batch.n_agents).into_iter().map(|run| [run.start, run.end]).collect();
         Self {
             step,
             warmup,

@@ -162,6 +162,15 @@ impl Passes {
             false => Self::One,
         }
     }
+
+    /// The window ranges of a batch with these agent counts that [`train_step`] runs as
+    /// separate passes, in order (one range covering the batch for [`Passes::One`]).
+    pub fn runs(self, n_agents: &[usize]) -> Vec<Range<usize>> {
+        match self {
+            Self::One => std::iter::once(0..n_agents.len()).collect(),
+            Self::Split { run_cost } => split::plan(n_agents, run_cost, split::PARALLEL_RUNS),
+        }
+    }
 }
 
 /// One optimisation step of `model` on `batch` with the branches of `variant`;
@@ -193,12 +202,9 @@ pub fn train_step(
     };
     let passes = match passes {
         Passes::One => vec![pass(&model, 0..batch.batch_size, noise)],
-        Passes::Split { run_cost } => {
+        Passes::Split { .. } => {
             // Each run draws from its own stream, forked in run order: the same draws on any thread count.
-            let runs: Vec<_> = split::plan(&batch.n_agents, run_cost, split::PARALLEL_RUNS)
-                .into_iter()
-                .map(|run| (run, noise.fork()))
-                .collect();
+            let runs: Vec<_> = passes.runs(&batch.n_agents).into_iter().map(|run| (run, noise.fork())).collect();
             // Each run differentiates its own replica of the parameters (the same ParamIds,
             // so the gradients add up on the model): burn-autodiff 0.22 deadlocks when threads
             // run backward on graphs that share leaves (a lock-order inversion between its
