@@ -32,11 +32,6 @@ use super::model::Predictor;
 use super::nn::Noise;
 use super::train::{Passes, bucketed_batches, train_step, training_device};
 
-/// The learning rate of every benchmarked step (the trainer's first epoch).
-const LR: f64 = 1e-3;
-/// The per-parameter gradient-norm clip of the benchmark's optimizer (the trainer's default).
-const GRAD_CLIP: f64 = 1.0;
-
 /// What to time.
 #[derive(Debug, Clone)]
 pub struct BenchOptions {
@@ -252,6 +247,9 @@ fn bench_train_on(
         device.seed(rng.next_u64());
         let mut model = Predictor::new(config, &device);
         let parameters = model.num_params();
+        // The trainer's defaults: its first epoch's learning rate and its gradient clip.
+        let TrainConfig { lr, grad_clip, .. } = TrainConfig::default();
+        let split_batches = options.passes != Passes::One;
         let mut dump = options.record_batches.then(|| {
             let protocol = set.protocol();
             BatchDump {
@@ -266,15 +264,15 @@ fn bench_train_on(
                 warmup_steps: options.warmup_steps,
                 steps: options.steps,
                 seed: options.seed,
-                lr: LR,
-                grad_clip: GRAD_CLIP,
-                split_batches: options.passes != Passes::One,
+                lr,
+                grad_clip,
+                split_batches,
                 parameters,
                 parameter_tensors: parameter_shapes(&model),
                 batches: Vec::new(),
             }
         });
-        let mut optimizer = new_optimizer(GRAD_CLIP);
+        let mut optimizer = new_optimizer(grad_clip);
         let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(options.seed + 1));
         let order = epoch_order(set.len(), &mut rng);
         let all = bucketed_batches(set, &order, options.batch_size, &mut rng);
@@ -285,7 +283,7 @@ fn bench_train_on(
             let indices = batches.next().expect("a cycle over at least one batch never ends");
             let started = Instant::now();
             batch.fill_rotated(set, indices, &mut rng);
-            let (next, _) = train_step(model, &mut optimizer, &batch, config, LR, &mut noise, options.passes)?;
+            let (next, _) = train_step(model, &mut optimizer, &batch, config, lr, &mut noise, options.passes)?;
             model = next;
             let warmup = step < options.warmup_steps;
             if !warmup {
@@ -321,7 +319,7 @@ fn bench_train_on(
             mean_max_agents: rows as f64 / steps,
             steps: times.len(),
             preset: options.preset,
-            split_batches: options.passes != Passes::One,
+            split_batches,
             parameters,
             per_step: timed,
             batches: dump,
