@@ -10,6 +10,9 @@ kind: nav.train
 base:
   forecast: { kind: constant_velocity }
   train: { total_env_steps: 2000000 }
+# One cpu per run: two one-thread workers finish the sweep sooner on a two-core machine
+# than one two-thread worker (a second thread speeds the update up about 1.5x, bench ppo).
+requires: { cpus: 1 }
 grid:
   policy: [compact, crowdnav]
 seeds: [0, 1, 2]

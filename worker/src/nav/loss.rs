@@ -89,7 +89,7 @@ pub struct PpoLoss {
 }
 
 /// [`PpoLoss`] read back to the host, for the metrics.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PpoStats {
     /// The total loss.
     pub total: f64,
@@ -103,6 +103,18 @@ pub struct PpoStats {
     pub approx_kl: f64,
     /// The clip fraction.
     pub clip_fraction: f64,
+}
+
+impl PpoStats {
+    /// Adds `weight` times `other`'s terms (a part's share of a minibatch's mean).
+    pub fn add(&mut self, other: &Self, weight: f64) {
+        self.total += weight * other.total;
+        self.policy += weight * other.policy;
+        self.value += weight * other.value;
+        self.entropy += weight * other.entropy;
+        self.approx_kl += weight * other.approx_kl;
+        self.clip_fraction += weight * other.clip_fraction;
+    }
 }
 
 impl PpoLoss {

@@ -6,7 +6,8 @@
 //! stream) and cut into `minibatches` groups; each group's `n_steps` sequences are replayed
 //! with [`PolicyNet::forward_sequence`] from the GRU state stored at rollout step 0, with
 //! the state zeroed before every step that follows an episode end; [`ppo_loss`] is
-//! differentiated, the gradient is scaled so that its norm over ALL parameters together is
+//! differentiated ([`PARALLEL_PARTS`] groups of the minibatch's sequences side by side,
+//! their gradients summed: [`minibatch_gradients`]), the gradient is scaled so that its norm over ALL parameters together is
 //! at most `max_grad_norm` (torch's `clip_grad_norm_`, as CrowdNav++ and CleanRL; burn's
 //! `GradientClipping::Norm` clips each parameter's tensor on its own, which is not the
 //! same, so it is not used), and Adam steps.
@@ -18,15 +19,16 @@
 //! fraction, explained variance) are CleanRL's.
 
 use burn::module::{Module, ModuleVisitor, Param};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::distribution::{entropy, log_prob};
 use super::features::FeatureBatch;
-use super::loss::{PpoInputs, PpoLossConfig, ppo_loss};
+use super::loss::{PpoInputs, PpoLoss, PpoLossConfig, PpoStats, ppo_loss};
 use super::network::PolicyNet;
 use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutError};
 use crate::job::ConfigError;
@@ -237,8 +239,8 @@ impl Ppo {
         let mut stats = UpdateStats::default();
         let weight = 1.0 / (self.config.epochs * self.config.minibatches) as f64;
         for _ in 0..self.config.epochs {
-            for minibatch in rollout.minibatches(self.config.minibatches, &mut self.rng)? {
-                let step = self.step(&minibatch, sizes.n_steps)?;
+            for parts in rollout.minibatch_parts(self.config.minibatches, PARALLEL_PARTS, &mut self.rng)? {
+                let step = self.step(&parts, sizes.n_steps)?;
                 stats.add(&step, weight);
             }
         }
@@ -246,33 +248,9 @@ impl Ppo {
         Ok(stats)
     }
 
-    /// One gradient step on one minibatch; its stats.
-    fn step(&mut self, minibatch: &Minibatch, steps: usize) -> Result<UpdateStats, PpoError> {
-        let device = &self.device;
-        let m = minibatch.envs.len();
-        let rows = steps * m;
-        let input = SequenceInput::new(&minibatch.features, steps, m, device);
-        let hidden = tensor2(&minibatch.initial_hidden, [m, self.net.config.gru_hidden], device);
-        let reset: Vec<f32> = minibatch.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
-        let reset = tensor2(&reset, [steps, m], device);
-        let (mean, log_std, value, _) =
-            self.net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
-        let actions = tensor2(&minibatch.actions, [rows, ACTION_DIM], device);
-        let inputs = PpoInputs {
-            log_prob: log_prob(actions, mean.reshape([rows, ACTION_DIM]), log_std.clone()),
-            old_log_prob: tensor1(&minibatch.old_log_probs, device),
-            advantages: tensor1(&minibatch.advantages, device),
-            value: value.reshape([rows]),
-            old_value: tensor1(&minibatch.old_values, device),
-            returns: tensor1(&minibatch.returns, device),
-            entropy: entropy(log_std),
-        };
-        let loss = ppo_loss(&self.config.loss(), inputs);
-        let terms = loss.stats();
-        if !terms.total.is_finite() {
-            return Err(PpoError::Diverged(format!("loss {terms:?}")));
-        }
-        let mut grads = GradientsParams::from_grads(loss.total.backward(), &self.net);
+    /// One gradient step on one minibatch, given as its parts; its stats.
+    fn step(&mut self, parts: &[Minibatch], steps: usize) -> Result<UpdateStats, PpoError> {
+        let (mut grads, terms) = minibatch_gradients(&self.net, parts, steps, &self.config.loss(), &self.device)?;
         let grad_norm = clip_global_norm(&self.net, &mut grads, self.config.max_grad_norm);
         if !grad_norm.is_finite() {
             return Err(PpoError::Diverged(format!("gradient norm {grad_norm}")));
@@ -288,6 +266,73 @@ impl Ppo {
             grad_norm,
         })
     }
+}
+
+/// Parts each minibatch is cut into (whole sequences), differentiated side by side on
+/// the job's threads and their gradients summed: one sequence's replay is a chain of
+/// small products that one thread runs alone. Fixed, not the thread count, so that a
+/// seed gives the same update on any number of threads.
+pub const PARALLEL_PARTS: usize = 2;
+
+/// The gradient of the PPO loss of `net` on the minibatch made of `parts`, and the
+/// loss's terms. Each part's loss (a mean over its samples) is scaled by its share of
+/// the minibatch's samples, so the sums are the whole minibatch's mean loss and its
+/// gradient.
+pub fn minibatch_gradients(
+    net: &PolicyNet,
+    parts: &[Minibatch],
+    steps: usize,
+    loss: &PpoLossConfig,
+    device: &Device,
+) -> Result<(GradientsParams, PpoStats), PpoError> {
+    let all = parts.iter().map(|part| part.envs.len()).sum::<usize>().max(1) as f64;
+    let differentiate = |net: &PolicyNet, part: &Minibatch| {
+        let share = part.envs.len() as f64 / all;
+        let terms = part_loss(net, part, steps, loss, device);
+        let stats = terms.stats();
+        if !stats.total.is_finite() {
+            return Err(PpoError::Diverged(format!("loss {stats:?}")));
+        }
+        Ok((GradientsParams::from_grads(terms.total.mul_scalar(share).backward(), net), stats, share))
+    };
+    let results: Vec<_> = match parts {
+        [one] => vec![differentiate(net, one)],
+        // Each part differentiates its own replica (the same ParamIds, so the gradients
+        // add up on `net`): burn-autodiff 0.22 deadlocks when threads run backward on
+        // graphs that share leaves (as `predict::train::train_step`).
+        _ => parts.par_iter().map(|part| differentiate(&net.valid().train(), part)).collect(),
+    };
+    let mut accumulator = GradientsAccumulator::<PolicyNet>::new();
+    let mut stats = PpoStats::default();
+    for result in results {
+        let (grads, part, share) = result?;
+        accumulator.accumulate(net, grads);
+        stats.add(&part, share);
+    }
+    Ok((accumulator.grads(), stats))
+}
+
+/// The PPO loss of `net` replaying one part of a minibatch from its stored state.
+fn part_loss(net: &PolicyNet, part: &Minibatch, steps: usize, loss: &PpoLossConfig, device: &Device) -> PpoLoss {
+    let m = part.envs.len();
+    let rows = steps * m;
+    let input = SequenceInput::new(&part.features, steps, m, device);
+    let hidden = tensor2(&part.initial_hidden, [m, net.config.gru_hidden], device);
+    let reset: Vec<f32> = part.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
+    let reset = tensor2(&reset, [steps, m], device);
+    let (mean, log_std, value, _) =
+        net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+    let actions = tensor2(&part.actions, [rows, ACTION_DIM], device);
+    let inputs = PpoInputs {
+        log_prob: log_prob(actions, mean.reshape([rows, ACTION_DIM]), log_std.clone()),
+        old_log_prob: tensor1(&part.old_log_probs, device),
+        advantages: tensor1(&part.advantages, device),
+        value: value.reshape([rows]),
+        old_value: tensor1(&part.old_values, device),
+        returns: tensor1(&part.returns, device),
+        entropy: entropy(log_std),
+    };
+    ppo_loss(loss, inputs)
 }
 
 /// Adam with the config's epsilon (no per-parameter clipping: the update clips globally).

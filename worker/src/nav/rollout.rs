@@ -288,9 +288,24 @@ impl Rollout {
         n_minibatches: usize,
         rng: &mut R,
     ) -> Result<Vec<Minibatch>, RolloutError> {
+        Ok(self.minibatch_parts(n_minibatches, 1, rng)?.into_iter().flatten().collect())
+    }
+
+    /// [`Rollout::minibatches`] (the same shuffle), each minibatch cut into `parts` groups
+    /// of whole sequences whose sizes differ by at most one (fewer where the minibatch has
+    /// fewer environments), for the update to differentiate side by side.
+    pub fn minibatch_parts<R: Rng + ?Sized>(
+        &self,
+        n_minibatches: usize,
+        parts: usize,
+        rng: &mut R,
+    ) -> Result<Vec<Vec<Minibatch>>, RolloutError> {
         let n_envs = self.config.n_envs;
         if n_minibatches == 0 {
             return Err(RolloutError::Zero { name: "n_minibatches" });
+        }
+        if parts == 0 {
+            return Err(RolloutError::Zero { name: "parts" });
         }
         if !n_envs.is_multiple_of(n_minibatches) {
             return Err(RolloutError::Minibatches { n_minibatches, n_envs });
@@ -300,7 +315,10 @@ impl Rollout {
         }
         let mut order: Vec<usize> = (0..n_envs).collect();
         order.shuffle(rng);
-        order.chunks(n_envs / n_minibatches).map(|envs| self.gather(envs)).collect()
+        order
+            .chunks(n_envs / n_minibatches)
+            .map(|envs| even_parts(envs, parts).map(|part| self.gather(part)).collect())
+            .collect()
     }
 
     /// The minibatch of environments `envs`, their columns in that order.
@@ -338,6 +356,19 @@ impl Rollout {
         let n_steps = self.config.n_steps;
         if step < n_steps { Ok(()) } else { Err(RolloutError::Step { step, n_steps }) }
     }
+}
+
+/// `items` cut in order into `min(parts, len)` runs whose lengths differ by at most one,
+/// the longer runs first.
+fn even_parts<T>(items: &[T], parts: usize) -> impl Iterator<Item = &[T]> {
+    let parts = parts.clamp(1, items.len().max(1));
+    let (base, extra) = (items.len() / parts, items.len() % parts);
+    (0..parts).scan(0, move |start, k| {
+        let len = base + usize::from(k < extra);
+        let run = &items[*start..*start + len];
+        *start += len;
+        Some(run)
+    })
 }
 
 fn check(name: &'static str, len: usize, expected: usize) -> Result<(), RolloutError> {
@@ -476,6 +507,28 @@ mod tests {
         }
         assert_eq!(envs(7, 2), envs(7, 2));
         assert!((0..20).any(|seed| envs(seed, 2) != envs(7, 2)), "the shuffle ignores the rng");
+    }
+
+    #[test]
+    fn minibatch_parts_cut_the_same_minibatches_in_order() {
+        let mut rollout = rollout();
+        rollout.compute_advantages(&Gae::new(0.99, 0.95).unwrap(), &[0.0; N], false).unwrap();
+        let whole: Vec<Vec<usize>> =
+            rollout.minibatches(1, &mut ChaCha8Rng::seed_from_u64(5)).unwrap().into_iter().map(|mb| mb.envs).collect();
+        let parts = rollout.minibatch_parts(1, 3, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+        assert_eq!(parts.len(), 1);
+        let cut: Vec<Vec<usize>> = parts[0].iter().map(|part| part.envs.clone()).collect();
+        assert_eq!(cut.iter().map(Vec::len).collect::<Vec<_>>(), [2, 1, 1], "N = 4 in 3 parts");
+        assert_eq!(cut.concat(), whole[0], "the same shuffle, cut in order");
+        for part in &parts[0] {
+            assert_eq!(part.returns.len(), T * part.envs.len(), "whole sequences");
+        }
+        let more = rollout.minibatch_parts(2, 5, &mut ChaCha8Rng::seed_from_u64(5)).unwrap();
+        assert!(more.iter().all(|parts| parts.len() == 2), "never more parts than sequences");
+        assert_eq!(
+            rollout.minibatch_parts(1, 0, &mut ChaCha8Rng::seed_from_u64(5)).unwrap_err(),
+            RolloutError::Zero { name: "parts" }
+        );
     }
 
     #[test]

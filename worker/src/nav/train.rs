@@ -810,6 +810,68 @@ pub(crate) mod tests {
         assert!(1e-3 < worst(&host(value), &batch.old_values), "the resets change nothing");
     }
 
+    /// Every parameter's gradient, flattened in field order.
+    fn flat_gradients(net: &PolicyNet, grads: &burn::optim::GradientsParams) -> Vec<Vec<f32>> {
+        struct Collect<'a>(&'a burn::optim::GradientsParams, Vec<Vec<f32>>);
+        impl burn::module::ModuleVisitor for Collect<'_> {
+            fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+                let grad = self.0.get::<D>(param.id).expect("every parameter has a gradient");
+                self.1.push(grad.into_data().try_to_vec().expect("f32"));
+            }
+        }
+        let mut collect = Collect(grads, Vec::new());
+        net.visit(&mut collect);
+        collect.1
+    }
+
+    /// Differentiating a minibatch in parts side by side (each part's mean loss scaled by
+    /// its share of the samples) is differentiating it whole: the same loss terms and
+    /// gradients up to f32 rounding, for an even and an uneven cut.
+    #[test]
+    fn a_minibatch_differentiated_in_parts_has_the_whole_minibatchs_gradient() {
+        let config = NavTrainConfig {
+            env: easy_env(),
+            policy: tiny_policy(),
+            ppo: PpoConfig { n_envs: 6, n_steps: 20, ..PpoConfig::default() },
+            ..NavTrainConfig::default()
+        };
+        let device = crate::predict::train::training_device();
+        let net = PolicyNet::new(&config.policy, &device);
+        let loss = config.ppo.loss();
+        let mut trainer = Trainer::with_net(config, 4, net, device.clone(), cv()).expect("valid");
+        let pool = pool();
+        trainer.iterate(&pool).expect("iterates");
+        let bootstrap = trainer.collect(&pool).expect("collects");
+        trainer.rollout.compute_advantages(&trainer.gae, &bootstrap, true).expect("advantages");
+        let gradients = |parts: usize| {
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let cut = trainer.rollout.minibatch_parts(1, parts, &mut rng).expect("parts").remove(0);
+            assert_eq!(cut.len(), parts);
+            let (grads, stats) = pool.install(|| {
+                super::super::ppo::minibatch_gradients(trainer.net(), &cut, 20, &loss, &device).expect("finite")
+            });
+            (flat_gradients(trainer.net(), &grads), stats)
+        };
+        let (whole, whole_stats) = gradients(1);
+        let scale = whole.iter().flatten().fold(0.0f32, |m, g| m.max(g.abs()));
+        assert!(0.0 < scale, "a zero gradient compares nothing");
+        for parts in [2, 4] {
+            let (split, stats) = gradients(parts);
+            let worst =
+                whole.iter().flatten().zip(split.iter().flatten()).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+            assert!(worst <= 1e-5 * scale, "{parts} parts: gradients differ by {worst} (largest {scale})");
+            for (a, b) in [
+                (whole_stats.total, stats.total),
+                (whole_stats.policy, stats.policy),
+                (whole_stats.value, stats.value),
+                (whole_stats.approx_kl, stats.approx_kl),
+                (whole_stats.clip_fraction, stats.clip_fraction),
+            ] {
+                assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{parts} parts: {whole_stats:?} against {stats:?}");
+            }
+        }
+    }
+
     #[test]
     fn actions_are_clipped_to_v_max_and_noise_is_standard() {
         let clipped = clip_norm(Vec2::new(3.0, 4.0), 1.0);
