@@ -8,6 +8,7 @@
 //! of its test split (read from `--data`, or regenerated into `--cache` for runs that
 //! generate their synthetic crowds).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
@@ -16,8 +17,11 @@ use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
 use relnav_worker::job::{JobContext, JobKind as _};
-use relnav_worker::nav::figures::{CurveRecord, Curves, curves, learning_curves, read_tsv};
+use relnav_worker::nav::figures::{
+    CurveGroup, CurveRecord, Curves, curves, learning_curves, learning_curves_over_seeds, read_tsv,
+};
 use relnav_worker::nav::kinds::NavTrainKind;
+use relnav_worker::nav::network::PolicyConfig;
 use relnav_worker::predict::data::Part;
 use relnav_worker::predict::figures::{
     RunRecord, SeedGroup, ari_curves, busiest_windows, horizon_curves, horizon_curves_over_seeds, loss_curves,
@@ -58,9 +62,9 @@ pub struct PlotArgs {
     /// Where generated synthetic crowds are written (or found).
     #[arg(long, default_value = ".relnav/cache")]
     cache: PathBuf,
-    /// Draw the validation and horizon curves (Fig. 7 a, b) as one line per config: the
-    /// mean over the runs that differ only in their seed, shaded one sample standard deviation
-    /// either side.
+    /// Draw the validation and horizon curves (Fig. 7 a, b) and nav.train's learning
+    /// curves as one line per config: the mean over the runs that differ only in their
+    /// seed, shaded one sample standard deviation either side.
     #[arg(long)]
     over_seeds: bool,
     /// Test windows drawn per run (the ones with the most agents).
@@ -101,7 +105,7 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
         let detail = client.get_json(&format!("/v1/runs/{id}")).await.with_context(|| format!("run {id}"))?;
         match detail["kind"].as_str() {
             Some(NavTrainKind::NAME) => {
-                navigators.push(nav_curves(&client, id).await.with_context(|| format!("run {id}"))?)
+                navigators.push(nav_run(&client, id, &detail).await.with_context(|| format!("run {id}"))?)
             }
             _ => stored.push(fetch(&client, id, &detail).await.with_context(|| format!("run {id}"))?),
         }
@@ -117,11 +121,15 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
             .parent()
             .and_then(|dir| dir.file_name())
             .map_or_else(|| path.display().to_string(), |name| name.to_string_lossy().into_owned());
-        navigators.push(CurveRecord { label, metrics });
+        navigators.push(NavRun { record: CurveRecord { label, metrics }, config: None });
     }
     let mut written = Vec::new();
     if !navigators.is_empty() {
-        written.extend(save(&learning_curves(&navigators), &args.out.join("nav-learning-curves"))?);
+        let grid = match args.over_seeds {
+            true => learning_curves_over_seeds(&nav_seed_groups(&navigators)),
+            false => learning_curves(&navigators.iter().map(|run| run.record.clone()).collect::<Vec<_>>()),
+        };
+        written.extend(save(&grid, &args.out.join("nav-learning-curves"))?);
     }
     let records: Vec<RunRecord> = stored.iter().map(|run| run.record.clone()).collect();
     let k = stored.first().map_or(20, |run| run.eval_samples);
@@ -202,13 +210,96 @@ fn config_label(config: &Value) -> String {
     format!("{preset} {}{}", dataset["name"].as_str().unwrap_or("?"), split.unwrap_or_default())
 }
 
+/// A nav.train run's curves and, for a run the coordinator stores, its config (what
+/// `--over-seeds` groups by; a local `--tsv` run is a group of its own).
+struct NavRun {
+    record: CurveRecord,
+    config: Option<Value>,
+}
+
 /// A `nav.train` run's metric points, labelled with its id, forecast and seed.
-async fn nav_curves(client: &ApiClient, id: i64) -> anyhow::Result<CurveRecord> {
-    let detail = client.get_json(&format!("/v1/runs/{id}")).await?;
+async fn nav_run(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<NavRun> {
     let metrics = metric_points(client, id).await?;
     let forecast = detail["config"]["forecast"]["kind"].as_str().unwrap_or("?");
     let label = format!("run {id} {forecast} seed {}", detail["seed"]);
-    Ok(CurveRecord { label, metrics })
+    Ok(NavRun { record: CurveRecord { label, metrics }, config: Some(detail["config"].clone()) })
+}
+
+/// The runs grouped by their config (everything but the seed), in the order of each
+/// group's first run, labelled with what their configs differ in.
+fn nav_seed_groups(runs: &[NavRun]) -> Vec<CurveGroup> {
+    let mut keyed: Vec<(String, Option<&Value>, CurveGroup)> = Vec::new();
+    for run in runs {
+        let key = run.config.as_ref().map_or_else(|| format!("tsv {}", run.record.label), Value::to_string);
+        match keyed.iter_mut().find(|(seen, ..)| *seen == key) {
+            Some((.., group)) => group.runs.push(run.record.metrics.clone()),
+            None => keyed.push((
+                key,
+                run.config.as_ref(),
+                CurveGroup { label: run.record.label.clone(), runs: vec![run.record.metrics.clone()] },
+            )),
+        }
+    }
+    let configs: Vec<&Value> = keyed.iter().filter_map(|(_, config, _)| *config).collect();
+    let mut labels = nav_config_labels(&configs).into_iter();
+    keyed
+        .into_iter()
+        .map(|(_, config, group)| match config {
+            Some(_) => CurveGroup { label: labels.next().unwrap_or_default(), ..group },
+            None => group,
+        })
+        .collect()
+}
+
+/// Each config's legend: the values in which the configs differ, `path value` joined by
+/// commas (a network that is a preset by its name); where nothing differs, the network
+/// and the forecast.
+fn nav_config_labels(configs: &[&Value]) -> Vec<String> {
+    let leaves: Vec<BTreeMap<String, String>> = configs
+        .iter()
+        .map(|config| {
+            // The network is one value: its preset's name, or its sizes as JSON.
+            let mut named = (*config).clone();
+            let policy = &named["policy"];
+            let preset = PolicyConfig::try_from(policy.clone()).ok().and_then(|p| p.preset_name());
+            named["policy"] = Value::from(preset.map_or_else(|| policy.to_string(), str::to_owned));
+            let mut out = BTreeMap::new();
+            flatten("", &named, &mut out);
+            out
+        })
+        .collect();
+    let paths: std::collections::BTreeSet<&String> = leaves.iter().flat_map(BTreeMap::keys).collect();
+    let differing: Vec<&String> =
+        paths.into_iter().filter(|path| leaves.iter().any(|l| l.get(*path) != leaves[0].get(*path))).collect();
+    let shown: Vec<String> = match differing.is_empty() {
+        true => vec!["policy".into(), "forecast.kind".into()],
+        false => differing.into_iter().cloned().collect(),
+    };
+    leaves
+        .iter()
+        .map(|leaf| {
+            let value = |path: &String| leaf.get(path).map_or("-", String::as_str).to_owned();
+            shown.iter().map(|path| format!("{path} {}", value(path))).collect::<Vec<_>>().join(", ")
+        })
+        .collect()
+}
+
+/// Every scalar of `value` by its dotted path.
+fn flatten(prefix: &str, value: &Value, out: &mut BTreeMap<String, String>) {
+    match value {
+        Value::Object(fields) => {
+            for (key, field) in fields {
+                let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+                flatten(&path, field, out);
+            }
+        }
+        Value::String(text) => {
+            out.insert(prefix.to_owned(), text.clone());
+        }
+        other => {
+            out.insert(prefix.to_owned(), other.to_string());
+        }
+    }
 }
 
 /// A run's metric points by name, `(step, value)` in step order; a step reported twice
@@ -277,4 +368,55 @@ fn local_run(dir: &Path) -> anyhow::Result<StoredRun> {
         checkpoint: read(CHECKPOINT)?,
         stem,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    fn config(policy: Value, forecast: &str, use_group: bool) -> Value {
+        json!({"policy": policy, "forecast": {"kind": forecast}, "env": {"reward": {"use_group": use_group}}})
+    }
+
+    #[test]
+    fn nav_legends_name_what_the_configs_differ_in() {
+        let compact = serde_json::to_value(PolicyConfig::compact()).expect("serialises");
+        let crowdnav = serde_json::to_value(PolicyConfig::crowdnav()).expect("serialises");
+        let (a, b) = (config(compact.clone(), "constant_velocity", true), config(crowdnav, "constant_velocity", true));
+        assert_eq!(nav_config_labels(&[&a, &b]), ["policy compact", "policy crowdnav"]);
+        let c = config(compact.clone(), "oracle", false);
+        assert_eq!(
+            nav_config_labels(&[&a, &c]),
+            [
+                "env.reward.use_group true, forecast.kind constant_velocity",
+                "env.reward.use_group false, forecast.kind oracle"
+            ]
+        );
+        assert_eq!(nav_config_labels(&[&a]), ["policy compact, forecast.kind constant_velocity"]);
+        let mut custom = compact;
+        custom["gru_hidden"] = json!(64);
+        let d = config(custom.clone(), "constant_velocity", true);
+        assert_eq!(nav_config_labels(&[&a, &d])[1], format!("policy {custom}"), "other sizes spelled out");
+    }
+
+    #[test]
+    fn nav_runs_group_by_config_and_keep_local_runs_apart() {
+        let run = |label: &str, config: Option<Value>| NavRun {
+            record: CurveRecord { label: label.into(), metrics: Curves::new() },
+            config,
+        };
+        let compact = serde_json::to_value(PolicyConfig::compact()).expect("serialises");
+        let crowdnav = serde_json::to_value(PolicyConfig::crowdnav()).expect("serialises");
+        let runs = [
+            run("run 1", Some(config(compact.clone(), "constant_velocity", true))),
+            run("run 4", Some(config(crowdnav, "constant_velocity", true))),
+            run("run 2", Some(config(compact, "constant_velocity", true))),
+            run("cv-local", None),
+        ];
+        let groups = nav_seed_groups(&runs);
+        let summary: Vec<(&str, usize)> = groups.iter().map(|g| (g.label.as_str(), g.runs.len())).collect();
+        assert_eq!(summary, [("policy compact", 2), ("policy crowdnav", 1), ("cv-local", 1)]);
+    }
 }

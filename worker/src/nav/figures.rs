@@ -6,6 +6,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::predict::figures::mean_over;
 use crate::predict::plots::{ChartGrid, Corner, LineChart, Series};
 
 /// Per-metric points `(env steps, value)` of one run, in step order.
@@ -18,6 +19,15 @@ pub struct CurveRecord {
     pub label: String,
     /// Its metric points.
     pub metrics: Curves,
+}
+
+/// Runs of one config under different seeds, drawn as one line.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CurveGroup {
+    /// The legend's text.
+    pub label: String,
+    /// Each seed's metric points.
+    pub runs: Vec<Curves>,
 }
 
 /// The charts: metric, title, where the legend goes.
@@ -35,19 +45,42 @@ const CHARTS: [(&str, &str, Corner); 9] = [
 
 /// One chart per metric, one line per run, against env steps.
 pub fn learning_curves(runs: &[CurveRecord]) -> ChartGrid {
+    grid(|metric| {
+        runs.iter()
+            .filter_map(|run| {
+                let points = run.metrics.get(metric).filter(|p| !p.is_empty())?.clone();
+                Some(Series { label: run.label.clone(), points, ..Series::default() })
+            })
+            .collect()
+    })
+}
+
+/// [`learning_curves`] with one line per group: the mean over its seeds at the env
+/// steps all of them logged, one sample standard deviation shaded either side (issue
+/// 10 point 2 compares the networks' return and SR curves so).
+pub fn learning_curves_over_seeds(groups: &[CurveGroup]) -> ChartGrid {
+    grid(|metric| {
+        groups
+            .iter()
+            .filter_map(|group| {
+                let curves: Vec<Vec<(f64, f64)>> =
+                    group.runs.iter().filter_map(|run| run.get(metric).filter(|p| !p.is_empty()).cloned()).collect();
+                mean_over(&group.label, &curves)
+            })
+            .collect()
+    })
+}
+
+/// The charts of [`CHARTS`] with the lines `series` gives for each metric; a chart
+/// with none is left out.
+fn grid(series: impl Fn(&str) -> Vec<Series>) -> ChartGrid {
     let charts = CHARTS
         .iter()
         .map(|&(metric, title, legend)| LineChart {
             title: title.to_owned(),
             x_label: "env steps".into(),
             y_label: metric.to_owned(),
-            series: runs
-                .iter()
-                .filter_map(|run| {
-                    let points = run.metrics.get(metric).filter(|p| !p.is_empty())?.clone();
-                    Some(Series { label: run.label.clone(), points, ..Series::default() })
-                })
-                .collect(),
+            series: series(metric),
             legend,
         })
         .filter(|chart| !chart.series.is_empty())
@@ -98,5 +131,32 @@ mod tests {
         assert_eq!(titles, ["mean return, last 100 episodes", "approx KL"]);
         assert!(read_tsv("step\tname\tvalue\n1\tx\n").is_err());
         assert!(read_tsv("step\tname\tvalue\nten\tx\t1\n").expect_err("bad step").contains("line 2"));
+    }
+
+    #[test]
+    fn seed_groups_draw_their_mean_and_sample_spread() {
+        let run = |values: [f64; 3]| -> Curves {
+            let points = [480.0, 960.0, 1440.0].into_iter().zip(values).collect();
+            [("train_sr_pct".to_owned(), points)].into_iter().collect()
+        };
+        let groups = [
+            CurveGroup { label: "compact".into(), runs: vec![run([0.0, 2.0, 4.0]), run([2.0, 4.0, 8.0])] },
+            CurveGroup { label: "crowdnav".into(), runs: vec![run([1.0, 1.0, 1.0])] },
+        ];
+        let grid = learning_curves_over_seeds(&groups);
+        assert_eq!(grid.charts.len(), 1, "one chart: the only metric logged");
+        let [compact, crowdnav] = &grid.charts[0].series[..] else { panic!("one line per group") };
+        assert_eq!(compact.label, "compact (2 seeds)");
+        assert_eq!(compact.points, [(480.0, 1.0), (960.0, 3.0), (1440.0, 6.0)]);
+        let spread = std::f64::consts::SQRT_2; // sample std of {0, 2}, of {2, 4}, and half of {4, 8}'s
+        let expected = [
+            (480.0, 1.0 - spread, 1.0 + spread),
+            (960.0, 3.0 - spread, 3.0 + spread),
+            (1440.0, 6.0 - 2.0 * spread, 6.0 + 2.0 * spread),
+        ];
+        for (got, want) in compact.band.iter().zip(expected) {
+            assert!((got.1 - want.1).abs() < 1e-12 && (got.2 - want.2).abs() < 1e-12, "{got:?} against {want:?}");
+        }
+        assert_eq!(crowdnav.points, [(480.0, 1.0), (960.0, 1.0), (1440.0, 1.0)]);
     }
 }

@@ -212,6 +212,15 @@ impl TryFrom<serde_json::Value> for PolicyConfig {
     }
 }
 
+impl PolicyConfig {
+    /// The preset these sizes are, if any (`compact`, `crowdnav`).
+    pub fn preset_name(&self) -> Option<&'static str> {
+        [("compact", Self::compact()), ("crowdnav", Self::crowdnav())]
+            .into_iter()
+            .find_map(|(name, preset)| (preset == *self).then_some(name))
+    }
+}
+
 impl Default for PolicyConfig {
     /// [`PolicyConfig::crowdnav`] until the compact preset has shown it learns as well.
     fn default() -> Self {

@@ -53,7 +53,7 @@ pub struct SeedGroup {
 /// standard deviation (n - 1, as `relnav table` reports it; 0 for one curve) on each side.
 /// The paper's Fig. 7 shades "variance" without saying over what; read as the spread over
 /// random initialisations (seeds), as its text says.
-fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
+pub(crate) fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
     let first = curves.first()?;
     let values_at = |x: f64| -> Option<Vec<f64>> {
         curves.iter().map(|curve| curve.iter().find(|(at, _)| *at == x).map(|&(_, y)| y)).collect()
