@@ -4,7 +4,7 @@
 # 2e6 env steps per run: about 21 min (compact) and 80 min (crowdnav) on two cores,
 # so the sweep is about 5 h of one worker. Return and SR curves: `relnav plot` on the
 # runs' metrics; the 500 test episodes of each run: the table below.
-#   relnav table nav-policy-presets --rows policy --metric sr_pct,cr_pct,tr_pct,mean_return
+#   relnav table nav-policy-presets --rows policy.attention_width --metric sr_pct,cr_pct,tr_pct,mean_return   # 64: compact, 512: crowdnav
 name: nav-policy-presets
 kind: nav.train
 base:
@@ -17,5 +17,5 @@ grid:
   policy: [compact, crowdnav]
 seeds: [0, 1, 2]
 table:
-  rows: [policy]
+  rows: [policy.attention_width]
   metrics: [sr_pct, cr_pct, tr_pct, nt_s, pl_m, itr_pct, sd_m, gi_pct, mean_return]

@@ -90,6 +90,14 @@ impl ApiClient {
         self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await
     }
 
+    /// The id of the sweep `reference` names: an id, or a sweep's name.
+    pub async fn sweep_id(&self, reference: &str) -> anyhow::Result<i64> {
+        match reference.parse::<i64>() {
+            Ok(id) => Ok(id),
+            Err(_) => sweep_id_in(reference, &self.sweeps().await?),
+        }
+    }
+
     /// One sweep with counts.
     pub async fn sweep(&self, id: i64) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, &format!("/v1/sweeps/{id}"))).await
@@ -170,4 +178,45 @@ fn encode_segment(text: &str) -> String {
             _ => format!("%{byte:02X}"),
         })
         .collect()
+}
+
+/// The id of the one sweep named `name` in `listing` (`GET /v1/sweeps`); an error names
+/// the ids where several sweeps have that name, and says where to look where none has.
+pub fn sweep_id_in(name: &str, listing: &Value) -> anyhow::Result<i64> {
+    let ids: Vec<i64> = listing
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|sweep| sweep["name"].as_str() == Some(name))
+        .filter_map(|sweep| sweep["id"].as_i64())
+        .collect();
+    match ids[..] {
+        [id] => Ok(id),
+        [] => bail!("no sweep is named `{name}` (`relnav status` lists them)"),
+        _ => {
+            let ids: Vec<String> = ids.iter().map(i64::to_string).collect();
+            bail!("{} sweeps are named `{name}` (ids {}): give an id", ids.len(), ids.join(", "))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    #[test]
+    fn a_sweep_name_resolves_to_its_one_id() {
+        let listing = json!([
+            {"id": 1, "name": "fig7-synthetic"},
+            {"id": 2, "name": "table6-orca"},
+            {"id": 3, "name": "table6-orca"},
+        ]);
+        assert_eq!(sweep_id_in("fig7-synthetic", &listing).expect("one sweep"), 1);
+        let several = sweep_id_in("table6-orca", &listing).expect_err("two sweeps").to_string();
+        assert!(several.contains("ids 2, 3"), "{several}");
+        let none = sweep_id_in("fig8", &listing).expect_err("no sweep").to_string();
+        assert!(none.contains("no sweep is named `fig8`"), "{none}");
+    }
 }

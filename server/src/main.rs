@@ -189,8 +189,8 @@ struct SubmitArgs {
 
 #[derive(Args)]
 struct StatusArgs {
-    /// A sweep id; without it, every sweep is listed.
-    sweep: Option<i64>,
+    /// A sweep's id or name; without it, every sweep is listed.
+    sweep: Option<String>,
     /// Lists the registered workers instead: where each runs, when last seen, its runs.
     #[arg(long, conflicts_with = "sweep")]
     workers: bool,
@@ -203,10 +203,10 @@ struct StatusArgs {
 
 #[derive(Args)]
 struct TableArgs {
-    /// The sweep id; several ids stack their tables under a leading `sweep` label
+    /// The sweep's id or name; several stack their tables under a leading `sweep` label
     /// (Table VI: `experiments/table6-navigation.yaml` has a sweep per row).
     #[arg(required = true)]
-    sweeps: Vec<i64>,
+    sweeps: Vec<String>,
     /// Comma-separated config paths labelling the rows.
     #[arg(long)]
     rows: Option<String>,
@@ -437,7 +437,7 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
         return workers(&client, args.slurm_job.as_deref()).await;
     }
     let sweeps = match args.sweep {
-        Some(id) => vec![client.sweep(id).await?],
+        Some(reference) => vec![client.sweep(client.sweep_id(&reference).await?).await?],
         None => client.sweeps().await?.as_array().cloned().unwrap_or_default(),
     };
     println!("{:>5}  {:<28} {:<16} {:>6}  counts", "sweep", "name", "kind", "runs");
@@ -513,15 +513,19 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
         digits: Some(args.digits),
     };
     let client = client(args.server)?;
-    if let [sweep] = args.sweeps[..] {
+    let mut sweeps = Vec::with_capacity(args.sweeps.len());
+    for reference in &args.sweeps {
+        sweeps.push(client.sweep_id(reference).await?);
+    }
+    if let [sweep] = sweeps[..] {
         print!("{}", client.table(sweep, &request).await?);
         return Ok(());
     }
     let format: TableFormat = serde_json::from_value(serde_json::Value::String(args.format.clone()))
         .map_err(|_| anyhow::anyhow!("--format: `{}` is not md, csv, tex or json", args.format))?;
     let request = TableRequest { format: Some("json".into()), ..request };
-    let mut parts = Vec::with_capacity(args.sweeps.len());
-    for sweep in &args.sweeps {
+    let mut parts = Vec::with_capacity(sweeps.len());
+    for sweep in &sweeps {
         let table: Table = serde_json::from_str(&client.table(*sweep, &request).await?)
             .with_context(|| format!("sweep {sweep}: reading its table"))?;
         let name =
