@@ -1,9 +1,15 @@
 # Issue 10 point 2: does the compact network learn at least as well as CrowdNav++'s
 # sizes (`crowdnav`, the default until shown) on the same budget and seeds? Constant-
 # velocity forecasts, CrowdNav++'s PPO defaults and reward forms, the group reward on.
-# 2e6 env steps per run: about 21 min (compact) and 80 min (crowdnav) on two cores,
-# so the sweep is about 5 h of one worker. Return and SR curves: `relnav plot` on the
-# runs' metrics; the 500 test episodes of each run: the table below.
+# 2e6 env steps per run, on one thread each (two workers on a two-core machine): about
+# 40 min (compact) and 2.5-3 h (crowdnav), so 10-11 h of worker time in all. Return and
+# SR curves: `relnav plot 1 2 3 4 5 6 --over-seeds`; the windowed means: the runs'
+# metric points through `experiments/scripts/nav_curve_windows.py`; the 500 test
+# episodes of each run: the table below.
+# Decision rule, fixed before the crowdnav runs ended: compact becomes the default if
+# its three-seed means are at least crowdnav's in all three of training return and
+# training SR (the logged last-100-episode figures averaged over the last 200k env
+# steps) and SR over the 500 test episodes; otherwise crowdnav stays.
 #   relnav table nav-policy-presets --rows policy.attention_width --metric sr_pct,cr_pct,tr_pct,mean_return   # 64: compact, 512: crowdnav
 name: nav-policy-presets
 kind: nav.train
