@@ -759,22 +759,28 @@ pub(crate) mod tests {
     /// steps starts inside episodes (a nonzero GRU state) and sees them end (15 s = 60
     /// steps at most), so the stored state and the resets are both exercised.
     /// Equal up to f32 rounding: acting runs one step at a time and the log-prob in f64.
-    #[test]
-    fn replaying_a_stored_rollout_reproduces_its_log_probs_and_values() {
+    /// A trainer of the tiny network in the easy scene after one update (so its GRU state
+    /// is nonzero), with a second rollout collected and its advantages computed.
+    fn collected(n_envs: usize, n_steps: usize, seed: u64) -> (Trainer, rayon::ThreadPool) {
         let config = NavTrainConfig {
             env: easy_env(),
             policy: tiny_policy(),
-            ppo: PpoConfig { n_envs: 4, n_steps: 45, ..PpoConfig::default() },
+            ppo: PpoConfig { n_envs, n_steps, ..PpoConfig::default() },
             ..NavTrainConfig::default()
         };
         let device = crate::predict::train::training_device();
         let net = PolicyNet::new(&config.policy, &device);
-        let mut trainer = Trainer::with_net(config, 3, net, device, cv()).expect("valid");
+        let mut trainer = Trainer::with_net(config, seed, net, device, cv()).expect("valid");
         let pool = pool();
-        // One update first, so the rollout below starts from a nonzero GRU state.
         trainer.iterate(&pool).expect("iterates");
         let bootstrap = trainer.collect(&pool).expect("collects");
         trainer.rollout.compute_advantages(&trainer.gae, &bootstrap, true).expect("advantages");
+        (trainer, pool)
+    }
+
+    #[test]
+    fn replaying_a_stored_rollout_reproduces_its_log_probs_and_values() {
+        let (trainer, _) = collected(4, 45, 3);
         assert!(trainer.rollout.dones().iter().any(|&d| d), "no episode ended inside the rollout");
         assert!(trainer.rollout.initial_hidden().iter().any(|&h| h != 0.0));
         let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -829,20 +835,8 @@ pub(crate) mod tests {
     /// gradients up to f32 rounding, for an even and an uneven cut.
     #[test]
     fn a_minibatch_differentiated_in_parts_has_the_whole_minibatchs_gradient() {
-        let config = NavTrainConfig {
-            env: easy_env(),
-            policy: tiny_policy(),
-            ppo: PpoConfig { n_envs: 6, n_steps: 20, ..PpoConfig::default() },
-            ..NavTrainConfig::default()
-        };
-        let device = crate::predict::train::training_device();
-        let net = PolicyNet::new(&config.policy, &device);
-        let loss = config.ppo.loss();
-        let mut trainer = Trainer::with_net(config, 4, net, device.clone(), cv()).expect("valid");
-        let pool = pool();
-        trainer.iterate(&pool).expect("iterates");
-        let bootstrap = trainer.collect(&pool).expect("collects");
-        trainer.rollout.compute_advantages(&trainer.gae, &bootstrap, true).expect("advantages");
+        let (trainer, pool) = collected(6, 20, 4);
+        let (loss, device) = (trainer.config.ppo.loss(), crate::predict::train::training_device());
         let gradients = |parts: usize| {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let cut = trainer.rollout.minibatch_parts(1, parts, &mut rng).expect("parts").remove(0);
