@@ -7,7 +7,8 @@
 //! with [`PolicyNet::forward_sequence`] from the GRU state stored at rollout step 0, with
 //! the state zeroed before every step that follows an episode end; [`ppo_loss`] is
 //! differentiated ([`PARALLEL_PARTS`] groups of the minibatch's sequences side by side,
-//! their gradients summed: [`minibatch_gradients`]), the gradient is scaled so that its norm over ALL parameters together is
+//! their gradients summed: [`minibatch_gradients`]), the gradient is scaled so that its
+//! norm over ALL parameters together is
 //! at most `max_grad_norm` (torch's `clip_grad_norm_`, as CrowdNav++ and CleanRL; burn's
 //! `GradientClipping::Norm` clips each parameter's tensor on its own, which is not the
 //! same, so it is not used), and Adam steps.
@@ -194,6 +195,8 @@ impl Ppo {
     /// A learner for `net` (on an autodiff `device`), shuffling minibatches from `seed`.
     pub fn new(config: PpoConfig, net: PolicyNet, device: Device, seed: u64) -> Result<Self, PpoError> {
         config.validate()?;
+        // The update's replicas must copy drawn parameters, not each draw their own.
+        let net = crate::init::materialised(net);
         let optimizer = adam(&config);
         Ok(Self { config, net, optimizer, rng: ChaCha8Rng::seed_from_u64(seed), device })
     }
