@@ -86,6 +86,20 @@ async fn a_sweep_runs_on_two_workers_and_tabulates_in_every_format() {
     assert_eq!(json_table["cells"].as_array().unwrap().len(), 4);
     let status = relnav().args(["status", "--server", &server.rest]).output().unwrap();
     assert!(String::from_utf8(status.stdout).unwrap().contains("succeeded=8"));
+    // By name, with one line per run; the table takes the name too.
+    let status = relnav().args(["status", "two-workers", "--server", &server.rest]).output().unwrap();
+    let text = String::from_utf8(status.stdout).unwrap();
+    let run_lines: Vec<&str> = text.lines().filter(|line| line.contains("succeeded ")).collect();
+    assert_eq!(run_lines.len(), 8, "{text}");
+    assert!(run_lines.iter().all(|line| line.contains("100.0 %") && line.contains("1/")), "{text}");
+    let by_name = relnav()
+        .args(["table", "two-workers", "--rows", "value", "--metric", "value,steps", "--server", &server.rest])
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8(by_name.stdout).unwrap(), md);
+    let unknown = relnav().args(["status", "three-workers", "--server", &server.rest]).output().unwrap();
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("no sweep is named `three-workers`"));
 }
 
 #[tokio::test(flavor = "multi_thread")]

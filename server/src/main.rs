@@ -189,7 +189,8 @@ struct SubmitArgs {
 
 #[derive(Args)]
 struct StatusArgs {
-    /// A sweep's id or name; without it, every sweep is listed.
+    /// A sweep's id or name, to list its runs too (status, progress, attempts); without
+    /// it, every sweep is listed.
     sweep: Option<String>,
     /// Lists the registered workers instead: where each runs, when last seen, its runs.
     #[arg(long, conflicts_with = "sweep")]
@@ -436,8 +437,12 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
     if args.workers || args.slurm_job.is_some() {
         return workers(&client, args.slurm_job.as_deref()).await;
     }
-    let sweeps = match args.sweep {
-        Some(reference) => vec![client.sweep(client.sweep_id(&reference).await?).await?],
+    let one = match &args.sweep {
+        Some(reference) => Some(client.sweep_id(reference).await?),
+        None => None,
+    };
+    let sweeps = match one {
+        Some(id) => vec![client.sweep(id).await?],
         None => client.sweeps().await?.as_array().cloned().unwrap_or_default(),
     };
     println!("{:>5}  {:<28} {:<16} {:>6}  counts", "sweep", "name", "kind", "runs");
@@ -448,13 +453,44 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
             .unwrap_or_default();
         println!(
             "{:>5}  {:<28} {:<16} {:>6}  {counts}",
-            sweep["id"],
+            // serde_json's Value ignores widths: pad its text.
+            sweep["id"].to_string(),
             sweep["name"].as_str().unwrap_or(""),
             sweep["kind"].as_str().unwrap_or(""),
-            sweep["total"]
+            sweep["total"].to_string()
         );
     }
-    Ok(())
+    match one {
+        Some(id) => sweep_runs(&client, id).await,
+        None => Ok(()),
+    }
+}
+
+/// Prints one line per run of sweep `id`: its status, progress, attempts and last error.
+async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
+    println!("\n{:>5}  {:<10} {:>8} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed");
+    let mut after = None;
+    loop {
+        let cursor = after.map_or(String::new(), |run: i64| format!("&after={run}"));
+        let page = client.get_json(&format!("/v1/runs?sweep={id}&limit=500{cursor}")).await?;
+        for run in page["runs"].as_array().into_iter().flatten() {
+            let progress = run["progress"].as_f64().map_or(String::new(), |p| format!("{:.1} %", 100.0 * p));
+            let attempts = format!("{}/{}", run["attempts"], run["max_attempts"]);
+            println!(
+                "{:>5}  {:<10} {:>8} {:>8} {:>6}  {}",
+                run["id"].to_string(),
+                run["status"].as_str().unwrap_or(""),
+                progress,
+                attempts,
+                run["seed"].to_string(),
+                run["last_error"].as_str().unwrap_or("")
+            );
+        }
+        match page["next_after"].as_i64() {
+            Some(next) => after = Some(next),
+            None => return Ok(()),
+        }
+    }
 }
 
 async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<()> {
