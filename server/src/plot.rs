@@ -185,20 +185,31 @@ pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
 /// The runs grouped by their config (so by everything but the seed), each group in the
 /// order of its first run and labelled with its preset and dataset.
 fn seed_groups(stored: &[StoredRun]) -> anyhow::Result<Vec<SeedGroup>> {
-    let mut groups: Vec<(String, SeedGroup)> = Vec::new();
+    let mut keyed = Vec::with_capacity(stored.len());
     for run in stored {
         let config = serde_json::to_value(&run.config).context("a stored config")?;
-        let key = config.to_string();
-        let at = match groups.iter().position(|(seen, _)| *seen == key) {
-            Some(at) => at,
-            None => {
-                groups.push((key, SeedGroup { label: config_label(&config), runs: Vec::new() }));
-                groups.len() - 1
-            }
-        };
-        groups[at].1.runs.push(run.record.clone());
+        keyed.push((config.to_string(), (config, &run.record)));
     }
-    Ok(groups.into_iter().map(|(_, group)| group).collect())
+    Ok(in_order_groups(keyed)
+        .into_iter()
+        .map(|(_, runs)| SeedGroup {
+            label: config_label(&runs[0].0),
+            runs: runs.into_iter().map(|(_, record)| record.clone()).collect(),
+        })
+        .collect())
+}
+
+/// `items` grouped by their keys, the groups in the order of their first item and each
+/// group's items in their order (the seed groups of both run kinds).
+fn in_order_groups<T>(items: impl IntoIterator<Item = (String, T)>) -> Vec<(String, Vec<T>)> {
+    let mut groups: Vec<(String, Vec<T>)> = Vec::new();
+    for (key, item) in items {
+        match groups.iter_mut().find(|(seen, _)| *seen == key) {
+            Some((_, members)) => members.push(item),
+            None => groups.push((key, vec![item])),
+        }
+    }
+    groups
 }
 
 /// `preset dataset split` of a predict.train config (a generated dataset's cache path is
@@ -228,25 +239,21 @@ async fn nav_run(client: &ApiClient, id: i64, detail: &Value) -> anyhow::Result<
 /// The runs grouped by their config (everything but the seed), in the order of each
 /// group's first run, labelled with what their configs differ in.
 fn nav_seed_groups(runs: &[NavRun]) -> Vec<CurveGroup> {
-    let mut keyed: Vec<(String, Option<&Value>, CurveGroup)> = Vec::new();
-    for run in runs {
+    let keyed = runs.iter().map(|run| {
         let key = run.config.as_ref().map_or_else(|| format!("tsv {}", run.record.label), Value::to_string);
-        match keyed.iter_mut().find(|(seen, ..)| *seen == key) {
-            Some((.., group)) => group.runs.push(run.record.metrics.clone()),
-            None => keyed.push((
-                key,
-                run.config.as_ref(),
-                CurveGroup { label: run.record.label.clone(), runs: vec![run.record.metrics.clone()] },
-            )),
-        }
-    }
-    let configs: Vec<&Value> = keyed.iter().filter_map(|(_, config, _)| *config).collect();
+        (key, run)
+    });
+    let groups = in_order_groups(keyed);
+    let configs: Vec<&Value> = groups.iter().filter_map(|(_, runs)| runs[0].config.as_ref()).collect();
     let mut labels = nav_config_labels(&configs).into_iter();
-    keyed
+    groups
         .into_iter()
-        .map(|(_, config, group)| match config {
-            Some(_) => CurveGroup { label: labels.next().unwrap_or_default(), ..group },
-            None => group,
+        .map(|(_, runs)| CurveGroup {
+            label: match runs[0].config {
+                Some(_) => labels.next().unwrap_or_default(),
+                None => runs[0].record.label.clone(),
+            },
+            runs: runs.iter().map(|run| run.record.metrics.clone()).collect(),
         })
         .collect()
 }
