@@ -6,7 +6,7 @@
 //! loaded checkpoint on test windows and gives a [`SceneFigure`] (samples, ground
 //! truth, hyperedges as ellipses) and, with a group branch, the incidence heat map.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 use super::PredictError;
 use super::data::WindowSet;
@@ -55,8 +55,17 @@ pub struct SeedGroup {
 /// random initialisations (seeds), as its text says.
 pub(crate) fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
     let first = curves.first()?;
+    // Each curve's first y at each x, looked up by the x's bits (-0 read as 0; NaN never
+    // matches, as with `==`): a search per point was quadratic in the curve's length, and
+    // a 2e7-step nav.train run logs 41,667 points.
+    let key = |x: f64| (x + 0.0).to_bits();
+    let lookups: Vec<HashMap<u64, f64>> =
+        curves.iter().map(|curve| curve.iter().rev().map(|&(x, y)| (key(x), y)).collect()).collect();
     let values_at = |x: f64| -> Option<Vec<f64>> {
-        curves.iter().map(|curve| curve.iter().find(|(at, _)| *at == x).map(|&(_, y)| y)).collect()
+        match x.is_nan() {
+            true => None,
+            false => lookups.iter().map(|lookup| lookup.get(&key(x)).copied()).collect(),
+        }
     };
     let (mut points, mut band) = (Vec::new(), Vec::new());
     for values in first.iter().filter_map(|&(x, _)| Some((x, values_at(x)?))) {
@@ -243,6 +252,21 @@ mod tests {
     use crate::predict::fixtures;
     use crate::predict::plots::save;
     use crate::predict::serving::untrained;
+
+    #[test]
+    fn a_seed_mean_reads_each_curves_first_point_at_an_x() {
+        let curves =
+            [vec![(1.0, 1.0), (1.0, 5.0), (2.0, 2.0)], vec![(2.0, 4.0), (1.0, 3.0)], vec![(1.0, 2.0), (2.0, 3.0)]];
+        let line = mean_over("g", &curves).expect("a line");
+        assert_eq!(
+            line.points,
+            vec![(1.0, 2.0), (1.0, 2.0), (2.0, 3.0)],
+            "x order of the first curve, first y of each"
+        );
+        assert!(mean_over("g", &[vec![(f64::NAN, 1.0)], vec![(f64::NAN, 1.0)]]).is_none(), "NaN never matches");
+        let zero = mean_over("g", &[vec![(0.0, 1.0)], vec![(-0.0, 3.0)]]).expect("0 and -0 match");
+        assert_eq!(zero.points, vec![(0.0, 2.0)]);
+    }
 
     #[test]
     fn a_checkpoint_draws_its_windows_with_samples_hyperedges_and_incidence() {
