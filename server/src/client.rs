@@ -90,12 +90,22 @@ impl ApiClient {
         self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await
     }
 
-    /// The id of the sweep `reference` names: an id, or a sweep's name.
-    pub async fn sweep_id(&self, reference: &str) -> anyhow::Result<i64> {
-        match reference.parse::<i64>() {
-            Ok(id) => Ok(id),
-            Err(_) => sweep_id_in(reference, &self.sweeps().await?),
+    /// The ids of the sweeps `references` name, each an id or a sweep's name; the sweep
+    /// listing is fetched once, and only where a name is given.
+    pub async fn sweep_ids(&self, references: &[String]) -> anyhow::Result<Vec<i64>> {
+        let mut listing = None;
+        let mut ids = Vec::with_capacity(references.len());
+        for reference in references {
+            let id = match reference.parse::<i64>() {
+                Ok(id) => id,
+                Err(_) => match &listing {
+                    Some(listing) => sweep_id_in(reference, listing)?,
+                    None => sweep_id_in(reference, listing.insert(self.sweeps().await?))?,
+                },
+            };
+            ids.push(id);
         }
+        Ok(ids)
     }
 
     /// One sweep with counts.

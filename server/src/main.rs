@@ -438,7 +438,7 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
         return workers(&client, args.slurm_job.as_deref()).await;
     }
     let one = match &args.sweep {
-        Some(reference) => Some(client.sweep_id(reference).await?),
+        Some(reference) => client.sweep_ids(std::slice::from_ref(reference)).await?.first().copied(),
         None => None,
     };
     let sweeps = match one {
@@ -549,10 +549,7 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
         digits: Some(args.digits),
     };
     let client = client(args.server)?;
-    let mut sweeps = Vec::with_capacity(args.sweeps.len());
-    for reference in &args.sweeps {
-        sweeps.push(client.sweep_id(reference).await?);
-    }
+    let sweeps = client.sweep_ids(&args.sweeps).await?;
     if let [sweep] = sweeps[..] {
         print!("{}", client.table(sweep, &request).await?);
         return Ok(());
