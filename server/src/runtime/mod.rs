@@ -244,8 +244,9 @@ async fn execute(
         cache_dir: config.cache_dir.clone(),
     });
 
-    // The job runs on its own thread (using the compute pool inside), so neither
-    // it nor a panic in it can stall the async tasks that heartbeat.
+    // The job runs off the async runtime (its thread hands it to the compute pool, where
+    // the registry runs every kind, and waits), so neither it nor a panic in it can stall
+    // the async tasks that heartbeat.
     let (done_tx, mut done_rx) = oneshot::channel();
     let registry = config.registry.clone();
     let kind_name = lease.kind.clone();

@@ -36,7 +36,8 @@ pub trait ErasedKind: Send + Sync {
     fn description(&self) -> &'static str;
     /// Validates `config` and returns its canonical form.
     fn prepare(&self, config: &Value) -> Result<Prepared, ConfigError>;
-    /// Runs a config that [`ErasedKind::prepare`] accepted.
+    /// Runs a config that [`ErasedKind::prepare`] accepted, on the context's pool
+    /// (the calling thread waits): a worker's `--threads` bounds all of the job's compute.
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError>;
 }
 
@@ -81,7 +82,9 @@ impl<K: JobKind> ErasedKind for Typed<K> {
 
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let typed = Self::parse(canonical).map_err(|err| JobError::Input(err.to_string()))?;
-        K::run(typed, ctx)
+        // On the context's pool, so that every rayon call inside (burn-flex's and gemm's
+        // kernels too) runs on the job's threads, never on rayon's global pool.
+        ctx.pool().install(|| K::run(typed, ctx))
     }
 }
 
@@ -182,6 +185,38 @@ mod tests {
         let b = kind.prepare(&json!({ "sleep_ms": 0, "value": 2.0 })).unwrap();
         assert_eq!(a.canonical_text, b.canonical_text);
         assert!(a.canonical_text.starts_with("{\"artifact_bytes\":0,"), "{}", a.canonical_text);
+    }
+
+    /// Reports the rayon pool its `run` executes on.
+    struct PoolProbe;
+
+    impl JobKind for PoolProbe {
+        const NAME: &'static str = "probe.pool";
+        const DESCRIPTION: &'static str = "reports rayon's view from inside run";
+        type Config = serde_json::Map<String, Value>;
+
+        fn run(_config: Self::Config, _ctx: &JobContext) -> Result<JobOutput, JobError> {
+            let mut output = JobOutput::default();
+            let index = rayon::current_thread_index().map_or(-1.0, |i| i as f64);
+            output.metrics.insert("thread_index".into(), index);
+            output.metrics.insert("threads".into(), rayon::current_num_threads() as f64);
+            Ok(output)
+        }
+    }
+
+    #[test]
+    fn a_kind_runs_on_its_contexts_pool_not_on_the_calling_thread() {
+        let mut registry = Registry::default();
+        registry.register::<PoolProbe>();
+        let kind = registry.get("probe.pool").unwrap();
+        for threads in [1, 3] {
+            let ctx = JobContext::local_with_threads(0, threads);
+            let output = kind.run(&json!({}), &ctx).unwrap();
+            // The test thread is no pool's, so an index means the job ran on a pool thread,
+            // and the count says whose: rayon's global pool has as many as the machine's cores.
+            assert!(output.metrics["thread_index"] >= 0.0, "{output:?}");
+            assert_eq!(output.metrics["threads"], threads as f64, "{output:?}");
+        }
     }
 
     #[test]

@@ -78,18 +78,21 @@ pub fn bench_ppo(
         .num_threads(options.threads.max(1))
         .build()
         .map_err(|err| TrainError::Pool(err.to_string()))?;
-    let mut trainer = Trainer::new(config.clone(), options.seed, forecaster)?;
-    for _ in 0..options.warmup {
-        trainer.iterate(&pool)?;
-    }
-    let (mut rollout, mut update) = (0.0, 0.0);
-    let started = Instant::now();
-    for _ in 0..options.iterations {
-        let report = trainer.iterate(&pool)?;
-        rollout += report.rollout_seconds;
-        update += report.update_seconds;
-    }
-    let seconds = started.elapsed().as_secs_f64();
+    // On the pool, as the nav.train kind runs: `threads` bounds the kernels' threads too.
+    let (seconds, rollout, update) = pool.install(|| -> Result<_, TrainError> {
+        let mut trainer = Trainer::new(config.clone(), options.seed, forecaster)?;
+        for _ in 0..options.warmup {
+            trainer.iterate(&pool)?;
+        }
+        let (mut rollout, mut update) = (0.0, 0.0);
+        let started = Instant::now();
+        for _ in 0..options.iterations {
+            let report = trainer.iterate(&pool)?;
+            rollout += report.rollout_seconds;
+            update += report.update_seconds;
+        }
+        Ok((started.elapsed().as_secs_f64(), rollout, update))
+    })?;
     let n = options.iterations.max(1) as f64;
     Ok(PpoBenchFigures {
         preset: preset.to_owned(),
