@@ -3,7 +3,8 @@
 //! artifacts, and reports the outcome. A job's error or panic is reported, never lost.
 //!
 //! On shutdown (SIGTERM) it stops claiming, lets the current run finish within a
-//! grace period, and otherwise cancels it and gives its lease back. Under a batch
+//! grace period, and otherwise asks it to stop (`StopReason::WorkerStopping`: a job may
+//! then keep its last resumable state rather than its latest) and gives its lease back. Under a batch
 //! scheduler it also stops by itself: once idle for a while, or after so many runs.
 
 mod client;
@@ -281,7 +282,7 @@ async fn execute(
                 let cancel = cancel.clone();
                 tokio::spawn(async move {
                     tokio::time::sleep(grace).await;
-                    cancel.cancel();
+                    cancel.stop_worker();
                 });
             }
         }

@@ -5,7 +5,7 @@
 //! everything in memory for tests, benchmarks and command-line tools.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use rand::SeedableRng;
@@ -40,19 +40,47 @@ pub trait ArtifactStore: Send + Sync {
     }
 }
 
-/// A shared flag that asks a running job to stop.
+/// Why a job was asked to stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// The run ends here: a user cancelled it, or its lease was lost.
+    Cancelled,
+    /// The worker is stopping (SIGTERM, a batch scheduler's limit) and gives the run
+    /// back: another attempt resumes it from what the job stored.
+    WorkerStopping,
+}
+
+/// A shared flag that asks a running job to stop, and says why.
 #[derive(Debug, Clone, Default)]
-pub struct CancelFlag(Arc<AtomicBool>);
+pub struct CancelFlag(Arc<AtomicU8>);
+
+const RUNNING: u8 = 0;
+const CANCELLED: u8 = 1;
+const WORKER_STOPPING: u8 = 2;
 
 impl CancelFlag {
-    /// Asks the job to stop.
+    /// Asks the job to stop for good (this wins over a worker's stop).
     pub fn cancel(&self) {
-        self.0.store(true, Ordering::Release);
+        self.0.store(CANCELLED, Ordering::Release);
     }
 
-    /// Whether stopping was asked for.
+    /// Asks the job to stop because the worker is stopping, unless it was cancelled.
+    pub fn stop_worker(&self) {
+        let _ = self.0.compare_exchange(RUNNING, WORKER_STOPPING, Ordering::AcqRel, Ordering::Acquire);
+    }
+
+    /// Whether stopping was asked for, for either reason.
     pub fn is_cancelled(&self) -> bool {
-        self.0.load(Ordering::Acquire)
+        self.reason().is_some()
+    }
+
+    /// Why stopping was asked for, if it was.
+    pub fn reason(&self) -> Option<StopReason> {
+        match self.0.load(Ordering::Acquire) {
+            RUNNING => None,
+            WORKER_STOPPING => Some(StopReason::WorkerStopping),
+            _ => Some(StopReason::Cancelled),
+        }
     }
 }
 
@@ -246,6 +274,11 @@ impl JobContext {
         }
     }
 
+    /// Why stopping was asked for, if it was.
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        self.cancel.reason()
+    }
+
     /// The cancel flag itself, for handing to helper threads.
     pub fn cancel_flag(&self) -> &CancelFlag {
         &self.cancel
@@ -361,5 +394,25 @@ impl ArtifactStore for MemoryArtifacts {
 
     fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
         Ok(self.0.lock().expect("artifact lock is never poisoned").get(name).cloned())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cancel_wins_over_a_workers_stop_whichever_comes_first() {
+        let stopped = CancelFlag::default();
+        assert_eq!(stopped.reason(), None);
+        stopped.stop_worker();
+        assert_eq!(stopped.reason(), Some(StopReason::WorkerStopping));
+        stopped.cancel();
+        assert_eq!(stopped.reason(), Some(StopReason::Cancelled));
+        let cancelled = CancelFlag::default();
+        cancelled.cancel();
+        cancelled.stop_worker();
+        assert_eq!(cancelled.reason(), Some(StopReason::Cancelled));
+        assert!(cancelled.is_cancelled() && stopped.is_cancelled());
     }
 }

@@ -12,7 +12,7 @@ pub mod testing;
 
 pub use context::{
     ArtifactStore, CancelFlag, ContextParts, DirArtifacts, JobContext, MemoryArtifacts, MemoryMetrics, MetricSink,
-    Progress, TsvMetrics,
+    Progress, StopReason, TsvMetrics,
 };
 pub use error::{ConfigError, JobError};
 pub use inputs::{ArtifactInput, ArtifactRef};

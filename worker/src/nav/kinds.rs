@@ -4,7 +4,10 @@
 //! `nav.train` writes `checkpoint.last.bpk` (network, Adam, progress) every
 //! `train.checkpoint_every` updates, when cancelled and at the end; a run leased again
 //! after its worker was lost resumes from it, and one resumed from a segment boundary
-//! continues exactly as the uninterrupted run (see [`super::train`]). At the end it stores
+//! continues exactly as the uninterrupted run (see [`super::train`]). A stopping
+//! worker's run (SIGTERM, a batch scheduler's limit) writes no checkpoint of its own, so
+//! its next attempt resumes from a boundary and the seed's result does not depend on
+//! when the worker was stopped; only a cancelled run keeps its state mid-segment. At the end it stores
 //! `policy.final.bpk` (no optimizer state) and scores the policy with mean actions on
 //! `train.eval_episodes` test cases, reporting the same metrics as `nav.eval`.
 
@@ -15,7 +18,9 @@ use super::checkpoint;
 use super::forecast;
 use super::navigator;
 use super::train::{NavTrainConfig, TrainError, Trainer, UpdateReport};
-use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+use crate::job::{
+    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, StopReason,
+};
 use crate::sim::eval::{NavEvalConfig, evaluate};
 use crate::sim::forecast::ForecastSource;
 use crate::sim::policy::PolicyName;
@@ -65,8 +70,13 @@ impl JobKind for NavTrainKind {
         let total = config.updates();
         while trainer.updates() < total {
             if let Err(cancelled) = ctx.check_cancelled() {
-                // Best effort: a lost lease refuses the write, and the last periodic one stands.
-                let _ = ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?);
+                // A stopping worker's run is resumed elsewhere: from the last periodic
+                // checkpoint (a segment boundary) it continues exactly as if uninterrupted,
+                // for at most one checkpoint interval's work. Best effort: a lost lease
+                // refuses the write, and the last periodic one stands.
+                if ctx.stop_reason() != Some(StopReason::WorkerStopping) {
+                    let _ = ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?);
+                }
                 return Err(cancelled);
             }
             let report = trainer.iterate(ctx.pool())?;
@@ -210,7 +220,9 @@ mod tests {
     use serde_json::Value;
 
     use super::*;
-    use crate::job::{ArtifactStore, MemoryArtifacts, MemoryMetrics, Registry};
+    use std::sync::OnceLock;
+
+    use crate::job::{ArtifactStore, CancelFlag, MemoryArtifacts, MemoryMetrics, MetricSink, Registry};
     use crate::nav::train::tests::tiny_policy;
 
     /// A tiny nav.train config: `updates` updates of 4 envs x 8 steps, checkpoints every 2.
@@ -291,6 +303,54 @@ mod tests {
         assert!(resumed == whole_run, "resumed training diverged from the uninterrupted run");
         for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m"] {
             assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
+        }
+    }
+
+    /// Metrics kept in memory that also stop the run (by `stop`) at a point of env step `step`.
+    struct StopAt {
+        step: u64,
+        stop: fn(&CancelFlag),
+        flag: OnceLock<CancelFlag>,
+        points: MemoryMetrics,
+    }
+
+    impl MetricSink for StopAt {
+        fn record(&self, step: u64, name: &str, value: f64) {
+            self.points.record(step, name, value);
+            if let (true, Some(flag)) = (step == self.step, self.flag.get()) {
+                (self.stop)(flag);
+            }
+        }
+    }
+
+    #[test]
+    fn a_stopping_workers_run_resumes_from_a_boundary_as_if_uninterrupted_and_a_cancelled_one_mid_segment() {
+        let fresh = Arc::new(MemoryArtifacts::default());
+        let ctx = context(&fresh, &Arc::new(MemoryMetrics::default()));
+        ctx.cancel_flag().cancel();
+        assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
+        let initial = fresh.get(LAST_CHECKPOINT).expect("store").expect("checkpoint on cancel");
+        let whole_store = started_store(&initial);
+        let whole = run(&tiny(4), &context(&whole_store, &Arc::new(MemoryMetrics::default()))).expect("trains");
+        let whole_policy = parameters(&whole_store.get(FINAL_POLICY).expect("store").expect("stored"));
+
+        // Stopped after update 3 of 4, checkpoints every 2: a stopping worker leaves the
+        // boundary's checkpoint (update 2), a cancel stores update 3's.
+        for (stop, resumed_after) in [(CancelFlag::stop_worker as fn(&CancelFlag), 2), (CancelFlag::cancel, 3)] {
+            let store = started_store(&initial);
+            let sink = Arc::new(StopAt { step: 3 * 32, stop, flag: OnceLock::new(), points: MemoryMetrics::default() });
+            let ctx = JobContext::local_with_stores(4, 2, sink.clone(), store.clone());
+            sink.flag.set(ctx.cancel_flag().clone()).expect("set once");
+            assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
+            let second = run(&tiny(4), &context(&store, &Arc::new(MemoryMetrics::default()))).expect("resumes");
+            assert_eq!(second.details["resumed_after_updates"], resumed_after);
+            if resumed_after == 2 {
+                let policy = parameters(&store.get(FINAL_POLICY).expect("store").expect("stored"));
+                assert!(policy == whole_policy, "the stopped run diverged from the uninterrupted one");
+                for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m"] {
+                    assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
+                }
+            }
         }
     }
 
