@@ -4,8 +4,9 @@
 //!
 //! On shutdown (SIGTERM) it stops claiming, lets the current run finish within a
 //! grace period, and otherwise asks it to stop (`StopReason::WorkerStopping`: a job may
-//! then keep its last resumable state rather than its latest) and gives its lease back. Under a batch
-//! scheduler it also stops by itself: once idle for a while, or after so many runs.
+//! then keep its last resumable state rather than its latest) and gives its lease back.
+//! Under a batch scheduler it also stops by itself: once idle for a while, or after so
+//! many runs.
 
 mod client;
 mod placement;

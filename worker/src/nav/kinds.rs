@@ -7,9 +7,9 @@
 //! continues exactly as the uninterrupted run (see [`super::train`]). A stopping
 //! worker's run (SIGTERM, a batch scheduler's limit) writes no checkpoint of its own, so
 //! its next attempt resumes from a boundary and the seed's result does not depend on
-//! when the worker was stopped; only a cancelled run keeps its state mid-segment. At the end it stores
-//! `policy.final.bpk` (no optimizer state) and scores the policy with mean actions on
-//! `train.eval_episodes` test cases, reporting the same metrics as `nav.eval`.
+//! when the worker was stopped; only a cancelled run keeps its state mid-segment. At the
+//! end it stores `policy.final.bpk` (no optimizer state) and scores the policy with mean
+//! actions on `train.eval_episodes` test cases, reporting the same metrics as `nav.eval`.
 
 use burn::module::Module;
 use serde_json::json;
