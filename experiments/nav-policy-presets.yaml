@@ -11,6 +11,8 @@
 # training SR (the logged last-100-episode figures averaged over the last 200k env
 # steps) and SR over the 500 test episodes; otherwise crowdnav stays.
 #   relnav table nav-policy-presets --rows policy.attention_width --metric sr_pct,cr_pct,tr_pct,mean_return   # 64: compact, 512: crowdnav
+# Where it stands: BENCHMARKS.md, "Compact against crowdnav at 2e6 env steps" (compact's runs done,
+# crowdnav's lost at 1.0-1.5M; the verdict on the budgets all six runs reached).
 name: nav-policy-presets
 kind: nav.train
 base:
