@@ -231,7 +231,8 @@ impl JobContext {
         rng
     }
 
-    /// The compute pool: run parallel work with `ctx.pool().install(..)`.
+    /// The compute pool. A kind's run already executes on it (the registry installs it);
+    /// code called from elsewhere runs its parallel work with `ctx.pool().install(..)`.
     pub fn pool(&self) -> &rayon::ThreadPool {
         &self.pool
     }

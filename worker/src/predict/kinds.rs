@@ -142,20 +142,18 @@ impl JobKind for TrainKind {
         let model_config = config.model_config();
         let (train_set, val_set, test_set) =
             (config.load(Part::Train, ctx)?, config.load(Part::Val, ctx)?, config.load(Part::Test, ctx)?);
-        let trained = ctx
-            .pool()
-            .install(|| train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx))?;
+        // The registry runs every kind on its context's pool, so burn's kernels use the job's threads.
+        let trained = train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx)?;
         ctx.check_cancelled()?;
         let device = train::training_device().inner();
-        let (sigma, sigma_scores) =
-            ctx.pool().install(|| pick_output_sigma(&trained.best, &val_set, &config, &device, ctx));
+        let (sigma, sigma_scores) = pick_output_sigma(&trained.best, &val_set, &config, &device, ctx);
         let options = EvalOptions { output_sigma: sigma, ..eval_options(&config.eval, &config.dataset) };
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
-        let scores = ctx.pool().install(|| evaluate(&trained.best, &test_set, &options, &device, &mut noise));
+        let scores = evaluate(&trained.best, &test_set, &options, &device, &mut noise);
         // K = 1 beside K: how much of minADE_K the samples' diversity buys.
         let single = EvalOptions { samples: 1, output_sigma: None, difficult: None, ..options.clone() };
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE + 1));
-        let one = ctx.pool().install(|| evaluate(&trained.best, &test_set, &single, &device, &mut noise));
+        let one = evaluate(&trained.best, &test_set, &single, &device, &mut noise);
         let mut output = report(&scores, "test");
         let metrics = &mut output.metrics;
         metrics.insert("test_min_ade_1".into(), one.overall.min_ade);
@@ -239,7 +237,7 @@ impl JobKind for EvalKind {
         check_protocol(&restored.header.model, &set)?;
         let options = eval_options(&config.eval, &config.dataset);
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
-        let scores = ctx.pool().install(|| evaluate(&restored.model, &set, &options, &device, &mut noise));
+        let scores = evaluate(&restored.model, &set, &options, &device, &mut noise);
         let mut output = report(&scores, part.name());
         output.details = serde_json::json!({ "model": restored.header.model, part.name(): details(&scores) });
         Ok(output)

@@ -266,7 +266,8 @@ pub(crate) fn validation_options(eval: &EvalConfig, train: &TrainConfig) -> Eval
 
 /// Trains a model of `config` on `train` and selects it on `val`, reporting
 /// through `ctx` and resuming from its `checkpoint.last.bpk` artifact if one exists.
-/// Call it inside `ctx.pool().install(..)` so that burn's kernels use the job's threads.
+/// Call it on `ctx.pool()` so that burn's kernels use the job's threads (a job kind's run
+/// already is: the registry installs the pool).
 pub fn train(
     config: &ModelConfig,
     options: &TrainConfig,
