@@ -306,17 +306,15 @@ mod tests {
         }
     }
 
-    /// Metrics kept in memory that also stop the run (by `stop`) at a point of env step `step`.
+    /// A metric sink that only stops the run (by `stop`) at its first point of env step `step`.
     struct StopAt {
         step: u64,
         stop: fn(&CancelFlag),
         flag: OnceLock<CancelFlag>,
-        points: MemoryMetrics,
     }
 
     impl MetricSink for StopAt {
-        fn record(&self, step: u64, name: &str, value: f64) {
-            self.points.record(step, name, value);
+        fn record(&self, step: u64, _name: &str, _value: f64) {
             if let (true, Some(flag)) = (step == self.step, self.flag.get()) {
                 (self.stop)(flag);
             }
@@ -338,7 +336,7 @@ mod tests {
         // boundary's checkpoint (update 2), a cancel stores update 3's.
         for (stop, resumed_after) in [(CancelFlag::stop_worker as fn(&CancelFlag), 2), (CancelFlag::cancel, 3)] {
             let store = started_store(&initial);
-            let sink = Arc::new(StopAt { step: 3 * 32, stop, flag: OnceLock::new(), points: MemoryMetrics::default() });
+            let sink = Arc::new(StopAt { step: 3 * 32, stop, flag: OnceLock::new() });
             let ctx = JobContext::local_with_stores(4, 2, sink.clone(), store.clone());
             sink.flag.set(ctx.cancel_flag().clone()).expect("set once");
             assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
