@@ -1,5 +1,5 @@
 # Issue 10 point 2: does the compact network learn at least as well as CrowdNav++'s
-# sizes (`crowdnav`, the default until shown) on the same budget and seeds? Constant-
+# sizes (`crowdnav`) on the same budget and seeds? Constant-
 # velocity forecasts, CrowdNav++'s PPO defaults and reward forms, the group reward on.
 # 2e6 env steps per run, on one thread each (two workers on a two-core machine): about
 # 40 min (compact) and 2.5-3 h (crowdnav), so 10-11 h of worker time in all. Return and
@@ -13,6 +13,9 @@
 #   relnav table nav-policy-presets --rows policy.attention_width --metric sr_pct,cr_pct,tr_pct,mean_return   # 64: compact, 512: crowdnav
 # Where it stands: BENCHMARKS.md, "Compact against crowdnav at 2e6 env steps" (compact's runs done,
 # crowdnav's lost at 1.0-1.5M; the verdict on the budgets all six runs reached).
+# Decided: compact is the default network (ahead per second of training on all three
+# figures, within the seeds' spread per env step); crowdnav stays a named preset, the
+# CrowdNav++-sized network for users with a GPU or a cluster.
 name: nav-policy-presets
 kind: nav.train
 base:

@@ -5,9 +5,13 @@
 # Before submitting, train the two forecasters of experiments/nav-forecasters.yaml and
 # name them: relnav alias set nav-full RUN (model.group dynamic), relnav alias set
 # nav-pairwise RUN (model.group none); the rows that read them are refused until then.
-# Rewards: the paper's rows use the paper's forms of r_goal, r_pred_h and r_dist_o
-# (`form: distance`); the CrowdNav++ row keeps CrowdNav++'s (the defaults). Budget: the
-# issue's 2e7 env steps per run (hours per run on two cores; see BENCHMARKS.md).
+# Rewards: the paper's rows use the paper's forms of r_pred_h and r_dist_o (`form:
+# distance`) and its r_goal as the "potential-based" reward it names: the difference of
+# the potential -alpha ||x - g|| (the default form; the literal per-step -alpha d pays
+# 200x less per metre of progress and ranks standing still near a collision). r_group is
+# the default penalty form (never positive; the paper's signed form pays for waiting
+# outside the hulls). The CrowdNav++ row keeps CrowdNav++'s reward (the defaults).
+# Budget: the issue's 2e7 env steps per run (hours per run on two cores; see BENCHMARKS.md).
 #
 # ORCA: the robot runs ORCA toward its goal (nav.eval on the same 500 test cases).
 name: table6-orca
@@ -32,7 +36,6 @@ base:
   env:
     reward:
       use_group: false
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -46,7 +49,6 @@ base:
   env:
     reward:
       use_group: false
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -65,7 +67,6 @@ base:
       group_inside_penalty: 0.15
       group_hull: { shape: member_discs, samples: 10 }
       group_visible_only: false
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -89,7 +90,6 @@ base:
   env:
     reward:
       use_group: false
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -103,7 +103,6 @@ base:
   env:
     reward:
       use_group: false
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -117,7 +116,6 @@ base:
   env:
     reward:
       use_group: true
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]
@@ -131,7 +129,6 @@ base:
   env:
     reward:
       use_group: true
-      goal: { form: distance }
       prediction: { form: distance }
       obstacle_distance: { form: distance }
 seeds: [0, 1, 2]

@@ -351,6 +351,8 @@ impl Iterator for Odometer {
 
 #[cfg(test)]
 mod tests {
+    use relnav_worker::nav::ppo::PpoConfig;
+    use relnav_worker::sim::env::EnvConfig;
     use serde_json::json;
 
     use super::*;
@@ -365,9 +367,11 @@ mod tests {
         assert!(err.message.contains(needle), "{err:?}");
     }
 
-    #[test]
-    fn every_sweep_in_experiments_expands_with_the_standard_kinds() {
+    /// Every sweep of every `experiments/*.yaml` file, expanded with the standard kinds:
+    /// (file, sweep name, kind, runs).
+    fn experiment_sweeps() -> Vec<(String, String, String, Vec<PlannedRun>)> {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+        let mut sweeps = Vec::new();
         let mut files = 0;
         for entry in std::fs::read_dir(&dir).expect("experiments/ exists") {
             let path = entry.expect("listable").path();
@@ -380,14 +384,76 @@ mod tests {
             assert!(!documents.is_empty(), "{}: no sweep", path.display());
             for document in documents {
                 let body = serde_json::to_vec(&document).expect("serializes");
-                let expanded =
-                    SweepSpec::parse(&body, Format::Json).and_then(|s| s.expand(&Registry::standard(), 100_000));
-                if let Err(err) = expanded {
-                    panic!("{}: sweep {}: {err:?}", path.display(), document["name"]);
+                let spec = SweepSpec::parse(&body, Format::Json);
+                let expanded = spec.clone().and_then(|s| s.expand(&Registry::standard(), 100_000));
+                match (spec, expanded) {
+                    (Ok(spec), Ok(runs)) => sweeps.push((path.display().to_string(), spec.name, spec.kind, runs)),
+                    (_, Err(err)) | (Err(err), _) => panic!("{}: sweep {}: {err:?}", path.display(), document["name"]),
                 }
             }
         }
         assert!(files >= 4, "only {files} sweep files found");
+        sweeps
+    }
+
+    #[test]
+    fn every_sweep_in_experiments_expands_with_the_standard_kinds() {
+        assert!(!experiment_sweeps().is_empty());
+    }
+
+    /// The environments (reward included) that the navigation sweeps of `experiments/`
+    /// run their episodes in, each once, with the gamma their returns are discounted at.
+    fn experiment_envs() -> Vec<(String, EnvConfig, relnav_worker::sim::forecast::ForecastSource, f64)> {
+        use relnav_worker::nav::train::NavTrainConfig;
+        use relnav_worker::sim::eval::NavEvalConfig;
+        let mut envs: Vec<(String, EnvConfig, _, f64)> = Vec::new();
+        for (file, name, kind, runs) in experiment_sweeps() {
+            for run in runs {
+                let canonical = run.prepared.canonical.clone();
+                let (env, forecast, gamma) = match kind.as_str() {
+                    "nav.train" => {
+                        let config: NavTrainConfig = serde_json::from_value(canonical).expect("canonical");
+                        (config.effective_env(), config.forecast.clone(), config.ppo.gamma)
+                    }
+                    "nav.eval" => {
+                        let config: NavEvalConfig = serde_json::from_value(canonical).expect("canonical");
+                        (config.effective_env(), config.forecast.clone(), PpoConfig::default().gamma)
+                    }
+                    _ => continue,
+                };
+                if !envs.iter().any(|(_, e, f, g)| *e == env && *f == forecast && *g == gamma) {
+                    envs.push((format!("{file}: {name}"), env, forecast, gamma));
+                }
+            }
+        }
+        envs
+    }
+
+    /// Section V: "the robot receives a high reward when reaching the goal". For every
+    /// reward a navigation sweep of `experiments/` uses, scripted robots that never arrive
+    /// (standing, parking 1 m short, circling the start, drifting away from the groups) earn
+    /// less mean return on validation cases than one that drives to its goal with ORCA,
+    /// undiscounted and at PPO's gamma. A learned forecaster is stood in for by constant
+    /// velocity (the reward's form, not the forecasts, decides the ranking).
+    #[test]
+    fn every_reward_in_experiments_ranks_arrival_first() {
+        use relnav_worker::sim::forecast::ConstantVelocity;
+        use relnav_worker::sim::scripted::audit;
+        let envs = experiment_envs();
+        assert!(envs.len() >= 3, "only {} navigation environments found", envs.len());
+        for (source, env, forecast, gamma) in envs {
+            let forecaster = forecast.builtin().unwrap_or_else(|| std::sync::Arc::new(ConstantVelocity));
+            let returns = audit(&env, forecaster, 32, gamma).expect("the audit runs");
+            let arrive = returns[0];
+            for other in &returns[1..] {
+                assert!(
+                    other.mean_return < arrive.mean_return
+                        && other.mean_discounted_return < arrive.mean_discounted_return,
+                    "{source}: {other:?} earns as much as {arrive:?}\nreward: {}",
+                    serde_json::to_string(&env.reward).expect("serialises"),
+                );
+            }
+        }
     }
 
     #[test]

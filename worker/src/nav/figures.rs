@@ -1,5 +1,5 @@
-//! The navigator's learning curves (Section V's training; CrowdNav++'s progress plots):
-//! return, success / collision / timeout rates, PPO's losses and diagnostics over env steps.
+//! The navigator's learning curves (Section V's training; CrowdNav++'s progress plots): return,
+//! rates, PPO's diagnostics, sigma, speed and each reward term's episode mean over env steps.
 //!
 //! Drawn from `nav.train`'s metric points, from the coordinator or from a local run's
 //! `metrics.tsv` (`relnav run --out`), with the predictor's chart types.
@@ -31,7 +31,7 @@ pub struct CurveGroup {
 }
 
 /// The charts: metric, title, where the legend goes.
-const CHARTS: [(&str, &str, Corner); 9] = [
+const CHARTS: [(&str, &str, Corner); 18] = [
     ("train_return", "mean return, last 100 episodes", Corner::UpperLeft),
     ("train_sr_pct", "success rate %, last 100 episodes", Corner::UpperLeft),
     ("train_cr_pct", "collision rate %, last 100 episodes", Corner::UpperRight),
@@ -41,6 +41,15 @@ const CHARTS: [(&str, &str, Corner); 9] = [
     ("approx_kl", "approx KL", Corner::UpperRight),
     ("entropy", "entropy", Corner::UpperRight),
     ("explained_variance", "explained variance", Corner::UpperLeft),
+    ("sigma", "policy sigma, m/s", Corner::UpperRight),
+    ("action_norm", "mean action norm (unclipped), m/s", Corner::UpperRight),
+    ("speed_mps", "mean commanded speed, m/s", Corner::UpperLeft),
+    ("train_reward_goal", "r_goal, episode mean", Corner::UpperLeft),
+    ("train_reward_prediction", "r_pred_h, episode mean", Corner::UpperRight),
+    ("train_reward_obstacle_distance", "r_dist_o, episode mean", Corner::UpperRight),
+    ("train_reward_group", "r_group, episode mean", Corner::UpperRight),
+    ("train_reward_group_inside", "group-inside penalty, episode mean", Corner::UpperRight),
+    ("train_reward_terminal", "terminal reward, episode mean", Corner::UpperLeft),
 ];
 
 /// One chart per metric, one line per run, against env steps.

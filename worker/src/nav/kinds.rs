@@ -25,6 +25,7 @@ use crate::sim::eval::{NavEvalConfig, evaluate};
 use crate::sim::forecast::ForecastSource;
 use crate::sim::policy::PolicyName;
 use crate::sim::render::render_artifacts;
+use crate::sim::reward::RewardTerms;
 
 /// The resumable checkpoint of a `nav.train` run.
 pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
@@ -50,6 +51,8 @@ impl From<TrainError> for JobError {
 
 impl JobKind for NavTrainKind {
     const NAME: &'static str = "nav.train";
+    // 2: r_group's default form became a penalty, the default network compact.
+    const REVISION: u32 = 2;
     const DESCRIPTION: &'static str = "train the attention navigator with recurrent PPO (forecast none | constant_velocity | oracle), then evaluate it";
     type Config = NavTrainConfig;
 
@@ -123,11 +126,17 @@ fn log_update(ctx: &JobContext, report: &UpdateReport) {
         ("explained_variance", stats.explained_variance),
         ("grad_norm", stats.grad_norm),
         ("env_steps_per_s", report.steps_per_second),
+        ("sigma", report.sigma),
+        ("action_norm", report.mean_action_norm),
+        ("speed_mps", report.mean_speed),
     ];
     for (name, value) in points {
         if value.is_finite() {
             ctx.metric(report.env_steps, name, value);
         }
+    }
+    for (term, mean) in report.reward_terms.iter().flat_map(RewardTerms::reported) {
+        ctx.metric(report.env_steps, &format!("train_reward_{term}"), mean);
     }
 }
 
@@ -185,6 +194,8 @@ fn final_eval_config(config: &NavTrainConfig, episodes: u64) -> NavEvalConfig {
 
 impl JobKind for NavEvalKind {
     const NAME: &'static str = "nav.eval";
+    // 2: r_group's default form became a penalty (mean_return changes).
+    const REVISION: u32 = 2;
     const DESCRIPTION: &'static str = "evaluate a robot policy (orca | dsoa | rl with a nav.train checkpoint) on seeded test cases: SR CR TR NT PL ITR SD GI";
     type Config = NavEvalConfig;
 

@@ -119,7 +119,7 @@ impl PolicyConfig {
 
     /// A much smaller network (the paper states no sizes; its withdrawn code used
     /// 2 x 64 heads, RL.md): width 64 throughout, 8 heads of 8, GRU 128, actor and
-    /// critic 2 x 64 tanh. Not the default until it is shown to learn as well.
+    /// critic 2 x 64 tanh. The default.
     pub fn compact() -> Self {
         Self {
             entity_hidden: 64,
@@ -222,9 +222,10 @@ impl PolicyConfig {
 }
 
 impl Default for PolicyConfig {
-    /// [`PolicyConfig::crowdnav`] until the compact preset has shown it learns as well.
+    /// [`PolicyConfig::compact`]: on two-core workers it is ahead per second of training
+    /// and within the seeds' spread per env step (BENCHMARKS "Compact against crowdnav").
     fn default() -> Self {
-        Self::crowdnav()
+        Self::compact()
     }
 }
 

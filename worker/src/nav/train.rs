@@ -51,6 +51,7 @@ use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
 use crate::sim::forecast::{ForecastSource, Forecaster};
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
+use crate::sim::reward::RewardTerms;
 use crate::sim::scenario::ScenarioConfig;
 
 /// Forecast positions per entity row of the network: `(14 - 4) / 2`.
@@ -233,6 +234,14 @@ pub struct UpdateReport {
     pub collision_rate: f64,
     /// Their timeout rate.
     pub timeout_rate: f64,
+    /// Their reward's terms, each an episode mean (`None` before the first episode).
+    pub reward_terms: Option<RewardTerms>,
+    /// The policy's standard deviation, m/s, the mean over the action's two axes.
+    pub sigma: f64,
+    /// Mean norm of the sampled (unclipped) actions over the rollout, m/s.
+    pub mean_action_norm: f64,
+    /// Mean commanded speed (the action clipped to v_max) over the rollout, m/s.
+    pub mean_speed: f64,
     /// The PPO update's stats.
     pub stats: UpdateStats,
     /// Env steps per second of this iteration (rollout and update).
@@ -271,6 +280,26 @@ pub struct EpisodeEnd {
     pub ret: f64,
     /// How it ended.
     pub outcome: Outcome,
+    /// Its reward summed term by term.
+    #[serde(default)]
+    pub terms: RewardTerms,
+}
+
+/// How the robot moved over one rollout: sums over its steps and environments.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Motion {
+    action_norm: f64,
+    speed: f64,
+    steps: usize,
+}
+
+impl Motion {
+    fn mean(total: f64, steps: usize) -> f64 {
+        match steps {
+            0 => f64::NAN,
+            n => total / n as f64,
+        }
+    }
 }
 
 /// The training state between iterations.
@@ -287,7 +316,10 @@ pub struct Trainer {
     noise: ChaCha8Rng,
     hidden: Vec<f32>,
     running_returns: Vec<f64>,
+    running_terms: Vec<RewardTerms>,
     recent: VecDeque<EpisodeEnd>,
+    motion: Motion,
+    log_std: [f32; ACTION_DIM],
     updates: u64,
     env_steps: u64,
     episodes: u64,
@@ -383,7 +415,10 @@ impl Trainer {
             noise: segment.noise,
             hidden: vec![0.0; n_envs * hidden],
             running_returns: vec![0.0; n_envs],
+            running_terms: vec![RewardTerms::default(); n_envs],
             recent: progress.recent.into_iter().collect(),
+            motion: Motion::default(),
+            log_std: [f32::NAN; ACTION_DIM],
             updates: progress.updates,
             env_steps: progress.env_steps,
             episodes: progress.episodes,
@@ -428,6 +463,7 @@ impl Trainer {
         self.ppo.reseed(segment.shuffle_seed);
         self.hidden.fill(0.0);
         self.running_returns.fill(0.0);
+        self.running_terms.fill(RewardTerms::default());
         Ok(())
     }
 
@@ -495,16 +531,22 @@ impl Trainer {
         let device = Device::flex();
         self.rollout.clear();
         self.rollout.set_initial_hidden(&self.hidden)?;
+        self.motion = Motion::default();
         for t in 0..self.config.ppo.n_steps {
             self.observe(t)?;
             let acted = self.act(&acting, t, &device)?;
             let (actions, log_probs) = self.sample(&acted.mean, &acted.log_std);
+            self.log_std = [acted.log_std[0], acted.log_std[1]];
             let values = acted.values;
             let commands = self.commands(&actions);
+            self.record_motion(&actions, &commands);
             let outcomes = self.envs.step(&commands, pool)?;
             let rewards: Vec<f32> = outcomes.iter().map(|o| o.reward as f32).collect();
             let dones: Vec<bool> = outcomes.iter().map(|o| o.done).collect();
             let ends: Vec<Option<Outcome>> = outcomes.iter().map(|o| o.done.then_some(o.info.outcome)).collect();
+            for (running, outcome) in self.running_terms.iter_mut().zip(outcomes) {
+                running.add(&outcome.reward_terms);
+            }
             let record = StepRecord {
                 actions: &actions,
                 log_probs: &log_probs,
@@ -576,6 +618,15 @@ impl Trainer {
             .collect()
     }
 
+    /// Adds the step's action norms (unclipped) and commanded speeds to the rollout's sums.
+    fn record_motion(&mut self, actions: &[f32], commands: &[Vec2]) {
+        for (action, command) in actions.chunks_exact(ACTION_DIM).zip(commands) {
+            self.motion.action_norm += f64::from(action[0]).hypot(f64::from(action[1]));
+            self.motion.speed += command.length();
+            self.motion.steps += 1;
+        }
+    }
+
     /// Adds the step's rewards to the running returns, closes finished episodes and
     /// zeroes their GRU state.
     fn finish_episodes(&mut self, rewards: &[f32], ends: &[Option<Outcome>]) {
@@ -586,7 +637,8 @@ impl Trainer {
                 if self.recent.len() == RECENT_EPISODES {
                     self.recent.pop_front();
                 }
-                self.recent.push_back(EpisodeEnd { ret: self.running_returns[e], outcome });
+                let terms = std::mem::take(&mut self.running_terms[e]);
+                self.recent.push_back(EpisodeEnd { ret: self.running_returns[e], outcome, terms });
                 self.running_returns[e] = 0.0;
                 self.episodes += 1;
                 self.hidden[e * h..][..h].fill(0.0);
@@ -613,6 +665,13 @@ impl Trainer {
             env_steps: self.env_steps,
             episodes: self.episodes,
             mean_return: self.recent.iter().map(|end| end.ret).sum::<f64>() / n,
+            reward_terms: match self.recent.is_empty() {
+                true => None,
+                false => Some(RewardTerms::mean(self.recent.iter().map(|end| &end.terms))),
+            },
+            sigma: self.log_std.iter().map(|&l| f64::from(l).exp()).sum::<f64>() / ACTION_DIM as f64,
+            mean_action_norm: Motion::mean(self.motion.action_norm, self.motion.steps),
+            mean_speed: Motion::mean(self.motion.speed, self.motion.steps),
             success_rate: share(success_rate_pct),
             collision_rate: share(collision_rate_pct),
             timeout_rate: share(timeout_rate_pct),
@@ -863,6 +922,36 @@ pub(crate) mod tests {
             ] {
                 assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{parts} parts: {whole_stats:?} against {stats:?}");
             }
+        }
+    }
+
+    /// Each update's reward-term means add up to its mean return, since the terms are the
+    /// reward; the robot's logged motion is what the env was sent.
+    #[test]
+    fn logged_reward_terms_sum_to_the_mean_return() {
+        let config = NavTrainConfig {
+            env: EnvConfig::default(),
+            policy: tiny_policy(),
+            ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 1, ..PpoConfig::default() },
+            // 240 steps per environment: 60 s, past the 50 s time limit.
+            train: TrainSchedule { total_env_steps: 8 * 240, ..TrainSchedule::default() },
+            ..NavTrainConfig::default()
+        };
+        let report = train(&config, 3, &pool(), |_| ControlFlow::Continue(())).expect("trains");
+        let mut checked = 0;
+        for update in &report.updates {
+            let Some(terms) = update.reward_terms else { continue };
+            let sum: f64 = terms.reported().iter().map(|(_, mean)| mean).sum();
+            assert!((sum - update.mean_return).abs() < 1e-4 * (1.0 + update.mean_return.abs()), "{update:?}");
+            checked += 1;
+        }
+        assert!(0 < checked, "no episode finished");
+        let last = report.updates.last().and_then(|u| u.reward_terms).expect("episodes finished");
+        assert!(last.goal != 0.0 && last.terminal() != 0.0, "{last:?}");
+        let v_max = config.env.scenario.robot_v_max;
+        for update in &report.updates {
+            assert!(0.0 < update.sigma && update.mean_speed <= v_max + 1e-9, "{update:?}");
+            assert!(update.mean_speed <= update.mean_action_norm + 1e-9, "{update:?}");
         }
     }
 

@@ -366,8 +366,8 @@ impl NavEnv {
             terms.obstacle_distance =
                 obstacle_distance_term(reward_config, robot.position, robot.radius, &world.obstacles, dt);
             let reward_hulls = if separate_reward_hulls { &self.reward_hulls } else { &self.hulls };
-            terms.group = group_term_counted(reward_config, robot.position, reward_hulls, &self.hull_counts)
-                + inside_penalty_term(reward_config, robot.position, reward_hulls, &self.hull_counts);
+            terms.group = group_term_counted(reward_config, robot.position, reward_hulls, &self.hull_counts);
+            terms.group_inside = inside_penalty_term(reward_config, robot.position, reward_hulls, &self.hull_counts);
             Outcome::Running
         };
         self.previous_goal_distance = goal_distance;
@@ -703,10 +703,11 @@ mod tests {
         let pair = [(-0.8, 0.0, 0.0, 0), (0.8, 0.0, 0.0, 0)];
         env.reset_world(world(Vec2::new(0.0, -0.25), Vec2::new(0.0, 5.0), &pair, &[]));
         let inside = env.step(Vec2::new(0.0, 1.0)).unwrap();
-        assert!((inside.reward_terms.group + 0.15).abs() < 1e-12, "{:?}", inside.reward_terms);
+        assert!((inside.reward_terms.group_inside + 0.15).abs() < 1e-12, "{:?}", inside.reward_terms);
+        assert_eq!(inside.reward_terms.group, 0.0, "{:?}", inside.reward_terms);
         env.reset_world(world(Vec2::new(0.0, -3.0), Vec2::new(0.0, -5.0), &pair, &[]));
         let outside = env.step(Vec2::new(0.0, -1.0)).unwrap();
-        assert_eq!(outside.reward_terms.group, 0.0, "{:?}", outside.reward_terms);
+        assert_eq!(outside.reward_terms.group_inside, 0.0, "{:?}", outside.reward_terms);
     }
 
     #[test]

@@ -24,6 +24,7 @@ use super::metrics::{
 };
 use super::orca::OrcaParams;
 use super::policy::{DsoaConfig, DsoaPolicy, OrcaPolicy, Policy, PolicyName};
+use super::reward::RewardTerms;
 use crate::job::{ArtifactRef, ConfigError, JobContext, JobError, JobOutput};
 
 /// The config of `nav.eval`.
@@ -294,10 +295,12 @@ pub fn record_episode(
     let mut group_spreads = Vec::new();
     let mut outcome = super::env::StepOutcome { observation, ..Default::default() };
     let mut ret = 0.0;
+    let mut reward_terms = RewardTerms::default();
     loop {
         let action = policy.act(&outcome.observation);
         env.step_into(action, &mut outcome)?;
         ret += outcome.reward;
+        reward_terms.add(&outcome.reward_terms);
         let world = env.world().ok_or(super::env::EnvError::NotReset)?;
         robot_positions.push(world.robot.position);
         human_positions.extend(world.humans.iter().map(|h| h.position));
@@ -318,6 +321,7 @@ pub fn record_episode(
         human_positions,
         entered_group_hull: entered,
         group_spreads,
+        reward_terms,
     };
     Ok((record, ret))
 }
@@ -347,6 +351,9 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
     }
     metrics.insert("gi_pct".into(), group_intrusion_pct(&entered));
     metrics.insert("mean_return".into(), returns.iter().sum::<f64>() / returns.len().max(1) as f64);
+    for (term, mean) in RewardTerms::mean(records.iter().map(|r| &r.reward_terms)).reported() {
+        metrics.insert(format!("reward_{term}"), mean);
+    }
     let spread = spread_summary(records.iter().flat_map(|r| r.group_spreads.iter().copied()));
     if let Some((mean, p95)) = spread {
         metrics.insert("group_spread_mean_m".into(), mean);
@@ -425,6 +432,11 @@ mod tests {
         assert!((m["human_cr_pct"] + m["obstacle_cr_pct"] - m["cr_pct"]).abs() < 1e-9);
         assert!(m["group_spread_mean_m"] <= m["group_spread_p95_m"]);
         assert_eq!(one.details["episodes"].as_array().map(Vec::len), Some(6));
+        // The reward's term means add up to the mean return.
+        let terms: Vec<String> = RewardTerms::default().reported().iter().map(|(t, _)| format!("reward_{t}")).collect();
+        let sum: f64 = terms.iter().map(|t| m[t]).sum();
+        assert!((sum - m["mean_return"]).abs() < 1e-9 * (1.0 + sum.abs()), "{sum} vs {m:?}");
+        assert!(m["reward_goal"] != 0.0 && m["reward_terminal"] != 0.0, "{m:?}");
     }
 
     #[test]
@@ -438,7 +450,10 @@ mod tests {
                 json!({ "env": { "reward": { "group_hull": { "shape": "positions", "buffer": -1.0 } } } }),
                 "env.reward.group_hull.buffer",
             ),
-            (json!({ "env": { "reward": { "group_weight": -0.5 } } }), "env.reward.group_weight"),
+            (
+                json!({ "env": { "reward": { "group": { "form": "penalty", "weight": -0.5 } } } }),
+                "env.reward.group.weight",
+            ),
             (json!({ "env": { "world": { "groups": { "catch_up_ratio": 0.8 } } } }), "env.world.groups.catch_up_ratio"),
             (
                 json!({ "env": { "world": { "groups": { "relaxation_time": 0.0 } } } }),

@@ -8,6 +8,7 @@
 
 use super::env::Outcome;
 use super::geometry::Vec2;
+use super::reward::RewardTerms;
 
 /// What an episode leaves for the metrics.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,6 +28,8 @@ pub struct EpisodeRecord {
     /// Group spreads at states 1..=T, one value per group of two or more members and
     /// state ([`World::group_spreads`](crate::sim::world::World::group_spreads)).
     pub group_spreads: Vec<f64>,
+    /// The episode's reward, summed term by term over its steps.
+    pub reward_terms: RewardTerms,
 }
 
 /// Intrusion settings: a ground-truth human position up to `horizon` steps ahead
@@ -227,6 +230,7 @@ mod tests {
             human_positions: humans.iter().map(|&(x, y)| Vec2::new(x, y)).collect(),
             entered_group_hull: entered,
             group_spreads: Vec::new(),
+            reward_terms: RewardTerms::default(),
         }
     }
 

@@ -4,7 +4,7 @@
 //! Reading order: [`geometry`](crate::sim::geometry), [`orca`](crate::sim::orca) (how humans move), [`groups`](crate::sim::groups), [`world`](crate::sim::world)
 //! (one step of everything), [`scenario`](crate::sim::scenario) (the paper's random cases), [`dataset`](crate::sim::dataset)
 //! (`crowd.dataset`), [`forecast`](crate::sim::forecast) and [`reward`](crate::sim::reward), [`env`](crate::sim::env) (reset/step, [`VecEnv`](crate::sim::env::VecEnv)),
-//! [`metrics`](crate::sim::metrics), [`policy`](crate::sim::policy) (ORCA, DSOA), [`eval`](crate::sim::eval) (`nav.eval`), [`render`](crate::sim::render), [`bench`](crate::sim::bench).
+//! [`metrics`](crate::sim::metrics), [`policy`](crate::sim::policy) (ORCA, DSOA), [`eval`](crate::sim::eval) (`nav.eval`), [`scripted`](crate::sim::scripted) (reward audits), [`render`](crate::sim::render), [`bench`](crate::sim::bench).
 //!
 //! Everything is deterministic given its seed: cases come from `ChaCha8Rng` streams
 //! ([`CaseSplit::stream`](crate::sim::dataset::CaseSplit::stream)), ORCA breaks no tie at random, and parallel work is
@@ -36,5 +36,7 @@ pub mod render;
 pub mod reward;
 /// The paper's seeded distribution of cases.
 pub mod scenario;
+/// Scripted robots that check a reward ranks reaching the goal first.
+pub mod scripted;
 /// Humans, obstacles and the robot, and one step of all of them.
 pub mod world;

@@ -177,6 +177,65 @@ impl Default for ObstacleDistanceReward {
     }
 }
 
+/// The form of r_group, with its gamma and distance cap. Both take the nearest counted
+/// hull H (distance d = `|signed distance|`, capped at `cap`) and divide by Area(H).
+///
+/// The paper: c = 1 outside, and "-1 to incentivize the robot to move out from the
+/// group". Taken literally, c = 1 pays up to `gamma * cap / Area` for every step spent
+/// outside a visible group, so a robot that parks near its goal earns more than one that
+/// arrives (the +10 of success is worth about 20 such steps). The term is meant to steer,
+/// so the default subtracts its largest value: the paper's slope on both sides of the
+/// hull, never positive.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "form", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GroupReward {
+    /// `gamma * (c * min(d, cap) - cap) / Area` (the default): zero from `cap` outside
+    /// on, `-gamma * cap / Area` on the hull, down to twice that `cap` deep inside.
+    Penalty {
+        /// gamma, per metre, >= 0 (no value in the paper; 0.5 is our choice).
+        #[serde(default = "GroupReward::default_weight")]
+        weight: f64,
+        /// Distances beyond this count as this much, metres (1.0, our choice).
+        #[serde(default = "GroupReward::default_cap")]
+        cap: f64,
+    },
+    /// The paper as written: `gamma * c * min(d, cap) / Area`, c = +1 outside, -1
+    /// inside (capped, as the paper's form grows without limit).
+    Signed {
+        /// gamma, per metre, >= 0.
+        #[serde(default = "GroupReward::default_weight")]
+        weight: f64,
+        /// Distances beyond this count as this much, metres.
+        #[serde(default = "GroupReward::default_cap")]
+        cap: f64,
+    },
+}
+
+impl GroupReward {
+    fn default_weight() -> f64 {
+        0.5
+    }
+    fn default_cap() -> f64 {
+        1.0
+    }
+
+    /// The term for a signed distance to the hull (positive outside) and its area.
+    fn value(self, signed: f64, area: f64) -> f64 {
+        // c = 1 outside (signed > 0) and -1 inside; |signed| is the distance to the hull.
+        let c = if signed > 0.0 { 1.0 } else { -1.0 };
+        match self {
+            Self::Penalty { weight, cap } => weight * (c * signed.abs().min(cap) - cap) / area,
+            Self::Signed { weight, cap } => weight * c * signed.abs().min(cap) / area,
+        }
+    }
+}
+
+impl Default for GroupReward {
+    fn default() -> Self {
+        Self::Penalty { weight: Self::default_weight(), cap: Self::default_cap() }
+    }
+}
+
 /// Every weight of the reward.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -213,13 +272,10 @@ pub struct RewardConfig {
     /// Whether r_group is used.
     #[serde(default = "RewardConfig::default_true")]
     pub use_group: bool,
-    /// gamma of r_group = gamma * c * d / Area(H), c = +1 outside, -1 inside (no value in the paper).
-    #[serde(default = "RewardConfig::default_group_weight")]
-    pub group_weight: f64,
-    /// Distances to the nearest hull beyond this count as this much, metres, so the
-    /// outside bonus stays bounded (the paper's form grows without limit).
-    #[serde(default = "RewardConfig::default_group_distance_cap")]
-    pub group_distance_cap: f64,
+    /// r_group: `{"form": "penalty", "weight": 0.5, "cap": 1.0}` (default, never positive)
+    /// or `{"form": "signed", ...}` (the paper as written).
+    #[serde(default)]
+    pub group: GroupReward,
     /// Only groups with a member in sensor range count (the robot cannot see others).
     #[serde(default = "RewardConfig::default_true")]
     pub group_visible_only: bool,
@@ -229,8 +285,8 @@ pub struct RewardConfig {
     pub group_hull: HullShape,
     /// The Group-Aware baseline's term (SocialGroupNav, RL.md): this much is taken per
     /// step for every counted group whose hull holds the robot's centre (its configs:
-    /// 0.15, hulls of 10 points per member circle); 0 (default) turns it off. Added to
-    /// the `group` term, independent of `use_group`.
+    /// 0.15, hulls of 10 points per member circle); 0 (default) turns it off. Its own
+    /// term (`group_inside`), independent of `use_group`.
     #[serde(default)]
     pub group_inside_penalty: f64,
 }
@@ -247,12 +303,6 @@ impl RewardConfig {
     }
     fn default_true() -> bool {
         true
-    }
-    fn default_group_weight() -> f64 {
-        0.5
-    }
-    fn default_group_distance_cap() -> f64 {
-        1.0
     }
 }
 
@@ -305,8 +355,12 @@ impl RewardConfig {
                 non_negative("obstacle_distance.cap", cap)?;
             }
         }
-        non_negative("group_weight", self.group_weight)?;
-        non_negative("group_distance_cap", self.group_distance_cap)?;
+        match self.group {
+            GroupReward::Penalty { weight, cap } | GroupReward::Signed { weight, cap } => {
+                non_negative("group.weight", weight)?;
+                non_negative("group.cap", cap)?;
+            }
+        }
         non_negative("group_inside_penalty", self.group_inside_penalty)?;
         self.group_hull.validate().map_err(|err| err.within("group_hull"))
     }
@@ -350,19 +404,83 @@ pub struct RewardTerms {
     pub obstacle_distance: f64,
     /// r_group.
     pub group: f64,
+    /// The Group-Aware baseline's inside penalty ([`RewardConfig::group_inside_penalty`]).
+    #[serde(default)]
+    pub group_inside: f64,
 }
 
 impl RewardTerms {
+    /// The terms as reported (a trainer's update and `nav.eval` give their episode means):
+    /// the four dense ones, the Group-Aware term and the terminal reward, in that order.
+    pub fn reported(&self) -> [(&'static str, f64); 6] {
+        [
+            ("goal", self.goal),
+            ("prediction", self.prediction),
+            ("obstacle_distance", self.obstacle_distance),
+            ("group", self.group),
+            ("group_inside", self.group_inside),
+            ("terminal", self.terminal()),
+        ]
+    }
+
+    /// The terminal reward: success, a collision or the timeout (at most one is non-zero).
+    pub fn terminal(&self) -> f64 {
+        self.success + self.human_collision + self.obstacle_collision + self.timeout
+    }
+
+    /// Adds `other` term by term (an episode's sums, step by step).
+    pub fn add(&mut self, other: &RewardTerms) {
+        for (mine, theirs) in self.values_mut().into_iter().zip(other.values()) {
+            *mine += theirs;
+        }
+    }
+
+    /// The term-by-term mean of `terms` (zero for none).
+    pub fn mean<'a>(terms: impl IntoIterator<Item = &'a RewardTerms>) -> RewardTerms {
+        let (mut mean, mut n) = (RewardTerms::default(), 0usize);
+        for t in terms {
+            mean.add(t);
+            n += 1;
+        }
+        for value in mean.values_mut() {
+            *value /= n.max(1) as f64;
+        }
+        mean
+    }
+
     /// The step's reward: the sum of its terms.
     pub fn total(&self) -> f64 {
-        self.success
-            + self.human_collision
-            + self.obstacle_collision
-            + self.timeout
-            + self.goal
-            + self.prediction
-            + self.obstacle_distance
-            + self.group
+        self.values().into_iter().sum()
+    }
+
+    fn values(&self) -> [f64; 9] {
+        let t = self;
+        [
+            t.success,
+            t.human_collision,
+            t.obstacle_collision,
+            t.timeout,
+            t.goal,
+            t.prediction,
+            t.obstacle_distance,
+            t.group,
+            t.group_inside,
+        ]
+    }
+
+    fn values_mut(&mut self) -> [&mut f64; 9] {
+        let t = self;
+        [
+            &mut t.success,
+            &mut t.human_collision,
+            &mut t.obstacle_collision,
+            &mut t.timeout,
+            &mut t.goal,
+            &mut t.prediction,
+            &mut t.obstacle_distance,
+            &mut t.group,
+            &mut t.group_inside,
+        ]
     }
 }
 
@@ -431,8 +549,8 @@ fn proximity_penalty(weight: f64, cap: f64, distance: f64) -> f64 {
     weight * (distance.min(cap) - cap)
 }
 
-/// r_group against the nearest of `hulls` (those that count): positive outside,
-/// negative inside, each normalised by the hull's area. Zero when no hull counts.
+/// r_group against the nearest of `hulls` (those that count), in the configured form,
+/// normalised by the hull's area. Zero when no hull counts.
 pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&GroupHull]) -> f64 {
     if !config.use_group {
         return 0.0;
@@ -444,11 +562,7 @@ pub fn group_term(config: &RewardConfig, robot: Vec2, hulls: &[&GroupHull]) -> f
         .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()));
     match nearest {
         None => 0.0,
-        Some((signed, area)) => {
-            // c = 1 outside (signed > 0) and -1 inside; |signed| is the distance to the hull.
-            let c = if signed > 0.0 { 1.0 } else { -1.0 };
-            config.group_weight * c * signed.abs().min(config.group_distance_cap) / area
-        }
+        Some((signed, area)) => config.group.value(signed, area),
     }
 }
 
@@ -616,6 +730,7 @@ mod tests {
             json["obstacle_distance"],
             serde_json::json!({ "form": "discomfort", "factor": 5.0, "discomfort_dist": 0.25 })
         );
+        assert_eq!(json["group"], serde_json::json!({ "form": "penalty", "weight": 0.5, "cap": 1.0 }));
         assert_eq!(serde_json::from_value::<RewardConfig>(json).unwrap(), config);
         assert!(config.validate().is_ok());
     }
@@ -631,6 +746,9 @@ mod tests {
             serde_json::json!({ "obstacle_distance": { "form": "potential" } }),
             // The flat fields before the forms.
             serde_json::json!({ "goal_factor": 2.0 }),
+            serde_json::json!({ "group_weight": 0.5 }),
+            serde_json::json!({ "group": { "form": "signed", "radius": 1.0 } }),
+            serde_json::json!({ "group": { "weight": 1.0 } }),
         ] {
             assert!(serde_json::from_value::<RewardConfig>(json.clone()).is_err(), "{json} parsed");
         }
@@ -658,6 +776,8 @@ mod tests {
                 "obstacle_distance.weight",
             ),
             (serde_json::json!({ "obstacle_distance": { "form": "distance", "cap": -0.5 } }), "obstacle_distance.cap"),
+            (serde_json::json!({ "group": { "form": "penalty", "weight": -0.5 } }), "group.weight"),
+            (serde_json::json!({ "group": { "form": "signed", "cap": -1.0 } }), "group.cap"),
         ];
         for (json, field) in cases {
             let err = with(json.clone()).validate().expect_err("invalid");
@@ -688,21 +808,52 @@ mod tests {
     }
 
     #[test]
-    fn group_term_is_positive_outside_and_negative_inside_normalised_by_area() {
+    fn signed_group_term_is_the_papers_positive_outside_and_negative_inside() {
         let mut scratch = Vec::new();
         let hull =
             GroupHull::new(DISCS, [(Vec2::new(0.0, 0.0), 0.5), (Vec2::new(2.0, 0.0), 0.5)].into_iter(), &mut scratch);
         let area = hull.area;
+        let signed = with(serde_json::json!({ "group": { "form": "signed" } }));
         // Outside, 0.5 m above the stadium's flat side.
-        let outside = group_term(&config(), Vec2::new(1.0, 1.0), &[&hull]);
+        let outside = group_term(&signed, Vec2::new(1.0, 1.0), &[&hull]);
         assert!((outside - 0.5 * 0.5 / area).abs() < 1e-3, "{outside}");
         // Inside, 0.3 m from the boundary: negative.
-        let inside = group_term(&config(), Vec2::new(1.0, 0.2), &[&hull]);
+        let inside = group_term(&signed, Vec2::new(1.0, 0.2), &[&hull]);
         assert!((inside + 0.5 * 0.3 / area).abs() < 1e-3, "{inside}");
         // Far away: capped at 1 m.
-        let far = group_term(&config(), Vec2::new(1.0, 10.0), &[&hull]);
+        let far = group_term(&signed, Vec2::new(1.0, 10.0), &[&hull]);
         assert!((far - 0.5 * 1.0 / area).abs() < 1e-9, "{far}");
-        assert_eq!(group_term(&config(), Vec2::ZERO, &[]), 0.0);
+        assert_eq!(group_term(&signed, Vec2::ZERO, &[]), 0.0);
+    }
+
+    #[test]
+    fn penalty_group_term_is_never_positive_and_keeps_the_papers_slope() {
+        let mut scratch = Vec::new();
+        let hull =
+            GroupHull::new(DISCS, [(Vec2::new(0.0, 0.0), 0.5), (Vec2::new(2.0, 0.0), 0.5)].into_iter(), &mut scratch);
+        let area = hull.area;
+        let penalty = config();
+        assert_eq!(penalty.group, GroupReward::Penalty { weight: 0.5, cap: 1.0 });
+        // (robot, r_group): 0.5 m outside, 0.3 m inside, beyond the cap, on the boundary.
+        let cases = [
+            (Vec2::new(1.0, 1.0), 0.5 * (0.5 - 1.0) / area),
+            (Vec2::new(1.0, 0.2), 0.5 * (-0.3 - 1.0) / area),
+            (Vec2::new(1.0, 10.0), 0.0),
+            (Vec2::new(1.0, 0.5), -0.5 / area),
+        ];
+        for (robot, expected) in cases {
+            let r = group_term(&penalty, robot, &[&hull]);
+            assert!((r - expected).abs() < 1e-3, "{robot:?}: {r} != {expected}");
+        }
+        // The signed form minus its largest value, wherever the robot stands.
+        let signed = RewardConfig { group: GroupReward::Signed { weight: 0.5, cap: 1.0 }, ..config() };
+        for step in 0..60 {
+            let robot = Vec2::new(1.0, -1.5 + 0.05 * step as f64);
+            let (p, s) = (group_term(&penalty, robot, &[&hull]), group_term(&signed, robot, &[&hull]));
+            assert!(p <= 0.0, "{robot:?}: {p}");
+            assert!((p - (s - 0.5 / area)).abs() < 1e-9, "{robot:?}: {p} vs {s}");
+        }
+        assert_eq!(group_term(&penalty, Vec2::ZERO, &[]), 0.0);
     }
 
     #[test]
@@ -714,7 +865,8 @@ mod tests {
             GroupHull::new(DISCS, [(Vec2::new(5.0, 0.0), 0.5), (Vec2::new(8.0, 0.0), 0.5)].into_iter(), &mut scratch);
         // The robot sits inside the big hull: the inside (negative) term wins even though
         // the small hull's area is smaller.
-        let r = group_term(&config(), Vec2::new(6.5, 0.0), &[&small, &big]);
+        let signed = with(serde_json::json!({ "group": { "form": "signed" } }));
+        let r = group_term(&signed, Vec2::new(6.5, 0.0), &[&small, &big]);
         assert!(r < 0.0);
         assert!((r + 0.5 * 0.5 / big.area).abs() < 1e-3, "{r}");
     }
