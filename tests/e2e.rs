@@ -13,26 +13,9 @@ use relnav_proto::v1::{ClaimRequest, CompleteRequest, HeartbeatRequest, Register
 use relnav_server::auth::Auth;
 use relnav_server::runtime::connect;
 use serde_json::{Value, json};
-use support::{Server, Worker, eventually, get_json, relnav};
+use support::{Server, Worker, eventually, get_json, relnav, submit, sweep_counts, wait_for_count};
 
 const FAST: &[&str] = &["--lease-secs", "2", "--heartbeat-secs", "0.3", "--backoff-base-ms", "50"];
-
-async fn submit(server: &Server, body: Value) -> Value {
-    let response = reqwest::Client::new().post(format!("{}/v1/sweeps", server.rest)).json(&body).send().await.unwrap();
-    assert_eq!(response.status(), 201);
-    response.json().await.unwrap()
-}
-
-async fn sweep_counts(server: &Server, sweep_id: i64) -> Value {
-    get_json(&format!("{}/v1/sweeps/{sweep_id}", server.rest)).await["counts"].clone()
-}
-
-async fn wait_for_count(server: &Server, sweep_id: i64, status: &str, n: u64, timeout: Duration) {
-    eventually(&format!("{n} runs {status}"), timeout, || async {
-        (sweep_counts(server, sweep_id).await[status].as_u64() == Some(n)).then_some(())
-    })
-    .await;
-}
 
 async fn run(server: &Server, run_id: i64) -> Value {
     get_json(&format!("{}/v1/runs/{run_id}", server.rest)).await

@@ -10,6 +10,8 @@
 
 /// Bearer-token checks shared by REST and gRPC.
 pub mod auth;
+/// Result bundles: sweeps' runs written to a folder and read back.
+pub mod bundle;
 /// The REST client behind the `submit`, `status` and `table` subcommands.
 pub mod client;
 /// Starting and stopping a coordinator.

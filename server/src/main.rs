@@ -64,6 +64,8 @@ enum Command {
     Status(StatusArgs),
     /// Prints a sweep's result table.
     Table(TableArgs),
+    /// Writes sweeps' runs (configs, results, metric series, artifacts) as a result bundle.
+    Export(ExportArgs),
     /// Names trained predictors for the prediction endpoint: set, list, rm.
     Alias(AliasArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
@@ -228,6 +230,22 @@ struct TableArgs {
 }
 
 #[derive(Args)]
+struct ExportArgs {
+    /// The sweeps, by id or name; the runs they depend on come along.
+    #[arg(required = true)]
+    sweeps: Vec<String>,
+    /// The bundle's folder: new, empty, or an earlier bundle (replaced).
+    #[arg(long)]
+    out: PathBuf,
+    /// Which artifacts to carry: none, final (succeeded runs' artifacts but their resume
+    /// checkpoints) or all (every run's, so unfinished runs can resume elsewhere).
+    #[arg(long, value_enum, default_value = "final")]
+    artifacts: relnav_server::bundle::ArtifactChoice,
+    #[command(flatten)]
+    server: ServerUrl,
+}
+
+#[derive(Args)]
 struct AliasArgs {
     #[command(subcommand)]
     action: AliasAction,
@@ -299,6 +317,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Submit(args) => submit(args).await,
         Command::Status(args) => status(args).await,
         Command::Table(args) => table(args).await,
+        Command::Export(args) => export(args).await,
         Command::Alias(args) => alias(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
         Command::Predict(args) => predict::run(args).await,
@@ -567,6 +586,21 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
     }
     let stacked = Table::stack(parts).context("stacking the sweeps' tables")?;
     print!("{}", stacked.render(format, args.digits));
+    Ok(())
+}
+
+async fn export(args: ExportArgs) -> anyhow::Result<()> {
+    let client = client(args.server)?;
+    let sweeps = client.sweep_ids(&args.sweeps).await?;
+    let exported = relnav_server::bundle::export::export(&client, &sweeps, &args.out, args.artifacts).await?;
+    println!(
+        "{}: {} sweeps, {} runs, {} files of {} bytes",
+        args.out.display(),
+        exported.sweeps,
+        exported.runs,
+        exported.files,
+        exported.bytes
+    );
     Ok(())
 }
 

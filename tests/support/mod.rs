@@ -165,3 +165,23 @@ impl Drop for Worker {
 pub async fn get_json(url: &str) -> serde_json::Value {
     reqwest::get(url).await.expect("GET succeeds").json().await.expect("a JSON reply")
 }
+
+/// POSTs a sweep as JSON; it must be accepted (201).
+pub async fn submit(server: &Server, body: serde_json::Value) -> serde_json::Value {
+    let response = reqwest::Client::new().post(format!("{}/v1/sweeps", server.rest)).json(&body).send().await.unwrap();
+    assert_eq!(response.status(), 201);
+    response.json().await.unwrap()
+}
+
+/// A sweep's runs counted by status.
+pub async fn sweep_counts(server: &Server, sweep_id: i64) -> serde_json::Value {
+    get_json(&format!("{}/v1/sweeps/{sweep_id}", server.rest)).await["counts"].clone()
+}
+
+/// Waits until `n` of a sweep's runs have `status`.
+pub async fn wait_for_count(server: &Server, sweep_id: i64, status: &str, n: u64, timeout: Duration) {
+    eventually(&format!("{n} runs {status}"), timeout, || async {
+        (sweep_counts(server, sweep_id).await[status].as_u64() == Some(n)).then_some(())
+    })
+    .await;
+}

@@ -187,6 +187,7 @@ fn final_eval_config(config: &NavTrainConfig, episodes: u64) -> NavEvalConfig {
     let mut eval: NavEvalConfig = serde_json::from_value(json!({})).expect("every nav.eval field has a default");
     eval.policy = PolicyName::Rl;
     eval.episodes = episodes;
+    eval.cases = config.train.eval_cases;
     eval.env = config.env.clone();
     eval.forecast = config.forecast.clone();
     eval

@@ -48,6 +48,7 @@ use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
+use crate::sim::eval::EvalCases;
 use crate::sim::forecast::{ForecastSource, Forecaster};
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
@@ -141,11 +142,20 @@ pub struct TrainSchedule {
     pub log_every: u64,
     /// Test episodes the final policy is scored on with mean actions (the paper: 500; 0: none).
     pub eval_episodes: u64,
+    /// Which cases the final evaluation plays: `test` (reported) or `val` (for choosing
+    /// settings, never reported).
+    pub eval_cases: EvalCases,
 }
 
 impl Default for TrainSchedule {
     fn default() -> Self {
-        Self { total_env_steps: 20_000_000, checkpoint_every: 50, log_every: 1, eval_episodes: 500 }
+        Self {
+            total_env_steps: 20_000_000,
+            checkpoint_every: 50,
+            log_every: 1,
+            eval_episodes: 500,
+            eval_cases: EvalCases::Test,
+        }
     }
 }
 

@@ -1,0 +1,30 @@
+# Screening the learner's settings for fast learning per env step (compact network,
+# constant-velocity forecasts, the default reward), chosen on the validation cases only:
+# each run ends with 200 validation episodes (`train.eval_cases: val`), never the test
+# cases Table VI reports. Short runs; the settings that win here are run to 2e6 env steps
+# with three seeds before they become defaults.
+#   relnav table nav-learning-lr-std --rows ppo.lr --cols policy.log_std_init --metric sr_pct,cr_pct,tr_pct,mean_return
+# Stage 1: the step size and the initial noise (CrowdNav++: lr 4e-5, log-std 0, which
+# over 2e6 env steps moved the entropy from 2.84 to 2.6 only).
+name: nav-learning-lr-std
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  ppo.lr: [4.0e-5, 3.0e-4]
+  policy.log_std_init: [0.0, -1.0]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }

@@ -1,0 +1,258 @@
+//! `relnav export`: reads sweeps, their runs and every run those depend on from a
+//! coordinator's REST API and writes them as a bundle (see the parent module's layout).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write as _;
+use std::path::Path;
+
+use anyhow::{Context as _, bail};
+use flate2::{Compression, GzBuilder};
+use serde_json::Value;
+
+use super::{ArtifactChoice, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, MANIFEST, Manifest, sorted};
+use crate::client::ApiClient;
+
+/// The runs one listing request asks for (the REST maximum).
+const RUN_PAGE: u32 = 1000;
+/// The metric points one series request asks for (the REST maximum).
+const SERIES_PAGE: u32 = 500_000;
+/// The metric series' file name in each run's folder.
+pub const SERIES_FILE: &str = "metrics.tsv.gz";
+
+/// What an export wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Exported {
+    /// Sweeps written.
+    pub sweeps: usize,
+    /// Runs written (the sweeps' and their dependencies').
+    pub runs: usize,
+    /// Files written besides the manifest, and their bytes.
+    pub files: usize,
+    /// Bytes of those files.
+    pub bytes: u64,
+}
+
+/// Writes the bundle of `sweeps` (ids) to `out`: a fresh folder, or one holding an
+/// earlier bundle, which is replaced.
+pub async fn export(
+    client: &ApiClient,
+    sweeps: &[i64],
+    out: &Path,
+    choice: ArtifactChoice,
+) -> anyhow::Result<Exported> {
+    prepare_dir(out)?;
+    let mut bundle_sweeps = Vec::with_capacity(sweeps.len());
+    let mut wanted = BTreeSet::new();
+    for &id in BTreeSet::from_iter(sweeps.iter().copied()).iter() {
+        let sweep = read_sweep(client, id).await?;
+        wanted.extend(sweep.runs.iter().copied());
+        bundle_sweeps.push(sweep);
+    }
+    let details = read_runs_with_dependencies(client, wanted).await?;
+    let mut runs = Vec::with_capacity(details.len());
+    let (mut files, mut bytes) = (0, 0);
+    for (id, detail) in details {
+        let run = write_run(client, out, id, detail, choice).await?;
+        for file in run.series.iter().chain(&run.artifacts) {
+            files += 1;
+            bytes += file.bytes;
+        }
+        runs.push(run);
+    }
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        relnav_version: env!("CARGO_PKG_VERSION").into(),
+        artifacts: choice,
+        sweeps: bundle_sweeps,
+        runs,
+    };
+    let mut text = serde_json::to_string_pretty(&manifest).context("serialising the manifest")?;
+    text.push('\n');
+    std::fs::write(out.join(MANIFEST), text).with_context(|| format!("writing {}", out.join(MANIFEST).display()))?;
+    Ok(Exported { sweeps: manifest.sweeps.len(), runs: manifest.runs.len(), files, bytes })
+}
+
+/// Makes `out` an empty folder: created, or cleared of an earlier bundle. A folder with
+/// anything else in it is refused, so an export never deletes files it did not write.
+fn prepare_dir(out: &Path) -> anyhow::Result<()> {
+    if !out.exists() {
+        return std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()));
+    }
+    let entries: Vec<_> = std::fs::read_dir(out)
+        .with_context(|| format!("reading {}", out.display()))?
+        .map(|e| e.map(|e| e.file_name()))
+        .collect::<Result<_, _>>()?;
+    let ours = |name: &std::ffi::OsStr| name == MANIFEST || name == "runs";
+    if entries.iter().any(|name| !ours(name)) {
+        bail!("{} holds files that are not a bundle's: export into an empty or new folder", out.display());
+    }
+    if out.join("runs").exists() {
+        std::fs::remove_dir_all(out.join("runs")).with_context(|| format!("clearing {}", out.display()))?;
+    }
+    Ok(())
+}
+
+async fn read_sweep(client: &ApiClient, id: i64) -> anyhow::Result<BundleSweep> {
+    let view = client.get_json(&format!("/v1/sweeps/{id}")).await.with_context(|| format!("sweep {id}"))?;
+    let mut runs = Vec::new();
+    let mut after = 0i64;
+    loop {
+        let page = client
+            .get_json(&format!("/v1/runs?sweep={id}&after={after}&limit={RUN_PAGE}"))
+            .await
+            .with_context(|| format!("sweep {id}: listing its runs"))?;
+        let listed = page["runs"].as_array().context("a run listing without runs")?;
+        runs.extend(listed.iter().filter_map(|run| run["id"].as_i64()));
+        match page["next_after"].as_i64() {
+            Some(next) if !listed.is_empty() => after = next,
+            _ => break,
+        }
+    }
+    runs.sort_unstable();
+    Ok(BundleSweep {
+        id,
+        name: text(&view, "name")?,
+        kind: text(&view, "kind")?,
+        spec: sorted(view["spec"].clone()),
+        created_at: view["created_at"].as_i64().context("a sweep without created_at")?,
+        cancelled_at: view["cancelled_at"].as_i64(),
+        runs,
+    })
+}
+
+/// The details of `wanted` and, transitively, of every run they depend on, by id.
+async fn read_runs_with_dependencies(
+    client: &ApiClient,
+    mut wanted: BTreeSet<i64>,
+) -> anyhow::Result<BTreeMap<i64, Value>> {
+    let mut details = BTreeMap::new();
+    while let Some(id) = wanted.pop_first() {
+        if details.contains_key(&id) {
+            continue;
+        }
+        let detail = client.get_json(&format!("/v1/runs/{id}")).await.with_context(|| format!("run {id}"))?;
+        for dependency in detail["depends_on"].as_array().into_iter().flatten().filter_map(Value::as_i64) {
+            if !details.contains_key(&dependency) {
+                wanted.insert(dependency);
+            }
+        }
+        details.insert(id, detail);
+    }
+    Ok(details)
+}
+
+async fn write_run(
+    client: &ApiClient,
+    out: &Path,
+    id: i64,
+    detail: Value,
+    choice: ArtifactChoice,
+) -> anyhow::Result<BundleRun> {
+    let status = text(&detail, "status")?;
+    let series = match read_series(client, id).await? {
+        points if points.is_empty() => None,
+        points => {
+            Some(super::write_file(out, SERIES_FILE, &format!("runs/{id}/{SERIES_FILE}"), &gzip(&tsv(&points))?)?)
+        }
+    };
+    let mut artifacts = Vec::new();
+    let mut names: Vec<&str> = detail["artifacts"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+    names.sort_unstable();
+    for name in names.into_iter().filter(|name| choice.carries(&status, name)) {
+        check_file_name(name)?;
+        let bytes = client
+            .get_bytes(&format!("/v1/runs/{id}/artifacts/{name}"))
+            .await
+            .with_context(|| format!("run {id}: artifact {name}"))?;
+        artifacts.push(super::write_file(out, name, &format!("runs/{id}/{name}"), &bytes)?);
+    }
+    let mut depends_on: Vec<i64> =
+        detail["depends_on"].as_array().into_iter().flatten().filter_map(Value::as_i64).collect();
+    depends_on.sort_unstable();
+    Ok(BundleRun {
+        id,
+        kind: text(&detail, "kind")?,
+        config: sorted(detail["config"].clone()),
+        config_hash: text(&detail, "config_hash")?,
+        seed: detail["seed"].as_u64().context("a run without a seed")?,
+        status,
+        attempts: number(&detail, "attempts")?,
+        max_attempts: number(&detail, "max_attempts")?,
+        priority: detail["priority"].as_i64().context("a run without a priority")?,
+        code_version: text(&detail, "code_version")?,
+        created_at: detail["created_at"].as_i64().context("a run without created_at")?,
+        finished_at: detail["finished_at"].as_i64(),
+        last_error: detail["last_error"].as_str().map(str::to_owned),
+        depends_on,
+        attempts_log: sorted(detail["attempts_log"].clone()),
+        result: (!detail["result"].is_null()).then(|| sorted(detail["result"].clone())),
+        series,
+        artifacts,
+    })
+}
+
+/// Every metric point of run `id` as `(name, [(step, value)])`, names sorted, each
+/// name's points in report order.
+async fn read_series(client: &ApiClient, id: i64) -> anyhow::Result<BTreeMap<String, Vec<(u64, f64)>>> {
+    let mut points: BTreeMap<String, Vec<(u64, f64)>> = BTreeMap::new();
+    let mut after = 0i64;
+    loop {
+        let page = client
+            .get_json(&format!("/v1/runs/{id}/series?after={after}&limit={SERIES_PAGE}"))
+            .await
+            .with_context(|| format!("run {id}: its metric series"))?;
+        for series in page["series"].as_array().into_iter().flatten() {
+            let name = text(series, "name")?;
+            let steps = series["steps"].as_array().context("a series without steps")?;
+            let values = series["values"].as_array().context("a series without values")?;
+            let line = points.entry(name).or_default();
+            for (step, value) in steps.iter().zip(values) {
+                line.push((step.as_u64().context("a step")?, value.as_f64().context("a value")?));
+            }
+        }
+        after = page["cursor"].as_i64().context("a series reply without a cursor")?;
+        if page["more"].as_bool() != Some(true) {
+            return Ok(points);
+        }
+    }
+}
+
+/// The points as `relnav run --out`'s `metrics.tsv`: a header, then `step name value`
+/// lines (f64 printed to round-trip exactly).
+pub fn tsv(points: &BTreeMap<String, Vec<(u64, f64)>>) -> Vec<u8> {
+    let mut text = String::from("step\tname\tvalue\n");
+    for (name, line) in points {
+        for (step, value) in line {
+            text.push_str(&format!("{step}\t{name}\t{value}\n"));
+        }
+    }
+    text.into_bytes()
+}
+
+/// gzip with no file name and a zero timestamp, so equal input gives equal bytes.
+fn gzip(bytes: &[u8]) -> anyhow::Result<Vec<u8>> {
+    let mut encoder = GzBuilder::new().mtime(0).write(Vec::new(), Compression::best());
+    encoder.write_all(bytes).context("compressing")?;
+    encoder.finish().context("compressing")
+}
+
+/// Artifact names come from the coordinator, which allows `[A-Za-z0-9._-]` not starting
+/// with `.`; anything else would leave the run's folder, so it is refused.
+fn check_file_name(name: &str) -> anyhow::Result<()> {
+    let fine = !name.is_empty()
+        && !name.starts_with('.')
+        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'));
+    match fine {
+        true => Ok(()),
+        false => bail!("artifact name {name:?} is not a plain file name"),
+    }
+}
+
+fn text(value: &Value, field: &str) -> anyhow::Result<String> {
+    value[field].as_str().map(str::to_owned).with_context(|| format!("a reply without {field}"))
+}
+
+fn number(value: &Value, field: &str) -> anyhow::Result<u32> {
+    value[field].as_u64().and_then(|n| u32::try_from(n).ok()).with_context(|| format!("a reply without {field}"))
+}

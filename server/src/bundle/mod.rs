@@ -1,0 +1,170 @@
+//! Result bundles: a directory holding sweeps' runs (configs, attempts, results, metric
+//! series, chosen artifacts) so that results outlive the coordinator that computed them.
+//!
+//! Layout: `manifest.json` (the [`Manifest`]) and, per run, `runs/ID/metrics.tsv.gz`
+//! (the metric points as `step name value` lines, gzip without timestamps) and
+//! `runs/ID/NAME` for each chosen artifact; every file is listed with its sha256 and size.
+//! The same database gives a byte-identical bundle: runs and sweeps in id order, object
+//! keys sorted, nothing about the export itself (no time, no host) written.
+
+pub mod export;
+
+use std::path::Path;
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+
+/// The manifest's `format`.
+pub const FORMAT: &str = "relnav-bundle";
+/// The manifest's `format_version`: bumped when a reader of the old one would misread it.
+pub const FORMAT_VERSION: u32 = 1;
+/// The manifest's file name.
+pub const MANIFEST: &str = "manifest.json";
+
+/// Which artifacts a bundle carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum ArtifactChoice {
+    /// None: configs, results and metric series only.
+    None,
+    /// Those of succeeded runs, without their resume checkpoints (`checkpoint.last.*`).
+    Final,
+    /// Every artifact of every run, the last checkpoints of unfinished runs included.
+    All,
+}
+
+impl ArtifactChoice {
+    /// Whether artifact `name` of a run in `status` is carried.
+    pub fn carries(self, status: &str, name: &str) -> bool {
+        match self {
+            Self::None => false,
+            Self::Final => status == "succeeded" && !name.starts_with("checkpoint.last."),
+            Self::All => true,
+        }
+    }
+}
+
+/// What a bundle holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// [`FORMAT_VERSION`] of the writer.
+    pub format_version: u32,
+    /// The exporting relnav's package version.
+    pub relnav_version: String,
+    /// The artifacts chosen.
+    pub artifacts: ArtifactChoice,
+    /// The sweeps, in id order.
+    pub sweeps: Vec<BundleSweep>,
+    /// Their runs and every run those depend on, in id order.
+    pub runs: Vec<BundleRun>,
+}
+
+/// A sweep as submitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BundleSweep {
+    /// Its id on the exporting coordinator.
+    pub id: i64,
+    /// Its name.
+    pub name: String,
+    /// Its job kind.
+    pub kind: String,
+    /// The spec as submitted.
+    pub spec: Value,
+    /// When it was submitted, ms since the epoch.
+    pub created_at: i64,
+    /// When it was cancelled, if it was.
+    pub cancelled_at: Option<i64>,
+    /// Its runs' ids (on the exporting coordinator), in id order.
+    pub runs: Vec<i64>,
+}
+
+/// A run with everything stored about it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BundleRun {
+    /// Its id on the exporting coordinator.
+    pub id: i64,
+    /// Its job kind.
+    pub kind: String,
+    /// The canonical config.
+    pub config: Value,
+    /// The config hash it is deduplicated on.
+    pub config_hash: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Its status when exported (`queued`, `leased`, `succeeded`, ...).
+    pub status: String,
+    /// Attempts made.
+    pub attempts: u32,
+    /// Attempts allowed.
+    pub max_attempts: u32,
+    /// Its priority.
+    pub priority: i64,
+    /// The code version that queued it.
+    pub code_version: String,
+    /// When it was queued, ms since the epoch.
+    pub created_at: i64,
+    /// When it ended, if it did.
+    pub finished_at: Option<i64>,
+    /// The last error, if any.
+    pub last_error: Option<String>,
+    /// Runs it waits for (exporting coordinator's ids; all in the bundle).
+    pub depends_on: Vec<i64>,
+    /// Its attempts, oldest first, as the coordinator reports them (worker names, times).
+    pub attempts_log: Value,
+    /// Its result, once succeeded.
+    pub result: Option<Value>,
+    /// Its metric points, when it has any.
+    pub series: Option<BundleFile>,
+    /// The chosen artifacts, by name.
+    pub artifacts: Vec<BundleFile>,
+}
+
+/// A file of the bundle.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BundleFile {
+    /// Its name (an artifact's name, or `metrics.tsv.gz`).
+    pub name: String,
+    /// Its path relative to the bundle directory, `/`-separated.
+    pub path: String,
+    /// Its size in bytes.
+    pub bytes: u64,
+    /// Its sha256, hex.
+    pub sha256: String,
+}
+
+/// `value` with every object's keys in sorted order, whatever map serde_json was built
+/// with, so equal values always print the same bytes.
+pub fn sorted(value: Value) -> Value {
+    match value {
+        Value::Object(map) => {
+            let mut entries: Vec<(String, Value)> = map.into_iter().collect();
+            entries.sort_by(|a, b| a.0.cmp(&b.0));
+            Value::Object(entries.into_iter().map(|(k, v)| (k, sorted(v))).collect())
+        }
+        Value::Array(items) => Value::Array(items.into_iter().map(sorted).collect()),
+        other => other,
+    }
+}
+
+/// Writes `bytes` to `dir/path` (creating folders) and describes the file.
+pub fn write_file(dir: &Path, name: &str, path: &str, bytes: &[u8]) -> anyhow::Result<BundleFile> {
+    let full = dir.join(path);
+    if let Some(parent) = full.parent() {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    std::fs::write(&full, bytes).with_context(|| format!("writing {}", full.display()))?;
+    Ok(BundleFile {
+        name: name.to_owned(),
+        path: path.to_owned(),
+        bytes: bytes.len() as u64,
+        sha256: hex::encode(Sha256::digest(bytes)),
+    })
+}
