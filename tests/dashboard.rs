@@ -515,6 +515,7 @@ async fn a_large_sweep_and_a_long_run_are_drawn_in_the_browser() {
     let dir = tempfile::tempdir().expect("a temporary folder");
     let mut settings = support::settings();
     settings.max_runs_per_sweep = 10_000;
+    settings.max_runs_per_request = 10_000;
     let queue = support::queue_at(dir.path(), settings).await;
     let grid = "name: large\nkind: test.sleep\ngrid: {value: [VALUES], steps: [STEPS]}\nseeds: [0]\n"
         .replace("VALUES", &(0..100).map(|v| v.to_string()).collect::<Vec<_>>().join(", "))

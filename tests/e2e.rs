@@ -64,7 +64,7 @@ async fn a_sweep_runs_on_two_workers_and_tabulates_in_every_format() {
         assert_eq!(detail["attempts_log"].as_array().unwrap().len(), 1);
         workers.insert(detail["attempts_log"][0]["worker_id"].as_str().unwrap().to_owned());
         let metrics = get_json(&format!("{}/v1/runs/{run_id}/metrics?name=loss", server.rest)).await;
-        assert_eq!(metrics.as_array().unwrap().len(), 3, "every step's metric arrives");
+        assert_eq!(metrics["points"].as_array().unwrap().len(), 3, "every step's metric arrives");
     }
     assert_eq!(workers.len(), 2, "both workers took runs: {workers:?}");
 

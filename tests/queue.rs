@@ -8,7 +8,10 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
 
-use relnav_server::queue::{Failure, Offer, Queue, QueueError, RunStatus, WorkerInfo};
+use relnav_server::queue::{
+    Failure, Offer, Queue, QueueError, QueueSettings, RunFilter, RunStatus, SeriesFilter, WorkerInfo,
+};
+use relnav_server::sweep::SweepSpec;
 use relnav_worker::job::JobOutput;
 use sqlx::Row;
 use support::{queue, spec};
@@ -346,8 +349,9 @@ async fn metrics_and_artifacts_are_kept_per_run() {
     );
     assert!(queue.put_artifact(run_id, &lease.token, "../etc/passwd", b"x").await.is_err());
     queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap();
-    assert_eq!(queue.metrics(run_id, Some("loss")).await.unwrap().len(), 1201);
-    assert_eq!(queue.metrics(run_id, None).await.unwrap().len(), 1202);
+    let points = |name: Option<&str>| SeriesFilter { after: 0, name: name.map(str::to_owned), limit: 10_000 };
+    assert_eq!(queue.metrics(run_id, &points(Some("loss"))).await.unwrap().points.len(), 1201);
+    assert_eq!(queue.metrics(run_id, &points(None)).await.unwrap().points.len(), 1202);
     let artifact = queue.artifact(run_id, "ckpt.bin").await.unwrap();
     assert_eq!((artifact.data.as_slice(), artifact.sha256), (&b"weights"[..], sha));
     assert!(matches!(queue.artifact(run_id, "nope").await.unwrap_err(), QueueError::NotFound(_)));
@@ -488,4 +492,129 @@ async fn a_replaced_artifact_keeps_one_blob_and_shared_blobs_stay_while_referenc
     // Storing the same bytes again under the same name deletes nothing.
     queue.put_artifact(run_id, &lease.token, "checkpoint.last.bpk", b"newer").await.unwrap();
     assert_eq!(queue.artifact(run_id, "checkpoint.last.bpk").await.unwrap().data, b"newer");
+}
+
+/// A `nav.eval` sweep of `n_horizons` x `n_radii` runs (intrusion horizons 1.. by radii
+/// 0.01..), told apart from other documents by its `episodes`.
+fn eval_grid(episodes: u32, n_horizons: usize, n_radii: usize) -> SweepSpec {
+    let horizons: Vec<String> = (1..=n_horizons).map(|h| h.to_string()).collect();
+    let radii: Vec<String> = (1..=n_radii).map(|r| format!("{:.2}", r as f64 / 100.0)).collect();
+    spec(&format!(
+        "name: probe-{episodes}\nkind: nav.eval\nbase: {{ episodes: {episodes} }}\n\
+         grid: {{ intrusion_horizon: [{}], intrusion_radius: [{}] }}",
+        horizons.join(", "),
+        radii.join(", ")
+    ))
+}
+
+/// What a run's heartbeats met while something else used the queue.
+#[derive(Debug)]
+struct Heartbeats {
+    /// Heartbeats sent.
+    sent: u32,
+    /// The longest one took.
+    longest: Duration,
+    /// The errors of those that failed.
+    failures: Vec<String>,
+}
+
+/// Runs `work` while a leased run heartbeats in a loop, every 20 ms from before `work`
+/// starts until it ends.
+async fn while_heartbeating<T>(queue: &Queue, work: impl Future<Output = T>) -> (T, Heartbeats) {
+    let worker_id = worker(queue).await;
+    queue.submit(&spec("name: leased\nkind: test.sleep\nbase: { value: 7 }")).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a run to lease");
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (started_tx, started_rx) = tokio::sync::oneshot::channel();
+    let heartbeats = tokio::spawn({
+        let (queue, stop) = (queue.clone(), stop.clone());
+        async move {
+            let mut heartbeats = Heartbeats { sent: 0, longest: Duration::ZERO, failures: Vec::new() };
+            let mut first = Some(started_tx);
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let started = std::time::Instant::now();
+                let reply = queue.heartbeat(lease.run_id, &lease.token, 0.5).await;
+                heartbeats.longest = heartbeats.longest.max(started.elapsed());
+                heartbeats.sent += 1;
+                if let Err(err) = reply {
+                    heartbeats.failures.push(err.to_string());
+                }
+                if let Some(first) = first.take() {
+                    let _ = first.send(());
+                }
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            heartbeats
+        }
+    });
+    started_rx.await.expect("the first heartbeat is sent");
+    let out = work.await;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    (out, heartbeats.await.unwrap())
+}
+
+/// A queue with the coordinator's default bounds on sweeps and requests (and tests'
+/// quick leases).
+async fn queue_with_standard_bounds() -> (Queue, tempfile::TempDir) {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let standard = QueueSettings::standard("test");
+    let mut settings = support::settings();
+    settings.max_runs_per_sweep = standard.max_runs_per_sweep;
+    settings.max_runs_per_request = standard.max_runs_per_request;
+    (support::queue_at(dir.path(), settings).await, dir)
+}
+
+/// Asserts that every heartbeat succeeded and none waited a second.
+fn assert_heartbeats_kept_up(heartbeats: &Heartbeats) {
+    assert!(heartbeats.failures.is_empty(), "{heartbeats:?}");
+    assert!(0 < heartbeats.sent && heartbeats.longest < Duration::from_secs(1), "{heartbeats:?}");
+}
+
+/// Asserts that only the heartbeating run's sweep and run are stored.
+async fn assert_only_the_leased_run_is_stored(queue: &Queue) {
+    let sweeps: Vec<String> = queue.sweeps().await.unwrap().into_iter().map(|sweep| sweep.name).collect();
+    assert_eq!(sweeps, ["leased"]);
+    let runs = queue.runs(&RunFilter { limit: 10, ..RunFilter::default() }).await.unwrap().runs;
+    assert_eq!(runs.len(), 1, "{runs:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_of_250000_runs_is_refused_whole_while_heartbeats_go_on() {
+    let (queue, _dir) = queue_with_standard_bounds().await;
+    // 25 documents within the per-sweep bound, 10,000 runs each.
+    let specs: Vec<SweepSpec> = (0..25).map(|doc| eval_grid(100 + doc, 100, 100)).collect();
+    let (submitted, heartbeats) = while_heartbeating(&queue, queue.submit_all(&specs)).await;
+    match submitted {
+        Err(QueueError::Invalid(err)) => {
+            assert_eq!(err.field.as_deref(), Some("grid"), "{err}");
+            assert!(err.message.contains("250000 runs") && err.message.contains("max_runs_per_request"), "{err}");
+        }
+        other => panic!(
+            "a 250,000-run request was not refused ({:?} sweeps stored); heartbeats: {heartbeats:?}",
+            other.map(|submitted| submitted.len())
+        ),
+    }
+    assert_heartbeats_kept_up(&heartbeats);
+    assert_only_the_leased_run_is_stored(&queue).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_largest_request_allowed_is_stored_while_heartbeats_wait_under_a_second() {
+    let (queue, _dir) = queue_with_standard_bounds().await;
+    let cap = queue.settings().max_runs_per_request;
+    assert_eq!(cap % 100, 0, "documents of 100 runs fill the request");
+    // One run more than the cap is refused whole, before anything is stored.
+    let mut specs: Vec<SweepSpec> = (0..cap / 100).map(|doc| eval_grid(100 + doc as u32, 100, 1)).collect();
+    specs.push(eval_grid(99, 1, 1));
+    let over = queue.submit_all(&specs).await.expect_err("a request over the cap is refused");
+    assert!(matches!(&over, QueueError::Invalid(err) if err.field.as_deref() == Some("grid")), "{over}");
+    assert!(over.to_string().contains(&format!("{} runs", cap + 1)), "{over}");
+    assert_eq!(queue.sweeps().await.unwrap().len(), 0);
+
+    specs.pop();
+    let (submitted, heartbeats) = while_heartbeating(&queue, queue.submit_all(&specs)).await;
+    let stored: usize = submitted.expect("the largest request allowed is stored").iter().map(|s| s.new).sum();
+    assert_eq!(stored, cap);
+    eprintln!("{cap} runs stored; heartbeats: {heartbeats:?}");
+    assert_heartbeats_kept_up(&heartbeats);
 }

@@ -13,7 +13,7 @@ use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use relnav_server::auth::Auth;
 use relnav_server::http::{AppState, app};
-use relnav_server::queue::{Offer, Queue, WorkerInfo};
+use relnav_server::queue::{Offer, Queue, RunFilter, WorkerInfo};
 use relnav_worker::job::JobOutput;
 use serde_json::{Value, json};
 use tower::ServiceExt;
@@ -291,7 +291,7 @@ async fn every_route_is_documented_with_its_real_parameter_locations_and_content
     let query_params = |method: &str, path: &str| -> BTreeSet<&str> {
         let expected: &[&str] = match (method, path) {
             ("get", "/v1/runs") => &["sweep", "status", "kind", "after", "limit"],
-            ("get", "/v1/runs/{id}/metrics") => &["name"],
+            ("get", "/v1/runs/{id}/metrics") => &["after", "name", "limit"],
             ("get", "/v1/runs/{id}/series") => &["after", "name", "limit"],
             ("get", "/v1/workers") => &["slurm_job"],
             ("get", "/v1/sweeps/{id}/table") => &["rows", "cols", "metric", "format", "digits"],
@@ -436,6 +436,8 @@ async fn replies_match_the_documented_statuses_content_types_and_schemas() {
         ("/v1/runs/{id}", format!("/v1/runs/{run}"), StatusCode::OK),
         ("/v1/runs/{id}", format!("/v1/runs/{beyond}"), StatusCode::BAD_REQUEST),
         ("/v1/runs/{id}/metrics", format!("/v1/runs/{run}/metrics?name=value"), StatusCode::OK),
+        ("/v1/runs/{id}/metrics", format!("/v1/runs/{run}/metrics?after=1&name=loss&limit=2"), StatusCode::OK),
+        ("/v1/runs/{id}/metrics", format!("/v1/runs/{run}/metrics?limit=100001"), StatusCode::BAD_REQUEST),
         ("/v1/runs/{id}/metrics", format!("/v1/runs/{beyond}/metrics"), StatusCode::BAD_REQUEST),
         ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series"), StatusCode::OK),
         ("/v1/runs/{id}/series", format!("/v1/runs/{run}/series?after=1&name=loss&limit=2"), StatusCode::OK),
@@ -870,6 +872,94 @@ async fn series_return_only_points_after_the_cursor_grouped_by_name_and_paged_at
     let (status, text) = call(&router, get("/v1/runs/77/series")).await;
     assert_eq!(status, StatusCode::NOT_FOUND, "{text}");
     assert!(serde_json::from_str::<Value>(&text).unwrap()["error"].as_str().unwrap().contains("run 77 not found"));
+}
+
+#[tokio::test]
+async fn a_body_over_the_runs_of_a_request_is_refused_whole_naming_the_field() {
+    let (router, queue, _dir) = router(None).await;
+    let cap = queue.settings().max_runs_per_request;
+    let values: Vec<String> = (0..100).map(|value| value.to_string()).collect();
+    let document = |steps: usize| {
+        format!(
+            "name: s{steps}\nkind: test.sleep\nbase: {{ steps: {steps} }}\ngrid: {{ value: [{}] }}",
+            values.join(", ")
+        )
+    };
+    // Documents of 100 runs each, within the per-sweep bound, one more than fills the request.
+    let body: Vec<String> = (1..=cap / 100 + 1).map(document).collect();
+    let needle = format!("the request expands to {} runs, over max_runs_per_request ({cap})", cap + 100);
+    check_refused(
+        &router,
+        &body.join("\n---\n"),
+        "application/yaml",
+        StatusCode::UNPROCESSABLE_ENTITY,
+        Some("grid"),
+        &needle,
+    )
+    .await;
+    assert_eq!(queue.runs(&RunFilter { limit: 10, ..RunFilter::default() }).await.unwrap().runs.len(), 0);
+}
+
+/// A metrics reply's points as (attempt, name, step, value), in reply order.
+fn metric_points(page: &Value) -> Vec<(u64, String, u64, f64)> {
+    let points = page["points"].as_array().unwrap_or_else(|| panic!("no points: {page}"));
+    let point = |p: &Value| {
+        Some((p["attempt"].as_u64()?, p["name"].as_str()?.to_owned(), p["step"].as_u64()?, p["value"].as_f64()?))
+    };
+    points.iter().map(|p| point(p).unwrap_or_else(|| panic!("a bad point: {p}"))).collect()
+}
+
+#[tokio::test]
+async fn metric_points_are_paged_by_cursor_each_point_once_and_a_reply_without_limit_is_bounded() {
+    let (router, queue, _dir) = router(None).await;
+    let run = queue.submit(&support::spec("name: m\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let uri = |query: &str| format!("/v1/runs/{run}/metrics{query}");
+    assert_eq!(get_ok(&router, &uri("")).await, json!({ "points": [], "cursor": 0, "more": false }));
+
+    // Five points more than the documented default page of 10,000, in two attempts.
+    let worker_id = queue.register_worker(&WorkerInfo::on_host("t", 2, "t", &["test.sleep"])).await.unwrap();
+    let point = |i: u64| (i / 2, ["loss", "lr"][i as usize % 2].to_owned(), i as f64 / 4.0);
+    let mut reported = Vec::new();
+    for points in [0..5_000, 5_000..10_005] {
+        let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().expect("a queued run");
+        let batch: Vec<(u64, String, f64)> = points.map(point).collect();
+        queue.report_metrics(run, &lease.token, &batch).await.unwrap();
+        queue.release(run, &lease.token).await.unwrap();
+        reported.extend(batch.into_iter().map(|(step, name, value)| (u64::from(lease.attempt), name, step, value)));
+    }
+
+    // Without `limit`, a reply holds the default page, in report order, and says more follow.
+    let bounded = get_ok(&router, &uri("")).await;
+    assert_eq!((metric_points(&bounded), &bounded["more"]), (reported[..10_000].to_vec(), &json!(true)));
+
+    // Followed by cursor at a limit of 3,000: every point exactly once, in report order.
+    let (mut after, mut paged, mut pages) = (0, Vec::new(), 0);
+    loop {
+        let page = get_ok(&router, &uri(&format!("?after={after}&limit=3000"))).await;
+        let points = metric_points(&page);
+        assert!(points.len() <= 3000, "{}", points.len());
+        paged.extend(points);
+        pages += 1;
+        after = page["cursor"].as_i64().unwrap();
+        if page["more"] == json!(false) {
+            break;
+        }
+    }
+    assert_eq!((pages, &paged), (4, &reported));
+    let nothing = get_ok(&router, &uri(&format!("?after={after}"))).await;
+    assert_eq!(nothing, json!({ "points": [], "cursor": after, "more": false }));
+    let lr = get_ok(&router, &uri("?name=lr&limit=100000")).await;
+    let expected: Vec<_> = reported.iter().filter(|p| p.1 == "lr").cloned().collect();
+    assert_eq!((metric_points(&lr), &lr["more"]), (expected, &json!(false)));
+
+    for (query, field) in
+        [("?after=-1", "after"), ("?limit=0", "limit"), ("?limit=100001", "limit"), ("?limit=-2", "limit")]
+    {
+        let (status, text) = call(&router, get(&uri(query))).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{query}: {text}");
+        let error: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(error["field"], json!(field), "{query}: {text}");
+    }
 }
 
 #[tokio::test]

@@ -34,8 +34,15 @@ def read_tsv(path):
 
 
 def read_run(server, run_id):
-    with urllib.request.urlopen(f"{server.rstrip('/')}/v1/runs/{run_id}/metrics") as reply:
-        rows = json.load(reply)
+    rows, after = [], 0
+    while True:  # a page at a time, following the cursor while the reply says more
+        url = f"{server.rstrip('/')}/v1/runs/{run_id}/metrics?after={after}&limit=100000"
+        with urllib.request.urlopen(url) as reply:
+            page = json.load(reply)
+        rows.extend(page["points"])
+        if not page["more"]:
+            break
+        after = page["cursor"]
     points = collections.defaultdict(dict)
     for row in sorted(rows, key=lambda row: row["attempt"]):  # the latest attempt's value wins
         points[row["name"]][float(row["step"])] = float(row["value"])

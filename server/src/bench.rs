@@ -100,7 +100,12 @@ async fn start(dir: &tempfile::TempDir) -> anyhow::Result<RunningCoordinator> {
         rest_addr: loopback,
         grpc_addr: loopback,
         auth: Auth::default(),
-        queue: QueueSettings::standard(relnav_server::CODE_VERSION),
+        queue: QueueSettings {
+            // A benchmark fills its queue before any worker runs, so the one long
+            // transaction of a large submission stalls nothing it measures.
+            max_runs_per_request: usize::MAX,
+            ..QueueSettings::standard(relnav_server::CODE_VERSION)
+        },
         registry: Registry::with_test_kinds(),
         max_body_bytes: 4 << 20,
         max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,

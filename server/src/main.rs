@@ -117,6 +117,11 @@ struct ServerArgs {
     /// The most runs one sweep may expand to.
     #[arg(long, default_value_t = 10_000)]
     max_runs_per_sweep: usize,
+    /// The most runs one submission may expand to, its sweeps together: they are
+    /// stored in one transaction that every other write waits for (about 0.2 s per
+    /// 1,000 runs on two cores).
+    #[arg(long, default_value_t = 1_000)]
+    max_runs_per_request: usize,
     /// The largest REST request body, in bytes.
     #[arg(long, default_value_t = 4 << 20)]
     max_body_bytes: usize,
@@ -330,6 +335,7 @@ async fn server(args: ServerArgs) -> anyhow::Result<()> {
     queue.backoff_base = Duration::from_millis(args.backoff_base_ms);
     queue.backoff_cap = Duration::from_secs(args.backoff_cap_secs);
     queue.max_runs_per_sweep = args.max_runs_per_sweep;
+    queue.max_runs_per_request = args.max_runs_per_request;
     let config = CoordinatorConfig {
         db_path: args.db,
         rest_addr: args.listen,

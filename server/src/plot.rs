@@ -310,16 +310,24 @@ fn flatten(prefix: &str, value: &Value, out: &mut BTreeMap<String, String>) {
 }
 
 /// A run's metric points by name, `(step, value)` in step order; a step reported twice
-/// (a resumed run) keeps the latest attempt's value.
+/// (a resumed run) keeps the latest attempt's value. The points come a page at a time,
+/// in report order, following the reply's cursor while it says `more`.
 async fn metric_points(client: &ApiClient, id: i64) -> anyhow::Result<Curves> {
-    let points = client.get_json(&format!("/v1/runs/{id}/metrics")).await?;
-    Ok(curves(
-        points
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|point| Some((point["name"].as_str()?, point["step"].as_u64()?, point["value"].as_f64()?))),
-    ))
+    let mut points = Vec::new();
+    let mut after = 0;
+    loop {
+        let page = client.get_json(&format!("/v1/runs/{id}/metrics?after={after}&limit=100000")).await?;
+        points.extend(page["points"].as_array().into_iter().flatten().filter_map(|point| {
+            Some((point["name"].as_str()?.to_owned(), point["step"].as_u64()?, point["value"].as_f64()?))
+        }));
+        let next = page["cursor"].as_i64().context("a metrics page without a cursor")?;
+        if page["more"] != Value::Bool(true) {
+            break;
+        }
+        anyhow::ensure!(after < next, "the metrics cursor of run {id} did not advance past {after}");
+        after = next;
+    }
+    Ok(curves(points.iter().map(|(name, step, value)| (name.as_str(), *step, *value))))
 }
 
 /// A succeeded `predict.train` run's config, curves and result from the coordinator.

@@ -1,5 +1,5 @@
 //! REST handlers for runs: paged listing, detail, metrics (as points, or as series
-//! read incrementally for charts), artifacts, retry and cancel.
+//! for charts, both paged by a cursor), artifacts, retry and cancel.
 //!
 //! Each handler is one queue call; errors map through `ApiError`.
 
@@ -10,12 +10,17 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 
 use super::{ApiError, ApiPath, ApiQuery, AppState, BAD_ID, ErrorBody};
-use crate::queue::{MetricPointView, RunDetail, RunFilter, RunPage, RunStatus, SeriesFilter, SeriesPage};
+use crate::queue::{MetricPage, RunDetail, RunFilter, RunPage, RunStatus, SeriesFilter, SeriesPage};
 
 /// The largest page of runs.
 pub const MAX_LIMIT: u32 = 1000;
 /// The most metric points one series reply carries (and its default).
 pub const MAX_SERIES_POINTS: u32 = 500_000;
+/// The metric points a page of `/v1/runs/{id}/metrics` carries unless asked for fewer
+/// or more (about 60 bytes of JSON each).
+pub const DEFAULT_METRIC_POINTS: u32 = 10_000;
+/// The most metric points one page of `/v1/runs/{id}/metrics` carries.
+pub const MAX_METRIC_POINTS: u32 = 100_000;
 
 /// Filters and paging of the run listing.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
@@ -62,25 +67,35 @@ pub async fn get(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) -> Re
     Ok(Json(state.queue.run(id).await?))
 }
 
-/// Which metric points to return.
+/// Which metric points a metrics reply holds.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MetricsQuery {
+    /// Only points after this cursor (the previous reply's `cursor`; default 0, every point).
+    #[param(minimum = 0)]
+    after: Option<i64>,
     /// Only this metric.
     name: Option<String>,
+    /// The most points returned, 1-100000 (default 10000).
+    #[param(minimum = 1, maximum = 100000)]
+    limit: Option<u32>,
 }
 
-/// A run's metric points.
+/// A run's metric points, a page at a time: those reported after `after`, in report
+/// order, with a cursor to pass as the next `after` while `more` is true.
 #[utoipa::path(get, path = "/v1/runs/{id}/metrics", operation_id = "run_metrics", params(("id" = i64, Path), MetricsQuery),
-    responses((status = 200, body = Vec<MetricPointView>), (status = 400, body = ErrorBody, description = BAD_ID),
+    responses((status = 200, body = MetricPage),
+        (status = 400, body = ErrorBody, description = "a bad parameter, or an id beyond i64"),
         (status = 404, body = ErrorBody)))]
 pub async fn metrics(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<i64>,
     ApiQuery(query): ApiQuery<MetricsQuery>,
-) -> Result<Json<Vec<MetricPointView>>, ApiError> {
-    Ok(Json(state.queue.metrics(id, query.name.as_deref()).await?))
+) -> Result<Json<MetricPage>, ApiError> {
+    let limit = query.limit.unwrap_or(DEFAULT_METRIC_POINTS);
+    let filter = points_filter(query.after, query.name, limit, MAX_METRIC_POINTS)?;
+    Ok(Json(state.queue.metrics(id, &filter).await?))
 }
 
 /// Which metric points a series reply holds.
@@ -109,22 +124,28 @@ pub async fn series(
     ApiPath(id): ApiPath<i64>,
     ApiQuery(query): ApiQuery<SeriesQuery>,
 ) -> Result<Json<SeriesPage>, ApiError> {
-    let after = query.after.unwrap_or(0);
+    let limit = query.limit.unwrap_or(MAX_SERIES_POINTS);
+    let filter = points_filter(query.after, query.name, limit, MAX_SERIES_POINTS)?;
+    Ok(Json(state.queue.series(id, &filter).await?))
+}
+
+/// The points a page of metrics or series holds: after the cursor `after` (default 0,
+/// never negative), of the metric `name` if given, at most `limit` (within 1..=`max`).
+fn points_filter(after: Option<i64>, name: Option<String>, limit: u32, max: u32) -> Result<SeriesFilter, ApiError> {
+    let after = after.unwrap_or(0);
     if after < 0 {
         return Err(ApiError::BadRequest {
             message: format!("after: {after} is negative; give a cursor a reply returned, or 0"),
             field: Some("after".into()),
         });
     }
-    let limit = query.limit.unwrap_or(MAX_SERIES_POINTS);
-    if !(1..=MAX_SERIES_POINTS).contains(&limit) {
+    if !(1..=max).contains(&limit) {
         return Err(ApiError::BadRequest {
-            message: format!("limit: {limit} is outside 1..={MAX_SERIES_POINTS}"),
+            message: format!("limit: {limit} is outside 1..={max}"),
             field: Some("limit".into()),
         });
     }
-    let filter = SeriesFilter { after, name: query.name, limit };
-    Ok(Json(state.queue.series(id, &filter).await?))
+    Ok(SeriesFilter { after, name, limit })
 }
 
 /// A run's status after a call.

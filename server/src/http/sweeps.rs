@@ -30,7 +30,9 @@ pub enum SubmitReply {
 
 /// Submits a sweep (YAML, or JSON with `Content-Type: application/json`). A YAML body
 /// may hold several sweeps as documents separated by `---`: all are stored, in one
-/// transaction, or none.
+/// transaction, or none. By default a sweep expands to at most 10,000 runs and a body's sweeps to
+/// at most 1,000 together (the coordinator's `--max-runs-per-sweep` and
+/// `--max-runs-per-request`), or the body is refused with a 422 naming `grid`.
 #[utoipa::path(post, path = "/v1/sweeps", operation_id = "submit_sweeps",
     request_body(description = "one sweep (JSON or YAML), or several as YAML documents separated by `---`", content(
         (SweepSpec = "application/json"),

@@ -13,8 +13,8 @@ mod workers;
 
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use read::{
-    ArtifactBytes, AttemptView, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, Series, SeriesFilter,
-    SeriesPage, StatusCounts, SweepFields, SweepView,
+    ArtifactBytes, AttemptView, MetricPage, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, Series,
+    SeriesFilter, SeriesPage, StatusCounts, SweepFields, SweepView,
 };
 pub use status::RunStatus;
 pub use workers::{WorkerInfo, WorkerView};
@@ -47,6 +47,10 @@ pub struct QueueSettings {
     pub backoff_cap: Duration,
     /// The most runs one sweep may expand to.
     pub max_runs_per_sweep: usize,
+    /// The most runs one submission may expand to, its sweeps together. They are
+    /// stored in one transaction, and every other write (heartbeats, claims, the
+    /// reaper) waits for it: about 0.2 s per 1,000 runs on two cores.
+    pub max_runs_per_request: usize,
     /// The largest artifact accepted, in bytes.
     pub max_artifact_bytes: usize,
     /// The git commit of this build, recorded with every run queued.
@@ -55,7 +59,9 @@ pub struct QueueSettings {
 
 impl QueueSettings {
     /// The defaults the issue asks for: 60 s leases renewed every 20 s, retries
-    /// after 5 s doubling to at most 10 min, at most 10,000 runs a sweep.
+    /// after 5 s doubling to at most 10 min, at most 10,000 runs a sweep; and at most
+    /// 1,000 runs a submission, so that its transaction holds the write lock for
+    /// well under a second.
     pub fn standard(code_version: impl Into<String>) -> Self {
         Self {
             lease: Duration::from_secs(60),
@@ -63,6 +69,7 @@ impl QueueSettings {
             backoff_base: Duration::from_secs(5),
             backoff_cap: Duration::from_secs(600),
             max_runs_per_sweep: 10_000,
+            max_runs_per_request: 1_000,
             max_artifact_bytes: 512 << 20,
             code_version: code_version.into(),
         }
@@ -202,9 +209,14 @@ impl Queue {
     }
 
     /// Validates, expands and stores several sweeps in one transaction: nothing is
-    /// stored unless every run of every sweep is valid. With several sweeps, an
-    /// error's message names the document (1-based) at fault.
+    /// stored unless every run of every sweep is valid, and nothing is expanded when
+    /// they ask for more than `max_runs_per_request` runs together. With several
+    /// sweeps, an error's message names the document (1-based) at fault.
+    ///
+    /// Expansion and validation run before the transaction starts, so the write lock
+    /// is held only while the runs are inserted.
     pub async fn submit_all(&self, specs: &[SweepSpec]) -> Result<Vec<Submitted>> {
+        check_request_runs(specs, self.settings.max_runs_per_request)?;
         let mut planned = Vec::with_capacity(specs.len());
         for (index, spec) in specs.iter().enumerate() {
             let runs =
@@ -767,6 +779,20 @@ async fn resolve_dependencies(tx: &mut WriteTx, dependencies: &[Dependency]) -> 
     fn invalid(field: &str, message: String) -> QueueError {
         QueueError::Invalid(SpecError { field: Some(field.to_owned()), message, malformed: false })
     }
+}
+
+/// Refuses a submission whose sweeps ask for more than `cap` runs together, before
+/// any is expanded: they would be stored in one transaction that holds the write lock
+/// for about 0.2 s per 1,000 runs.
+fn check_request_runs(specs: &[SweepSpec], cap: usize) -> Result<(), SpecError> {
+    let count = specs.iter().fold(0usize, |count, spec| count.saturating_add(spec.run_count()));
+    if count <= cap {
+        return Ok(());
+    }
+    Err(SpecError::invalid(
+        "grid",
+        format!("the request expands to {count} runs, over max_runs_per_request ({cap}); submit fewer runs at a time"),
+    ))
 }
 
 /// The distinct ids, sorted.

@@ -1,6 +1,6 @@
 //! Read-only views of the queue for the REST API and the tables: sweeps with
 //! status counts and table fields, paged run listings, a run's attempts, metrics
-//! (as points, or as columnar series read incrementally) and artifacts.
+//! (as points, or as columnar series, both paged by a cursor) and artifacts.
 //!
 //! Reads run on the pool outside write transactions (WAL lets them overlap writes).
 
@@ -171,6 +171,18 @@ pub struct Series {
     pub values: Vec<f64>,
 }
 
+/// A run's metric points after a cursor, in the order they were reported.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct MetricPage {
+    /// The points.
+    pub points: Vec<MetricPointView>,
+    /// The largest point id returned, or the `after` asked for when nothing is
+    /// new: pass it as `after` for the next page.
+    pub cursor: i64,
+    /// Whether more points follow the cursor now (the reply was cut at `limit`).
+    pub more: bool,
+}
+
 /// A run's metric points after a cursor, grouped per metric.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct SeriesPage {
@@ -183,7 +195,7 @@ pub struct SeriesPage {
     pub more: bool,
 }
 
-/// Which metric points a series page holds.
+/// Which metric points a page holds, of series or of points.
 #[derive(Debug, Clone, Default)]
 pub struct SeriesFilter {
     /// Only points with a larger id (the previous page's `cursor`).
@@ -357,26 +369,21 @@ impl Queue {
         })
     }
 
-    /// A run's metric points, optionally of one name, by step.
-    pub async fn metrics(&self, run_id: i64, name: Option<&str>) -> Result<Vec<MetricPointView>> {
-        self.run_exists(run_id).await?;
-        let rows = sqlx::query(
-            "SELECT attempt, step, name, value FROM metrics WHERE run_id = ?1 AND (?2 IS NULL OR name = ?2) \
-             ORDER BY name, attempt, step",
-        )
-        .bind(run_id)
-        .bind(name)
-        .fetch_all(self.db.pool())
-        .await?;
-        Ok(rows
-            .iter()
-            .map(|row| MetricPointView {
-                attempt: row.get::<i64, _>("attempt") as u32,
-                step: row.get::<i64, _>("step") as u64,
-                name: row.get("name"),
-                value: row.get("value"),
+    /// A run's metric points with ids above `filter.after`, at most `filter.limit`,
+    /// in the order they were reported (see [`series`](Self::series)).
+    pub async fn metrics(&self, run_id: i64, filter: &SeriesFilter) -> Result<MetricPage> {
+        let mut points = Vec::new();
+        let (cursor, more) = self
+            .points_after(run_id, filter, |row| {
+                points.push(MetricPointView {
+                    attempt: row.get::<i64, _>("attempt") as u32,
+                    step: row.get::<i64, _>("step") as u64,
+                    name: row.get("name"),
+                    value: row.get("value"),
+                });
             })
-            .collect())
+            .await?;
+        Ok(MetricPage { points, cursor, more })
     }
 
     /// A run's metric points with ids above `filter.after`, at most `filter.limit`,
@@ -384,38 +391,54 @@ impl Queue {
     /// reported. The id is the point's rowid, which only grows (see the migration
     /// `metrics_by_run`), so polling with the returned cursor misses nothing.
     pub async fn series(&self, run_id: i64, filter: &SeriesFilter) -> Result<SeriesPage> {
+        let mut by_name: BTreeMap<String, Series> = BTreeMap::new();
+        let (cursor, more) = self
+            .points_after(run_id, filter, |row| {
+                let (name, step, value): (&str, u64, f64) =
+                    (row.get("name"), row.get::<i64, _>("step") as u64, row.get("value"));
+                match by_name.get_mut(name) {
+                    Some(series) => {
+                        series.steps.push(step);
+                        series.values.push(value);
+                    }
+                    None => {
+                        let series = Series { name: name.to_owned(), steps: vec![step], values: vec![value] };
+                        by_name.insert(name.to_owned(), series);
+                    }
+                }
+            })
+            .await?;
+        Ok(SeriesPage { series: by_name.into_values().collect(), cursor, more })
+    }
+
+    /// Hands each of a run's metric points with ids above `filter.after` to `take`, in
+    /// the order they were reported, at most `filter.limit` of them; returns the id of
+    /// the last one taken (or `filter.after`) and whether more follow. Rows are
+    /// streamed, so only what `take` keeps is held, never every row at once.
+    async fn points_after(
+        &self,
+        run_id: i64,
+        filter: &SeriesFilter,
+        mut take: impl FnMut(&SqliteRow),
+    ) -> Result<(i64, bool)> {
         self.run_exists(run_id).await?;
-        // One row past the limit tells whether more follow; rows are streamed, so
-        // only the columns are held, never every row at once.
+        // One row past the limit tells whether more follow.
         let mut rows = sqlx::query(crate::db::queries::RUN_SERIES)
             .bind(run_id)
             .bind(filter.after)
             .bind(filter.name.as_deref())
             .bind(i64::from(filter.limit) + 1)
             .fetch(self.db.pool());
-        let mut by_name: BTreeMap<String, Series> = BTreeMap::new();
-        let (mut cursor, mut taken, mut more) = (filter.after, 0u32, false);
+        let (mut cursor, mut taken) = (filter.after, 0u32);
         while let Some(row) = rows.try_next().await? {
             if taken == filter.limit {
-                more = true;
-                break;
+                return Ok((cursor, true));
             }
-            let (name, step, value): (&str, u64, f64) =
-                (row.get("name"), row.get::<i64, _>("step") as u64, row.get("value"));
-            match by_name.get_mut(name) {
-                Some(series) => {
-                    series.steps.push(step);
-                    series.values.push(value);
-                }
-                None => {
-                    let series = Series { name: name.to_owned(), steps: vec![step], values: vec![value] };
-                    by_name.insert(name.to_owned(), series);
-                }
-            }
+            take(&row);
             cursor = row.get("id");
             taken += 1;
         }
-        Ok(SeriesPage { series: by_name.into_values().collect(), cursor, more })
+        Ok((cursor, false))
     }
 
     /// A sweep's grid paths and the numeric metrics its succeeded runs' results hold,
