@@ -28,3 +28,19 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
+---
+# Stage 2: a timeout as a truncation (its state bootstrapped with the critic's value)
+# and an entropy bonus, at stage 1's best step size and noise (lr 3e-4, log-std 0; its
+# terminal, no-bonus run is stage 1's).
+#   relnav table nav-learning-time-limit --rows ppo.time_limit --cols ppo.entropy_coef --metric sr_pct,cr_pct,tr_pct,mean_return
+name: nav-learning-time-limit
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 3.0e-4, time_limit: bootstrap }
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  ppo.entropy_coef: [0.0, 0.01]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [ppo.time_limit], cols: ppo.entropy_coef, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }

@@ -91,6 +91,22 @@ pub struct PpoConfig {
     pub entropy_coef: f64,
     /// Largest global gradient norm over all parameters (0.5).
     pub max_grad_norm: f64,
+    /// How an episode cut by the time limit enters GAE (`terminal`, CrowdNav++'s).
+    pub time_limit: TimeLimit,
+}
+
+/// How an episode cut by the time limit enters GAE.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeLimit {
+    /// As any other end: the state after it is worth 0 (CrowdNav++, whose
+    /// `use_proper_time_limits` is off). The robot sees no clock, so the same state is
+    /// worth its future in one episode and 0 in another.
+    #[default]
+    Terminal,
+    /// A truncation: the timeout step's reward gains `gamma * V(s_T)`, the value of the
+    /// state the limit cut (baselines' `use_proper_time_limits`, SB3's timeout bootstrap).
+    Bootstrap,
 }
 
 impl Default for PpoConfig {
@@ -109,6 +125,7 @@ impl Default for PpoConfig {
             value_coef: 0.5,
             entropy_coef: 0.0,
             max_grad_norm: 0.5,
+            time_limit: TimeLimit::Terminal,
         }
     }
 }

@@ -44,7 +44,7 @@ use super::distribution::{log_prob_f64, sample_f64};
 use super::features::{FeatureBatch, FeatureError, FeatureLayout};
 use super::gae::{Gae, GaeError};
 use super::network::{ENTITY_FEATURES, PolicyConfig, PolicyNet};
-use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, UpdateStats};
+use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
@@ -557,11 +557,12 @@ impl Trainer {
             for (running, outcome) in self.running_terms.iter_mut().zip(outcomes) {
                 running.add(&outcome.reward_terms);
             }
+            let learned = self.learned_rewards(&acting, &rewards, &device)?;
             let record = StepRecord {
                 actions: &actions,
                 log_probs: &log_probs,
                 values: &values,
-                rewards: &rewards,
+                rewards: &learned,
                 dones: &dones,
             };
             self.rollout.record(t, &record)?;
@@ -574,6 +575,23 @@ impl Trainer {
             last.set(e, &outcome.observation)?;
         }
         Ok(self.forward(&acting, &last, &device).values)
+    }
+
+    /// The rewards PPO learns from: the env's, with `gamma * V(s_T)` added where the time
+    /// limit cut an episode and `ppo.time_limit` is `bootstrap` (the GRU state is the one
+    /// after the step's action, before the episode's end zeroes it).
+    fn learned_rewards(&self, net: &PolicyNet, rewards: &[f32], device: &Device) -> Result<Vec<f32>, TrainError> {
+        let timed_out = self.envs.timed_out();
+        if self.config.ppo.time_limit == TimeLimit::Terminal || timed_out.iter().all(Option::is_none) {
+            return Ok(rewards.to_vec());
+        }
+        let mut cut = FeatureBatch::new(self.rollout.features(0)?.layout(), self.config.ppo.n_envs);
+        for (e, outcome) in self.envs.outcomes().iter().enumerate() {
+            cut.set(e, timed_out[e].as_ref().unwrap_or(&outcome.observation))?;
+        }
+        let values = self.forward(net, &cut, device).values;
+        let cut: Vec<bool> = timed_out.iter().map(Option::is_some).collect();
+        Ok(bootstrap_timeouts(rewards, &cut, &values, self.config.ppo.gamma as f32))
     }
 
     /// Writes the current observations into step `t`'s features.
@@ -691,6 +709,13 @@ impl Trainer {
             update_seconds,
         }
     }
+}
+
+/// `rewards` (one step, `[n_envs]`) with `gamma * values[e]` added where `timed_out[e]`:
+/// GAE then treats the end as terminal, so a truncated episode's last step is worth
+/// its reward plus the discounted value of the state the time limit cut.
+pub fn bootstrap_timeouts(rewards: &[f32], timed_out: &[bool], values: &[f32], gamma: f32) -> Vec<f32> {
+    rewards.iter().zip(timed_out).zip(values).map(|((&r, &cut), &v)| if cut { r + gamma * v } else { r }).collect()
 }
 
 /// Trains a fresh network with a built-in forecaster for `config.train.total_env_steps` (rounded up to whole updates),
@@ -939,10 +964,17 @@ pub(crate) mod tests {
     /// reward; the robot's logged motion is what the env was sent.
     #[test]
     fn logged_reward_terms_sum_to_the_mean_return() {
+        for time_limit in [TimeLimit::Terminal, TimeLimit::Bootstrap] {
+            logged_reward_terms_sum_to_the_mean_return_with(time_limit);
+        }
+    }
+
+    /// The bootstrap of a timeout is in what PPO learns from, never in the reported returns.
+    fn logged_reward_terms_sum_to_the_mean_return_with(time_limit: TimeLimit) {
         let config = NavTrainConfig {
             env: EnvConfig::default(),
             policy: tiny_policy(),
-            ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 1, ..PpoConfig::default() },
+            ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 1, time_limit, ..PpoConfig::default() },
             // 240 steps per environment: 60 s, past the 50 s time limit.
             train: TrainSchedule { total_env_steps: 8 * 240, ..TrainSchedule::default() },
             ..NavTrainConfig::default()
@@ -956,12 +988,46 @@ pub(crate) mod tests {
             checked += 1;
         }
         assert!(0 < checked, "no episode finished");
+        // Episodes timed out, so a bootstrapping run took its path.
+        assert!(report.updates.iter().any(|u| 0.0 < u.timeout_rate), "{time_limit:?}: no timeout");
         let last = report.updates.last().and_then(|u| u.reward_terms).expect("episodes finished");
         assert!(last.goal != 0.0 && last.terminal() != 0.0, "{last:?}");
         let v_max = config.env.scenario.robot_v_max;
         for update in &report.updates {
             assert!(0.0 < update.sigma && update.mean_speed <= v_max + 1e-9, "{update:?}");
             assert!(update.mean_speed <= update.mean_action_norm + 1e-9, "{update:?}");
+        }
+    }
+
+    /// A timeout is a truncation: its step's target takes the discounted value of the
+    /// state the limit cut, where a terminal end takes none (hand-computed GAE).
+    #[test]
+    fn a_truncated_episode_bootstraps_from_the_value_of_its_last_state() {
+        // One environment, three steps; the episode times out after step 1 and a new one runs at step 2.
+        let (gamma, lambda) = (0.9f32, 0.8f32);
+        let (rewards, values, dones) = ([1.0f32, 2.0, 0.5], [0.5f32, 1.5, 0.2], [false, true, false]);
+        let (value_of_cut_state, bootstrap) = (3.0f32, [0.7f32]);
+        let learned: Vec<f32> = (0..3)
+            .flat_map(|t| bootstrap_timeouts(&rewards[t..=t], &dones[t..=t], &[value_of_cut_state], gamma))
+            .collect();
+        use crate::nav::gae::GaeInput;
+        let gae = Gae::new(gamma, lambda).expect("coefficients");
+        let advantages_of = |rewards: &[f32]| {
+            let (mut advantages, mut returns) = (vec![0.0; 3], vec![0.0; 3]);
+            let input = GaeInput { n_envs: 1, rewards, values: &values, dones: &dones, bootstrap: &bootstrap };
+            gae.compute(&input, &mut advantages, &mut returns).expect("shapes");
+            advantages
+        };
+        // Step 2: 0.5 + 0.9 * 0.7 - 0.2; step 1: 2 + 0.9 * 3 - 1.5 (nothing flows back
+        // across the end); step 0: 1 + 0.9 * 1.5 - 0.5 + 0.9 * 0.8 * 3.2.
+        let truncated = advantages_of(&learned);
+        for (actual, expected) in truncated.iter().zip([4.154f32, 3.2, 0.93]) {
+            assert!((actual - expected).abs() < 1e-5, "{truncated:?}");
+        }
+        // Terminal: step 1 is 2 - 1.5, and step 0 1.85 + 0.72 * 0.5.
+        let terminal = advantages_of(&rewards);
+        for (actual, expected) in terminal.iter().zip([2.21f32, 0.5, 0.93]) {
+            assert!((actual - expected).abs() < 1e-5, "{terminal:?}");
         }
     }
 

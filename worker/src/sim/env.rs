@@ -487,6 +487,8 @@ fn group_term_counted(config: &RewardConfig, robot: Vec2, hulls: &[GroupHull], c
 pub struct VecEnv {
     envs: Vec<NavEnv>,
     outcomes: Vec<StepOutcome>,
+    /// The observation each environment's last step timed out on, if it did.
+    timed_out: Vec<Option<Observation>>,
     next_seed: u64,
 }
 
@@ -506,12 +508,18 @@ impl VecEnv {
             envs.push(env);
             outcomes.push(StepOutcome { observation, ..StepOutcome::default() });
         }
-        Ok(Self { envs, outcomes, next_seed: base_seed + n_envs as u64 })
+        Ok(Self { envs, outcomes, timed_out: vec![None; n_envs], next_seed: base_seed + n_envs as u64 })
     }
 
     /// The latest outcome of every environment.
     pub fn outcomes(&self) -> &[StepOutcome] {
         &self.outcomes
+    }
+
+    /// For each environment whose last step hit the time limit, the observation it ended
+    /// on (the outcome's observation is already the next episode's first).
+    pub fn timed_out(&self) -> &[Option<Observation>] {
+        &self.timed_out
     }
 
     /// The environments.
@@ -534,9 +542,13 @@ impl VecEnv {
                 .zip(actions.par_iter())
                 .try_for_each(|((env, out), action)| env.step_into(*action, out))
         })?;
-        for (env, out) in self.envs.iter_mut().zip(&mut self.outcomes) {
+        for ((env, out), timed_out) in self.envs.iter_mut().zip(&mut self.outcomes).zip(&mut self.timed_out) {
+            *timed_out = None;
             if out.done {
-                out.observation = env.reset(self.next_seed)?;
+                let last = std::mem::replace(&mut out.observation, env.reset(self.next_seed)?);
+                if out.info.outcome == Outcome::Timeout {
+                    *timed_out = Some(last);
+                }
                 self.next_seed += 1;
             }
         }
