@@ -138,6 +138,38 @@ async fn a_stale_lease_token_is_refused_over_grpc() {
     assert_eq!(run(&server, run_id).await["result"]["metrics"]["value"], json!(1.0), "the stale result is not stored");
 }
 
+/// An upload from a caller without the lease is refused on its first chunk: the server
+/// stops reading, so at most HTTP/2's flow-control window of the stream is ever sent,
+/// never the 200 MiB the caller offers.
+#[tokio::test(flavor = "multi_thread")]
+async fn an_artifact_upload_without_the_lease_is_refused_before_its_bytes_are_read() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use futures::StreamExt as _;
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
+    let submitted = submit(&server, json!({ "name": "s", "kind": "test.sleep" })).await;
+    let run_id = submitted["run_ids"][0].as_i64().unwrap();
+    let mut client = connect(&server.grpc, &Auth::default(), 4 << 20).unwrap();
+    let pulled = Arc::new(AtomicUsize::new(0));
+    let counter = pulled.clone();
+    let chunks = futures::stream::iter(0..200).map(move |index| {
+        counter.fetch_add(1, Ordering::SeqCst);
+        relnav_proto::v1::ArtifactChunk {
+            run: (index == 0).then(|| RunToken { run_id, lease_token: "never-leased".into() }),
+            name: if index == 0 { "blob.bin".into() } else { String::new() },
+            sha256: String::new(),
+            data: vec![7u8; 1 << 20],
+        }
+    });
+    let refused = client.put_artifact(chunks).await.expect_err("no lease, no upload");
+    assert_eq!(refused.code(), tonic::Code::FailedPrecondition, "{refused}");
+    let sent = pulled.load(Ordering::SeqCst);
+    assert!(sent < 50, "the server read {sent} of 200 MiB-chunks before refusing");
+    assert!(run(&server, run_id).await["artifacts"].as_array().unwrap().is_empty());
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_coordinator_killed_mid_sweep_restarts_on_its_file_and_finishes() {
     let dir = tempfile::tempdir().unwrap();

@@ -150,6 +150,8 @@ impl Coordinator for CoordinatorService {
         if first.name.is_empty() {
             return Err(Status::invalid_argument("the first chunk must name the artifact"));
         }
+        // Before reading the rest: a caller without the lease never gets its bytes buffered.
+        self.queue.check_upload(run.run_id, &run.lease_token, &first.name).await.map_err(status)?;
         let limit = self.queue.settings().max_artifact_bytes;
         let mut data = first.data;
         while let Some(chunk) = stream.message().await? {

@@ -447,6 +447,20 @@ impl Queue {
         Ok(points.len())
     }
 
+    /// Refuses an upload before its bytes arrive: `name` must be a valid artifact name and
+    /// `token` must hold run `run_id`'s lease now (a read; [`Queue::put_artifact`] checks
+    /// again in its write).
+    pub async fn check_upload(&self, run_id: i64, token: &str, name: &str) -> Result<()> {
+        check_artifact_name(name)?;
+        sqlx::query(queries::LEASE_HOLDER)
+            .bind(run_id)
+            .bind(token)
+            .fetch_optional(self.db.pool())
+            .await?
+            .map(|_| ())
+            .ok_or(QueueError::StaleLease { run_id })
+    }
+
     /// Stores an artifact of the leased run; returns its sha256.
     pub async fn put_artifact(&self, run_id: i64, token: &str, name: &str, bytes: &[u8]) -> Result<String> {
         check_artifact_name(name)?;
