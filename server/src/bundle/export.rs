@@ -237,13 +237,10 @@ fn gzip(bytes: &[u8]) -> anyhow::Result<Vec<u8>> {
     encoder.finish().context("compressing")
 }
 
-/// Artifact names come from the coordinator, which allows `[A-Za-z0-9._-]` not starting
-/// with `.`; anything else would leave the run's folder, so it is refused.
+/// Artifact names come from the coordinator; one that is not a plain file name would
+/// leave the run's folder, so it is refused.
 fn check_file_name(name: &str) -> anyhow::Result<()> {
-    let fine = !name.is_empty()
-        && !name.starts_with('.')
-        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'));
-    match fine {
+    match crate::queue::is_artifact_name(name) {
         true => Ok(()),
         false => bail!("artifact name {name:?} is not a plain file name"),
     }

@@ -817,12 +817,17 @@ fn dedup<'a>(ids: impl Iterator<Item = &'a i64>) -> Vec<i64> {
     ids
 }
 
-fn check_artifact_name(name: &str) -> Result<()> {
-    let fine = !name.is_empty()
+/// Whether `name` is an artifact name: 1-200 characters of `[A-Za-z0-9._-]`, not
+/// starting with `.`, so it is also a plain file name (bundles store artifacts by it).
+pub fn is_artifact_name(name: &str) -> bool {
+    !name.is_empty()
         && name.len() <= 200
         && name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'))
-        && !name.starts_with('.');
-    match fine {
+        && !name.starts_with('.')
+}
+
+fn check_artifact_name(name: &str) -> Result<()> {
+    match is_artifact_name(name) {
         true => Ok(()),
         false => Err(QueueError::Invalid(SpecError {
             field: Some("name".into()),
