@@ -36,6 +36,8 @@ pub mod runtime;
 pub mod sweep;
 /// Result tables.
 pub mod table;
+/// Stored text made safe to print on a terminal.
+pub mod terminal;
 /// Timestamps.
 pub mod time;
 

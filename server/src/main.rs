@@ -23,6 +23,7 @@ use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{Placement, StopReason, WorkerConfig, run_worker};
 use relnav_server::table::{Table, TableFormat};
+use relnav_server::terminal::printable;
 use relnav_worker::job::Registry;
 use tokio::sync::watch;
 
@@ -302,7 +303,7 @@ fn main() -> ExitCode {
     match runtime.block_on(dispatch(cli.command)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("relnav: {err:#}");
+            eprintln!("relnav: {}", printable(&format!("{err:#}")));
             ExitCode::FAILURE
         }
     }
@@ -480,8 +481,8 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
             "{:>5}  {:<28} {:<16} {:>6}  {counts}",
             // serde_json's Value ignores widths: pad its text.
             sweep["id"].to_string(),
-            sweep["name"].as_str().unwrap_or(""),
-            sweep["kind"].as_str().unwrap_or(""),
+            printable(sweep["name"].as_str().unwrap_or("")),
+            printable(sweep["kind"].as_str().unwrap_or("")),
             sweep["total"].to_string()
         );
     }
@@ -508,7 +509,7 @@ async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
                 progress,
                 attempts,
                 run["seed"].to_string(),
-                run["last_error"].as_str().unwrap_or("")
+                printable(run["last_error"].as_str().unwrap_or(""))
             );
         }
         match page["next_after"].as_i64() {
@@ -535,8 +536,8 @@ async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<
             .unwrap_or_default();
         println!(
             "{:<12} {:<32} {:>5} {:>10}  {runs}",
-            worker["id"].as_str().unwrap_or(""),
-            worker["name"].as_str().unwrap_or(""),
+            printable(worker["id"].as_str().unwrap_or("")),
+            printable(worker["name"].as_str().unwrap_or("")),
             worker["cores"],
             seen
         );
@@ -554,7 +555,7 @@ async fn alias(args: AliasArgs) -> anyhow::Result<()> {
             let aliases = client(server)?.aliases().await?;
             println!("{:<24} {:>6}", "alias", "run");
             for alias in aliases.as_array().into_iter().flatten() {
-                println!("{:<24} {:>6}", alias["name"].as_str().unwrap_or(""), alias["run_id"]);
+                println!("{:<24} {:>6}", printable(alias["name"].as_str().unwrap_or("")), alias["run_id"]);
             }
         }
         AliasAction::Rm { name, server } => {

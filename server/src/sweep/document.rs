@@ -108,9 +108,18 @@ impl Budget {
     }
 
     fn refuse<E: de::Error>(&self, at: &Parent<'_>, message: String) -> E {
+        self.refuse_as(at, message, true)
+    }
+
+    /// A well-formed body holding a value no run may take (a 422, where `refuse` is a 400).
+    fn refuse_value<E: de::Error>(&self, at: &Parent<'_>, message: String) -> E {
+        self.refuse_as(at, message, false)
+    }
+
+    fn refuse_as<E: de::Error>(&self, at: &Parent<'_>, message: String, malformed: bool) -> E {
         let error = E::custom(&message);
         let field = at.path();
-        self.failure.replace(Some(SpecError { field: (!field.is_empty()).then_some(field), message, malformed: true }));
+        self.failure.replace(Some(SpecError { field: (!field.is_empty()).then_some(field), message, malformed }));
         error
     }
 
@@ -216,12 +225,17 @@ impl<'de> Visitor<'de> for Node<'_, '_> {
     }
 
     fn visit_str<E: de::Error>(self, value: &str) -> Result<Value, E> {
-        match value.len() <= MAX_STRING_BYTES {
-            true => self.scalar(Value::String(value.to_owned())),
-            false => Err(self
-                .budget
-                .refuse(self.at, format!("a string of {} bytes, over the limit of {MAX_STRING_BYTES}", value.len()))),
+        if MAX_STRING_BYTES < value.len() {
+            let message = format!("a string of {} bytes, over the limit of {MAX_STRING_BYTES}", value.len());
+            return Err(self.budget.refuse(self.at, message));
         }
+        // Control characters (ESC, BEL, newlines) would reach terminals through the
+        // stored config and the errors that quote it.
+        if let Some(control) = value.chars().find(|ch| ch.is_control()) {
+            let message = format!("must not hold control characters (found {})", control.escape_unicode());
+            return Err(self.budget.refuse_value(self.at, message));
+        }
+        self.scalar(Value::String(value.to_owned()))
     }
 
     fn visit_unit<E: de::Error>(self) -> Result<Value, E> {
@@ -309,6 +323,24 @@ mod tests {
         check_refused(&many, Format::Yaml, None, "more than 100000 values");
         let many = format!("{{\"seeds\": [{}]}}", vec!["1"; MAX_VALUES + 1].join(","));
         check_refused(&many, Format::Json, Some(&format!("seeds.{}", MAX_VALUES - 2)), "more than 100000 values");
+    }
+
+    /// ESC, BEL and the like would reach terminals through stored configs and the errors
+    /// that quote them: a well-formed body holding one is refused as an invalid value.
+    #[test]
+    fn control_characters_in_strings_are_refused_naming_the_field() {
+        let cases = [
+            ("name: \"a\\e[31mb\"", Format::Yaml, "name", "\\u{1b}"),
+            (r#"{"base": {"x": "bell\u0007"}}"#, Format::Json, "base.x", "\\u{7}"),
+            ("base: { path: \"a\\tb\" }", Format::Yaml, "base.path", "\\u{9}"),
+        ];
+        for (body, format, field, found) in cases {
+            let err = read_documents(body.as_bytes(), format).unwrap_err();
+            assert!(!err.malformed, "{body}: {err:?}");
+            assert_eq!(err.field.as_deref(), Some(field), "{body}: {err:?}");
+            assert!(err.message.contains(&format!("must not hold control characters (found {found})")), "{err:?}");
+        }
+        assert!(read_documents("name: \"plain ünïcode\"".as_bytes(), Format::Yaml).is_ok());
     }
 
     #[test]
