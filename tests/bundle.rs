@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
-use support::{Server, Worker, get_json, relnav, submit, wait_for_count};
+use support::{Server, Worker, get_json, relnav, submit, sweep_counts, wait_for_count};
 
 /// Every file under `dir` by relative path, with its bytes.
 fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
@@ -117,4 +117,280 @@ async fn an_exported_sweep_holds_its_runs_series_and_artifacts_and_exports_the_s
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("not a bundle's"), "{refused:?}");
     assert_eq!(std::fs::read_to_string(other.join("notes.txt")).unwrap(), "mine");
+}
+
+fn import(server: &Server, dir: &Path) -> std::process::Output {
+    relnav().args(["import", "--server", &server.rest]).arg(dir).output().expect("relnav import runs")
+}
+
+fn table(source: &[&str]) -> String {
+    let output = relnav()
+        .args(["table", "--test-kinds", "--rows", "value", "--metric", "value,steps", "--format", "csv"])
+        .args(source)
+        .output()
+        .expect("relnav table runs");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    String::from_utf8(output.stdout).unwrap()
+}
+
+/// Runs, sweeps and metric points stored by `server`.
+async fn stored(server: &Server) -> (usize, usize, usize) {
+    let runs = get_json(&format!("{}/v1/runs?limit=1000", server.rest)).await["runs"].as_array().unwrap().clone();
+    let mut points = 0;
+    for run in &runs {
+        let id = run["id"].as_i64().unwrap();
+        let series = get_json(&format!("{}/v1/runs/{id}/series", server.rest)).await;
+        points +=
+            series["series"].as_array().unwrap().iter().map(|s| s["steps"].as_array().unwrap().len()).sum::<usize>();
+    }
+    let sweeps = get_json(&format!("{}/v1/sweeps", server.rest)).await.as_array().unwrap().len();
+    (runs.len(), sweeps, points)
+}
+
+/// A finished sweep of four runs on a server of its own, exported to `dir/bundle`.
+async fn finished_bundle(dir: &Path) -> (Server, std::path::PathBuf) {
+    let server = Server::start(&dir.join("source.db"), None, &[]);
+    let sweep = json!({
+        "name": "bundled",
+        "kind": "test.sleep",
+        "base": { "steps": 4, "noise": 0.5, "artifact_bytes": 3000 },
+        "grid": { "value": [1.0, 2.5] },
+        "seeds": [0, 1],
+    });
+    let sweep_id = submit(&server, sweep).await["sweep_id"].as_i64().unwrap();
+    let worker = Worker::start(&server.grpc, &[]);
+    wait_for_count(&server, sweep_id, "succeeded", 4, Duration::from_secs(60)).await;
+    drop(worker);
+    let bundle = dir.join("bundle");
+    let output = export(&server, "bundled", &bundle, "final");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    (server, bundle)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_imported_bundle_prints_the_same_table_exports_the_same_bytes_and_imports_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let (source, bundle) = finished_bundle(dir.path()).await;
+    let target = Server::start(&dir.path().join("target.db"), None, &[]);
+
+    let first = import(&target, &bundle);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert!(String::from_utf8_lossy(&first.stdout).contains("4 runs: 4 added"), "{first:?}");
+    let expected = table(&["bundled", "--server", &source.rest]);
+    assert!(expected.contains("\n2.5,,value,"), "{expected}");
+    assert_eq!(table(&["bundled", "--server", &target.rest]), expected);
+    assert_eq!(table(&[bundle.to_str().unwrap()]), expected, "read without a server");
+
+    // Everything a bundle holds came across: exported again, the same bytes.
+    let again = dir.path().join("again");
+    assert!(export(&target, "bundled", &again, "final").status.success());
+    assert_eq!(files(&again), files(&bundle));
+
+    let before = stored(&target).await;
+    assert_eq!(before, stored(&source).await);
+    let second = import(&target, &bundle);
+    assert!(second.status.success(), "{}", String::from_utf8_lossy(&second.stderr));
+    assert!(
+        String::from_utf8_lossy(&second.stdout)
+            .contains("1 sweeps (0 new); 4 runs: 0 added, 0 completed, 0 filled, 4 kept"),
+        "{second:?}"
+    );
+    assert_eq!(stored(&target).await, before, "a second import stored something");
+
+    // An import cut short while it wrote a run's points: importing again writes the rest.
+    let db = sqlx::SqlitePool::connect(&format!("sqlite://{}", target.db.display())).await.unwrap();
+    sqlx::query("DELETE FROM metrics WHERE rowid IN (SELECT rowid FROM metrics ORDER BY rowid DESC LIMIT 3)")
+        .execute(&db)
+        .await
+        .unwrap();
+    assert_eq!(stored(&target).await.2, before.2 - 3);
+    assert!(import(&target, &bundle).status.success());
+    assert_eq!(stored(&target).await, before, "the cut series was not finished");
+    assert!(export(&target, "bundled", &again, "final").status.success());
+    assert_eq!(files(&again), files(&bundle));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_finished_imported_run_completes_the_queued_one_a_submission_made() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_source, bundle) = finished_bundle(dir.path()).await;
+    let target = Server::start(&dir.path().join("target.db"), None, &[]);
+    // The same sweep submitted here first (no worker): four queued runs.
+    let manifest: Value = serde_json::from_slice(&std::fs::read(bundle.join("manifest.json")).unwrap()).unwrap();
+    let sweep_id = submit(&target, manifest["sweeps"][0]["spec"].clone()).await["sweep_id"].as_i64().unwrap();
+    let imported = import(&target, &bundle);
+    assert!(imported.status.success(), "{}", String::from_utf8_lossy(&imported.stderr));
+    assert!(
+        String::from_utf8_lossy(&imported.stdout).contains("1 sweeps (0 new); 4 runs: 0 added, 4 completed"),
+        "{imported:?}"
+    );
+    assert_eq!(sweep_counts(&target, sweep_id).await["succeeded"], json!(4));
+    let runs = get_json(&format!("{}/v1/runs?sweep={sweep_id}", target.rest)).await;
+    let id = runs["runs"][0]["id"].as_i64().unwrap();
+    let artifact = reqwest::get(format!("{}/v1/runs/{id}/artifacts/blob.bin", target.rest)).await.unwrap();
+    assert_eq!(artifact.status(), 200);
+}
+
+/// A change made to a bundle's copy: its folder and its manifest.
+type Edit = Box<dyn FnOnce(&Path, &mut Value)>;
+
+/// A copy of `bundle` at `dir/name`, changed by `edit` (given the copy's folder and
+/// its manifest, which is written back).
+fn altered(bundle: &Path, dir: &Path, name: &str, edit: impl FnOnce(&Path, &mut Value)) -> std::path::PathBuf {
+    let copy = dir.join(name);
+    for (path, bytes) in files(bundle) {
+        let target = copy.join(&path);
+        std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+        std::fs::write(target, bytes).unwrap();
+    }
+    let mut manifest: Value = serde_json::from_slice(&std::fs::read(copy.join("manifest.json")).unwrap()).unwrap();
+    edit(&copy, &mut manifest);
+    std::fs::write(copy.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
+    copy
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_bad_bundle_is_refused_whole_in_one_line_and_stores_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_source, bundle) = finished_bundle(dir.path()).await;
+    let target = Server::start(&dir.path().join("target.db"), None, &[]);
+    let artifact = |manifest: &Value| manifest["runs"][1]["artifacts"][0]["path"].as_str().unwrap().to_owned();
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        (
+            "truncated",
+            Box::new(move |copy, m| {
+                let path = copy.join(artifact(m));
+                let bytes = std::fs::read(&path).unwrap();
+                std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+            }),
+            "truncated",
+        ),
+        (
+            "tampered",
+            Box::new(move |copy, m| {
+                let path = copy.join(artifact(m));
+                let mut bytes = std::fs::read(&path).unwrap();
+                bytes[10] ^= 0xff;
+                std::fs::write(&path, bytes).unwrap();
+            }),
+            "sha256",
+        ),
+        ("future", Box::new(|_, m| m["format_version"] = json!(99)), "format_version 99"),
+        (
+            "foreign",
+            Box::new(|_, m| *m = serde_json::from_str(&m.to_string().replace("test.sleep", "foo.bar")).unwrap()),
+            "kind \"foo.bar\"",
+        ),
+        (
+            "twice",
+            Box::new(|_, m| {
+                let run = m["runs"][0].clone();
+                m["runs"].as_array_mut().unwrap().push(run);
+            }),
+            "twice",
+        ),
+        ("outside", Box::new(|_, m| m["runs"][2]["depends_on"] = json!([999])), "depends on run 999"),
+        ("parent", Box::new(|_, m| m["runs"][0]["series"]["path"] = json!("../../source.db")), "not a path inside"),
+        ("absolute", Box::new(|_, m| m["runs"][0]["series"]["path"] = json!("/etc/passwd")), "not a path inside"),
+        (
+            "symlink",
+            Box::new(move |copy, m| {
+                let path = copy.join(artifact(m));
+                let real = copy.join("elsewhere.bin");
+                std::fs::rename(&path, &real).unwrap();
+                std::os::unix::fs::symlink(&real, &path).unwrap();
+            }),
+            "symbolic link",
+        ),
+        ("bad config", Box::new(|_, m| m["runs"][0]["config"]["steps"] = json!("four")), "run 1: its config"),
+    ];
+    for (name, edit, expected) in cases {
+        let copy = altered(&bundle, dir.path(), name, edit);
+        let refused = import(&target, &copy);
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert!(!refused.status.success(), "{name}: imported");
+        assert!(stderr.contains(expected), "{name}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{name}: {stderr}");
+        assert_eq!(stored(&target).await, (0, 0, 0), "{name}: something was stored");
+    }
+    // A path in the manifest that leaves the bundle, sent as the API takes it.
+    let mut body: Value = serde_json::from_str(&format!(
+        "{{\"manifest\": {}, \"files\": {{}}}}",
+        std::fs::read_to_string(bundle.join("manifest.json")).unwrap()
+    ))
+    .unwrap();
+    body["manifest"]["runs"][0]["series"]["path"] = json!("runs/1/../../../etc/passwd");
+    let reply = reqwest::Client::new().post(format!("{}/v1/imports", target.rest)).json(&body).send().await.unwrap();
+    assert_eq!(reply.status(), 422);
+    let error: Value = reply.json().await.unwrap();
+    assert!(error["error"].as_str().unwrap().contains("is not \"runs/1/metrics.tsv.gz\""), "{error}");
+    assert_eq!(stored(&target).await, (0, 0, 0));
+    assert_eq!(reqwest::get(format!("{}/healthz", target.rest)).await.unwrap().status(), 200);
+}
+
+const FAST: &[&str] = &["--lease-secs", "2", "--heartbeat-secs", "0.3", "--backoff-base-ms", "50"];
+
+/// A nav.train sweep small enough for a test, long enough to be stopped halfway.
+fn training(updates: u64, every: u64) -> Value {
+    json!({
+        "name": "moved-train",
+        "kind": "nav.train",
+        "base": {
+            "policy": "compact",
+            "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
+            "train": { "total_env_steps": updates * 16, "checkpoint_every": every, "eval_episodes": 2 },
+        },
+        "requires": { "cpus": 1 },
+    })
+}
+
+async fn finished_result(server: &Server, run_id: i64) -> Value {
+    support::eventually("the run to succeed", Duration::from_secs(300), || async {
+        let detail = get_json(&format!("{}/v1/runs/{run_id}", server.rest)).await;
+        (detail["status"] == "succeeded").then_some(detail["result"].clone())
+    })
+    .await
+}
+
+/// A run moved between coordinators mid-training: exported with its last checkpoint from
+/// the coordinator whose worker died, imported into a fresh one, and finished there by
+/// another worker, it ends as the same run trained without a stop (its wall time aside).
+#[tokio::test(flavor = "multi_thread")]
+async fn a_training_run_exported_halfway_finishes_elsewhere_as_the_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (updates, every) = (200, 4);
+    let source = Server::start(&dir.path().join("source.db"), None, FAST);
+    let run_id = submit(&source, training(updates, every)).await["run_ids"][0].as_i64().unwrap();
+    let mut doomed = Worker::start(&source.grpc, &[]);
+    support::eventually("a checkpoint past the first interval", Duration::from_secs(120), || async {
+        let detail = get_json(&format!("{}/v1/runs/{run_id}", source.rest)).await;
+        let stored = detail["artifacts"].as_array()?.iter().any(|name| name == "checkpoint.last.bpk");
+        (stored && detail["progress"].as_f64()? > 2.0 * every as f64 / updates as f64).then_some(())
+    })
+    .await;
+    doomed.kill();
+    let bundle = dir.path().join("halfway");
+    let exported = export(&source, "moved-train", &bundle, "all");
+    assert!(exported.status.success(), "{}", String::from_utf8_lossy(&exported.stderr));
+    let manifest: Value = serde_json::from_slice(&std::fs::read(bundle.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["runs"][0]["status"], json!("leased"), "exported while its worker's lease stood");
+
+    let target = Server::start(&dir.path().join("target.db"), None, FAST);
+    let imported = import(&target, &bundle);
+    assert!(imported.status.success(), "{}", String::from_utf8_lossy(&imported.stderr));
+    let moved = get_json(&format!("{}/v1/runs?limit=10", target.rest)).await["runs"][0]["id"].as_i64().unwrap();
+    let _worker = Worker::start(&target.grpc, &[]);
+    let resumed = finished_result(&target, moved).await;
+    assert!(resumed["details"]["resumed_after_updates"].as_u64().is_some_and(|n| n >= every), "{resumed}");
+
+    let reference = Server::start(&dir.path().join("reference.db"), None, FAST);
+    let reference_id = submit(&reference, training(updates, every)).await["run_ids"][0].as_i64().unwrap();
+    let _reference_worker = Worker::start(&reference.grpc, &[]);
+    let uninterrupted = finished_result(&reference, reference_id).await;
+    let without_time = |result: &Value| {
+        let mut metrics = result["metrics"].clone();
+        metrics.as_object_mut().unwrap().remove("train_seconds");
+        (metrics, result["details"]["eval"].clone())
+    };
+    assert_eq!(without_time(&resumed), without_time(&uninterrupted));
 }

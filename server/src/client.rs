@@ -85,6 +85,11 @@ impl ApiClient {
         }
     }
 
+    /// Imports a result bundle (`POST /v1/imports`).
+    pub async fn import(&self, body: &crate::http::ImportBody) -> anyhow::Result<crate::queue::ImportReport> {
+        self.send(self.request(reqwest::Method::POST, "/v1/imports").json(body)).await
+    }
+
     /// Every sweep with counts.
     pub async fn sweeps(&self) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await

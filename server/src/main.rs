@@ -18,8 +18,10 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use relnav_server::auth::Auth;
+use relnav_server::bundle;
 use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::coordinator::{self, CoordinatorConfig};
+use relnav_server::queue::ImportOutcome;
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{Placement, StopReason, WorkerConfig, run_worker};
 use relnav_server::table::{Table, TableFormat};
@@ -67,6 +69,9 @@ enum Command {
     Table(TableArgs),
     /// Writes sweeps' runs (configs, results, metric series, artifacts) as a result bundle.
     Export(ExportArgs),
+    /// Imports a result bundle: its runs matched as a submission deduplicates, so a
+    /// bundle's finished runs complete queued ones and its checkpoints resume here.
+    Import(ImportArgs),
     /// Names trained predictors for the prediction endpoint: set, list, rm.
     Alias(AliasArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
@@ -85,7 +90,7 @@ enum Command {
     Slurm(slurm::SlurmArgs),
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 struct TokenArg {
     /// Bearer token for every REST and gRPC call.
     #[arg(long, env = "RELNAV_TOKEN", hide_env_values = true)]
@@ -178,7 +183,7 @@ struct WorkerArgs {
     test_kinds: bool,
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 struct ServerUrl {
     /// The coordinator's REST URL.
     #[arg(long, default_value = "http://127.0.0.1:8080")]
@@ -213,7 +218,9 @@ struct StatusArgs {
 #[derive(Args)]
 struct TableArgs {
     /// The sweep's id or name; several stack their tables under a leading `sweep` label
-    /// (Table VI: `experiments/table6-navigation.yaml` has a sweep per row).
+    /// (Table VI: `experiments/table6-navigation.yaml` has a sweep per row). A result
+    /// bundle's folder reads that bundle instead of a coordinator: alone, all its sweeps;
+    /// with names, those of its sweeps.
     #[arg(required = true)]
     sweeps: Vec<String>,
     /// Comma-separated config paths labelling the rows.
@@ -231,6 +238,9 @@ struct TableArgs {
     /// Decimals shown.
     #[arg(long, default_value_t = 3)]
     digits: usize,
+    /// Reads bundles with the test job kinds too (for tests).
+    #[arg(long, hide = true)]
+    test_kinds: bool,
     #[command(flatten)]
     server: ServerUrl,
 }
@@ -247,6 +257,14 @@ struct ExportArgs {
     /// checkpoints) or all (every run's, so unfinished runs can resume elsewhere).
     #[arg(long, value_enum, default_value = "final")]
     artifacts: relnav_server::bundle::ArtifactChoice,
+    #[command(flatten)]
+    server: ServerUrl,
+}
+
+#[derive(Args)]
+struct ImportArgs {
+    /// The bundle's folder (`relnav export --out`).
+    dir: PathBuf,
     #[command(flatten)]
     server: ServerUrl,
 }
@@ -324,6 +342,7 @@ async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Status(args) => status(args).await,
         Command::Table(args) => table(args).await,
         Command::Export(args) => export(args).await,
+        Command::Import(args) => import(args).await,
         Command::Alias(args) => alias(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
         Command::Predict(args) => predict::run(args).await,
@@ -567,15 +586,33 @@ async fn alias(args: AliasArgs) -> anyhow::Result<()> {
 }
 
 async fn table(args: TableArgs) -> anyhow::Result<()> {
+    let (bundles, names): (Vec<String>, Vec<String>) =
+        args.sweeps.iter().cloned().partition(|arg| bundle::local::is_bundle(std::path::Path::new(arg)));
+    if bundles.is_empty() {
+        let client = client(args.server.clone())?;
+        let sweeps = client.sweep_ids(&names).await?;
+        return print_table(&client, &sweeps, &args).await;
+    }
+    let dirs: Vec<PathBuf> = bundles.iter().map(PathBuf::from).collect();
+    let local = bundle::local::LocalBundles::open(&dirs, registry(args.test_kinds)).await?;
+    let sweeps = match names.is_empty() {
+        true => local.sweeps(),
+        false => local.client.sweep_ids(&names).await?,
+    };
+    let printed = print_table(&local.client, &sweeps, &args).await;
+    local.close().await?;
+    printed
+}
+
+/// Prints the table of `sweeps`, stacked under their names when there are several.
+async fn print_table(client: &ApiClient, sweeps: &[i64], args: &TableArgs) -> anyhow::Result<()> {
     let request = TableRequest {
-        rows: args.rows,
-        cols: args.cols,
-        metric: args.metric,
+        rows: args.rows.clone(),
+        cols: args.cols.clone(),
+        metric: args.metric.clone(),
         format: Some(args.format.clone()),
         digits: Some(args.digits),
     };
-    let client = client(args.server)?;
-    let sweeps = client.sweep_ids(&args.sweeps).await?;
     if let [sweep] = sweeps[..] {
         print!("{}", client.table(sweep, &request).await?);
         return Ok(());
@@ -584,7 +621,7 @@ async fn table(args: TableArgs) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("--format: `{}` is not md, csv, tex or json", args.format))?;
     let request = TableRequest { format: Some("json".into()), ..request };
     let mut parts = Vec::with_capacity(sweeps.len());
-    for sweep in &sweeps {
+    for sweep in sweeps {
         let table: Table = serde_json::from_str(&client.table(*sweep, &request).await?)
             .with_context(|| format!("sweep {sweep}: reading its table"))?;
         let name =
@@ -607,6 +644,24 @@ async fn export(args: ExportArgs) -> anyhow::Result<()> {
         exported.runs,
         exported.files,
         exported.bytes
+    );
+    Ok(())
+}
+
+async fn import(args: ImportArgs) -> anyhow::Result<()> {
+    let limits = relnav_server::bundle::check::Limits::default();
+    let body = bundle::files::import_body(&args.dir, &limits)?;
+    let report = client(args.server)?.import(&body).await?;
+    let new = report.sweeps.iter().filter(|sweep| sweep.new).count();
+    println!(
+        "{}: {} sweeps ({new} new); {} runs: {} added, {} completed, {} filled, {} kept",
+        args.dir.display(),
+        report.sweeps.len(),
+        report.runs.len(),
+        report.count(ImportOutcome::Added),
+        report.count(ImportOutcome::Completed),
+        report.count(ImportOutcome::Filled),
+        report.count(ImportOutcome::Kept),
     );
     Ok(())
 }

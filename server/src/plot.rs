@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use relnav_server::auth::Auth;
+use relnav_server::bundle::local::LocalBundles;
 use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
@@ -47,6 +48,10 @@ pub struct PlotArgs {
     /// and incidence maps from `checkpoint.best.bpk`; repeatable.
     #[arg(long)]
     dir: Vec<PathBuf>,
+    /// A result bundle's folder (`relnav export --out`), read without a coordinator: the
+    /// runs named are then the bundle's run ids (none named: every run it holds); repeatable.
+    #[arg(long)]
+    bundle: Vec<PathBuf>,
     /// The coordinator's REST URL.
     #[arg(long, default_value = "http://127.0.0.1:8080")]
     server: String,
@@ -94,20 +99,41 @@ struct StoredRun {
 pub async fn run(args: PlotArgs) -> anyhow::Result<()> {
     anyhow::ensure!(0 < args.samples && args.samples <= 100, "--samples: must be 1 to 100, not {}", args.samples);
     anyhow::ensure!(
-        !args.runs.is_empty() || !args.tsv.is_empty() || !args.dir.is_empty(),
-        "name runs to draw, or --tsv files, or --dir folders"
+        !args.runs.is_empty() || !args.tsv.is_empty() || !args.dir.is_empty() || !args.bundle.is_empty(),
+        "name runs to draw, or --tsv files, --dir folders or --bundle folders"
     );
-    let client = ApiClient::new(&args.server, Auth::new(args.token.clone()).context("--token")?);
+    if args.bundle.is_empty() {
+        let client = ApiClient::new(&args.server, Auth::new(args.token.clone()).context("--token")?);
+        let runs = args.runs.clone();
+        return draw(&args, &client, &runs).await;
+    }
+    let local = LocalBundles::open(&args.bundle, relnav_worker::job::Registry::standard()).await?;
+    let runs = match args.runs.is_empty() {
+        true => local.runs(),
+        false => args
+            .runs
+            .iter()
+            .map(|&id| local.run_id(id).with_context(|| format!("run {id} is in none of the bundles")))
+            .collect::<anyhow::Result<_>>()?,
+    };
+    let drawn = draw(&args, &local.client, &runs).await;
+    local.close().await?;
+    drawn
+}
+
+/// Draws the figures of `runs` (stored by the coordinator `client` reaches) and of the
+/// local folders and files `args` names.
+async fn draw(args: &PlotArgs, client: &ApiClient, runs: &[i64]) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let mut stored = Vec::with_capacity(args.runs.len());
+    let mut stored = Vec::with_capacity(runs.len());
     let mut navigators = Vec::new();
-    for &id in &args.runs {
+    for &id in runs {
         let detail = client.get_json(&format!("/v1/runs/{id}")).await.with_context(|| format!("run {id}"))?;
         match detail["kind"].as_str() {
             Some(NavTrainKind::NAME) => {
-                navigators.push(nav_run(&client, id, &detail).await.with_context(|| format!("run {id}"))?)
+                navigators.push(nav_run(client, id, &detail).await.with_context(|| format!("run {id}"))?)
             }
-            _ => stored.push(fetch(&client, id, &detail).await.with_context(|| format!("run {id}"))?),
+            _ => stored.push(fetch(client, id, &detail).await.with_context(|| format!("run {id}"))?),
         }
     }
     for dir in &args.dir {

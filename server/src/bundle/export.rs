@@ -2,13 +2,12 @@
 //! coordinator's REST API and writes them as a bundle (see the parent module's layout).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Write as _;
 use std::path::Path;
 
 use anyhow::{Context as _, bail};
-use flate2::{Compression, GzBuilder};
 use serde_json::Value;
 
+use super::series::{self, SERIES_FILE};
 use super::{ArtifactChoice, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, MANIFEST, Manifest, sorted};
 use crate::client::ApiClient;
 
@@ -16,8 +15,6 @@ use crate::client::ApiClient;
 const RUN_PAGE: u32 = 1000;
 /// The metric points one series request asks for (the REST maximum).
 const SERIES_PAGE: u32 = 500_000;
-/// The metric series' file name in each run's folder.
-pub const SERIES_FILE: &str = "metrics.tsv.gz";
 
 /// What an export wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -153,7 +150,7 @@ async fn write_run(
     let series = match read_series(client, id).await? {
         points if points.is_empty() => None,
         points => {
-            Some(super::write_file(out, SERIES_FILE, &format!("runs/{id}/{SERIES_FILE}"), &gzip(&tsv(&points))?)?)
+            Some(super::write_file(out, SERIES_FILE, &format!("runs/{id}/{SERIES_FILE}"), &series::encode(&points)?)?)
         }
     };
     let mut artifacts = Vec::new();
@@ -216,25 +213,6 @@ async fn read_series(client: &ApiClient, id: i64) -> anyhow::Result<BTreeMap<Str
             return Ok(points);
         }
     }
-}
-
-/// The points as `relnav run --out`'s `metrics.tsv`: a header, then `step name value`
-/// lines (f64 printed to round-trip exactly).
-pub fn tsv(points: &BTreeMap<String, Vec<(u64, f64)>>) -> Vec<u8> {
-    let mut text = String::from("step\tname\tvalue\n");
-    for (name, line) in points {
-        for (step, value) in line {
-            text.push_str(&format!("{step}\t{name}\t{value}\n"));
-        }
-    }
-    text.into_bytes()
-}
-
-/// gzip with no file name and a zero timestamp, so equal input gives equal bytes.
-fn gzip(bytes: &[u8]) -> anyhow::Result<Vec<u8>> {
-    let mut encoder = GzBuilder::new().mtime(0).write(Vec::new(), Compression::best());
-    encoder.write_all(bytes).context("compressing")?;
-    encoder.finish().context("compressing")
 }
 
 /// Artifact names come from the coordinator; one that is not a plain file name would

@@ -7,7 +7,11 @@
 //! The same database gives a byte-identical bundle: runs and sweeps in id order, object
 //! keys sorted, nothing about the export itself (no time, no host) written.
 
+pub mod check;
 pub mod export;
+pub mod files;
+pub mod local;
+pub mod series;
 
 use std::path::Path;
 

@@ -38,6 +38,20 @@ pub const GET_ALIAS: &str = include_str!("queries/get_alias.sql");
 pub const GET_ARTIFACT: &str = include_str!("queries/get_artifact.sql");
 /// `queries/heartbeat.sql`.
 pub const HEARTBEAT: &str = include_str!("queries/heartbeat.sql");
+/// `queries/import_attempt.sql`.
+pub const IMPORT_ATTEMPT: &str = include_str!("queries/import_attempt.sql");
+/// `queries/import_complete.sql`.
+pub const IMPORT_COMPLETE: &str = include_str!("queries/import_complete.sql");
+/// `queries/import_fill.sql`.
+pub const IMPORT_FILL: &str = include_str!("queries/import_fill.sql");
+/// `queries/import_match.sql`.
+pub const IMPORT_MATCH: &str = include_str!("queries/import_match.sql");
+/// `queries/import_run.sql`.
+pub const IMPORT_RUN: &str = include_str!("queries/import_run.sql");
+/// `queries/import_sweep.sql`.
+pub const IMPORT_SWEEP: &str = include_str!("queries/import_sweep.sql");
+/// `queries/import_sweep_match.sql`.
+pub const IMPORT_SWEEP_MATCH: &str = include_str!("queries/import_sweep_match.sql");
 /// `queries/insert_attempt.sql`.
 pub const INSERT_ATTEMPT: &str = include_str!("queries/insert_attempt.sql");
 /// `queries/insert_blob.sql`.

@@ -7,6 +7,7 @@
 mod aliases;
 mod dashboard;
 mod error;
+mod imports;
 mod models;
 mod openapi;
 mod runs;
@@ -14,6 +15,7 @@ mod sweeps;
 mod workers;
 
 pub use error::{ApiError, ErrorBody};
+pub use imports::ImportBody;
 pub use models::ModelView;
 
 use std::sync::Arc;
@@ -40,6 +42,8 @@ pub struct AppState {
     /// The prediction endpoint's service, for its model listing (the coordinator
     /// shares one with the gRPC server, so both list the same models and limits).
     pub predictor: Arc<PredictorService>,
+    /// One import at a time: each holds its bundle in memory while it is checked.
+    pub imports: Arc<tokio::sync::Semaphore>,
 }
 
 impl AppState {
@@ -52,7 +56,7 @@ impl AppState {
 
     /// State sharing `predictor` (the one the gRPC server serves).
     pub fn with_predictor(queue: Queue, auth: Auth, predictor: Arc<PredictorService>) -> Self {
-        Self { queue, auth, predictor }
+        Self { queue, auth, predictor, imports: Arc::new(tokio::sync::Semaphore::new(1)) }
     }
 }
 
@@ -64,6 +68,7 @@ pub fn app(state: AppState, max_body_bytes: usize) -> Router {
         .route("/sweeps/{id}/cancel", post(sweeps::cancel))
         .route("/sweeps/{id}/table", get(sweeps::table))
         .route("/sweeps/{id}/fields", get(sweeps::fields))
+        .route("/imports", post(imports::import))
         .route("/runs", get(runs::list))
         .route("/runs/{id}", get(runs::get))
         .route("/runs/{id}/metrics", get(runs::metrics))

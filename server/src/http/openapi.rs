@@ -8,7 +8,7 @@ use axum::Json;
 use utoipa::openapi::{ContentBuilder, Ref, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::{aliases, models, runs, sweeps, workers};
+use super::{aliases, imports, models, runs, sweeps, workers};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -21,6 +21,7 @@ use super::{aliases, models, runs, sweeps, workers};
         sweeps::table,
         sweeps::fields,
         sweeps::kinds,
+        imports::import,
         runs::list,
         runs::get,
         runs::metrics,

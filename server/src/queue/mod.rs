@@ -6,12 +6,14 @@
 //! token of one attempt: a call carrying any other token changes nothing.
 
 mod aliases;
+mod import;
 mod inputs;
 mod read;
 mod status;
 mod workers;
 
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
+pub use import::{ImportOutcome, ImportReport, ImportedRun, ImportedSweep};
 pub use read::{
     ArtifactBytes, AttemptView, MetricPage, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, Series,
     SeriesFilter, SeriesPage, StatusCounts, SweepFields, SweepView,
@@ -53,6 +55,8 @@ pub struct QueueSettings {
     pub max_runs_per_request: usize,
     /// The largest artifact accepted, in bytes.
     pub max_artifact_bytes: usize,
+    /// What one imported bundle may hold.
+    pub bundle: crate::bundle::check::Limits,
     /// The git commit of this build, recorded with every run queued.
     pub code_version: String,
 }
@@ -71,6 +75,7 @@ impl QueueSettings {
             max_runs_per_sweep: 10_000,
             max_runs_per_request: 1_000,
             max_artifact_bytes: 512 << 20,
+            bundle: crate::bundle::check::Limits::default(),
             code_version: code_version.into(),
         }
     }
@@ -428,21 +433,7 @@ impl Queue {
     pub async fn report_metrics(&self, run_id: i64, token: &str, points: &[(u64, String, f64)]) -> Result<usize> {
         let mut tx = self.db.write().await?;
         let attempt = lease_holder(&mut tx, run_id, token).await?.attempt;
-        // Five parameters a row, well under SQLite's limit of 32,766 a statement.
-        for chunk in points.chunks(500) {
-            let mut sql = String::from("INSERT INTO metrics (run_id, attempt, step, name, value) VALUES ");
-            sql.push_str(&vec!["(?, ?, ?, ?, ?)"; chunk.len()].join(", "));
-            let mut query = sqlx::query(sqlx::AssertSqlSafe(sql));
-            for (step, name, value) in chunk {
-                let step = i64::try_from(*step).map_err(|_| SpecError {
-                    field: Some("step".into()),
-                    message: "step is above 2^63".into(),
-                    malformed: false,
-                })?;
-                query = query.bind(run_id).bind(i64::from(attempt)).bind(step).bind(name.as_str()).bind(*value);
-            }
-            query.execute(&mut *tx).await?;
-        }
+        insert_metrics(&mut tx, run_id, attempt, points).await?;
         tx.commit().await?;
         Ok(points.len())
     }
@@ -467,21 +458,7 @@ impl Queue {
         let sha256 = hex::encode(Sha256::digest(bytes));
         let mut tx = self.db.write().await?;
         let attempt = lease_holder(&mut tx, run_id, token).await?.attempt;
-        let replaced: Option<String> =
-            sqlx::query_scalar(queries::ARTIFACT_SHA).bind(run_id).bind(name).fetch_optional(&mut *tx).await?;
-        sqlx::query(queries::INSERT_BLOB).bind(&sha256).bind(bytes.len() as i64).bind(bytes).execute(&mut *tx).await?;
-        sqlx::query(queries::UPSERT_ARTIFACT)
-            .bind(run_id)
-            .bind(name)
-            .bind(&sha256)
-            .bind(bytes.len() as i64)
-            .bind(i64::from(attempt))
-            .bind(now_ms())
-            .execute(&mut *tx)
-            .await?;
-        if let Some(replaced) = replaced.filter(|replaced| *replaced != sha256) {
-            sqlx::query(queries::DELETE_ORPHAN_BLOB).bind(replaced).execute(&mut *tx).await?;
-        }
+        store_artifact(&mut tx, run_id, name, bytes, &sha256, attempt, now_ms()).await?;
         tx.commit().await?;
         Ok(sha256)
     }
@@ -682,6 +659,55 @@ struct Holder {
     attempt: u32,
     max_attempts: u32,
     cancel_requested: bool,
+}
+
+/// Stores metric points of run `run_id`'s attempt `attempt` inside `tx`.
+async fn insert_metrics(tx: &mut WriteTx, run_id: i64, attempt: u32, points: &[(u64, String, f64)]) -> Result<()> {
+    // Five parameters a row, well under SQLite's limit of 32,766 a statement.
+    for chunk in points.chunks(500) {
+        let mut sql = String::from("INSERT INTO metrics (run_id, attempt, step, name, value) VALUES ");
+        sql.push_str(&vec!["(?, ?, ?, ?, ?)"; chunk.len()].join(", "));
+        let mut query = sqlx::query(sqlx::AssertSqlSafe(sql));
+        for (step, name, value) in chunk {
+            let step = i64::try_from(*step).map_err(|_| SpecError {
+                field: Some("step".into()),
+                message: "step is above 2^63".into(),
+                malformed: false,
+            })?;
+            query = query.bind(run_id).bind(i64::from(attempt)).bind(step).bind(name.as_str()).bind(*value);
+        }
+        query.execute(&mut **tx).await?;
+    }
+    Ok(())
+}
+
+/// Stores artifact `name` of run `run_id` inside `tx` (replacing one of that name, whose
+/// blob is dropped when nothing else points at it).
+async fn store_artifact(
+    tx: &mut WriteTx,
+    run_id: i64,
+    name: &str,
+    bytes: &[u8],
+    sha256: &str,
+    attempt: u32,
+    at: i64,
+) -> Result<()> {
+    let replaced: Option<String> =
+        sqlx::query_scalar(queries::ARTIFACT_SHA).bind(run_id).bind(name).fetch_optional(&mut **tx).await?;
+    sqlx::query(queries::INSERT_BLOB).bind(sha256).bind(bytes.len() as i64).bind(bytes).execute(&mut **tx).await?;
+    sqlx::query(queries::UPSERT_ARTIFACT)
+        .bind(run_id)
+        .bind(name)
+        .bind(sha256)
+        .bind(bytes.len() as i64)
+        .bind(i64::from(attempt))
+        .bind(at)
+        .execute(&mut **tx)
+        .await?;
+    if let Some(replaced) = replaced.filter(|replaced| replaced != sha256) {
+        sqlx::query(queries::DELETE_ORPHAN_BLOB).bind(replaced).execute(&mut **tx).await?;
+    }
+    Ok(())
 }
 
 async fn lease_holder(tx: &mut WriteTx, run_id: i64, token: &str) -> Result<Holder> {

@@ -333,7 +333,7 @@ impl Queue {
             .fetch_all(pool)
             .await?;
         let attempts_log = sqlx::query(
-            "SELECT a.number, a.worker_id, w.name AS worker_name, a.code_version, a.outcome, a.error, a.started_at, \
+            "SELECT a.number, a.worker_id, COALESCE(w.name, a.worker_name) AS worker_name, a.code_version, a.outcome, a.error, a.started_at, \
              a.ended_at FROM attempts a LEFT JOIN workers w ON w.id = a.worker_id WHERE a.run_id = ?1 ORDER BY a.id",
         )
         .bind(run_id)
