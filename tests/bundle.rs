@@ -44,18 +44,22 @@ fn sha256(bytes: &[u8]) -> String {
     hex::encode(Sha256::digest(bytes))
 }
 
-#[tokio::test(flavor = "multi_thread")]
-async fn an_exported_sweep_holds_its_runs_series_and_artifacts_and_exports_the_same_bytes_again() {
-    let dir = tempfile::tempdir().unwrap();
-    let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
-    let sweep = json!({
+/// Four test.sleep runs (two values, two seeds), each with metric points and an artifact.
+fn bundled_sweep() -> Value {
+    json!({
         "name": "bundled",
         "kind": "test.sleep",
         "base": { "steps": 4, "noise": 0.5, "artifact_bytes": 3000 },
         "grid": { "value": [1.0, 2.5] },
         "seeds": [0, 1],
-    });
-    let sweep_id = submit(&server, sweep).await["sweep_id"].as_i64().unwrap();
+    })
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_exported_sweep_holds_its_runs_series_and_artifacts_and_exports_the_same_bytes_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
+    let sweep_id = submit(&server, bundled_sweep()).await["sweep_id"].as_i64().unwrap();
     let _worker = Worker::start(&server.grpc, &[]);
     wait_for_count(&server, sweep_id, "succeeded", 4, Duration::from_secs(60)).await;
 
@@ -150,14 +154,7 @@ async fn stored(server: &Server) -> (usize, usize, usize) {
 /// A finished sweep of four runs on a server of its own, exported to `dir/bundle`.
 async fn finished_bundle(dir: &Path) -> (Server, std::path::PathBuf) {
     let server = Server::start(&dir.join("source.db"), None, &[]);
-    let sweep = json!({
-        "name": "bundled",
-        "kind": "test.sleep",
-        "base": { "steps": 4, "noise": 0.5, "artifact_bytes": 3000 },
-        "grid": { "value": [1.0, 2.5] },
-        "seeds": [0, 1],
-    });
-    let sweep_id = submit(&server, sweep).await["sweep_id"].as_i64().unwrap();
+    let sweep_id = submit(&server, bundled_sweep()).await["sweep_id"].as_i64().unwrap();
     let worker = Worker::start(&server.grpc, &[]);
     wait_for_count(&server, sweep_id, "succeeded", 4, Duration::from_secs(60)).await;
     drop(worker);

@@ -390,6 +390,10 @@ async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
         (format!("{{ run: {stranger}, artifact: policy.final.bpk }}"), "is a test.sleep run"),
         (format!("{{ run: {train}, artifact: nothing.bpk }}"), "has no artifact"),
         ("{ alias: nobody, artifact: policy.final.bpk }".to_owned(), "alias `nobody` not found"),
+        // A worker opens what a file reference names on its own host.
+        ("/dev/zero".to_owned(), "must be relative to the worker's data directory"),
+        ("../../etc/passwd".to_owned(), "without `..`"),
+        ("policies/../../../x.bpk".to_owned(), "without `..`"),
     ] {
         let Err(QueueError::Invalid(err)) = queue.submit(&spec(&bad(checkpoint.clone()))).await else {
             panic!("{checkpoint} accepted")

@@ -7,13 +7,12 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use relnav_worker::job::{ArtifactRef, Prepared, Registry};
-use serde::Deserialize;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
 use super::series::{self, Point, SERIES_FILE};
 use super::{BundleFile, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, Manifest};
-use crate::queue::{RunStatus, config_hash, is_artifact_name};
+use crate::queue::{AttemptView, RunStatus, config_hash, is_artifact_name};
 use crate::sweep::SweepSpec;
 
 /// What one bundle may hold, checked before any of its files is read whole.
@@ -85,35 +84,14 @@ pub struct CheckedRun {
     /// The cores it asks for: its sweep's `requires`, else its kind's.
     pub requires_cpus: u32,
     /// Its attempts, oldest first.
-    pub attempts: Vec<ImportedAttempt>,
+    pub attempts: Vec<AttemptView>,
     /// Its metric points, in file order.
     pub points: Vec<Point>,
     /// Its artifacts: name, bytes, sha256.
     pub artifacts: Vec<(String, Vec<u8>, String)>,
 }
 
-/// An attempt as the exporting coordinator logged it.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImportedAttempt {
-    /// Its number on the exporting coordinator.
-    pub number: u32,
-    /// The worker that ran it.
-    pub worker_id: String,
-    /// Where that worker ran.
-    pub worker_name: Option<String>,
-    /// The worker's commit.
-    pub code_version: String,
-    /// How it ended (`running` is stored as `lost`: it does not run here).
-    pub outcome: String,
-    /// Its error.
-    pub error: Option<String>,
-    /// When it started, ms since the epoch.
-    pub started_at: i64,
-    /// When it ended.
-    pub ended_at: Option<i64>,
-}
-
+/// The outcomes an attempt may have (`running` is stored as `lost`: it does not run here).
 const OUTCOMES: [&str; 6] = ["running", "succeeded", "failed", "lost", "cancelled", "released"];
 
 /// Checks `manifest` and `files` (path within the bundle -> bytes) whole: any fault
@@ -270,8 +248,8 @@ fn check_links(at: &str, source: &BundleRun, prepared: &Prepared, ids: &BTreeSet
     Ok(())
 }
 
-fn check_attempts(at: &str, source: &BundleRun, status: RunStatus) -> Result<Vec<ImportedAttempt>, BundleError> {
-    let attempts: Vec<ImportedAttempt> = serde_json::from_value(source.attempts_log.clone())
+fn check_attempts(at: &str, source: &BundleRun, status: RunStatus) -> Result<Vec<AttemptView>, BundleError> {
+    let attempts: Vec<AttemptView> = serde_json::from_value(source.attempts_log.clone())
         .map_err(|err| refuse(format!("{at}: its attempts_log: {err}")))?;
     if let Some(attempt) = attempts.iter().find(|attempt| !OUTCOMES.contains(&attempt.outcome.as_str())) {
         return Err(refuse(format!("{at}: attempt {} has outcome {:?}", attempt.number, attempt.outcome)));

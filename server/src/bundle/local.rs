@@ -72,13 +72,7 @@ impl LocalBundles {
 
     /// The bundles' sweeps (their ids here), in order, each once.
     pub fn sweeps(&self) -> Vec<i64> {
-        let mut ids: Vec<i64> = Vec::new();
-        for sweep in self.reports.iter().flat_map(|report| &report.sweeps) {
-            if !ids.contains(&sweep.id) {
-                ids.push(sweep.id);
-            }
-        }
-        ids
+        unique(self.reports.iter().flat_map(|report| &report.sweeps).map(|sweep| sweep.id))
     }
 
     /// The id here of run `bundle_id` of the first bundle that holds one.
@@ -88,17 +82,17 @@ impl LocalBundles {
 
     /// Every run of the bundles (ids here), in order, each once.
     pub fn runs(&self) -> Vec<i64> {
-        let mut ids: Vec<i64> = Vec::new();
-        for run in self.reports.iter().flat_map(|report| &report.runs) {
-            if !ids.contains(&run.id) {
-                ids.push(run.id);
-            }
-        }
-        ids
+        unique(self.reports.iter().flat_map(|report| &report.runs).map(|run| run.id))
     }
 
     /// Stops the coordinator and removes its database.
     pub async fn close(self) -> anyhow::Result<()> {
         self.coordinator.shutdown().await
     }
+}
+
+/// `ids` in order, each once.
+fn unique(ids: impl Iterator<Item = i64>) -> Vec<i64> {
+    let mut seen = std::collections::HashSet::new();
+    ids.filter(|id| seen.insert(*id)).collect()
 }

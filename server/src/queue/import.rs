@@ -14,10 +14,11 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use sqlx::Row;
 
+use super::AttemptView;
 use super::{
     Queue, Result, RunStatus, WriteTx, config_hash, fail_orphans, insert_metrics, random_token, store_artifact,
 };
-use crate::bundle::check::{CheckedBundle, CheckedRun, CheckedSweep, ImportedAttempt};
+use crate::bundle::check::{CheckedBundle, CheckedRun, CheckedSweep};
 use crate::bundle::series;
 use crate::db::queries;
 use crate::sweep::get_path;
@@ -331,7 +332,7 @@ async fn store_state(tx: &mut WriteTx, id: i64, earlier: u32, run: &CheckedRun) 
     Ok(())
 }
 
-async fn add_attempt(tx: &mut WriteTx, run_id: i64, number: u32, attempt: &ImportedAttempt) -> Result<i64> {
+async fn add_attempt(tx: &mut WriteTx, run_id: i64, number: u32, attempt: &AttemptView) -> Result<i64> {
     let outcome = match attempt.outcome.as_str() {
         "running" => "lost",
         outcome => outcome,

@@ -6,6 +6,8 @@
 //! leased one is accepted (a sweep may read runs of a sweep it depends on): the reading
 //! run waits for it, and fails if it ends without success.
 
+use std::path::{Component, Path};
+
 use relnav_worker::job::{ArtifactRef, Prepared, canonical_text};
 use serde_json::{Value, json};
 
@@ -22,7 +24,10 @@ pub(super) async fn resolve(tx: &mut WriteTx, spec: &SweepSpec, prepared: &mut P
     for input in &mut prepared.inputs {
         let field = locate(spec, &input.field);
         let (run, artifact) = match &input.reference {
-            ArtifactRef::File(_) => continue,
+            ArtifactRef::File(path) => {
+                check_file_reference(&field, path)?;
+                continue;
+            }
             ArtifactRef::Run { run, artifact } => (*run, artifact.clone()),
             ArtifactRef::Alias { alias, artifact } => {
                 let run: Option<i64> =
@@ -62,6 +67,22 @@ async fn check_run(tx: &mut WriteTx, field: &str, run: i64, artifact: &str, kind
             Err(invalid(field, format!("run {run} has no artifact `{}`", quote::prefix(artifact, quote::QUOTED_BYTES))))
         }
         _ => Ok(()),
+    }
+}
+
+/// A file a sweep names is opened by a worker on its own host: from the API only a path
+/// relative to the worker's data directory that does not climb out of it is accepted.
+fn check_file_reference(field: &str, path: &Path) -> Result<()> {
+    let inside = path.components().all(|part| matches!(part, Component::Normal(_) | Component::CurDir));
+    match inside {
+        true => Ok(()),
+        false => Err(invalid(
+            field,
+            format!(
+                "`{}`: a file a sweep names must be relative to the worker's data directory, without `..`",
+                quote::prefix(&path.display().to_string(), quote::QUOTED_BYTES)
+            ),
+        )),
     }
 }
 

@@ -99,8 +99,9 @@ pub struct RunFilter {
     pub limit: u32,
 }
 
-/// One attempt of a run.
-#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+/// One attempt of a run (as a bundle carries it, too).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, serde::Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct AttemptView {
     /// Attempt number.
     pub number: u32,

@@ -8,7 +8,8 @@
 //! run's kind and state, and makes the reading run depend on it. A worker may fetch
 //! only the artifacts of runs its run depends on.
 
-use std::path::{Path, PathBuf};
+use std::io::Read as _;
+use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -65,6 +66,9 @@ impl JobContext {
     /// and cached under `cache_dir/artifacts/` by hash.
     pub fn input_path(&self, reference: &ArtifactRef) -> Result<PathBuf, JobError> {
         match reference {
+            ArtifactRef::File(path) if path.components().any(|part| part == Component::ParentDir) => {
+                Err(JobError::Input(format!("{}: a file reference may not contain `..`", path.display())))
+            }
             ArtifactRef::File(path) if path.is_absolute() => Ok(path.clone()),
             ArtifactRef::File(path) => Ok(self.data_dir()?.join(path)),
             ArtifactRef::Run { run, artifact } => self.fetch_cached(*run, artifact),
@@ -74,10 +78,9 @@ impl JobContext {
         }
     }
 
-    /// The bytes of `reference`.
+    /// The bytes of `reference`: a regular file of at most [`MAX_INPUT_FILE_BYTES`].
     pub fn read_input(&self, reference: &ArtifactRef) -> Result<Vec<u8>, JobError> {
-        let path = self.input_path(reference)?;
-        std::fs::read(&path).map_err(|err| JobError::Input(format!("{}: {err}", path.display())))
+        read_regular(&self.input_path(reference)?, MAX_INPUT_FILE_BYTES)
     }
 
     /// The cache is by content alone: the coordinator names the artifact's sha256 first,
@@ -100,6 +103,29 @@ impl JobContext {
         let blob = dir.join(&actual);
         write_atomically(&blob, &bytes)?;
         Ok(blob)
+    }
+}
+
+/// The largest file a config may name (a checkpoint of the largest network is far smaller).
+pub const MAX_INPUT_FILE_BYTES: u64 = 1 << 30;
+
+/// The bytes of the regular file `path`, at most `max`. Anything else (a device, a FIFO, a
+/// folder) is refused before it is opened: /dev/zero never ends and a FIFO blocks forever.
+fn read_regular(path: &Path, max: u64) -> Result<Vec<u8>, JobError> {
+    let refuse = |what: String| JobError::Input(format!("{}: {what}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|err| refuse(err.to_string()))?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file".into()));
+    }
+    if max < meta.len() {
+        return Err(refuse(format!("{} bytes; a config may name files of at most {max}", meta.len())));
+    }
+    let file = std::fs::File::open(path).map_err(|err| refuse(err.to_string()))?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(max + 1).read_to_end(&mut bytes).map_err(|err| refuse(err.to_string()))?;
+    match bytes.len() as u64 <= max {
+        true => Ok(bytes),
+        false => Err(refuse(format!("grew past {max} bytes while read"))),
     }
 }
 
@@ -209,5 +235,28 @@ mod tests {
         let missing = ArtifactRef::Run { run: 7, artifact: "nothing".into() };
         assert!(ctx.read_input(&missing).expect_err("missing").to_string().contains("no artifact"));
         assert!(ctx.read_input(&alias).is_err(), "aliases are resolved at submission");
+    }
+
+    #[test]
+    fn a_file_reference_reads_only_a_bounded_regular_file_and_never_leaves_by_dotdot() {
+        let data = tempfile::tempdir().expect("tempdir");
+        let mut ctx = context(Arc::new(Remote::serving(b"")), data.path());
+        ctx = ctx.with_data_dir(data.path().to_path_buf());
+        std::fs::write(data.path().join("w.bpk"), b"weights").expect("written");
+        let file = |path: &str| ArtifactRef::File(path.into());
+        assert_eq!(ctx.read_input(&file("w.bpk")).expect("a regular file"), b"weights");
+        let refused = |path: &str| ctx.read_input(&file(path)).expect_err(path).to_string();
+        assert!(refused("../w.bpk").contains("may not contain `..`"));
+        assert!(refused("sub/../../etc/passwd").contains("may not contain `..`"));
+        assert!(refused("/dev/zero").contains("not a regular file"), "a device would read until memory ran out");
+        std::fs::create_dir(data.path().join("folder")).expect("a folder");
+        assert!(refused("folder").contains("not a regular file"));
+        let fifo = data.path().join("fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status().expect("mkfifo runs");
+        assert!(made.success());
+        assert!(refused("fifo").contains("not a regular file"), "a FIFO would block the worker");
+        let huge = std::fs::File::create(data.path().join("huge.bpk")).expect("created");
+        huge.set_len(MAX_INPUT_FILE_BYTES + 1).expect("a sparse file");
+        assert!(refused("huge.bpk").contains("at most"));
     }
 }
