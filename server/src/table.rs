@@ -79,6 +79,9 @@ impl RunRow {
 
 /// The longest config path or metric name a table accepts, bytes.
 pub const MAX_PATH_BYTES: usize = 128;
+/// The most row paths, column path and metrics one table may name together: each is an
+/// argument of one SQL function call, and SQLite allows about a thousand.
+pub const MAX_TABLE_PATHS: usize = 200;
 
 impl TableSpec {
     /// The row paths, then the column path.
@@ -90,6 +93,13 @@ impl TableSpec {
     /// keys (`A-Z a-z 0-9 _ -` between dots, at most [`MAX_PATH_BYTES`]), naming the
     /// query parameter of the first that is not.
     pub fn check(&self) -> Result<(), TableError> {
+        let count = self.rows.len() + usize::from(self.cols.is_some()) + self.metrics.len();
+        if MAX_TABLE_PATHS < count {
+            return Err(TableError {
+                field: if self.rows.len() <= self.metrics.len() { "metric" } else { "rows" },
+                message: format!("{count} paths and metrics; a table names at most {MAX_TABLE_PATHS} together"),
+            });
+        }
         let named = self.rows.iter().map(|path| ("rows", path));
         let named = named.chain(self.cols.iter().map(|path| ("cols", path)));
         for (field, path) in named.chain(self.metrics.iter().map(|path| ("metric", path))) {
@@ -514,6 +524,10 @@ mod tests {
         assert_eq!(refused(&["a"], None, &["x", "y[0]"]), "metric");
         assert_eq!(refused(&["a"], None, &[&"m".repeat(MAX_PATH_BYTES + 1)]), "metric");
         assert!(check(&["\0"], None, &["x"]).unwrap_err().message.contains("`\\0`"));
+        let many: Vec<String> = (0..MAX_TABLE_PATHS).map(|i| format!("m{i}")).collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert_eq!(refused(&["a"], None, &many), "metric");
+        assert_eq!(check(&[], None, &many), Ok(()));
     }
 
     fn spec(rows: &[&str], cols: Option<&str>, metrics: &[&str]) -> TableSpec {
