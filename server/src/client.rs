@@ -90,6 +90,24 @@ impl ApiClient {
         self.send(self.request(reqwest::Method::POST, "/v1/imports").json(body)).await
     }
 
+    /// Every run of sweep `id` as `GET /v1/runs` lists them, in id order (every page).
+    pub async fn sweep_runs(&self, id: i64) -> anyhow::Result<Vec<Value>> {
+        let mut runs = Vec::new();
+        let mut after = 0i64;
+        loop {
+            let page = self
+                .get_json(&format!("/v1/runs?sweep={id}&after={after}&limit=1000"))
+                .await
+                .with_context(|| format!("sweep {id}: listing its runs"))?;
+            let listed = page["runs"].as_array().context("a run listing without runs")?;
+            runs.extend(listed.iter().cloned());
+            match page["next_after"].as_i64() {
+                Some(next) if !listed.is_empty() => after = next,
+                _ => return Ok(runs),
+            }
+        }
+    }
+
     /// Every sweep with counts.
     pub async fn sweeps(&self) -> anyhow::Result<Value> {
         self.send(self.request(reqwest::Method::GET, "/v1/sweeps")).await

@@ -514,28 +514,20 @@ async fn status(args: StatusArgs) -> anyhow::Result<()> {
 /// Prints one line per run of sweep `id`: its status, progress, attempts and last error.
 async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
     println!("\n{:>5}  {:<10} {:>8} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed");
-    let mut after = None;
-    loop {
-        let cursor = after.map_or(String::new(), |run: i64| format!("&after={run}"));
-        let page = client.get_json(&format!("/v1/runs?sweep={id}&limit=500{cursor}")).await?;
-        for run in page["runs"].as_array().into_iter().flatten() {
-            let progress = run["progress"].as_f64().map_or(String::new(), |p| format!("{:.1} %", 100.0 * p));
-            let attempts = format!("{}/{}", run["attempts"], run["max_attempts"]);
-            println!(
-                "{:>5}  {:<10} {:>8} {:>8} {:>6}  {}",
-                run["id"].to_string(),
-                run["status"].as_str().unwrap_or(""),
-                progress,
-                attempts,
-                run["seed"].to_string(),
-                printable(run["last_error"].as_str().unwrap_or(""))
-            );
-        }
-        match page["next_after"].as_i64() {
-            Some(next) => after = Some(next),
-            None => return Ok(()),
-        }
+    for run in client.sweep_runs(id).await? {
+        let progress = run["progress"].as_f64().map_or(String::new(), |p| format!("{:.1} %", 100.0 * p));
+        let attempts = format!("{}/{}", run["attempts"], run["max_attempts"]);
+        println!(
+            "{:>5}  {:<10} {:>8} {:>8} {:>6}  {}",
+            run["id"].to_string(),
+            run["status"].as_str().unwrap_or(""),
+            progress,
+            attempts,
+            run["seed"].to_string(),
+            printable(run["last_error"].as_str().unwrap_or(""))
+        );
     }
+    Ok(())
 }
 
 async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<()> {

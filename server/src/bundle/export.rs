@@ -11,8 +11,6 @@ use super::series::{self, SERIES_FILE};
 use super::{ArtifactChoice, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, MANIFEST, Manifest, sorted};
 use crate::client::ApiClient;
 
-/// The runs one listing request asks for (the REST maximum).
-const RUN_PAGE: u32 = 1000;
 /// The metric points one series request asks for (the REST maximum).
 const SERIES_PAGE: u32 = 500_000;
 
@@ -92,20 +90,7 @@ fn prepare_dir(out: &Path) -> anyhow::Result<()> {
 
 async fn read_sweep(client: &ApiClient, id: i64) -> anyhow::Result<BundleSweep> {
     let view = client.get_json(&format!("/v1/sweeps/{id}")).await.with_context(|| format!("sweep {id}"))?;
-    let mut runs = Vec::new();
-    let mut after = 0i64;
-    loop {
-        let page = client
-            .get_json(&format!("/v1/runs?sweep={id}&after={after}&limit={RUN_PAGE}"))
-            .await
-            .with_context(|| format!("sweep {id}: listing its runs"))?;
-        let listed = page["runs"].as_array().context("a run listing without runs")?;
-        runs.extend(listed.iter().filter_map(|run| run["id"].as_i64()));
-        match page["next_after"].as_i64() {
-            Some(next) if !listed.is_empty() => after = next,
-            _ => break,
-        }
-    }
+    let mut runs: Vec<i64> = client.sweep_runs(id).await?.iter().filter_map(|run| run["id"].as_i64()).collect();
     runs.sort_unstable();
     Ok(BundleSweep {
         id,

@@ -21,7 +21,7 @@ use super::{
 use crate::bundle::check::{CheckedBundle, CheckedRun, CheckedSweep};
 use crate::bundle::series;
 use crate::db::queries;
-use crate::sweep::get_path;
+use crate::sweep::{get_path, get_path_mut};
 use crate::time::now_ms;
 
 /// What an import did.
@@ -257,7 +257,7 @@ fn remapped(run: &CheckedRun, ids: &HashMap<i64, i64>) -> (String, String) {
     for input in &run.prepared.inputs {
         if let ArtifactRef::Run { run: from, artifact } = &input.reference {
             let to = ids.get(from).expect("checked: a run's inputs are among its dependencies, imported first");
-            if let Some(slot) = path_mut(&mut config, &input.field) {
+            if let Some(slot) = get_path_mut(&mut config, &input.field) {
                 *slot = json!({ "run": to, "artifact": artifact });
             }
         }
@@ -268,11 +268,6 @@ fn remapped(run: &CheckedRun, ids: &HashMap<i64, i64>) -> (String, String) {
         false => run.source.config_hash.clone(),
     };
     (text, hash)
-}
-
-/// The value at dotted `path`, if every step of it is an object's field.
-fn path_mut<'a>(value: &'a mut Value, path: &str) -> Option<&'a mut Value> {
-    path.split('.').try_fold(value, |node, part| node.as_object_mut()?.get_mut(part))
 }
 
 /// Stores a run no run here matched, with its dependencies, attempts, result, series and

@@ -9,12 +9,12 @@
 use std::path::{Component, Path};
 
 use relnav_worker::job::{ArtifactRef, Prepared, canonical_text};
-use serde_json::{Value, json};
+use serde_json::json;
 
 use super::{QueueError, Result, WriteTx};
 use crate::db::queries;
 use crate::quote;
-use crate::sweep::{SpecError, SweepSpec};
+use crate::sweep::{SpecError, SweepSpec, get_path_mut};
 
 /// Resolves `prepared`'s inputs in place (aliases become run ids in its canonical config)
 /// and returns the runs it must depend on.
@@ -40,7 +40,10 @@ pub(super) async fn resolve(tx: &mut WriteTx, spec: &SweepSpec, prepared: &mut P
         };
         check_run(tx, &field, run, &artifact, input.kinds).await?;
         if matches!(input.reference, ArtifactRef::Alias { .. }) {
-            set_path(&mut prepared.canonical, &input.field, json!({ "run": run, "artifact": artifact }));
+            // The kind's canonical config holds every field its inputs name.
+            if let Some(slot) = get_path_mut(&mut prepared.canonical, &input.field) {
+                *slot = json!({ "run": run, "artifact": artifact });
+            }
             input.reference = ArtifactRef::Run { run, artifact };
             rewritten = true;
         }
@@ -90,15 +93,6 @@ fn check_file_reference(field: &str, path: &Path) -> Result<()> {
 fn locate(spec: &SweepSpec, field: &str) -> String {
     let from_grid = spec.grid.keys().any(|path| path == field || field.starts_with(&format!("{path}.")));
     format!("{}.{field}", if from_grid { "grid" } else { "base" })
-}
-
-/// Sets `value` at the dotted `path` of a canonical config (every mapping on it exists).
-fn set_path(config: &mut Value, path: &str, value: Value) {
-    let mut node = config;
-    for key in path.split('.') {
-        node = &mut node[key];
-    }
-    *node = value;
 }
 
 fn invalid(field: &str, message: String) -> QueueError {

@@ -315,6 +315,11 @@ pub fn get_path<'a>(value: &'a Value, path: &str) -> Option<&'a Value> {
     path.split('.').try_fold(value, |node, part| node.get(part))
 }
 
+/// The value at a dotted `path` to change, if every step is an object's field.
+pub fn get_path_mut<'a>(value: &'a mut Value, path: &str) -> Option<&'a mut Value> {
+    path.split('.').try_fold(value, |node, part| node.as_object_mut()?.get_mut(part))
+}
+
 /// Counts through every combination of indices, last digit fastest.
 struct Odometer {
     sizes: Vec<usize>,
