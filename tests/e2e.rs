@@ -223,6 +223,29 @@ async fn sigterm_gives_the_lease_back_and_cancel_reaches_a_running_job() {
     assert_eq!(run(&server, run_id).await["attempts_log"][1]["outcome"], "cancelled");
 }
 
+/// A job that never returns (stuck in a read, say) does not keep a stopping worker: at the
+/// end of the grace period and the stop wait the worker gives the lease back and exits.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_job_that_ignores_the_stop_is_abandoned_after_the_grace_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(&dir.path().join("relnav.db"), None, FAST);
+    let mut worker = Worker::start(&server.grpc, &["--grace-secs", "1"]);
+    let base = json!({ "sleep_ms": 600_000, "ignore_cancel": true });
+    let submitted = submit(&server, json!({ "name": "stuck", "kind": "test.sleep", "base": base })).await;
+    let (sweep_id, run_id) = (submitted["sweep_id"].as_i64().unwrap(), submitted["run_ids"][0].as_i64().unwrap());
+    wait_for_count(&server, sweep_id, "leased", 1, Duration::from_secs(20)).await;
+    let killed = Command::new("kill").args(["-TERM", &worker.child.id().to_string()]).status().unwrap();
+    assert!(killed.success());
+    let started = std::time::Instant::now();
+    let exit = tokio::task::spawn_blocking(move || worker.child.wait()).await.unwrap().unwrap();
+    assert!(exit.success(), "the worker exits cleanly: {exit}");
+    // The job would sleep ten minutes; the worker waits the grace period and the stop wait.
+    assert!(started.elapsed() < Duration::from_secs(60), "the worker waited {:?}", started.elapsed());
+    let detail = run(&server, run_id).await;
+    assert_eq!(detail["status"], "queued", "{detail}");
+    assert_eq!(detail["attempts_log"][0]["outcome"], "released", "{detail}");
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn panics_and_errors_are_reported_retried_and_dead_lettered() {
     let dir = tempfile::tempdir().unwrap();

@@ -401,6 +401,13 @@ async fn configs_read_other_runs_artifacts_by_id_or_alias_and_wait_for_them() {
         assert_eq!(err.field.as_deref(), Some("base.checkpoint"), "{checkpoint}: {err}");
         assert!(err.message.contains(needle), "{checkpoint}: {err}");
     }
+    // A synthetic dataset's folder is read in place on the worker's host: confined alike.
+    for split in ["/etc", "../../home", "crowds/../../.."] {
+        let sweep =
+            format!("name: bad\nkind: predict.train\nbase: {{ dataset: {{ name: synthetic, split: \"{split}\" }} }}");
+        let Err(QueueError::Invalid(err)) = queue.submit(&spec(&sweep)).await else { panic!("{split} accepted") };
+        assert_eq!(err.field.as_deref(), Some("base.dataset.split"), "{split}: {err}");
+    }
     assert_eq!(queue.sweeps().await.unwrap().len(), sweeps_before);
 
     // An alias is resolved at submission: the stored config names its run.

@@ -19,6 +19,9 @@ use crate::sweep::{SpecError, SweepSpec, get_path_mut};
 /// Resolves `prepared`'s inputs in place (aliases become run ids in its canonical config)
 /// and returns the runs it must depend on.
 pub(super) async fn resolve(tx: &mut WriteTx, spec: &SweepSpec, prepared: &mut Prepared) -> Result<Vec<i64>> {
+    for named in &prepared.paths {
+        check_file_reference(&locate(spec, &named.field), &named.path)?;
+    }
     let mut depends_on = Vec::new();
     let mut rewritten = false;
     for input in &mut prepared.inputs {
@@ -73,8 +76,9 @@ async fn check_run(tx: &mut WriteTx, field: &str, run: i64, artifact: &str, kind
     }
 }
 
-/// A file a sweep names is opened by a worker on its own host: from the API only a path
-/// relative to the worker's data directory that does not climb out of it is accepted.
+/// A file or folder a sweep names is opened by a worker on its own host: from the API only
+/// a path relative to the worker's data (or cache) directory that does not climb out of
+/// it is accepted.
 fn check_file_reference(field: &str, path: &Path) -> Result<()> {
     let inside = path.components().all(|part| matches!(part, Component::Normal(_) | Component::CurDir));
     match inside {

@@ -98,7 +98,14 @@ enum Ending {
     Completed,
     Failed,
     Dropped,
+    /// The job did not return within the grace period and [`STOP_WAIT`] after it: its
+    /// lease was given back and the worker must exit, leaving its thread behind.
+    Abandoned,
 }
+
+/// How long a job asked to stop at the end of the grace period has to return before the
+/// worker gives its lease back and exits without it.
+pub const STOP_WAIT: Duration = Duration::from_secs(5);
 
 /// Runs the worker loop until `stop` turns true.
 pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -> anyhow::Result<WorkerStats> {
@@ -176,6 +183,10 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
             Ending::Completed => stats.completed += 1,
             Ending::Failed => stats.failed += 1,
             Ending::Dropped => stats.dropped += 1,
+            Ending::Abandoned => {
+                stats.dropped += 1;
+                break;
+            }
         }
         // Idle time counts from the end of the last run offered.
         last_offer = tokio::time::Instant::now();
@@ -273,9 +284,11 @@ async fn execute(
         lost.clone(),
     ));
     let mut stopping = false;
+    let abandon = tokio::time::sleep(Duration::MAX);
+    tokio::pin!(abandon);
     let outcome = loop {
         tokio::select! {
-            outcome = &mut done_rx => break outcome,
+            outcome = &mut done_rx => break Some(outcome),
             _ = stop.wait_for(|&stop| stop), if !stopping => {
                 stopping = true;
                 tracing::info!(run = run.run_id, "stopping: letting the run finish for up to {:?}", config.grace);
@@ -285,8 +298,16 @@ async fn execute(
                     tokio::time::sleep(grace).await;
                     cancel.stop_worker();
                 });
+                abandon.as_mut().reset(tokio::time::Instant::now() + config.grace + STOP_WAIT);
             }
+            () = &mut abandon => break None,
         }
+    };
+    let Some(outcome) = outcome else {
+        tracing::warn!(run = run.run_id, "the run did not stop within the grace period: giving its lease back");
+        heartbeats.abort();
+        release(client, &run).await;
+        return Ending::Abandoned;
     };
     heartbeats.abort();
     forwarder.finish().await;

@@ -49,6 +49,16 @@ impl ArtifactRef {
     }
 }
 
+/// A directory on the worker's host that a config names (not an artifact: read in place),
+/// for the coordinator to confine as it confines file inputs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NamedPath {
+    /// The dotted config path of the field.
+    pub field: String,
+    /// The path as written.
+    pub path: std::path::PathBuf,
+}
+
 /// An input a config names, as the coordinator checks it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ArtifactInput {

@@ -15,7 +15,7 @@ pub use context::{
     Progress, StopReason, TsvMetrics,
 };
 pub use error::{ConfigError, JobError};
-pub use inputs::{ArtifactInput, ArtifactRef};
+pub use inputs::{ArtifactInput, ArtifactRef, NamedPath};
 pub use registry::{ErasedKind, Prepared, Registry, canonical_text};
 
 use std::collections::BTreeMap;
@@ -79,6 +79,12 @@ pub trait JobKind: Send + Sync + 'static {
     /// The other runs' artifacts (or files) the config names, for the coordinator to
     /// check and depend on. The default is none.
     fn inputs(_config: &Self::Config) -> Vec<ArtifactInput> {
+        Vec::new()
+    }
+
+    /// The directories on the worker's host the config names, read in place (a synthetic
+    /// dataset's folder), for the coordinator to confine. The default is none.
+    fn paths(_config: &Self::Config) -> Vec<NamedPath> {
         Vec::new()
     }
 

@@ -26,6 +26,8 @@ pub struct Prepared {
     pub requires: Requires,
     /// The artifacts of other runs (or files) it reads.
     pub inputs: Vec<super::ArtifactInput>,
+    /// The directories it reads in place.
+    pub paths: Vec<super::NamedPath>,
 }
 
 /// A job kind seen without its types, as the coordinator and the worker use it.
@@ -74,10 +76,11 @@ impl<K: JobKind> ErasedKind for Typed<K> {
         K::validate(&typed)?;
         let requires = K::requires(&typed);
         let inputs = K::inputs(&typed);
+        let paths = K::paths(&typed);
         let canonical = serde_json::to_value(&typed)
             .map_err(|err| ConfigError::whole(format!("config does not serialize: {err}")))?;
         let canonical_text = canonical_text(&canonical);
-        Ok(Prepared { canonical, canonical_text, revision: K::REVISION, requires, inputs })
+        Ok(Prepared { canonical, canonical_text, revision: K::REVISION, requires, inputs, paths })
     }
 
     fn run(&self, canonical: &Value, ctx: &JobContext) -> Result<JobOutput, JobError> {

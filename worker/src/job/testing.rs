@@ -43,6 +43,9 @@ pub struct SleepConfig {
     /// Size of an artifact `blob.bin` to store (0: none).
     #[serde(default)]
     pub artifact_bytes: usize,
+    /// Sleeps without looking at cancellation, as a job stuck in a read would.
+    #[serde(default)]
+    pub ignore_cancel: bool,
 }
 
 impl SleepConfig {
@@ -82,7 +85,9 @@ impl JobKind for SleepKind {
         for step in 0..config.steps {
             let deadline = Instant::now() + step_time;
             while Instant::now() < deadline {
-                ctx.check_cancelled()?;
+                if !config.ignore_cancel {
+                    ctx.check_cancelled()?;
+                }
                 std::thread::sleep(Duration::from_millis(5).min(step_time));
             }
             ctx.metric(u64::from(step), "loss", 1.0 / f64::from(step + 1));

@@ -22,7 +22,9 @@ use super::evaluate::{EvalOptions, Evaluation, evaluate};
 use super::model::Predictor;
 use super::nn::Noise;
 use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
-use crate::job::{ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
+use crate::job::{
+    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, NamedPath, Requires,
+};
 
 /// `predict.train`: trains, validates and tests one variant of the predictor.
 pub struct TrainKind;
@@ -134,6 +136,10 @@ impl JobKind for TrainKind {
         config.model_config().validate().map_err(|err| err.within("model"))
     }
 
+    fn paths(config: &TrainJobConfig) -> Vec<NamedPath> {
+        dataset_folder(&config.dataset).into_iter().collect()
+    }
+
     fn requires(_config: &TrainJobConfig) -> Requires {
         Requires { cpus: 1 }
     }
@@ -216,6 +222,10 @@ impl JobKind for EvalKind {
         config.eval.validate().map_err(|err| err.within("eval"))
     }
 
+    fn paths(config: &EvalJobConfig) -> Vec<NamedPath> {
+        dataset_folder(&config.dataset).into_iter().collect()
+    }
+
     fn inputs(config: &EvalJobConfig) -> Vec<ArtifactInput> {
         vec![ArtifactInput {
             field: "checkpoint".into(),
@@ -277,6 +287,12 @@ fn eval_options(eval: &EvalConfig, dataset: &DatasetConfig) -> EvalOptions {
 fn resolve_model(section: &ModelSection, dataset: &DatasetConfig) -> ModelConfig {
     let full = dataset.with_defaults();
     section.resolve(dataset.name, full.obs_len.unwrap_or(8), full.pred_len.unwrap_or(12))
+}
+
+/// The folder a synthetic dataset's `split` names, read in place on the worker's host.
+fn dataset_folder(dataset: &DatasetConfig) -> Option<NamedPath> {
+    let split = dataset.split.as_ref().filter(|_| dataset.name == DatasetName::Synthetic)?;
+    Some(NamedPath { field: "dataset.split".into(), path: PathBuf::from(split) })
 }
 
 /// The root `dataset` is read under: for synthetic data the cache directory when

@@ -199,10 +199,10 @@ mod tests {
         let file = test_dir.join("bad.txt");
         std::fs::write(&file, "0.0\t1.0\t1.5\t2.5\n10.0\t1.0\tnan\t2.5\n").expect("write");
         let err = load(&dir, "eth", Part::Test, &OPTIONS).expect_err("bad row");
-        assert_eq!(err.to_string(), format!("{}:2: x is not finite: \"nan\"", file.display()));
+        assert_eq!(err.to_string(), format!("{}:2: x is not finite", file.display()));
         std::fs::write(&file, "0.5\t1.0\t1.5\t2.5\n").expect("write");
         let err = load(&dir, "eth", Part::Test, &OPTIONS).expect_err("fractional frame");
-        assert_eq!(err.to_string(), format!("{}:1: frame is not an integer: \"0.5\"", file.display()));
+        assert_eq!(err.to_string(), format!("{}:1: frame is not an integer", file.display()));
         std::fs::remove_dir_all(&dir).expect("clean up");
     }
 }

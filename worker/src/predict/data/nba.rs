@@ -137,9 +137,7 @@ fn read_clip(path: &Path, scale: f64) -> Result<FrameTable, DataError> {
         let agent_type = match group {
             "BALL" => AgentType::Ball,
             "PLAYER" => AgentType::Player,
-            other => {
-                return Err(DataError::parse(path, line_no, format!("group must be BALL or PLAYER, found {other:?}")));
-            }
+            _ => return Err(DataError::parse(path, line_no, "group must be BALL or PLAYER".to_owned())),
         };
         table.push(frame, agent, [x as f32, y as f32], agent_type.code(), line_no);
     }

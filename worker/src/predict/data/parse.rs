@@ -71,8 +71,8 @@ pub(crate) fn fields<'a, const N: usize>(
 pub(crate) fn float(path: &Path, line_no: usize, name: &str, field: &str) -> Result<f64, DataError> {
     match field.parse::<f64>() {
         Ok(value) if value.is_finite() => Ok(value),
-        Ok(_) => Err(DataError::parse(path, line_no, format!("{name} is not finite: {field:?}"))),
-        Err(_) => Err(DataError::parse(path, line_no, format!("{name} is not a number: {field:?}"))),
+        Ok(_) => Err(DataError::parse(path, line_no, format!("{name} is not finite"))),
+        Err(_) => Err(DataError::parse(path, line_no, format!("{name} is not a number"))),
     }
 }
 
@@ -83,7 +83,28 @@ pub(crate) fn integer(path: &Path, line_no: usize, name: &str, field: &str) -> R
     }
     let value = float(path, line_no, name, field)?;
     if value.fract() != 0.0 || value.abs() > 2f64.powi(53) {
-        return Err(DataError::parse(path, line_no, format!("{name} is not an integer: {field:?}")));
+        return Err(DataError::parse(path, line_no, format!("{name} is not an integer")));
     }
     Ok(value as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dataset file's text never reaches an error message (a worker may be pointed at a
+    /// file it should not show): errors name the file, the line and the field only.
+    #[test]
+    fn errors_name_the_line_and_field_never_the_text() {
+        let path = Path::new("data/train.txt");
+        for err in [
+            float(path, 3, "x", "SECRET-42").expect_err("not a number"),
+            integer(path, 3, "frame", "SECRET").expect_err("not an integer"),
+            integer(path, 3, "frame", "0.5").expect_err("not integral"),
+        ] {
+            let text = err.to_string();
+            assert!(text.starts_with("data/train.txt:3: "), "{text}");
+            assert!(!text.contains("SECRET") && !text.contains("0.5"), "{text}");
+        }
+    }
 }

@@ -153,9 +153,7 @@ fn read_pecnet(path: &Path) -> Result<Tables, DataError> {
 fn expect_header(path: &Path, line: Option<(usize, &str)>, header: &str) -> Result<(), DataError> {
     match line {
         Some((_, found)) if found.trim() == header => Ok(()),
-        Some((line_no, found)) => {
-            Err(DataError::parse(path, line_no, format!("expected header {header:?}, found {found:?}")))
-        }
+        Some((line_no, _)) => Err(DataError::parse(path, line_no, format!("expected the header {header:?}"))),
         None => Err(DataError::format(path, "empty file")),
     }
 }

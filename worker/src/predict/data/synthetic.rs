@@ -89,15 +89,11 @@ pub fn load(dir: &Path, part: Part, options: &SyntheticOptions) -> Result<Window
 fn parse_header(path: &Path, first: Option<&str>) -> Result<f64, DataError> {
     let first = first.map(|line| line.strip_suffix('\r').unwrap_or(line));
     let Some(value) = first.and_then(|line| line.strip_prefix(HEADER_PREFIX)) else {
-        return Err(DataError::parse(
-            path,
-            1,
-            format!("expected the header {HEADER_PREFIX:?} followed by dt, found {:?}", first.unwrap_or("")),
-        ));
+        return Err(DataError::parse(path, 1, format!("expected the header {HEADER_PREFIX:?} followed by dt")));
     };
     let dt = float(path, 1, "dt", value.trim())?;
     if dt <= 0.0 {
-        return Err(DataError::parse(path, 1, format!("dt must be positive, found {dt}")));
+        return Err(DataError::parse(path, 1, "dt must be positive".to_owned()));
     }
     Ok(dt)
 }
@@ -232,9 +228,10 @@ mod tests {
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("unsorted");
         let expected = format!("{}:7: rows must be sorted by case, frame, agent without repeats", path.display());
         assert!(err.to_string().starts_with(&expected), "{err}");
-        std::fs::write(&path, "# relnav-crowd v2 dt=0.4\n").expect("write");
+        std::fs::write(&path, "# relnav-crowd v2 dt=0.4 SECRET\n").expect("write");
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("bad header");
         assert!(err.to_string().starts_with(&format!("{}:1: expected the header", path.display())), "{err}");
+        assert!(!err.to_string().contains("SECRET"), "the file's text is quoted: {err}");
         std::fs::write(&path, format!("{HEADER_PREFIX}0.4\n0\t0\t0\t1.0\t2.0\n")).expect("write");
         let err = load(&dir, Part::Test, &OPTIONS).expect_err("short row");
         assert_eq!(err.to_string(), format!("{}:2: expected 6 fields, found 5", path.display()));
