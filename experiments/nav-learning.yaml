@@ -44,3 +44,32 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [ppo.time_limit], cols: ppo.entropy_coef, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
+---
+# Stage 3: a warm start by behaviour cloning of DSOA (32,000 demonstrated env steps, 10
+# epochs), then PPO with timeouts as truncations, at two step sizes and two initial noises
+# (a cloned mean under sigma = 1 m/s is a different policy from the teacher's).
+#   relnav table nav-learning-warm-start --rows ppo.lr --cols policy.log_std_init --metric sr_pct,cr_pct,tr_pct,mean_return
+name: nav-learning-warm-start
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { time_limit: bootstrap }
+  warm_start: { teacher: dsoa }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  ppo.lr: [1.0e-4, 3.0e-4]
+  policy.log_std_init: [0.0, -1.0]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }

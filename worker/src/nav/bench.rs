@@ -80,7 +80,7 @@ pub fn bench_ppo(
         .map_err(|err| TrainError::Pool(err.to_string()))?;
     // On the pool, as the nav.train kind runs: `threads` bounds the kernels' threads too.
     let (seconds, rollout, update) = pool.install(|| -> Result<_, TrainError> {
-        let mut trainer = Trainer::new(config.clone(), options.seed, forecaster)?;
+        let mut trainer = Trainer::new(config.clone(), options.seed, forecaster, &pool)?;
         for _ in 0..options.warmup {
             trainer.iterate(&pool)?;
         }

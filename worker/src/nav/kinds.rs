@@ -101,7 +101,7 @@ impl JobKind for NavTrainKind {
 fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u64>), JobError> {
     let forecaster = forecast::forecaster(&config.forecast, &config.env, ctx)?;
     let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
-        return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster)?, None));
+        return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster, ctx.pool())?, None));
     };
     let device = crate::predict::train::training_device();
     let restored = checkpoint::decode(&bytes, &device).map_err(TrainError::from)?;
@@ -161,6 +161,13 @@ fn finish(
     metrics.insert("train_env_steps".into(), progress.env_steps as f64);
     metrics.insert("train_episodes".into(), progress.episodes as f64);
     metrics.insert("train_seconds".into(), progress.train_seconds);
+    if let Some(warm) = progress.warm_start {
+        metrics.insert("warm_start_env_steps".into(), warm.demo_env_steps as f64);
+        metrics.insert("warm_start_teacher_sr_pct".into(), warm.teacher_sr_pct);
+        metrics.insert("warm_start_first_action_mse".into(), warm.first_action_mse);
+        metrics.insert("warm_start_last_action_mse".into(), warm.last_action_mse);
+        metrics.insert("warm_start_last_value_mse".into(), warm.last_value_mse);
+    }
     let eval_details = std::mem::take(&mut output.details);
     output.details = json!({
         "resumed_after_updates": resumed_after,

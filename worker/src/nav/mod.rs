@@ -22,6 +22,8 @@ pub mod figures;
 pub mod forecast;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
+/// A warm start by behaviour cloning of DSOA or ORCA before PPO.
+pub mod imitation;
 /// The job kinds `nav.train` and `nav.eval`.
 pub mod kinds;
 /// The PPO loss: clipped surrogate, clipped value loss, entropy, approx_kl, clip fraction.

@@ -306,16 +306,40 @@ pub fn minibatch_gradients(
     device: &Device,
 ) -> Result<(GradientsParams, PpoStats), PpoError> {
     let all = parts.iter().map(|part| part.envs.len()).sum::<usize>().max(1) as f64;
-    let differentiate = |net: &PolicyNet, part: &Minibatch| {
-        let share = part.envs.len() as f64 / all;
-        let terms = part_loss(net, part, steps, loss, device);
-        let stats = terms.stats();
-        if !stats.total.is_finite() {
-            return Err(PpoError::Diverged(format!("loss {stats:?}")));
-        }
-        Ok((GradientsParams::from_grads(terms.total.mul_scalar(share).backward(), net), stats, share))
+    let (grads, terms) = gradients_in_parts(
+        net,
+        parts,
+        |part| part.envs.len() as f64 / all,
+        |net, part| {
+            let terms = part_loss(net, part, steps, loss, device);
+            let stats = terms.stats();
+            match stats.total.is_finite() {
+                true => Ok((terms.total, stats)),
+                false => Err(PpoError::Diverged(format!("loss {stats:?}"))),
+            }
+        },
+    )?;
+    let mut stats = PpoStats::default();
+    for (part, share) in &terms {
+        stats.add(part, *share);
+    }
+    Ok((grads, stats))
+}
+
+/// The gradient of `share(part) * loss(part)` summed over `parts`, differentiated side
+/// by side on the caller's pool, with each part's loss output and share.
+pub fn gradients_in_parts<P: Sync, S: Send>(
+    net: &PolicyNet,
+    parts: &[P],
+    share: impl Fn(&P) -> f64 + Sync,
+    loss: impl Fn(&PolicyNet, &P) -> Result<(Tensor<1>, S), PpoError> + Sync,
+) -> Result<(GradientsParams, Vec<(S, f64)>), PpoError> {
+    let differentiate = |net: &PolicyNet, part: &P| {
+        let share = share(part);
+        let (total, out) = loss(net, part)?;
+        Ok((GradientsParams::from_grads(total.mul_scalar(share).backward(), net), out, share))
     };
-    let results: Vec<_> = match parts {
+    let results: Vec<Result<_, PpoError>> = match parts {
         [one] => vec![differentiate(net, one)],
         // Each part differentiates its own replica (the same ParamIds, so the gradients
         // add up on `net`): burn-autodiff 0.22 deadlocks when threads run backward on
@@ -323,13 +347,13 @@ pub fn minibatch_gradients(
         _ => parts.par_iter().map(|part| differentiate(&net.valid().train(), part)).collect(),
     };
     let mut accumulator = GradientsAccumulator::<PolicyNet>::new();
-    let mut stats = PpoStats::default();
+    let mut outputs = Vec::with_capacity(results.len());
     for result in results {
-        let (grads, part, share) = result?;
+        let (grads, out, share) = result?;
         accumulator.accumulate(net, grads);
-        stats.add(&part, share);
+        outputs.push((out, share));
     }
-    Ok((accumulator.grads(), stats))
+    Ok((accumulator.grads(), outputs))
 }
 
 /// The PPO loss of `net` replaying one part of a minibatch from its stored state.
@@ -356,7 +380,7 @@ fn part_loss(net: &PolicyNet, part: &Minibatch, steps: usize, loss: &PpoLossConf
 }
 
 /// Adam with the config's epsilon (no per-parameter clipping: the update clips globally).
-fn adam(config: &PpoConfig) -> ModuleOptimizer {
+pub(crate) fn adam(config: &PpoConfig) -> ModuleOptimizer {
     AdamConfig::new().with_epsilon(config.adam_eps as f32).init()
 }
 
@@ -412,11 +436,11 @@ fn leading<T: Copy>(values: &[T], rows: usize, width: usize, keep: usize) -> Vec
     out
 }
 
-fn tensor1(values: &[f32], device: &Device) -> Tensor<1> {
+pub(crate) fn tensor1(values: &[f32], device: &Device) -> Tensor<1> {
     Tensor::from_data(TensorData::new(values.to_vec(), [values.len()]), device)
 }
 
-fn tensor2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
+pub(crate) fn tensor2(values: &[f32], shape: [usize; 2], device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(values.to_vec(), shape), device)
 }
 

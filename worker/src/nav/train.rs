@@ -43,6 +43,7 @@ use super::checkpoint::{self, CheckpointError, PolicyCheckpoint, PolicyHeader};
 use super::distribution::{log_prob_f64, sample_f64};
 use super::features::{FeatureBatch, FeatureError, FeatureLayout};
 use super::gae::{Gae, GaeError};
+use super::imitation::{self, WarmStart, WarmStartReport};
 use super::network::{ENTITY_FEATURES, PolicyConfig, PolicyNet};
 use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
@@ -71,6 +72,8 @@ pub mod streams {
     pub const SHUFFLE: u64 = 3;
     /// The environments' case seeds.
     pub const CASES: u64 = 4;
+    /// The warm start's demonstration cases and shuffling.
+    pub const DEMOS: u64 = 5;
 }
 
 /// Why training failed.
@@ -128,6 +131,9 @@ pub struct NavTrainConfig {
     /// Budget, checkpoints, logging and the final evaluation.
     #[serde(default)]
     pub train: TrainSchedule,
+    /// Behaviour cloning of a rule-based policy before PPO (ours; none by default, as CrowdNav++).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start: Option<WarmStart>,
 }
 
 /// How long to train, how often to checkpoint and log, and how to evaluate at the end.
@@ -184,6 +190,9 @@ impl NavTrainConfig {
         self.policy.validate().map_err(|err| err.within("policy"))?;
         self.ppo.validate().map_err(|err| err.within("ppo"))?;
         self.train.validate().map_err(|err| err.within("train"))?;
+        if let Some(warm) = &self.warm_start {
+            warm.validate().map_err(|err| err.within("warm_start"))?;
+        }
         if self.env.predict_steps != PREDICTED_POSITIONS {
             let message = format!("must be {PREDICTED_POSITIONS}: the network's entity rows hold that many forecasts");
             return Err(ConfigError::field("env.predict_steps", message));
@@ -220,6 +229,9 @@ pub struct Progress {
     pub recent: Vec<EpisodeEnd>,
     /// Seconds spent training, over all attempts.
     pub train_seconds: f64,
+    /// What the warm start did, if the config asks for one.
+    #[serde(default)]
+    pub warm_start: Option<WarmStartReport>,
 }
 
 /// Entity rows the features need: every human a case can have plus every obstacle.
@@ -334,6 +346,7 @@ pub struct Trainer {
     env_steps: u64,
     episodes: u64,
     train_seconds: f64,
+    warm_start: Option<WarmStartReport>,
 }
 
 /// `seed`'s random stream `stream`.
@@ -374,13 +387,26 @@ fn segment_rng(seed: u64, stream: u64, update: u64) -> ChaCha8Rng {
 
 impl Trainer {
     /// A trainer with a fresh network initialised from `seed`, its observations carrying
-    /// `forecaster`'s forecasts (the one `config.forecast` names).
-    pub fn new(config: NavTrainConfig, seed: u64, forecaster: Arc<dyn Forecaster>) -> Result<Self, TrainError> {
+    /// `forecaster`'s forecasts (the one `config.forecast` names), warm-started on `pool`
+    /// if `config.warm_start` asks.
+    pub fn new(
+        config: NavTrainConfig,
+        seed: u64,
+        forecaster: Arc<dyn Forecaster>,
+        pool: &rayon::ThreadPool,
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         let device = crate::predict::train::training_device();
         let init_seed = stream_rng(seed, streams::INIT).random();
         let net = crate::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
-        Self::with_net(config, seed, net, device, forecaster)
+        let Some(warm) = &config.warm_start else {
+            return Self::with_net(config, seed, net, device, forecaster);
+        };
+        let mut rng = stream_rng(seed, streams::DEMOS);
+        let demos = imitation::demonstrate(&config, warm, &forecaster, &mut rng, pool)?;
+        let (net, report) = pool.install(|| imitation::fit(net, &demos, &config, warm, &mut rng, &device))?;
+        let progress = Progress { warm_start: Some(report), ..Progress::default() };
+        Self::build(config, seed, net, device, forecaster, progress)
     }
 
     /// A trainer starting from `net` on the autodiff `device`.
@@ -433,6 +459,7 @@ impl Trainer {
             env_steps: progress.env_steps,
             episodes: progress.episodes,
             train_seconds: progress.train_seconds,
+            warm_start: progress.warm_start,
             config,
         })
     }
@@ -448,11 +475,11 @@ impl Trainer {
     ) -> Result<Self, TrainError> {
         // The schedule may change (a longer budget, say); what was trained may not.
         let stored = &checkpoint.header.config;
-        let same = (&stored.env, &stored.forecast, &stored.policy, &stored.ppo)
-            == (&config.env, &config.forecast, &config.policy, &config.ppo);
+        let same = (&stored.env, &stored.forecast, &stored.policy, &stored.ppo, &stored.warm_start)
+            == (&config.env, &config.forecast, &config.policy, &config.ppo, &config.warm_start);
         if !same {
             return Err(TrainError::Resume(
-                "the stored checkpoint was trained with another env, forecast, policy or ppo".into(),
+                "the stored checkpoint was trained with another env, forecast, policy, ppo or warm_start".into(),
             ));
         }
         let progress = checkpoint.header.progress;
@@ -495,6 +522,7 @@ impl Trainer {
             episodes: self.episodes,
             recent: self.recent.iter().copied().collect(),
             train_seconds: self.train_seconds,
+            warm_start: self.warm_start,
         }
     }
 
@@ -729,7 +757,7 @@ pub fn train(
     let forecaster = config.forecast.builtin().ok_or_else(|| {
         ConfigError::field("forecast", "a learned forecaster is built by the nav.train kind, not here")
     })?;
-    let mut trainer = Trainer::new(config.clone(), seed, forecaster)?;
+    let mut trainer = Trainer::new(config.clone(), seed, forecaster, pool)?;
     run(&mut trainer, pool, on_update)
 }
 

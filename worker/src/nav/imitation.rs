@@ -1,0 +1,465 @@
+//! A warm start by behaviour cloning: demonstrations of a rule-based policy (DSOA or ORCA) on
+//! training cases, the actor's mean fitted to its commands and the critic to their returns.
+//!
+//! CrowdNav pre-trains its value network by imitating ORCA before reinforcement learning
+//! (RL.md); Section V's recurrent PPO starts from a random network. This warm start is
+//! ours, off unless `warm_start` is set. Demonstrations come in chunks of one episode
+//! limit (`time_limit / dt` steps) in which every environment starts a fresh episode, so
+//! the GRU replays each chunk from a zero state, as PPO replays its rollouts. The actor
+//! learns every demonstrated step (squared error of the mean against the teacher's
+//! command clipped to v_max; the log-std is left at `policy.log_std_init`); the critic
+//! learns the discounted return of each episode that ended inside its chunk (a timeout
+//! counts only where `ppo.time_limit` is `terminal`, since its state's worth is unknown
+//! otherwise).
+
+use std::sync::Arc;
+
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::tensor::{Device, Tensor};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::features::FeatureLayout;
+use super::gae::Gae;
+use super::network::PolicyNet;
+use super::ppo::{
+    PARALLEL_PARTS, PpoError, SequenceInput, TimeLimit, adam, clip_global_norm, gradients_in_parts, tensor1, tensor2,
+};
+use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutConfig, StepRecord};
+use super::train::{NavTrainConfig, TrainError, clip_norm, host, max_entities};
+use crate::job::ConfigError;
+use crate::sim::env::{Outcome, VecEnv};
+use crate::sim::eval::NavEvalConfig;
+use crate::sim::forecast::Forecaster;
+use crate::sim::policy::{Policy, PolicyName};
+
+/// How the network is warm-started before PPO.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WarmStart {
+    /// The rule-based policy imitated, with `nav.eval`'s default settings: `dsoa` or `orca`.
+    pub teacher: PolicyName,
+    /// Demonstrated env steps over all `ppo.n_envs` environments, rounded up to whole
+    /// chunks of `n_envs x time_limit / dt` steps (32,000: 10 chunks of the default env).
+    pub demo_env_steps: u64,
+    /// Passes over the demonstrations (10).
+    pub epochs: usize,
+    /// Adam's learning rate for the cloning, its own optimizer (1e-3).
+    pub lr: f64,
+    /// Weight of the critic's squared error, divided by the demonstrated returns' variance
+    /// (so 1 - explained variance), against the actor's squared error in m^2/s^2 (0.5).
+    pub value_coef: f64,
+}
+
+impl Default for WarmStart {
+    fn default() -> Self {
+        Self { teacher: PolicyName::Dsoa, demo_env_steps: 32_000, epochs: 10, lr: 1e-3, value_coef: 0.5 }
+    }
+}
+
+impl WarmStart {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.teacher == PolicyName::Rl {
+            return Err(ConfigError::field("teacher", "must be a rule-based policy: dsoa or orca"));
+        }
+        ConfigError::check_range("demo_env_steps", self.demo_env_steps, 1..=10_000_000)?;
+        ConfigError::check_range("epochs", self.epochs, 1..=1000)?;
+        ConfigError::check_positive("lr", self.lr, 1.0)?;
+        ConfigError::check_range("value_coef", self.value_coef, 0.0..=100.0)
+    }
+}
+
+/// What the warm start did, kept with the trainer's progress.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WarmStartReport {
+    /// Env steps demonstrated.
+    pub demo_env_steps: u64,
+    /// The teacher's success rate over the demonstrated episodes that ended, percent.
+    pub teacher_sr_pct: f64,
+    /// Mean squared action error (m^2/s^2, summed over both axes) over the first epoch.
+    pub first_action_mse: f64,
+    /// The same over the last epoch.
+    pub last_action_mse: f64,
+    /// The critic's mean squared error over the last epoch.
+    pub last_value_mse: f64,
+}
+
+/// One chunk of demonstrations: the teacher's commands as actions, the rewards'
+/// discounted returns, and which steps' returns the critic may learn.
+struct Chunk {
+    rollout: Rollout,
+    /// `[n_steps * n_envs]`, row `t * n_envs + e`: the step's episode ended inside the chunk.
+    value_known: Vec<bool>,
+}
+
+/// A teacher's demonstrations in chunks of one episode limit.
+pub struct Demonstrations {
+    chunks: Vec<Chunk>,
+    outcomes: Vec<Outcome>,
+}
+
+impl Demonstrations {
+    /// The variance of the returns the critic learns (1 where there are fewer than two).
+    fn return_variance(&self) -> f64 {
+        let known = self.chunks.iter().flat_map(|c| {
+            c.rollout.returns().iter().zip(&c.value_known).filter(|(_, known)| **known).map(|(&r, _)| f64::from(r))
+        });
+        let (n, sum, squares) = known.fold((0.0, 0.0, 0.0), |(n, s, q), r| (n + 1.0, s + r, q + r * r));
+        match 2.0 <= n {
+            true => (squares / n - (sum / n).powi(2)).max(1e-6),
+            false => 1.0,
+        }
+    }
+}
+
+impl Demonstrations {
+    /// Env steps demonstrated.
+    pub fn env_steps(&self) -> u64 {
+        self.chunks.iter().map(|c| (c.rollout.config().n_steps * c.rollout.config().n_envs) as u64).sum()
+    }
+
+    /// The teacher's success rate over the episodes that ended, percent (NaN if none did).
+    pub fn teacher_sr_pct(&self) -> f64 {
+        crate::sim::metrics::success_rate_pct(&self.outcomes)
+    }
+}
+
+/// Steps in one chunk: the episode limit, `ceil(time_limit / dt)`.
+fn chunk_steps(config: &NavTrainConfig) -> usize {
+    (config.env.time_limit / config.env.world.dt).ceil().max(1.0) as usize
+}
+
+/// The teacher's demonstrations on training cases drawn from `rng`, at least
+/// `warm.demo_env_steps` env steps.
+pub fn demonstrate(
+    config: &NavTrainConfig,
+    warm: &WarmStart,
+    forecaster: &Arc<dyn Forecaster>,
+    rng: &mut ChaCha8Rng,
+    pool: &rayon::ThreadPool,
+) -> Result<Demonstrations, TrainError> {
+    let (n_envs, steps) = (config.ppo.n_envs, chunk_steps(config));
+    let chunks = warm.demo_env_steps.div_ceil((n_envs * steps) as u64);
+    let mut demos = Demonstrations { chunks: Vec::new(), outcomes: Vec::new() };
+    for _ in 0..chunks {
+        let case_seed = rng.random::<u64>() >> 1;
+        let chunk = demonstrate_chunk(config, warm.teacher, forecaster, case_seed, &mut demos.outcomes, pool)?;
+        demos.chunks.push(chunk);
+    }
+    Ok(demos)
+}
+
+/// `teacher`'s policies with `nav.eval`'s default settings, one per environment.
+fn teachers(
+    config: &NavTrainConfig,
+    teacher: PolicyName,
+    forecaster: &Arc<dyn Forecaster>,
+    n: usize,
+) -> Vec<Box<dyn Policy>> {
+    let mut eval: NavEvalConfig =
+        serde_json::from_value(serde_json::json!({})).expect("every nav.eval field has a default");
+    eval.policy = teacher;
+    eval.env = config.env.clone();
+    let navigator = eval.baseline(forecaster.clone()).expect("the warm start's teacher is validated rule-based");
+    (0..n).map(|_| (navigator.make)()).collect()
+}
+
+/// One chunk: every environment starts a fresh case (`case_seed`, `case_seed + 1`, ...).
+fn demonstrate_chunk(
+    config: &NavTrainConfig,
+    teacher: PolicyName,
+    forecaster: &Arc<dyn Forecaster>,
+    case_seed: u64,
+    outcomes: &mut Vec<Outcome>,
+    pool: &rayon::ThreadPool,
+) -> Result<Chunk, TrainError> {
+    let (n, steps) = (config.ppo.n_envs, chunk_steps(config));
+    let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
+    let sizes = RolloutConfig { n_steps: steps, n_envs: n, hidden: config.policy.gru_hidden };
+    let mut rollout = Rollout::new(sizes, layout)?;
+    let mut envs = VecEnv::new(config.effective_env(), forecaster.clone(), n, case_seed)?;
+    let mut policies = teachers(config, teacher, forecaster, n);
+    let mut value_known = vec![false; steps * n];
+    let mut episode_start = vec![0usize; n];
+    let v_max = config.env.scenario.robot_v_max;
+    let zeros = vec![0.0f32; n];
+    for t in 0..steps {
+        let features = rollout.features_mut(t)?;
+        for (e, outcome) in envs.outcomes().iter().enumerate() {
+            features.set(e, &outcome.observation)?;
+        }
+        let commands: Vec<_> =
+            policies.iter_mut().zip(envs.outcomes()).map(|(p, o)| clip_norm(p.act(&o.observation), v_max)).collect();
+        let actions: Vec<f32> = commands.iter().flat_map(|c| [c.x as f32, c.y as f32]).collect();
+        let stepped = envs.step(&commands, pool)?;
+        let rewards: Vec<f32> = stepped.iter().map(|o| o.reward as f32).collect();
+        let dones: Vec<bool> = stepped.iter().map(|o| o.done).collect();
+        for (e, outcome) in stepped.iter().enumerate().filter(|(_, o)| o.done) {
+            outcomes.push(outcome.info.outcome);
+            let known = outcome.info.outcome != Outcome::Timeout || config.ppo.time_limit == TimeLimit::Terminal;
+            for s in episode_start[e]..=t {
+                value_known[s * n + e] = known;
+            }
+            episode_start[e] = t + 1;
+            policies[e].reset();
+        }
+        let record =
+            StepRecord { actions: &actions, log_probs: &zeros, values: &zeros, rewards: &rewards, dones: &dones };
+        rollout.record(t, &record)?;
+    }
+    // Values 0 and lambda 1: GAE's returns are the discounted sums of the rewards to each
+    // episode's end (to the chunk's end for the episodes it cut, which the critic skips).
+    rollout.compute_advantages(&Gae::new(config.ppo.gamma as f32, 1.0)?, &zeros, false)?;
+    Ok(Chunk { rollout, value_known })
+}
+
+/// One minibatch part with the critic's weights of its rows.
+struct Part {
+    batch: Minibatch,
+    /// `[n_steps * m]`, 1 where the return is known.
+    value_weight: Vec<f32>,
+}
+
+/// The loss terms of one part: squared action error and squared value error.
+#[derive(Debug, Clone, Copy, Default)]
+struct PartLoss {
+    action_mse: f64,
+    value_mse: f64,
+    value_rows: f64,
+}
+
+/// `net` fitted to `demos`: `warm.epochs` passes, each over every chunk in a shuffled
+/// order cut into `ppo.minibatches` minibatches of whole sequences, with the PPO
+/// update's global gradient clip and a fresh Adam. Returns the fitted network and its
+/// (first, last) epoch's mean action error and last epoch's value error.
+pub fn fit(
+    net: PolicyNet,
+    demos: &Demonstrations,
+    config: &NavTrainConfig,
+    warm: &WarmStart,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<(PolicyNet, WarmStartReport), TrainError> {
+    let mut net = crate::init::materialised(net);
+    let mut optimizer: ModuleOptimizer = adam(&config.ppo);
+    let mut epochs = Vec::with_capacity(warm.epochs);
+    let mut order: Vec<usize> = (0..demos.chunks.len()).collect();
+    let value_scale = warm.value_coef / demos.return_variance();
+    for _ in 0..warm.epochs {
+        order.shuffle(rng);
+        let mut epoch = EpochSums::default();
+        for &c in &order {
+            let chunk = &demos.chunks[c];
+            for minibatch in chunk.rollout.minibatch_parts(config.ppo.minibatches, PARALLEL_PARTS, rng)? {
+                let parts: Vec<Part> = minibatch.into_iter().map(|batch| with_value_weights(batch, chunk)).collect();
+                let steps = chunk.rollout.config().n_steps;
+                let (next, terms) = step(net, &mut optimizer, &parts, steps, config, (warm.lr, value_scale), device)?;
+                net = next;
+                epoch.add(&terms);
+            }
+        }
+        epochs.push(epoch);
+    }
+    let (first, last) = (epochs.first().copied().unwrap_or_default(), epochs.last().copied().unwrap_or_default());
+    let report = WarmStartReport {
+        demo_env_steps: demos.env_steps(),
+        teacher_sr_pct: demos.teacher_sr_pct(),
+        first_action_mse: first.action_mse(),
+        last_action_mse: last.action_mse(),
+        last_value_mse: last.value_mse(),
+    };
+    Ok((net, report))
+}
+
+/// Sums of an epoch's losses, weighted by rows.
+#[derive(Debug, Clone, Copy, Default)]
+struct EpochSums {
+    action: f64,
+    rows: f64,
+    value: f64,
+    value_rows: f64,
+}
+
+impl EpochSums {
+    fn add(&mut self, terms: &[RowsLoss]) {
+        for RowsLoss { loss, rows } in terms {
+            self.action += loss.action_mse * rows;
+            self.rows += rows;
+            self.value += loss.value_mse * loss.value_rows;
+            self.value_rows += loss.value_rows;
+        }
+    }
+
+    fn action_mse(&self) -> f64 {
+        self.action / self.rows
+    }
+
+    fn value_mse(&self) -> f64 {
+        self.value / self.value_rows
+    }
+}
+
+fn with_value_weights(batch: Minibatch, chunk: &Chunk) -> Part {
+    let n = chunk.rollout.config().n_envs;
+    let steps = chunk.rollout.config().n_steps;
+    let value_weight = (0..steps)
+        .flat_map(|t| batch.envs.iter().map(move |&e| t * n + e))
+        .map(|row| f32::from(u8::from(chunk.value_known[row])))
+        .collect();
+    Part { batch, value_weight }
+}
+
+/// A part's loss terms with its row count.
+struct RowsLoss {
+    loss: PartLoss,
+    rows: f64,
+}
+
+/// One gradient step on one minibatch (its parts side by side); each part's loss and rows.
+fn step(
+    net: PolicyNet,
+    optimizer: &mut ModuleOptimizer,
+    parts: &[Part],
+    steps: usize,
+    config: &NavTrainConfig,
+    (lr, value_scale): (f64, f64),
+    device: &Device,
+) -> Result<(PolicyNet, Vec<RowsLoss>), TrainError> {
+    let all = parts.iter().map(|p| p.batch.envs.len()).sum::<usize>().max(1) as f64;
+    let (mut grads, terms) = gradients_in_parts(
+        &net,
+        parts,
+        |part| part.batch.envs.len() as f64 / all,
+        |net, part| part_loss(net, part, steps, value_scale, device),
+    )?;
+    let grad_norm = clip_global_norm(&net, &mut grads, config.ppo.max_grad_norm);
+    if !grad_norm.is_finite() {
+        return Err(PpoError::Diverged(format!("behaviour cloning's gradient norm {grad_norm}")).into());
+    }
+    let net = optimizer.step(lr, net, grads);
+    let rows = parts.iter().map(|part| (part.batch.envs.len() * steps) as f64);
+    Ok((net, terms.into_iter().zip(rows).map(|((loss, _), rows)| RowsLoss { loss, rows }).collect()))
+}
+
+/// The cloning loss of one part: the mean over its rows of the squared action error,
+/// plus `value_scale` times the mean squared value error over the rows whose return is known.
+fn part_loss(
+    net: &PolicyNet,
+    part: &Part,
+    steps: usize,
+    value_scale: f64,
+    device: &Device,
+) -> Result<(Tensor<1>, PartLoss), PpoError> {
+    let batch = &part.batch;
+    let m = batch.envs.len();
+    let rows = steps * m;
+    let input = SequenceInput::new(&batch.features, steps, m, device);
+    let hidden = tensor2(&batch.initial_hidden, [m, net.config.gru_hidden], device);
+    let reset: Vec<f32> = batch.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
+    let reset = tensor2(&reset, [steps, m], device);
+    let (mean, _, value, _) =
+        net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+    let target = tensor2(&batch.actions, [rows, ACTION_DIM], device);
+    let action = (mean.reshape([rows, ACTION_DIM]) - target).powi_scalar(2).sum_dim(1).reshape([rows]).mean();
+    let weight = tensor1(&part.value_weight, device);
+    let value_rows = part.value_weight.iter().map(|&w| f64::from(w)).sum::<f64>();
+    let squared = (value.reshape([rows]) - tensor1(&batch.returns, device)).powi_scalar(2);
+    let value = (squared * weight).sum().div_scalar(value_rows.max(1.0) as f32);
+    let total = action.clone() + value.clone().mul_scalar(value_scale as f32);
+    let loss = PartLoss { action_mse: scalar(action), value_mse: scalar(value), value_rows };
+    match loss.action_mse.is_finite() && loss.value_mse.is_finite() {
+        true => Ok((total, loss)),
+        false => Err(PpoError::Diverged(format!("behaviour cloning's loss {loss:?}"))),
+    }
+}
+
+fn scalar(t: Tensor<1>) -> f64 {
+    f64::from(host(t.detach())[0])
+}
+
+/// The mean squared action error (summed over both axes) of `net`'s mean actions on
+/// `demos`, each chunk replayed from a zero state (without autodiff).
+pub fn action_error(net: &PolicyNet, demos: &Demonstrations) -> Result<f64, TrainError> {
+    let (net, device) = (&net.valid(), &Device::flex());
+    let mut sums = EpochSums::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    for chunk in &demos.chunks {
+        let steps = chunk.rollout.config().n_steps;
+        for part in chunk.rollout.minibatches(1, &mut rng)? {
+            let rows = (steps * part.envs.len()) as f64;
+            let part = with_value_weights(part, chunk);
+            let (_, loss) = part_loss(net, &part, steps, 0.0, device)?;
+            sums.add(&[RowsLoss { loss, rows }]);
+        }
+    }
+    Ok(sums.action_mse())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nav::train::tests::{cv, tiny_policy};
+    use crate::nav::train::{TrainSchedule, Trainer};
+    use crate::sim::env::EnvConfig;
+
+    fn pool() -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool")
+    }
+
+    /// The default crowd with short episodes (20 s: 80-step chunks) and few environments.
+    fn config(warm: WarmStart) -> NavTrainConfig {
+        let env = EnvConfig { time_limit: 20.0, ..EnvConfig::default() };
+        let mut config =
+            NavTrainConfig { env, policy: tiny_policy(), warm_start: Some(warm), ..NavTrainConfig::default() };
+        config.ppo.n_envs = 8;
+        config.train = TrainSchedule { total_env_steps: 240, eval_episodes: 0, ..TrainSchedule::default() };
+        config
+    }
+
+    /// Cloning DSOA lowers the mean squared action error on demonstrations it was not
+    /// fitted to (other cases), from the random network's: the actor learns the teacher.
+    #[test]
+    fn cloning_lowers_the_action_error_on_held_out_demonstrations() {
+        let warm = WarmStart { demo_env_steps: 8 * 80 * 4, epochs: 8, lr: 3e-3, ..WarmStart::default() };
+        let config = config(warm.clone());
+        let (pool, device) = (pool(), crate::predict::train::training_device());
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let held_out = demonstrate(&config, &warm, &cv(), &mut rng, &pool).expect("demonstrations");
+        assert_eq!(held_out.env_steps(), 8 * 80 * 4);
+        assert!(50.0 < held_out.teacher_sr_pct(), "DSOA succeeds {} %", held_out.teacher_sr_pct());
+        let fresh = crate::init::seeded(&device, 0, || PolicyNet::new(&config.policy, &device));
+        let before = action_error(&fresh, &held_out).expect("error");
+        let trainer = Trainer::new(config, 3, cv(), &pool).expect("warm-started");
+        let after = action_error(trainer.net(), &held_out).expect("error");
+        let report = trainer.progress().warm_start.expect("a report");
+        eprintln!("held-out action error {before:.4} -> {after:.4}; {report:?}");
+        assert!(after < 0.5 * before, "held-out action error {before} before, {after} after ({report:?})");
+        assert!(report.last_action_mse < report.first_action_mse, "{report:?}");
+        assert!(report.last_value_mse.is_finite(), "{report:?}");
+    }
+
+    /// The same seed gives the same warm-started network; another seed another.
+    #[test]
+    fn the_warm_start_is_seeded() {
+        let warm = WarmStart { demo_env_steps: 8 * 80, epochs: 1, ..WarmStart::default() };
+        let pool = pool();
+        let report = |seed| Trainer::new(config(warm.clone()), seed, cv(), &pool).expect("warm").progress().warm_start;
+        assert_eq!(report(1), report(1));
+        assert_ne!(report(1), report(2));
+    }
+
+    #[test]
+    fn a_teacher_that_is_not_rule_based_is_refused_naming_the_field() {
+        let mut config = config(WarmStart { teacher: PolicyName::Rl, ..WarmStart::default() });
+        assert_eq!(config.validate().expect_err("rl").field.as_deref(), Some("warm_start.teacher"));
+        config.warm_start = Some(WarmStart { epochs: 0, ..WarmStart::default() });
+        assert_eq!(config.validate().expect_err("epochs").field.as_deref(), Some("warm_start.epochs"));
+        let parsed: Result<NavTrainConfig, _> =
+            serde_json::from_value(serde_json::json!({"warm_start": {"teacher": "sfm"}}));
+        assert!(parsed.is_err());
+    }
+}
