@@ -198,6 +198,31 @@ async fn a_coordinator_killed_mid_sweep_restarts_on_its_file_and_finishes() {
     }
 }
 
+/// An artifact stored while the coordinator restarts waits for it, as metrics and the
+/// completion do: the run succeeds on its first attempt with its artifact.
+#[tokio::test(flavor = "multi_thread")]
+async fn an_artifact_upload_outlives_a_coordinator_restart_without_losing_an_attempt() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("relnav.db");
+    let settings = ["--lease-secs", "30", "--heartbeat-secs", "0.3"];
+    let mut server = Server::start(&db, None, &settings);
+    let ports = server.ports();
+    let _worker = Worker::start(&server.grpc, &[]);
+    let base = json!({ "sleep_ms": 1500, "artifact_bytes": 3_000_000 });
+    let submitted = submit(&server, json!({ "name": "upload", "kind": "test.sleep", "base": base })).await;
+    let (sweep_id, run_id) = (submitted["sweep_id"].as_i64().unwrap(), submitted["run_ids"][0].as_i64().unwrap());
+    wait_for_count(&server, sweep_id, "leased", 1, Duration::from_secs(20)).await;
+    // Down from before the job stores its artifact (after 1.5 s) until well after.
+    server.kill();
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    let server = Server::start(&db, Some(ports), &settings);
+    wait_for_count(&server, sweep_id, "succeeded", 1, Duration::from_secs(60)).await;
+    let detail = run(&server, run_id).await;
+    assert_eq!(detail["attempts"], 1, "{detail}");
+    assert_eq!(detail["attempts_log"].as_array().unwrap().len(), 1, "{detail}");
+    assert!(detail["artifacts"].as_array().unwrap().contains(&json!("blob.bin")), "{detail}");
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn sigterm_gives_the_lease_back_and_cancel_reaches_a_running_job() {
     let dir = tempfile::tempdir().unwrap();

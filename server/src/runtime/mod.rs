@@ -328,6 +328,10 @@ async fn execute(
         }
         Ok(Ok(Ok(output))) => complete(client, &run, &output).await,
         Ok(Ok(Err(JobError::Cancelled))) if stopping => release(client, &run).await,
+        Ok(Ok(Err(JobError::Unreachable(error)))) => {
+            tracing::warn!(run = run.run_id, "giving the lease back: {error}");
+            release(client, &run).await
+        }
         Ok(Ok(Err(JobError::Cancelled))) => report_failure(client, &run, "cancelled".into(), false, true).await,
         Ok(Ok(Err(err))) => {
             let retryable = err.is_retryable();
@@ -363,6 +367,12 @@ async fn heartbeat_loop(
     }
 }
 
+/// Whether a call failed because the coordinator could not be reached or answered
+/// (it may be restarting), not because it refused the call.
+fn is_transient(status: &tonic::Status) -> bool {
+    matches!(status.code(), Code::Unavailable | Code::Unknown | Code::Internal)
+}
+
 /// Retries a call while the coordinator is unreachable (it may be restarting),
 /// for about a lease's length.
 async fn with_retries<T, F, Fut>(what: &str, mut call: F) -> Result<T, tonic::Status>
@@ -374,9 +384,7 @@ where
     let mut tries = 0;
     loop {
         match call().await {
-            Err(status)
-                if matches!(status.code(), Code::Unavailable | Code::Unknown | Code::Internal) && tries < 40 =>
-            {
+            Err(status) if is_transient(&status) && tries < 40 => {
                 tracing::warn!("{what}: {}; retrying in {pause:?}", status.message());
                 tokio::time::sleep(pause).await;
                 pause = (pause * 2).min(Duration::from_secs(2));

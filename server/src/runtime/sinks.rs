@@ -101,32 +101,31 @@ impl GrpcArtifacts {
 
     /// Artifact `name` of the leased run (`from_run` 0) or of a run it depends on, with
     /// its sha256, checked; `None` when not stored.
+    /// A whole download is retried while the coordinator is unreachable.
     fn fetch(&self, from_run: i64, name: &str) -> Result<Option<(Vec<u8>, String)>, JobError> {
         let what = match from_run {
             0 => format!("reading artifact `{name}`"),
             run => format!("reading artifact `{name}` of run {run}"),
         };
-        self.runtime.block_on(async {
-            let Some(mut stream) = self.open(from_run, name, false, &what).await? else { return Ok(None) };
+        let download = || async {
+            let Some(mut stream) = self.open(from_run, name, false).await? else { return Ok(None) };
             let mut data = Vec::new();
             let mut expected = String::new();
-            loop {
-                match stream.message().await {
-                    Ok(Some(chunk)) => {
-                        if expected.is_empty() {
-                            expected = chunk.sha256;
-                        }
-                        data.extend_from_slice(&chunk.data);
-                    }
-                    Ok(None) => break,
-                    Err(status) => return Err(job_error(&what, &status)),
+            while let Some(chunk) = stream.message().await? {
+                if expected.is_empty() {
+                    expected = chunk.sha256;
                 }
+                data.extend_from_slice(&chunk.data);
             }
-            match hex::encode(Sha256::digest(&data)) == expected {
-                true => Ok(Some((data, expected))),
-                false => Err(JobError::Failed(format!("{what}: arrived corrupted (sha256 mismatch)"))),
+            Ok(Some((data, expected)))
+        };
+        let downloaded = self.runtime.block_on(super::with_retries(&what, download));
+        match downloaded.map_err(|status| job_error(&what, &status))? {
+            Some((data, expected)) if hex::encode(Sha256::digest(&data)) != expected => {
+                Err(JobError::Failed(format!("{what}: arrived corrupted (sha256 mismatch)")))
             }
-        })
+            found => Ok(found),
+        }
     }
 
     /// The GetArtifact stream of `name` of `from_run`, `None` when not stored.
@@ -135,20 +134,26 @@ impl GrpcArtifacts {
         from_run: i64,
         name: &str,
         sha256_only: bool,
-        what: &str,
-    ) -> Result<Option<tonic::Streaming<ArtifactChunk>>, JobError> {
+    ) -> Result<Option<tonic::Streaming<ArtifactChunk>>, tonic::Status> {
         let mut client = self.client.clone();
         let request = GetArtifactRequest { run: Some(self.run.clone()), name: name.to_owned(), from_run, sha256_only };
         match client.get_artifact(request).await {
             Ok(reply) => Ok(Some(reply.into_inner())),
             Err(status) if status.code() == Code::NotFound => Ok(None),
-            Err(status) => Err(job_error(what, &status)),
+            Err(status) => Err(status),
         }
     }
 }
 
+/// A failed artifact call as the job sees it: the coordinator still unreachable after the
+/// retries is [`JobError::Unreachable`] (the worker gives the lease back, no attempt
+/// spent), anything else fails the attempt.
 fn job_error(what: &str, status: &tonic::Status) -> JobError {
-    JobError::Failed(format!("{what}: {}", status.message()))
+    let message = format!("{what}: {}", status.message());
+    match super::is_transient(status) {
+        true => JobError::Unreachable(message),
+        false => JobError::Failed(message),
+    }
 }
 
 impl ArtifactStore for GrpcArtifacts {
@@ -164,11 +169,16 @@ impl ArtifactStore for GrpcArtifacts {
         chunks[0].run = Some(self.run.clone());
         chunks[0].name = name.to_owned();
         chunks[0].sha256 = sha256;
-        let mut client = self.client.clone();
+        let what = format!("storing artifact `{name}`");
+        // Each try streams the chunks again; the coordinator stores an artifact whole or not at all.
+        let upload = || {
+            let (mut client, chunks) = (self.client.clone(), chunks.clone());
+            async move { client.put_artifact(futures::stream::iter(chunks)).await }
+        };
         self.runtime
-            .block_on(client.put_artifact(futures::stream::iter(chunks)))
+            .block_on(super::with_retries(&what, upload))
             .map(|_| ())
-            .map_err(|status| job_error(&format!("storing artifact `{name}`"), &status))
+            .map_err(|status| job_error(&what, &status))
     }
 
     fn get(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
@@ -181,13 +191,13 @@ impl ArtifactStore for GrpcArtifacts {
 
     fn sha256_from(&self, run: i64, name: &str) -> Result<Option<String>, JobError> {
         let what = format!("looking up artifact `{name}` of run {run}");
-        self.runtime.block_on(async {
-            let Some(mut stream) = self.open(run, name, true, &what).await? else { return Ok(None) };
-            match stream.message().await {
-                Ok(Some(chunk)) if !chunk.sha256.is_empty() => Ok(Some(chunk.sha256)),
-                Ok(_) => Err(JobError::Failed(format!("{what}: the reply names no sha256"))),
-                Err(status) => Err(job_error(&what, &status)),
-            }
-        })
+        let look_up = || async {
+            let Some(mut stream) = self.open(run, name, true).await? else { return Ok(None) };
+            Ok(Some(stream.message().await?.map(|chunk| chunk.sha256).unwrap_or_default()))
+        };
+        match self.runtime.block_on(super::with_retries(&what, look_up)).map_err(|status| job_error(&what, &status))? {
+            Some(sha256) if sha256.is_empty() => Err(JobError::Failed(format!("{what}: the reply names no sha256"))),
+            found => Ok(found),
+        }
     }
 }

@@ -71,6 +71,10 @@ pub enum JobError {
     /// An I/O failure (disk, cache); a retry may succeed.
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// The coordinator could not be reached to store or fetch an artifact, even after
+    /// retrying: the worker gives the lease back, and the run does not lose an attempt.
+    #[error("coordinator unreachable: {0}")]
+    Unreachable(String),
 }
 
 impl JobError {
