@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::features::FeatureLayout;
 use super::gae::Gae;
+use super::navigator::LearnedPolicy;
 use super::network::PolicyNet;
 use super::ppo::{
     PARALLEL_PARTS, PpoError, SequenceInput, TimeLimit, adam, clip_global_norm, gradients_in_parts, tensor1, tensor2,
@@ -49,6 +50,11 @@ pub struct WarmStart {
     pub epochs: usize,
     /// Adam's learning rate for the cloning, its own optimizer (1e-3).
     pub lr: f64,
+    /// DAgger rounds after the first fit (0: plain cloning): each round the fitted network
+    /// drives (mean actions) on `demo_env_steps` more env steps while the teacher labels
+    /// every observation it meets, and the network is fitted again on everything so far
+    /// (Ross et al. 2011, with the teacher's share beta = 0 after the first round).
+    pub dagger_rounds: usize,
     /// Weight of the critic's squared error, divided by the demonstrated returns' variance
     /// (so 1 - explained variance), against the actor's squared error in m^2/s^2 (0.5).
     pub value_coef: f64,
@@ -56,7 +62,14 @@ pub struct WarmStart {
 
 impl Default for WarmStart {
     fn default() -> Self {
-        Self { teacher: PolicyName::Dsoa, demo_env_steps: 32_000, epochs: 10, lr: 1e-3, value_coef: 0.5 }
+        Self {
+            teacher: PolicyName::Dsoa,
+            demo_env_steps: 32_000,
+            dagger_rounds: 0,
+            epochs: 10,
+            lr: 1e-3,
+            value_coef: 0.5,
+        }
     }
 }
 
@@ -67,6 +80,7 @@ impl WarmStart {
             return Err(ConfigError::field("teacher", "must be a rule-based policy: dsoa or orca"));
         }
         ConfigError::check_range("demo_env_steps", self.demo_env_steps, 1..=10_000_000)?;
+        ConfigError::check_range("dagger_rounds", self.dagger_rounds, 0..=20)?;
         ConfigError::check_range("epochs", self.epochs, 1..=1000)?;
         ConfigError::check_positive("lr", self.lr, 1.0)?;
         ConfigError::check_range("value_coef", self.value_coef, 0.0..=100.0)
@@ -80,6 +94,9 @@ pub struct WarmStartReport {
     pub demo_env_steps: u64,
     /// The teacher's success rate over the demonstrated episodes that ended, percent.
     pub teacher_sr_pct: f64,
+    /// The network's success rate (mean actions) over the episodes it drove in the last
+    /// DAgger round, percent; `None` without DAgger.
+    pub student_sr_pct: Option<f64>,
     /// Mean squared action error (m^2/s^2, summed over both axes) over the first epoch.
     pub first_action_mse: f64,
     /// The same over the last epoch.
@@ -99,6 +116,7 @@ struct Chunk {
 /// A teacher's demonstrations in chunks of one episode limit.
 pub struct Demonstrations {
     chunks: Vec<Chunk>,
+    /// How the episodes that ended inside the chunks ended, whoever drove.
     outcomes: Vec<Outcome>,
 }
 
@@ -122,9 +140,14 @@ impl Demonstrations {
         self.chunks.iter().map(|c| (c.rollout.config().n_steps * c.rollout.config().n_envs) as u64).sum()
     }
 
-    /// The teacher's success rate over the episodes that ended, percent (NaN if none did).
-    pub fn teacher_sr_pct(&self) -> f64 {
+    /// The driver's success rate over the episodes that ended, percent (NaN if none did).
+    pub fn driver_sr_pct(&self) -> f64 {
         crate::sim::metrics::success_rate_pct(&self.outcomes)
+    }
+
+    /// Adds `more`'s chunks (its outcomes are its driver's, not kept).
+    pub fn extend(&mut self, more: Demonstrations) {
+        self.chunks.extend(more.chunks);
     }
 }
 
@@ -133,12 +156,14 @@ fn chunk_steps(config: &NavTrainConfig) -> usize {
     (config.env.time_limit / config.env.world.dt).ceil().max(1.0) as usize
 }
 
-/// The teacher's demonstrations on training cases drawn from `rng`, at least
-/// `warm.demo_env_steps` env steps.
+/// The teacher's labels on training cases drawn from `rng`, at least
+/// `warm.demo_env_steps` env steps, driven by the teacher or, given one, by `student`
+/// (a non-autodiff network acting with mean actions).
 pub fn demonstrate(
     config: &NavTrainConfig,
     warm: &WarmStart,
     forecaster: &Arc<dyn Forecaster>,
+    student: Option<&PolicyNet>,
     rng: &mut ChaCha8Rng,
     pool: &rayon::ThreadPool,
 ) -> Result<Demonstrations, TrainError> {
@@ -147,10 +172,34 @@ pub fn demonstrate(
     let mut demos = Demonstrations { chunks: Vec::new(), outcomes: Vec::new() };
     for _ in 0..chunks {
         let case_seed = rng.random::<u64>() >> 1;
-        let chunk = demonstrate_chunk(config, warm.teacher, forecaster, case_seed, &mut demos.outcomes, pool)?;
+        let mut drivers = match student {
+            Some(net) => Some(students(config, net)?),
+            None => None,
+        };
+        let labels = teachers(config, warm.teacher, forecaster, n_envs);
+        let chunk = demonstrate_chunk(
+            config,
+            labels,
+            drivers.as_deref_mut(),
+            forecaster,
+            case_seed,
+            &mut demos.outcomes,
+            pool,
+        )?;
         demos.chunks.push(chunk);
     }
     Ok(demos)
+}
+
+/// `net` acting with mean actions, one policy per environment.
+fn students(config: &NavTrainConfig, net: &PolicyNet) -> Result<Vec<Box<dyn Policy>>, TrainError> {
+    (0..config.ppo.n_envs)
+        .map(|_| {
+            let policy = LearnedPolicy::new(net.clone(), &config.env)
+                .map_err(|err| TrainError::Config(ConfigError::whole(err.to_string())))?;
+            Ok(Box::new(policy) as Box<dyn Policy>)
+        })
+        .collect()
 }
 
 /// `teacher`'s policies with `nav.eval`'s default settings, one per environment.
@@ -168,10 +217,13 @@ fn teachers(
     (0..n).map(|_| (navigator.make)()).collect()
 }
 
-/// One chunk: every environment starts a fresh case (`case_seed`, `case_seed + 1`, ...).
+/// One chunk: every environment starts a fresh case (`case_seed`, `case_seed + 1`, ...);
+/// `labels` give every step's recorded action, `drivers` (if any, else the labels) the
+/// executed one.
 fn demonstrate_chunk(
     config: &NavTrainConfig,
-    teacher: PolicyName,
+    mut labels: Vec<Box<dyn Policy>>,
+    mut drivers: Option<&mut [Box<dyn Policy>]>,
     forecaster: &Arc<dyn Forecaster>,
     case_seed: u64,
     outcomes: &mut Vec<Outcome>,
@@ -182,7 +234,6 @@ fn demonstrate_chunk(
     let sizes = RolloutConfig { n_steps: steps, n_envs: n, hidden: config.policy.gru_hidden };
     let mut rollout = Rollout::new(sizes, layout)?;
     let mut envs = VecEnv::new(config.effective_env(), forecaster.clone(), n, case_seed)?;
-    let mut policies = teachers(config, teacher, forecaster, n);
     let mut value_known = vec![false; steps * n];
     let mut episode_start = vec![0usize; n];
     let v_max = config.env.scenario.robot_v_max;
@@ -192,9 +243,15 @@ fn demonstrate_chunk(
         for (e, outcome) in envs.outcomes().iter().enumerate() {
             features.set(e, &outcome.observation)?;
         }
-        let commands: Vec<_> =
-            policies.iter_mut().zip(envs.outcomes()).map(|(p, o)| clip_norm(p.act(&o.observation), v_max)).collect();
-        let actions: Vec<f32> = commands.iter().flat_map(|c| [c.x as f32, c.y as f32]).collect();
+        let act = |policies: &mut [Box<dyn Policy>]| -> Vec<_> {
+            policies.iter_mut().zip(envs.outcomes()).map(|(p, o)| clip_norm(p.act(&o.observation), v_max)).collect()
+        };
+        let labelled = act(&mut labels);
+        let actions: Vec<f32> = labelled.iter().flat_map(|c| [c.x as f32, c.y as f32]).collect();
+        let commands = match drivers.as_deref_mut() {
+            Some(drivers) => act(drivers),
+            None => labelled,
+        };
         let stepped = envs.step(&commands, pool)?;
         let rewards: Vec<f32> = stepped.iter().map(|o| o.reward as f32).collect();
         let dones: Vec<bool> = stepped.iter().map(|o| o.done).collect();
@@ -205,7 +262,10 @@ fn demonstrate_chunk(
                 value_known[s * n + e] = known;
             }
             episode_start[e] = t + 1;
-            policies[e].reset();
+            labels[e].reset();
+            if let Some(drivers) = drivers.as_deref_mut() {
+                drivers[e].reset();
+            }
         }
         let record =
             StepRecord { actions: &actions, log_probs: &zeros, values: &zeros, rewards: &rewards, dones: &dones };
@@ -215,6 +275,39 @@ fn demonstrate_chunk(
     // episode's end (to the chunk's end for the episodes it cut, which the critic skips).
     rollout.compute_advantages(&Gae::new(config.ppo.gamma as f32, 1.0)?, &zeros, false)?;
     Ok(Chunk { rollout, value_known })
+}
+
+/// `net` (fresh, on the autodiff `device`) warm-started as `warm` asks: fitted to the
+/// teacher's demonstrations, then through `warm.dagger_rounds` DAgger rounds.
+pub fn warm_start(
+    net: PolicyNet,
+    config: &NavTrainConfig,
+    warm: &WarmStart,
+    forecaster: &Arc<dyn Forecaster>,
+    rng: &mut ChaCha8Rng,
+    pool: &rayon::ThreadPool,
+    device: &Device,
+) -> Result<(PolicyNet, WarmStartReport), TrainError> {
+    let mut demos = demonstrate(config, warm, forecaster, None, rng, pool)?;
+    let teacher_sr_pct = demos.driver_sr_pct();
+    let (mut net, first) = pool.install(|| fit(net, &demos, config, warm, rng, device))?;
+    let mut last = first;
+    let mut student_sr_pct = None;
+    for _ in 0..warm.dagger_rounds {
+        let driven = demonstrate(config, warm, forecaster, Some(&net.valid()), rng, pool)?;
+        student_sr_pct = Some(driven.driver_sr_pct());
+        demos.extend(driven);
+        (net, last) = pool.install(|| fit(net, &demos, config, warm, rng, device))?;
+    }
+    let report = WarmStartReport {
+        demo_env_steps: demos.env_steps(),
+        teacher_sr_pct,
+        student_sr_pct,
+        first_action_mse: first.first_action_mse,
+        last_action_mse: last.last_action_mse,
+        last_value_mse: last.last_value_mse,
+    };
+    Ok((net, report))
 }
 
 /// One minibatch part with the critic's weights of its rows.
@@ -232,10 +325,20 @@ struct PartLoss {
     value_rows: f64,
 }
 
+/// The errors of one fit.
+#[derive(Debug, Clone, Copy)]
+pub struct Fit {
+    /// Mean squared action error over the first epoch.
+    pub first_action_mse: f64,
+    /// The same over the last epoch.
+    pub last_action_mse: f64,
+    /// The critic's mean squared error over the last epoch.
+    pub last_value_mse: f64,
+}
+
 /// `net` fitted to `demos`: `warm.epochs` passes, each over every chunk in a shuffled
 /// order cut into `ppo.minibatches` minibatches of whole sequences, with the PPO
-/// update's global gradient clip and a fresh Adam. Returns the fitted network and its
-/// (first, last) epoch's mean action error and last epoch's value error.
+/// update's global gradient clip and a fresh Adam.
 pub fn fit(
     net: PolicyNet,
     demos: &Demonstrations,
@@ -243,7 +346,7 @@ pub fn fit(
     warm: &WarmStart,
     rng: &mut ChaCha8Rng,
     device: &Device,
-) -> Result<(PolicyNet, WarmStartReport), TrainError> {
+) -> Result<(PolicyNet, Fit), TrainError> {
     let mut net = crate::init::materialised(net);
     let mut optimizer: ModuleOptimizer = adam(&config.ppo);
     let mut epochs = Vec::with_capacity(warm.epochs);
@@ -265,14 +368,12 @@ pub fn fit(
         epochs.push(epoch);
     }
     let (first, last) = (epochs.first().copied().unwrap_or_default(), epochs.last().copied().unwrap_or_default());
-    let report = WarmStartReport {
-        demo_env_steps: demos.env_steps(),
-        teacher_sr_pct: demos.teacher_sr_pct(),
+    let fit = Fit {
         first_action_mse: first.action_mse(),
         last_action_mse: last.action_mse(),
         last_value_mse: last.value_mse(),
     };
-    Ok((net, report))
+    Ok((net, fit))
 }
 
 /// Sums of an epoch's losses, weighted by rows.
@@ -428,9 +529,9 @@ mod tests {
         let config = config(warm.clone());
         let (pool, device) = (pool(), crate::predict::train::training_device());
         let mut rng = ChaCha8Rng::seed_from_u64(99);
-        let held_out = demonstrate(&config, &warm, &cv(), &mut rng, &pool).expect("demonstrations");
+        let held_out = demonstrate(&config, &warm, &cv(), None, &mut rng, &pool).expect("demonstrations");
         assert_eq!(held_out.env_steps(), 8 * 80 * 4);
-        assert!(50.0 < held_out.teacher_sr_pct(), "DSOA succeeds {} %", held_out.teacher_sr_pct());
+        assert!(50.0 < held_out.driver_sr_pct(), "DSOA succeeds {} %", held_out.driver_sr_pct());
         let fresh = crate::init::seeded(&device, 0, || PolicyNet::new(&config.policy, &device));
         let before = action_error(&fresh, &held_out).expect("error");
         let trainer = Trainer::new(config, 3, cv(), &pool).expect("warm-started");
@@ -450,6 +551,19 @@ mod tests {
         let report = |seed| Trainer::new(config(warm.clone()), seed, cv(), &pool).expect("warm").progress().warm_start;
         assert_eq!(report(1), report(1));
         assert_ne!(report(1), report(2));
+    }
+
+    /// A DAgger round drives the fitted network, labels what it meets with the teacher's
+    /// commands and fits again on both: twice the demonstrations, the student's success
+    /// rate reported.
+    #[test]
+    fn a_dagger_round_adds_the_students_states_labelled_by_the_teacher() {
+        let warm = WarmStart { demo_env_steps: 8 * 80, epochs: 2, dagger_rounds: 1, ..WarmStart::default() };
+        let trainer = Trainer::new(config(warm), 4, cv(), &pool()).expect("warm-started");
+        let report = trainer.progress().warm_start.expect("a report");
+        assert_eq!(report.demo_env_steps, 2 * 8 * 80, "{report:?}");
+        let student = report.student_sr_pct.expect("a DAgger round drove");
+        assert!((0.0..=100.0).contains(&student) && report.teacher_sr_pct.is_finite(), "{report:?}");
     }
 
     #[test]

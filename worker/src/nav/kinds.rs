@@ -164,6 +164,9 @@ fn finish(
     if let Some(warm) = progress.warm_start {
         metrics.insert("warm_start_env_steps".into(), warm.demo_env_steps as f64);
         metrics.insert("warm_start_teacher_sr_pct".into(), warm.teacher_sr_pct);
+        if let Some(student) = warm.student_sr_pct {
+            metrics.insert("warm_start_student_sr_pct".into(), student);
+        }
         metrics.insert("warm_start_first_action_mse".into(), warm.first_action_mse);
         metrics.insert("warm_start_last_action_mse".into(), warm.last_action_mse);
         metrics.insert("warm_start_last_value_mse".into(), warm.last_value_mse);

@@ -403,8 +403,7 @@ impl Trainer {
             return Self::with_net(config, seed, net, device, forecaster);
         };
         let mut rng = stream_rng(seed, streams::DEMOS);
-        let demos = imitation::demonstrate(&config, warm, &forecaster, &mut rng, pool)?;
-        let (net, report) = pool.install(|| imitation::fit(net, &demos, &config, warm, &mut rng, &device))?;
+        let (net, report) = imitation::warm_start(net, &config, warm, &forecaster, &mut rng, pool, &device)?;
         let progress = Progress { warm_start: Some(report), ..Progress::default() };
         Self::build(config, seed, net, device, forecaster, progress)
     }
