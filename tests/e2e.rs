@@ -750,3 +750,54 @@ async fn relnav_run_names_its_data_folder() {
     assert!(!wrong.status.success());
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("/nonexistent-relnav-data"), "{wrong:?}");
 }
+
+/// Whether the server closes `stream` within `wait`: a read ends (EOF or reset) rather
+/// than timing out.
+async fn closed_within(stream: &mut tokio::net::TcpStream, wait: Duration) -> bool {
+    use tokio::io::AsyncReadExt;
+    let mut buf = [0u8; 512];
+    let deadline = tokio::time::Instant::now() + wait;
+    loop {
+        match tokio::time::timeout_at(deadline, stream.read(&mut buf)).await {
+            Err(_) => return false,
+            Ok(Ok(0) | Err(_)) => return true,
+            // A 408 or an HTTP/2 SETTINGS frame before the close.
+            Ok(Ok(_)) => continue,
+        }
+    }
+}
+
+/// Connections that never finish a request hold no descriptor for long: REST closes one
+/// whose request head is late (nothing sent, or half a head), gRPC one without its
+/// preface; past the connection bound a new one is closed at once; and the server
+/// answers again once the stalled ones are gone.
+#[tokio::test(flavor = "multi_thread")]
+async fn stalled_connections_are_closed_and_bounded() {
+    use tokio::io::AsyncWriteExt;
+    use tokio::net::TcpStream;
+    let dir = tempfile::tempdir().unwrap();
+    let settings = ["--header-timeout-secs", "1", "--max-connections", "6"];
+    let server = Server::start(&dir.path().join("relnav.db"), None, &settings);
+    let (rest, grpc) = server.ports();
+    let mut stalled = Vec::new();
+    for k in 0..6 {
+        let mut stream = TcpStream::connect(("127.0.0.1", rest)).await.unwrap();
+        if k % 2 == 1 {
+            stream.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n").await.unwrap();
+        }
+        stalled.push(stream);
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut extra = TcpStream::connect(("127.0.0.1", rest)).await.unwrap();
+    assert!(closed_within(&mut extra, Duration::from_millis(500)).await, "a seventh connection was kept");
+    let mut silent_grpc = TcpStream::connect(("127.0.0.1", grpc)).await.unwrap();
+    for stream in stalled.iter_mut().chain([&mut silent_grpc]) {
+        assert!(closed_within(stream, Duration::from_secs(5)).await, "a stalled connection was kept open");
+    }
+    let health = reqwest::get(format!("{}/healthz", server.rest)).await.unwrap();
+    assert_eq!(health.status(), 200);
+    // Workers' and clients' gRPC calls go on as before.
+    let client = connect(&server.grpc, &Auth::new(None).unwrap(), 4 << 20).unwrap();
+    let request = RegisterRequest { host: "h".into(), cores: 2, ..RegisterRequest::default() };
+    client.clone().register(request).await.unwrap();
+}

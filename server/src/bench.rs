@@ -111,6 +111,7 @@ async fn start(dir: &tempfile::TempDir) -> anyhow::Result<RunningCoordinator> {
         max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         reap_interval: Duration::from_secs(1),
         inference_threads: DEFAULT_INFERENCE_THREADS,
+        connections: Default::default(),
     })
     .await
 }

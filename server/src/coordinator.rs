@@ -15,13 +15,13 @@ use relnav_worker::job::Registry;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinSet;
-use tokio_stream::wrappers::TcpListenerStream;
 use tonic::service::interceptor::InterceptedService;
 
 use crate::auth::Auth;
 use crate::db::Db;
 use crate::grpc::{CoordinatorService, interceptor};
 use crate::http::{AppState, app};
+use crate::listen::{self, ConnectionLimits};
 use crate::predictor::PredictorService;
 use crate::queue::{Queue, QueueSettings};
 
@@ -47,6 +47,8 @@ pub struct CoordinatorConfig {
     pub reap_interval: Duration,
     /// Predictions that may run at once (each on a blocking thread).
     pub inference_threads: usize,
+    /// What each listener allows its connections.
+    pub connections: ConnectionLimits,
 }
 
 /// A coordinator that is serving.
@@ -118,15 +120,8 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
         Arc::new(PredictorService::new(queue.clone(), config.inference_threads, config.max_grpc_message_bytes));
     let state = AppState::with_predictor(queue.clone(), config.auth.clone(), predictor_service.clone());
     let router = app(state, config.max_body_bytes);
-    let mut rest_stop = stopped.clone();
-    tasks.spawn(async move {
-        axum::serve(rest, router)
-            .with_graceful_shutdown(async move {
-                let _ = rest_stop.wait_for(|&stop| stop).await;
-            })
-            .await
-            .context("serving REST")
-    });
+    let (rest_stop, limits) = (stopped.clone(), config.connections);
+    tasks.spawn(async move { listen::serve_rest(rest, router, limits, rest_stop).await.context("serving REST") });
 
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CoordinatorServer<CoordinatorService>>().await;
@@ -146,11 +141,13 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
     let mut grpc_stop = stopped.clone();
     tasks.spawn(async move {
         tonic::transport::Server::builder()
+            .http2_keepalive_interval(Some(limits.keepalive))
+            .http2_keepalive_timeout(Some(limits.keepalive))
             .add_service(InterceptedService::new(coordinator, check.clone()))
             .add_service(InterceptedService::new(predictor, check.clone()))
             .add_service(InterceptedService::new(reflection, check.clone()))
             .add_service(InterceptedService::new(health_service, check))
-            .serve_with_incoming_shutdown(TcpListenerStream::new(grpc), async move {
+            .serve_with_incoming_shutdown(listen::grpc_incoming(grpc, limits), async move {
                 let _ = grpc_stop.wait_for(|&stop| stop).await;
             })
             .await

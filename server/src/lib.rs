@@ -24,6 +24,8 @@ pub mod fixture;
 pub mod grpc;
 /// The REST API.
 pub mod http;
+/// Connection guards of the two listeners: bounds, timeouts, the open-files limit.
+pub mod listen;
 /// The prediction endpoint (gRPC `relnav.v1.Predictor`).
 pub mod predictor;
 /// The leased run queue.

@@ -21,6 +21,7 @@ use relnav_server::auth::Auth;
 use relnav_server::bundle;
 use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::coordinator::{self, CoordinatorConfig};
+use relnav_server::listen::ConnectionLimits;
 use relnav_server::queue::ImportOutcome;
 use relnav_server::queue::QueueSettings;
 use relnav_server::runtime::{Placement, StopReason, WorkerConfig, run_worker};
@@ -139,6 +140,13 @@ struct ServerArgs {
     /// Predictions the prediction endpoint runs at once.
     #[arg(long, default_value_t = relnav_server::predictor::DEFAULT_INFERENCE_THREADS)]
     inference_threads: usize,
+    /// Open connections per listener (REST, gRPC) at most; one more is closed when accepted.
+    #[arg(long, default_value_t = 1024)]
+    max_connections: usize,
+    /// Seconds a client has to send a request head (REST) or its HTTP/2 preface (gRPC),
+    /// and the longest pause inside a REST body.
+    #[arg(long, default_value_t = 10.0)]
+    header_timeout_secs: f64,
     /// Accept the test-only job kinds (for relnav's own tests).
     #[arg(long, hide = true)]
     test_kinds: bool,
@@ -386,7 +394,17 @@ async fn server(args: ServerArgs) -> anyhow::Result<()> {
         max_grpc_message_bytes: args.max_grpc_message_bytes,
         reap_interval: Duration::from_millis(500),
         inference_threads: args.inference_threads,
+        connections: ConnectionLimits {
+            max_connections: args.max_connections,
+            header_timeout: seconds("header-timeout-secs", args.header_timeout_secs)?,
+            ..ConnectionLimits::default()
+        },
     };
+    anyhow::ensure!(0 < args.max_connections, "--max-connections must be at least 1");
+    match relnav_server::listen::raise_open_files_limit() {
+        Ok(limit) => tracing::info!("open files limit {limit}"),
+        Err(err) => tracing::warn!("cannot raise the open files limit: {err}"),
+    }
     let running = coordinator::start(config).await?;
     // One machine-readable line, so scripts and tests can find ports bound as 0.
     println!("relnav server listening rest={} grpc={}", running.rest_addr, running.grpc_addr);

@@ -65,6 +65,7 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         reap_interval: Duration::from_millis(500),
         inference_threads: DEFAULT_INFERENCE_THREADS,
+        connections: Default::default(),
     })
     .await?;
     eprintln!(

@@ -50,6 +50,7 @@ impl LocalBundles {
             max_grpc_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
             reap_interval: Duration::from_secs(3600),
             inference_threads: DEFAULT_INFERENCE_THREADS,
+            connections: Default::default(),
         })
         .await?;
         let mut reports = Vec::with_capacity(dirs.len());
