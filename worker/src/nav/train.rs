@@ -48,7 +48,7 @@ use super::network::{ENTITY_FEATURES, PolicyConfig, PolicyNet};
 use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
-use crate::sim::env::{EnvConfig, EnvError, Outcome, VecEnv};
+use crate::sim::env::{EnvConfig, EnvError, Observation, Outcome, VecEnv};
 use crate::sim::eval::EvalCases;
 use crate::sim::forecast::{ForecastSource, Forecaster};
 use crate::sim::geometry::Vec2;
@@ -597,10 +597,7 @@ impl Trainer {
         }
         // The bootstrap: the value of the current observations from the current state,
         // which the next rollout's step 0 recomputes (the state is not advanced here).
-        let mut last = FeatureBatch::new(self.rollout.features(0)?.layout(), self.config.ppo.n_envs);
-        for (e, outcome) in self.envs.outcomes().iter().enumerate() {
-            last.set(e, &outcome.observation)?;
-        }
+        let last = self.features_of(self.envs.outcomes().iter().map(|outcome| &outcome.observation))?;
         Ok(self.forward(&acting, &last, &device).values)
     }
 
@@ -612,13 +609,20 @@ impl Trainer {
         if self.config.ppo.time_limit == TimeLimit::Terminal || timed_out.iter().all(Option::is_none) {
             return Ok(rewards.to_vec());
         }
-        let mut cut = FeatureBatch::new(self.rollout.features(0)?.layout(), self.config.ppo.n_envs);
-        for (e, outcome) in self.envs.outcomes().iter().enumerate() {
-            cut.set(e, timed_out[e].as_ref().unwrap_or(&outcome.observation))?;
-        }
+        let observations = self.envs.outcomes().iter().zip(timed_out);
+        let cut = self.features_of(observations.map(|(outcome, cut)| cut.as_ref().unwrap_or(&outcome.observation)))?;
         let values = self.forward(net, &cut, device).values;
         let cut: Vec<bool> = timed_out.iter().map(Option::is_some).collect();
         Ok(bootstrap_timeouts(rewards, &cut, &values, self.config.ppo.gamma as f32))
+    }
+
+    /// One observation per environment as a batch of features.
+    fn features_of<'a>(&self, observations: impl Iterator<Item = &'a Observation>) -> Result<FeatureBatch, TrainError> {
+        let mut batch = FeatureBatch::new(self.rollout.features(0)?.layout(), self.config.ppo.n_envs);
+        for (e, observation) in observations.enumerate() {
+            batch.set(e, observation)?;
+        }
+        Ok(batch)
     }
 
     /// Writes the current observations into step `t`'s features.
