@@ -267,6 +267,25 @@ async fn cancel_stops_queued_runs_and_reaches_leased_ones_by_heartbeat() {
     assert!(queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().is_none());
 }
 
+/// Cancelled means someone asked: a run completed after its cancel is cancelled (its
+/// result not kept), and a worker cannot cancel a run nobody cancelled.
+#[tokio::test]
+async fn only_a_requested_cancel_makes_a_run_cancelled() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let submitted = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2] }")).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    queue.cancel_run(lease.run_id).await.unwrap();
+    assert!(queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap());
+    let cancelled = queue.run(lease.run_id).await.unwrap();
+    assert_eq!(cancelled.run.status, RunStatus::Cancelled);
+    assert!(cancelled.result.is_none(), "a cancelled run keeps no result");
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(lease.run_id, submitted.run_ids[1]);
+    let failure = Failure { error: "cancelled".into(), retryable: false, cancelled: true };
+    assert_eq!(queue.fail(lease.run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Failed);
+}
+
 #[tokio::test]
 async fn cancelling_a_sweep_spares_runs_another_sweep_shares() {
     let (queue, _dir) = queue().await;

@@ -504,6 +504,18 @@ impl Queue {
         let completed =
             sqlx::query(queries::COMPLETE_RUN).bind(run_id).bind(token).bind(now).fetch_optional(&mut *tx).await?;
         if completed.is_none() {
+            // A run cancelled while it ran is cancelled, whatever its job did after.
+            if let Some(holder) = held_lease(&mut tx, run_id, token).await?
+                && holder.cancel_requested
+            {
+                let error = "cancelled before it completed";
+                end_lease(&mut tx, run_id, token, RunStatus::Cancelled, 0, Some(error), false, now).await?;
+                end_attempt(&mut tx, run_id, token, "cancelled", Some(error), now).await?;
+                fail_orphans(&mut tx, now).await?;
+                tx.commit().await?;
+                self.wakeup.notify_waiters();
+                return Ok(true);
+            }
             let outcome: Option<String> =
                 sqlx::query_scalar(queries::ATTEMPT_OUTCOME).bind(run_id).bind(token).fetch_optional(&mut *tx).await?;
             return match outcome.as_deref() {
@@ -533,7 +545,8 @@ impl Queue {
         let now = now_ms();
         let mut tx = self.db.write().await?;
         let holder = lease_holder(&mut tx, run_id, token).await?;
-        let status = match (failure.cancelled || holder.cancel_requested, failure.retryable) {
+        // Only a cancel someone asked for makes a run cancelled, not a worker's say-so.
+        let status = match (holder.cancel_requested, failure.retryable) {
             (true, _) => RunStatus::Cancelled,
             (false, false) => RunStatus::Failed,
             (false, true) if holder.max_attempts <= holder.attempt => RunStatus::Dead,
@@ -711,17 +724,17 @@ async fn store_artifact(
 }
 
 async fn lease_holder(tx: &mut WriteTx, run_id: i64, token: &str) -> Result<Holder> {
-    let row = sqlx::query(queries::LEASE_HOLDER)
-        .bind(run_id)
-        .bind(token)
-        .fetch_optional(&mut **tx)
-        .await?
-        .ok_or(QueueError::StaleLease { run_id })?;
-    Ok(Holder {
+    held_lease(tx, run_id, token).await?.ok_or(QueueError::StaleLease { run_id })
+}
+
+/// The lease `token` holds on `run_id`, if it still holds one.
+async fn held_lease(tx: &mut WriteTx, run_id: i64, token: &str) -> Result<Option<Holder>> {
+    let row = sqlx::query(queries::LEASE_HOLDER).bind(run_id).bind(token).fetch_optional(&mut **tx).await?;
+    Ok(row.map(|row| Holder {
         attempt: row.get::<i64, _>("attempts") as u32,
         max_attempts: row.get::<i64, _>("max_attempts") as u32,
         cancel_requested: row.get("cancel_requested"),
-    })
+    }))
 }
 
 #[allow(clippy::too_many_arguments)]
