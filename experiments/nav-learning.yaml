@@ -73,3 +73,31 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
+---
+# Stage 4: the warm start with DAgger rounds (the cloned network drives, DSOA labels what
+# it meets: plain cloning reached val SR 13.5 % with mean actions, two rounds 47.5 %),
+# 16,000 demonstrated env steps a round, then PPO as stage 3's best (log-std 0).
+#   relnav table nav-learning-dagger --rows ppo.lr --cols policy.log_std_init --metric sr_pct,cr_pct,tr_pct,mean_return
+name: nav-learning-dagger
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4, epochs: 4 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  ppo.lr: [1.0e-4, 3.0e-4]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
