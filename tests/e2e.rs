@@ -132,6 +132,13 @@ async fn a_stale_lease_token_is_refused_over_grpc() {
     wait_for_count(&server, submitted["sweep_id"].as_i64().unwrap(), "succeeded", 1, Duration::from_secs(20)).await;
     let heartbeat = client.heartbeat(HeartbeatRequest { run: Some(stale.clone()), progress: 0.5 }).await.unwrap_err();
     assert_eq!(heartbeat.code(), tonic::Code::FailedPrecondition, "{heartbeat}");
+    // What a worker sends is bounded before anything is read into the database.
+    let long = RegisterRequest { host: "h".repeat(100_000), cores: 1, ..RegisterRequest::default() };
+    assert_eq!(client.register(long).await.unwrap_err().code(), tonic::Code::InvalidArgument);
+    let metrics: serde_json::Map<String, Value> = (0..20_000).map(|i| (format!("m{i}"), json!(1.0))).collect();
+    let result_json = json!({ "metrics": metrics }).to_string();
+    let many = client.complete(CompleteRequest { run: Some(stale.clone()), result_json }).await.unwrap_err();
+    assert_eq!(many.code(), tonic::Code::InvalidArgument, "{many}");
     let result_json = json!({ "metrics": { "value": -1.0 } }).to_string();
     let complete = client.complete(CompleteRequest { run: Some(stale), result_json }).await.unwrap_err();
     assert_eq!(complete.code(), tonic::Code::FailedPrecondition);

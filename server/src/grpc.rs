@@ -19,6 +19,7 @@ use tonic::{Request, Response, Status, Streaming};
 
 use crate::auth::Auth;
 use crate::queue::{Failure, Offer, Queue, QueueError, WorkerInfo};
+use crate::reported;
 
 /// Bytes per streamed artifact chunk.
 pub const ARTIFACT_CHUNK_BYTES: usize = 1 << 20;
@@ -79,6 +80,16 @@ impl Coordinator for CoordinatorService {
         if request.cores == 0 {
             return Err(Status::invalid_argument("cores must be at least 1"));
         }
+        for (field, value) in [
+            ("name", &request.name),
+            ("host", &request.host),
+            ("code_version", &request.code_version),
+            ("slurm_job", &request.slurm_job),
+        ] {
+            reported::check_name(field, value)?;
+        }
+        reported::check_count("kinds", request.kinds.len(), reported::MAX_KINDS)?;
+        request.kinds.iter().try_for_each(|kind| reported::check_name("kinds", kind))?;
         let worker = WorkerInfo {
             name: request.name,
             host: request.host,
@@ -129,6 +140,8 @@ impl Coordinator for CoordinatorService {
     ) -> Result<Response<ReportMetricsReply>, Status> {
         let request = request.into_inner();
         let run = token(request.run)?;
+        reported::check_count("points", request.points.len(), reported::MAX_POINTS_PER_CALL)?;
+        request.points.iter().try_for_each(|point| reported::check_name("points.name", &point.name))?;
         let points: Vec<(u64, String, f64)> =
             request.points.into_iter().map(|point| (point.step, point.name, point.value)).collect();
         if let Some((_, name, _)) = points.iter().find(|(_, name, value)| name.is_empty() || !value.is_finite()) {
@@ -150,6 +163,7 @@ impl Coordinator for CoordinatorService {
         if first.name.is_empty() {
             return Err(Status::invalid_argument("the first chunk must name the artifact"));
         }
+        reported::check_name("name", &first.name)?;
         // Before reading the rest: a caller without the lease never gets its bytes buffered.
         self.queue.check_upload(run.run_id, &run.lease_token, &first.name).await.map_err(status)?;
         let limit = self.queue.settings().max_artifact_bytes;
@@ -207,6 +221,7 @@ impl Coordinator for CoordinatorService {
         let run = token(request.run)?;
         let output: JobOutput = serde_json::from_str(&request.result_json)
             .map_err(|err| Status::invalid_argument(format!("result_json: {err}")))?;
+        reported::check_result(&output)?;
         let recorded = self.queue.complete(run.run_id, &run.lease_token, &output).await.map_err(status)?;
         Ok(Response::new(CompleteReply { recorded }))
     }
@@ -214,7 +229,8 @@ impl Coordinator for CoordinatorService {
     async fn fail(&self, request: Request<FailRequest>) -> Result<Response<FailReply>, Status> {
         let request = request.into_inner();
         let run = token(request.run)?;
-        let failure = Failure { error: request.error, retryable: request.retryable, cancelled: request.cancelled };
+        let error = reported::cut_error(request.error);
+        let failure = Failure { error, retryable: request.retryable, cancelled: request.cancelled };
         let outcome = self.queue.fail(run.run_id, &run.lease_token, &failure).await.map_err(status)?;
         Ok(Response::new(FailReply { status: outcome.status.to_string() }))
     }

@@ -32,6 +32,8 @@ pub mod predictor;
 pub mod queue;
 /// Bounded quoting of client text in error messages.
 pub mod quote;
+/// Bounds on names, counts and error texts a worker sends over gRPC.
+pub mod reported;
 /// The worker runtime: claims runs and executes them.
 pub mod runtime;
 /// Sweep specs and their expansion.
