@@ -286,6 +286,28 @@ async fn only_a_requested_cancel_makes_a_run_cancelled() {
     assert_eq!(queue.fail(lease.run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Failed);
 }
 
+/// A sweep with dependencies reuses only finished runs: a queued one, made by another
+/// sweep, would not wait for them, so the submission is refused naming depends_on.
+#[tokio::test]
+async fn depends_on_is_never_dropped_by_reuse() {
+    let (queue, _dir) = queue().await;
+    let worker_id = worker(&queue).await;
+    let first = queue.submit(&spec("name: first\nkind: test.sleep\nbase: { value: 1 }")).await.unwrap();
+    let shared = queue.submit(&spec("name: shared\nkind: test.sleep\nbase: { value: 2 }")).await.unwrap();
+    let waits =
+        format!("name: waits\nkind: test.sleep\nbase: {{ value: 2 }}\ndepends_on: [{{ sweep: {} }}]", first.sweep_id);
+    let Err(QueueError::Invalid(err)) = queue.submit(&spec(&waits)).await else { panic!("the dependency was dropped") };
+    assert_eq!(err.field.as_deref(), Some("depends_on"), "{err}");
+    assert!(err.message.contains(&format!("run {}", shared.run_ids[0])), "{err}");
+    // Once the shared run has succeeded, reusing it loses nothing.
+    for _ in 0..2 {
+        let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+        queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
+    }
+    let reused = queue.submit(&spec(&waits)).await.unwrap();
+    assert_eq!((reused.new, reused.reused), (0, 1));
+}
+
 #[tokio::test]
 async fn cancelling_a_sweep_spares_runs_another_sweep_shares() {
     let (queue, _dir) = queue().await;

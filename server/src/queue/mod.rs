@@ -278,7 +278,10 @@ impl Queue {
                 }
             };
             let run_id = match existing {
-                Some(run_id) => run_id,
+                Some(run_id) => {
+                    check_reuse_waits(tx, run_id, &depends_on).await?;
+                    run_id
+                }
                 None => {
                     let run_id: i64 = sqlx::query_scalar(queries::INSERT_RUN)
                         .bind(&spec.kind)
@@ -801,6 +804,26 @@ async fn run_status(tx: &mut WriteTx, run_id: i64) -> Result<RunStatus> {
     let status: Option<String> = sqlx::query_scalar(queries::RUN_EXISTS).bind(run_id).fetch_optional(&mut **tx).await?;
     let status = status.ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))?;
     Ok(status.parse().expect("the schema's CHECK allows only known statuses"))
+}
+
+/// A run another sweep made can be reused by a sweep with dependencies only once it has
+/// succeeded: a queued or running one would not wait for them (its dependencies were
+/// set when it was made), and adding them could close a cycle.
+async fn check_reuse_waits(tx: &mut WriteTx, run_id: i64, depends_on: &[i64]) -> Result<()> {
+    if depends_on.is_empty() {
+        return Ok(());
+    }
+    match run_status(tx, run_id).await? {
+        RunStatus::Succeeded => Ok(()),
+        status => Err(QueueError::Invalid(SpecError {
+            field: Some("depends_on".to_owned()),
+            message: format!(
+                "run {run_id} of another sweep has the same config and seed and is {status}: it would not wait \
+                 for these dependencies; submit with `rerun: true` to run it again after them"
+            ),
+            malformed: false,
+        })),
+    }
 }
 
 async fn resolve_dependencies(tx: &mut WriteTx, dependencies: &[Dependency]) -> Result<Vec<i64>> {
