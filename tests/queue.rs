@@ -299,8 +299,14 @@ async fn depends_on_is_never_dropped_by_reuse() {
     let Err(QueueError::Invalid(err)) = queue.submit(&spec(&waits)).await else { panic!("the dependency was dropped") };
     assert_eq!(err.field.as_deref(), Some("depends_on"), "{err}");
     assert!(err.message.contains(&format!("run {}", shared.run_ids[0])), "{err}");
+    // The same sweep submitted twice reuses its own runs, which wait already.
+    let again =
+        format!("name: again\nkind: test.sleep\nbase: {{ value: 3 }}\ndepends_on: [{{ sweep: {} }}]", first.sweep_id);
+    let made = queue.submit(&spec(&again)).await.unwrap();
+    let resubmitted = queue.submit(&spec(&again)).await.unwrap();
+    assert_eq!((resubmitted.reused, resubmitted.run_ids.clone()), (1, made.run_ids));
     // Once the shared run has succeeded, reusing it loses nothing.
-    for _ in 0..2 {
+    for _ in 0..3 {
         let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
         queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
     }

@@ -18,6 +18,8 @@ pub const CANCELLABLE_SWEEP_RUNS: &str = include_str!("queries/cancellable_sweep
 pub const CLAIM: &str = include_str!("queries/claim.sql");
 /// `queries/complete_run.sql`.
 pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
+/// `queries/count_deps_among.sql`.
+pub const COUNT_DEPS_AMONG: &str = include_str!("queries/count_deps_among.sql");
 /// `queries/delete_alias.sql`.
 pub const DELETE_ALIAS: &str = include_str!("queries/delete_alias.sql");
 /// `queries/delete_orphan_blob.sql`.

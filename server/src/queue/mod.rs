@@ -806,15 +806,20 @@ async fn run_status(tx: &mut WriteTx, run_id: i64) -> Result<RunStatus> {
     Ok(status.parse().expect("the schema's CHECK allows only known statuses"))
 }
 
-/// A run another sweep made can be reused by a sweep with dependencies only once it has
-/// succeeded: a queued or running one would not wait for them (its dependencies were
-/// set when it was made), and adding them could close a cycle.
+/// A run another sweep made can be reused by a sweep with dependencies once it has
+/// succeeded or already waits for all of them (the same file submitted again); any other
+/// would not wait for them (its dependencies were set when it was made, and adding some
+/// could close a cycle).
 async fn check_reuse_waits(tx: &mut WriteTx, run_id: i64, depends_on: &[i64]) -> Result<()> {
     if depends_on.is_empty() {
         return Ok(());
     }
+    let among = serde_json::to_string(depends_on).expect("run ids serialize");
+    let waits: i64 =
+        sqlx::query_scalar(queries::COUNT_DEPS_AMONG).bind(run_id).bind(among).fetch_one(&mut **tx).await?;
     match run_status(tx, run_id).await? {
         RunStatus::Succeeded => Ok(()),
+        _ if waits as usize == depends_on.len() => Ok(()),
         status => Err(QueueError::Invalid(SpecError {
             field: Some("depends_on".to_owned()),
             message: format!(
