@@ -27,7 +27,7 @@ use super::gae::Gae;
 use super::navigator::LearnedPolicy;
 use super::network::PolicyNet;
 use super::ppo::{
-    PARALLEL_PARTS, PpoError, SequenceInput, TimeLimit, adam, clip_global_norm, gradients_in_parts, tensor1, tensor2,
+    PARALLEL_PARTS, PpoError, TimeLimit, adam, clip_global_norm, gradients_in_parts, replay, tensor1, tensor2,
 };
 use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutConfig, StepRecord};
 use super::train::{NavTrainConfig, TrainError, clip_norm, host, max_entities};
@@ -456,19 +456,13 @@ fn part_loss(
     device: &Device,
 ) -> Result<(Tensor<1>, PartLoss), PpoError> {
     let batch = &part.batch;
-    let m = batch.envs.len();
-    let rows = steps * m;
-    let input = SequenceInput::new(&batch.features, steps, m, device);
-    let hidden = tensor2(&batch.initial_hidden, [m, net.config.gru_hidden], device);
-    let reset: Vec<f32> = batch.reset_before.iter().map(|&r| f32::from(u8::from(r))).collect();
-    let reset = tensor2(&reset, [steps, m], device);
-    let (mean, _, value, _) =
-        net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+    let rows = steps * batch.envs.len();
+    let (mean, _, value) = replay(net, batch, steps, device);
     let target = tensor2(&batch.actions, [rows, ACTION_DIM], device);
-    let action = (mean.reshape([rows, ACTION_DIM]) - target).powi_scalar(2).sum_dim(1).reshape([rows]).mean();
+    let action = (mean - target).powi_scalar(2).sum_dim(1).reshape([rows]).mean();
     let weight = tensor1(&part.value_weight, device);
     let value_rows = part.value_weight.iter().map(|&w| f64::from(w)).sum::<f64>();
-    let squared = (value.reshape([rows]) - tensor1(&batch.returns, device)).powi_scalar(2);
+    let squared = (value - tensor1(&batch.returns, device)).powi_scalar(2);
     let value = (squared * weight).sum().div_scalar(value_rows.max(1.0) as f32);
     let total = action.clone() + value.clone().mul_scalar(value_scale as f32);
     let loss = PartLoss { action_mse: scalar(action), value_mse: scalar(value), value_rows };

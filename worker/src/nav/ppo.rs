@@ -356,8 +356,15 @@ pub fn gradients_in_parts<P: Sync, S: Send>(
     Ok((accumulator.grads(), outputs))
 }
 
-/// The PPO loss of `net` replaying one part of a minibatch from its stored state.
-fn part_loss(net: &PolicyNet, part: &Minibatch, steps: usize, loss: &PpoLossConfig, device: &Device) -> PpoLoss {
+/// `net` replaying the `steps` steps of a minibatch part from its stored GRU state, the
+/// state zeroed after each episode end: the Gaussian's mean `[rows, 2]`, its log-std
+/// `[2]` and the value `[rows]`, row `t * m + j`.
+pub(crate) fn replay(
+    net: &PolicyNet,
+    part: &Minibatch,
+    steps: usize,
+    device: &Device,
+) -> (Tensor<2>, Tensor<1>, Tensor<1>) {
     let m = part.envs.len();
     let rows = steps * m;
     let input = SequenceInput::new(&part.features, steps, m, device);
@@ -366,12 +373,19 @@ fn part_loss(net: &PolicyNet, part: &Minibatch, steps: usize, loss: &PpoLossConf
     let reset = tensor2(&reset, [steps, m], device);
     let (mean, log_std, value, _) =
         net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
+    (mean.reshape([rows, ACTION_DIM]), log_std, value.reshape([rows]))
+}
+
+/// The PPO loss of `net` replaying one part of a minibatch from its stored state.
+fn part_loss(net: &PolicyNet, part: &Minibatch, steps: usize, loss: &PpoLossConfig, device: &Device) -> PpoLoss {
+    let rows = steps * part.envs.len();
+    let (mean, log_std, value) = replay(net, part, steps, device);
     let actions = tensor2(&part.actions, [rows, ACTION_DIM], device);
     let inputs = PpoInputs {
-        log_prob: log_prob(actions, mean.reshape([rows, ACTION_DIM]), log_std.clone()),
+        log_prob: log_prob(actions, mean, log_std.clone()),
         old_log_prob: tensor1(&part.old_log_probs, device),
         advantages: tensor1(&part.advantages, device),
-        value: value.reshape([rows]),
+        value,
         old_value: tensor1(&part.old_values, device),
         returns: tensor1(&part.returns, device),
         entropy: entropy(log_std),
