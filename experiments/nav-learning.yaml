@@ -101,3 +101,18 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
+---
+# Stage 5: stage 4's best (DAgger warm start, lr 1e-4, log-std 0, timeouts bootstrapped)
+# to 2e6 env steps with three seeds, still scored on the validation cases: issue 25's
+# point 4 asks SR >= 90 %, CR <= 5 %, TR <= 5 % at this budget.
+#   relnav table nav-learning-2e6 --rows warm_start.teacher --metric sr_pct,cr_pct,tr_pct,mean_return,train_seconds
+name: nav-learning-2e6
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4, epochs: 4 }
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val }
+seeds: [0, 1, 2]
+requires: { cpus: 2 }
+table: { rows: [warm_start.teacher], metrics: [sr_pct, cr_pct, tr_pct, mean_return, train_seconds] }
