@@ -15,6 +15,7 @@ use relnav_server::auth::Auth;
 use relnav_server::http::{AppState, app};
 use relnav_server::queue::{Offer, Queue, RunFilter, WorkerInfo};
 use relnav_worker::job::JobOutput;
+use relnav_worker::predict::config::Preset;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
@@ -530,7 +531,7 @@ async fn refused(router: &Router, request: Request<Body>) -> (StatusCode, Option
 async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
     let (router, queue, _dir) = router(None).await;
     let train =
-        "name: t\nkind: predict.train\nbase: { dataset: { name: synthetic }, train: { epochs: 1 } }\nseeds: [0, 1]";
+        "name: t\nkind: predict.train\nbase: { dataset: { name: synthetic }, train: { epochs: 1 } }\nseeds: [0, 1, 2]";
     let trained = queue.submit(&support::spec(train)).await.unwrap().run_ids;
     let other =
         queue.submit(&support::spec("name: s\nkind: test.sleep\nbase: { sleep_ms: 1 }")).await.unwrap().run_ids[0];
@@ -542,9 +543,12 @@ async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
         refused(&router, put_json("/v1/aliases/eth-full", &format!("{{\"run_id\": {}}}", trained[0]))).await;
     assert_eq!(status, StatusCode::CONFLICT, "{error}");
     assert!(error.contains("queued"), "{error}");
+    let checkpoint = relnav_worker::predict::serving::untrained_checkpoint(Preset::Scg, 8, 12).unwrap();
     while let Some(lease) = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap() {
+        // The third run's checkpoint is not one.
+        let bytes = if lease.run_id == trained[2] { b"weights".to_vec() } else { checkpoint.clone() };
         if lease.kind == "predict.train" {
-            queue.put_artifact(lease.run_id, &lease.token, "checkpoint.best.bpk", b"weights").await.unwrap();
+            queue.put_artifact(lease.run_id, &lease.token, "checkpoint.best.bpk", &bytes).await.unwrap();
         }
         queue.complete(lease.run_id, &lease.token, &JobOutput::default()).await.unwrap();
     }
@@ -591,6 +595,7 @@ async fn aliases_name_succeeded_training_runs_and_refuse_everything_else() {
             "test.sleep",
         ),
         ("eth-full".into(), "{\"run_id\": 999}".into(), StatusCode::NOT_FOUND, None, "run 999 not found"),
+        ("eth-full".into(), format!("{{\"run_id\": {}}}", trained[2]), StatusCode::CONFLICT, None, "does not load"),
         ("eth-full".into(), "{\"run_id\": \"one\"}".into(), StatusCode::BAD_REQUEST, Some("run_id"), "invalid type"),
         ("eth-full".into(), "{\"run\": 1}".into(), StatusCode::BAD_REQUEST, Some("run"), "unknown field `run`"),
         ("eth-full".into(), "{".into(), StatusCode::BAD_REQUEST, None, "body"),

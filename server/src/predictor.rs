@@ -212,6 +212,19 @@ impl PredictorService {
         Ok(info)
     }
 
+    /// Whether a run an alias is about to name can be served: `Err` with the reason when
+    /// it is a succeeded `predict.train` run with a checkpoint that does not load (the
+    /// model stays cached when it does); anything else is for the alias's own checks.
+    pub async fn check_servable(&self, run_id: i64) -> Result<(), String> {
+        if self.servable_run(run_id).await.is_err() {
+            return Ok(());
+        }
+        match self.trained_run(run_id).await {
+            Ok(_) => Ok(()),
+            Err(status) => Err(format!("run {run_id}'s {CHECKPOINT} does not load: {}", status.message())),
+        }
+    }
+
     /// A succeeded `predict.train` run and its checkpoint artifact.
     async fn servable_run(&self, run_id: i64) -> Result<(RunDetail, ArtifactBytes), Status> {
         let not_found = || Status::not_found(format!("model `{run_id}` not found: no run {run_id}"));

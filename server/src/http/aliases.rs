@@ -57,6 +57,8 @@ pub async fn set(
             }
         })?;
     check_alias(&name, BUILTIN_MODELS)?;
+    // An alias is for serving: a checkpoint that does not load is refused before it is named.
+    state.predictor.check_servable(request.run_id).await.map_err(ApiError::Conflict)?;
     let alias = state.queue.set_alias(&name, request.run_id).await?;
     tracing::info!(alias = %alias.name, run = alias.run_id, "alias set");
     Ok(Json(alias))
