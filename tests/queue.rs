@@ -527,6 +527,30 @@ async fn workers_are_listed_with_where_they_run_and_what_they_hold() {
     assert_eq!(attempt.worker_name.as_deref(), Some("slurm-41_1@node3"), "an attempt says where it ran");
 }
 
+/// Registrations do not pile up: a worker unseen for a day that holds no lease is
+/// forgotten at the next registration, its attempts keeping its name; one holding a lease
+/// stays whatever its age.
+#[tokio::test]
+async fn workers_long_gone_are_forgotten_and_their_attempts_keep_their_names() {
+    let (queue, _dir) = queue().await;
+    let mut gone = WorkerInfo::on_host("old-host", 2, "test", &["test.sleep"]);
+    gone.name = "old".into();
+    let gone = queue.register_worker(&gone).await.unwrap();
+    let holding = worker(&queue).await;
+    let runs = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2] }")).await.unwrap().run_ids;
+    let lease = queue.claim(&gone, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap();
+    queue.claim(&holding, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    let two_days_ago = relnav_server::time::now_ms() - 2 * 24 * 3600 * 1000;
+    sqlx::query("UPDATE workers SET last_seen_at = ?1").bind(two_days_ago).execute(queue.db().pool()).await.unwrap();
+    worker(&queue).await;
+    let ids: Vec<String> = queue.workers(None).await.unwrap().into_iter().map(|w| w.id).collect();
+    assert!(!ids.contains(&gone), "{ids:?}");
+    assert!(ids.contains(&holding), "a worker holding a lease is kept: {ids:?}");
+    let attempt = &queue.run(runs[0]).await.unwrap().attempts_log[0];
+    assert_eq!(attempt.worker_name.as_deref(), Some("old"), "the attempt still says where it ran");
+}
+
 #[tokio::test]
 async fn a_replaced_artifact_keeps_one_blob_and_shared_blobs_stay_while_referenced() {
     let (queue, _dir) = queue().await;

@@ -22,6 +22,8 @@ pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
 pub const COUNT_DEPS_AMONG: &str = include_str!("queries/count_deps_among.sql");
 /// `queries/delete_alias.sql`.
 pub const DELETE_ALIAS: &str = include_str!("queries/delete_alias.sql");
+/// `queries/delete_stale_workers.sql`.
+pub const DELETE_STALE_WORKERS: &str = include_str!("queries/delete_stale_workers.sql");
 /// `queries/delete_orphan_blob.sql`.
 pub const DELETE_ORPHAN_BLOB: &str = include_str!("queries/delete_orphan_blob.sql");
 /// `queries/end_attempt.sql`.
@@ -74,6 +76,8 @@ pub const INSERT_SWEEP_RUN: &str = include_str!("queries/insert_sweep_run.sql");
 pub const INSERT_WORKER: &str = include_str!("queries/insert_worker.sql");
 /// `queries/lease_holder.sql`.
 pub const LEASE_HOLDER: &str = include_str!("queries/lease_holder.sql");
+/// `queries/keep_stale_worker_names.sql`.
+pub const KEEP_STALE_WORKER_NAMES: &str = include_str!("queries/keep_stale_worker_names.sql");
 /// `queries/list_aliases.sql`.
 pub const LIST_ALIASES: &str = include_str!("queries/list_aliases.sql");
 /// `queries/mark_sweep_cancelled.sql`.

@@ -64,13 +64,22 @@ pub struct WorkerView {
     pub leased_runs: Vec<i64>,
 }
 
+/// How long a worker may go unseen (no claim, no heartbeat) before a registration
+/// forgets it: a day, far past any lease.
+pub const FORGET_WORKERS_AFTER: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
+
 impl Queue {
-    /// Registers a worker process and returns its id.
+    /// Registers a worker process and returns its id; workers unseen for
+    /// [`FORGET_WORKERS_AFTER`] that hold no lease are forgotten first (their attempts keep
+    /// their names), so registrations do not pile up.
     pub async fn register_worker(&self, worker: &WorkerInfo) -> Result<String> {
         let worker_id = format!("w-{}", random_token(8));
         let kinds = serde_json::to_string(&worker.kinds).expect("kind names serialize");
         let name = if worker.name.is_empty() { &worker.host } else { &worker.name };
         let mut tx = self.db.write().await?;
+        let unseen_since = now_ms() - FORGET_WORKERS_AFTER.as_millis() as i64;
+        sqlx::query(queries::KEEP_STALE_WORKER_NAMES).bind(unseen_since).execute(&mut *tx).await?;
+        sqlx::query(queries::DELETE_STALE_WORKERS).bind(unseen_since).execute(&mut *tx).await?;
         sqlx::query(queries::INSERT_WORKER)
             .bind(&worker_id)
             .bind(&worker.host)
