@@ -29,7 +29,7 @@ pub async fn list(State(state): State<AppState>) -> Result<Json<Vec<AliasView>>,
 }
 
 /// Shows one alias.
-#[utoipa::path(get, path = "/v1/aliases/{name}", operation_id = "get_alias", params(("name" = String, Path)),
+#[utoipa::path(get, path = "/v1/aliases/{name}", operation_id = "get_alias", params(("name" = String, Path, pattern = r"^[A-Za-z][A-Za-z0-9._-]*$", min_length = 1, max_length = 64)),
     responses((status = 200, body = AliasView), (status = 404, body = ErrorBody)))]
 pub async fn get(State(state): State<AppState>, ApiPath(name): ApiPath<String>) -> Result<Json<AliasView>, ApiError> {
     let alias = state.queue.alias(&name).await?;
@@ -37,7 +37,7 @@ pub async fn get(State(state): State<AppState>, ApiPath(name): ApiPath<String>) 
 }
 
 /// Points an alias at a succeeded `predict.train` run (creating it, or moving it).
-#[utoipa::path(put, path = "/v1/aliases/{name}", operation_id = "set_alias", params(("name" = String, Path)),
+#[utoipa::path(put, path = "/v1/aliases/{name}", operation_id = "set_alias", params(("name" = String, Path, pattern = r"^[A-Za-z][A-Za-z0-9._-]*$", min_length = 1, max_length = 64)),
     request_body(content = SetAlias, content_type = "application/json"),
     responses((status = 200, body = AliasView), (status = 400, body = ErrorBody), (status = 404, body = ErrorBody),
         (status = 409, body = ErrorBody), (status = 413, body = ErrorBody), (status = 422, body = ErrorBody)))]
@@ -65,7 +65,7 @@ pub async fn set(
 }
 
 /// Removes an alias (the run and its checkpoint stay).
-#[utoipa::path(delete, path = "/v1/aliases/{name}", operation_id = "remove_alias", params(("name" = String, Path)),
+#[utoipa::path(delete, path = "/v1/aliases/{name}", operation_id = "remove_alias", params(("name" = String, Path, pattern = r"^[A-Za-z][A-Za-z0-9._-]*$", min_length = 1, max_length = 64)),
     responses((status = 204), (status = 404, body = ErrorBody)))]
 pub async fn remove(State(state): State<AppState>, ApiPath(name): ApiPath<String>) -> Result<StatusCode, ApiError> {
     state.queue.remove_alias(&name).await?;

@@ -109,6 +109,7 @@ pub struct TableQuery {
     #[serde(default)]
     cols: Option<String>,
     /// Comma-separated metric names.
+    #[param(min_length = 1, pattern = r"[^,\s]")]
     metric: String,
     /// md (default), csv, tex or json.
     #[serde(default)]

@@ -27,8 +27,10 @@ pub const MAX_NAME_CHARS: usize = 200;
 #[serde(deny_unknown_fields)]
 pub struct SweepSpec {
     /// A name for listings.
+    #[schema(min_length = 1, pattern = r"\S")]
     pub name: String,
     /// The job kind every run of the sweep has.
+    #[schema(min_length = 1)]
     pub kind: String,
     /// The job config shared by all runs; grid values are set into it.
     #[serde(default = "empty_object")]
@@ -40,6 +42,7 @@ pub struct SweepSpec {
     pub grid: BTreeMap<String, Vec<Value>>,
     /// Seeds: every grid point runs once per seed.
     #[serde(default = "default_seeds")]
+    #[schema(min_items = 1)]
     pub seeds: Vec<u64>,
     /// Higher runs first.
     #[serde(default)]
