@@ -26,8 +26,9 @@ pub fn cut(text: &str, max_bytes: usize) -> &str {
     &text[..end]
 }
 
-/// `message` with every quotation (between backticks or double quotes) cut to
-/// [`QUOTED_BYTES`], and the whole cut to [`MESSAGE_BYTES`].
+/// `message` with every quotation (between backticks or double quotes) and every
+/// unquoted run of digits cut to [`QUOTED_BYTES`], and the whole cut to
+/// [`MESSAGE_BYTES`]; each cut names the length of what it cut, in bytes.
 pub fn bound_quotes(message: &str) -> Cow<'_, str> {
     if message.len() <= QUOTED_BYTES {
         return Cow::Borrowed(message);
@@ -36,7 +37,8 @@ pub fn bound_quotes(message: &str) -> Cow<'_, str> {
     let mut rest = message;
     while let Some(open) = rest.find(['`', '"']) {
         let quote = &rest[open..open + 1];
-        out.push_str(&rest[..=open]);
+        push_cutting_numbers(&mut out, &rest[..open]);
+        out.push_str(quote);
         rest = &rest[open + 1..];
         let close = rest.find(quote).unwrap_or(rest.len());
         out.push_str(&prefix(&rest[..close], QUOTED_BYTES));
@@ -46,11 +48,24 @@ pub fn bound_quotes(message: &str) -> Cow<'_, str> {
             rest = stripped;
         }
     }
-    out.push_str(rest);
+    push_cutting_numbers(&mut out, rest);
     match out.len() <= MESSAGE_BYTES {
         true => Cow::Owned(out),
-        false => Cow::Owned(prefix(&out, MESSAGE_BYTES).into_owned()),
+        false => Cow::Owned(format!("{}… ({} bytes)", cut(&out, MESSAGE_BYTES), message.len())),
     }
+}
+
+/// Appends `text` with each run of ASCII digits longer than [`QUOTED_BYTES`] cut.
+fn push_cutting_numbers(out: &mut String, text: &str) {
+    let mut rest = text;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        out.push_str(&rest[..start]);
+        rest = &rest[start..];
+        let end = rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len());
+        out.push_str(&prefix(&rest[..end], QUOTED_BYTES));
+        rest = &rest[end..];
+    }
+    out.push_str(rest);
 }
 
 #[cfg(test)]
@@ -75,6 +90,19 @@ mod tests {
         assert!(bound_quotes(&unterminated).len() < 200);
         let plain = "x ".repeat(1 << 16);
         assert!(bound_quotes(&plain).len() <= MESSAGE_BYTES + 32);
+    }
+
+    /// A long number outside quotes is cut like a quotation, and the whole message's cut
+    /// names the length of the message it cut, not of what was left after the inner cuts.
+    #[test]
+    fn numbers_are_cut_and_cuts_name_what_they_cut() {
+        let digits = "9".repeat(10_000);
+        let message = format!("seeds[0]: {digits} is above 2^53");
+        let bounded = bound_quotes(&message);
+        assert_eq!(bounded, format!("seeds[0]: {}… (10000 bytes) is above 2^53", "9".repeat(QUOTED_BYTES)));
+        let long = format!("`{}` and then {}", "q".repeat(100), "word ".repeat(1000));
+        let bounded = bound_quotes(&long);
+        assert!(bounded.ends_with(&format!("… ({} bytes)", long.len())), "{}", &bounded[bounded.len() - 30..]);
     }
 
     #[test]
