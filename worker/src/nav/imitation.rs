@@ -27,10 +27,10 @@ use super::gae::Gae;
 use super::navigator::LearnedPolicy;
 use super::network::PolicyNet;
 use super::ppo::{
-    PARALLEL_PARTS, PpoError, TimeLimit, adam, clip_global_norm, gradients_in_parts, replay, tensor1, tensor2,
+    PARALLEL_PARTS, PpoError, TimeLimit, adam, clipped_step, gradients_in_parts, replay, tensor1, tensor2,
 };
 use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutConfig, StepRecord};
-use super::train::{NavTrainConfig, TrainError, clip_norm, host, max_entities};
+use super::train::{NavTrainConfig, TrainError, clip_norm, max_entities};
 use crate::job::ConfigError;
 use crate::sim::env::{Outcome, VecEnv};
 use crate::sim::eval::NavEvalConfig;
@@ -132,9 +132,7 @@ impl Demonstrations {
             false => 1.0,
         }
     }
-}
 
-impl Demonstrations {
     /// Env steps demonstrated.
     pub fn env_steps(&self) -> u64 {
         self.chunks.iter().map(|c| (c.rollout.config().n_steps * c.rollout.config().n_envs) as u64).sum()
@@ -317,10 +315,12 @@ struct Part {
     value_weight: Vec<f32>,
 }
 
-/// The loss terms of one part: squared action error and squared value error.
+/// The loss terms of one part: squared action error over its rows and squared value
+/// error over those whose return is known.
 #[derive(Debug, Clone, Copy, Default)]
 struct PartLoss {
     action_mse: f64,
+    rows: f64,
     value_mse: f64,
     value_rows: f64,
 }
@@ -386,10 +386,10 @@ struct EpochSums {
 }
 
 impl EpochSums {
-    fn add(&mut self, terms: &[RowsLoss]) {
-        for RowsLoss { loss, rows } in terms {
-            self.action += loss.action_mse * rows;
-            self.rows += rows;
+    fn add(&mut self, terms: &[PartLoss]) {
+        for loss in terms {
+            self.action += loss.action_mse * loss.rows;
+            self.rows += loss.rows;
             self.value += loss.value_mse * loss.value_rows;
             self.value_rows += loss.value_rows;
         }
@@ -414,13 +414,7 @@ fn with_value_weights(batch: Minibatch, chunk: &Chunk) -> Part {
     Part { batch, value_weight }
 }
 
-/// A part's loss terms with its row count.
-struct RowsLoss {
-    loss: PartLoss,
-    rows: f64,
-}
-
-/// One gradient step on one minibatch (its parts side by side); each part's loss and rows.
+/// One gradient step on one minibatch (its parts side by side); each part's loss.
 fn step(
     net: PolicyNet,
     optimizer: &mut ModuleOptimizer,
@@ -429,21 +423,16 @@ fn step(
     config: &NavTrainConfig,
     (lr, value_scale): (f64, f64),
     device: &Device,
-) -> Result<(PolicyNet, Vec<RowsLoss>), TrainError> {
+) -> Result<(PolicyNet, Vec<PartLoss>), TrainError> {
     let all = parts.iter().map(|p| p.batch.envs.len()).sum::<usize>().max(1) as f64;
-    let (mut grads, terms) = gradients_in_parts(
+    let (grads, terms) = gradients_in_parts(
         &net,
         parts,
         |part| part.batch.envs.len() as f64 / all,
         |net, part| part_loss(net, part, steps, value_scale, device),
     )?;
-    let grad_norm = clip_global_norm(&net, &mut grads, config.ppo.max_grad_norm);
-    if !grad_norm.is_finite() {
-        return Err(PpoError::Diverged(format!("behaviour cloning's gradient norm {grad_norm}")).into());
-    }
-    let net = optimizer.step(lr, net, grads);
-    let rows = parts.iter().map(|part| (part.batch.envs.len() * steps) as f64);
-    Ok((net, terms.into_iter().zip(rows).map(|((loss, _), rows)| RowsLoss { loss, rows }).collect()))
+    let (net, _) = clipped_step(net, optimizer, grads, config.ppo.max_grad_norm, lr)?;
+    Ok((net, terms.into_iter().map(|(loss, _)| loss).collect()))
 }
 
 /// The cloning loss of one part: the mean over its rows of the squared action error,
@@ -465,7 +454,7 @@ fn part_loss(
     let squared = (value - tensor1(&batch.returns, device)).powi_scalar(2);
     let value = (squared * weight).sum().div_scalar(value_rows.max(1.0) as f32);
     let total = action.clone() + value.clone().mul_scalar(value_scale as f32);
-    let loss = PartLoss { action_mse: scalar(action), value_mse: scalar(value), value_rows };
+    let loss = PartLoss { action_mse: scalar(action), rows: rows as f64, value_mse: scalar(value), value_rows };
     match loss.action_mse.is_finite() && loss.value_mse.is_finite() {
         true => Ok((total, loss)),
         false => Err(PpoError::Diverged(format!("behaviour cloning's loss {loss:?}"))),
@@ -473,7 +462,7 @@ fn part_loss(
 }
 
 fn scalar(t: Tensor<1>) -> f64 {
-    f64::from(host(t.detach())[0])
+    f64::from(t.detach().into_scalar::<f32>())
 }
 
 /// The mean squared action error (summed over both axes) of `net`'s mean actions on
@@ -485,10 +474,9 @@ pub fn action_error(net: &PolicyNet, demos: &Demonstrations) -> Result<f64, Trai
     for chunk in &demos.chunks {
         let steps = chunk.rollout.config().n_steps;
         for part in chunk.rollout.minibatches(1, &mut rng)? {
-            let rows = (steps * part.envs.len()) as f64;
             let part = with_value_weights(part, chunk);
             let (_, loss) = part_loss(net, &part, steps, 0.0, device)?;
-            sums.add(&[RowsLoss { loss, rows }]);
+            sums.add(&[loss]);
         }
     }
     Ok(sums.action_mse())

@@ -270,12 +270,10 @@ impl Ppo {
 
     /// One gradient step on one minibatch, given as its parts; its stats.
     fn step(&mut self, parts: &[Minibatch], steps: usize) -> Result<UpdateStats, PpoError> {
-        let (mut grads, terms) = minibatch_gradients(&self.net, parts, steps, &self.config.loss(), &self.device)?;
-        let grad_norm = clip_global_norm(&self.net, &mut grads, self.config.max_grad_norm);
-        if !grad_norm.is_finite() {
-            return Err(PpoError::Diverged(format!("gradient norm {grad_norm}")));
-        }
-        self.net = self.optimizer.step(self.config.lr, self.net.clone(), grads);
+        let (grads, terms) = minibatch_gradients(&self.net, parts, steps, &self.config.loss(), &self.device)?;
+        let (lr, max_norm) = (self.config.lr, self.config.max_grad_norm);
+        let (net, grad_norm) = clipped_step(self.net.clone(), &mut self.optimizer, grads, max_norm, lr)?;
+        self.net = net;
         Ok(UpdateStats {
             policy_loss: terms.policy,
             value_loss: terms.value,
@@ -286,6 +284,22 @@ impl Ppo {
             grad_norm,
         })
     }
+}
+
+/// One optimizer step of `lr` on `grads` clipped to a global norm of `max_norm`; returns
+/// the stepped network and the norm before the clip (`Diverged` if it is not finite).
+pub(crate) fn clipped_step(
+    net: PolicyNet,
+    optimizer: &mut ModuleOptimizer,
+    mut grads: GradientsParams,
+    max_norm: f64,
+    lr: f64,
+) -> Result<(PolicyNet, f64), PpoError> {
+    let grad_norm = clip_global_norm(&net, &mut grads, max_norm);
+    if !grad_norm.is_finite() {
+        return Err(PpoError::Diverged(format!("gradient norm {grad_norm}")));
+    }
+    Ok((optimizer.step(lr, net, grads), grad_norm))
 }
 
 /// Parts each minibatch is cut into (whole sequences), differentiated side by side on
