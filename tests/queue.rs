@@ -551,6 +551,33 @@ async fn workers_long_gone_are_forgotten_and_their_attempts_keep_their_names() {
     assert_eq!(attempt.worker_name.as_deref(), Some("old"), "the attempt still says where it ran");
 }
 
+/// Registrations are bounded: past `max_workers` an idle worker unseen for a lease period
+/// is forgotten to make room, and when every registered worker was seen within one the
+/// registration is refused, storing nothing.
+#[tokio::test]
+async fn registrations_past_max_workers_forget_idle_workers_or_are_refused() {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let mut settings = support::settings();
+    settings.max_workers = 3;
+    let queue = support::queue_at(dir.path(), settings).await;
+    let first = worker(&queue).await;
+    let holding = worker(&queue).await;
+    worker(&queue).await;
+    queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap();
+    queue.claim(&holding, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    let refused = queue.register_worker(&WorkerInfo::on_host("h", 2, "test", &["test.sleep"])).await;
+    assert!(matches!(&refused, Err(QueueError::Exhausted(message)) if message.contains("max_workers")), "{refused:?}");
+    assert_eq!(queue.workers(None).await.unwrap().len(), 3, "a refused registration stores nothing");
+    // Two of them idle and unseen for longer than a lease, one holding a lease: the idle
+    // ones make room, the one holding a lease stays.
+    let lease_ago = relnav_server::time::now_ms() - 10_000;
+    sqlx::query("UPDATE workers SET last_seen_at = ?1").bind(lease_ago).execute(queue.db().pool()).await.unwrap();
+    let newest = worker(&queue).await;
+    let ids: Vec<String> = queue.workers(None).await.unwrap().into_iter().map(|w| w.id).collect();
+    assert_eq!(ids.len(), 2, "{ids:?}");
+    assert!(ids.contains(&holding) && ids.contains(&newest) && !ids.contains(&first), "{ids:?}");
+}
+
 #[tokio::test]
 async fn a_replaced_artifact_keeps_one_blob_and_shared_blobs_stay_while_referenced() {
     let (queue, _dir) = queue().await;

@@ -57,6 +57,7 @@ fn status(err: QueueError) -> Status {
         QueueError::Invalid(spec) => Status::invalid_argument(spec.to_string()),
         QueueError::Conflict(message) => Status::failed_precondition(message),
         QueueError::Forbidden(message) => Status::permission_denied(message),
+        QueueError::Exhausted(message) => Status::resource_exhausted(message),
         QueueError::Db(db) => {
             tracing::error!("database error in gRPC call: {db}");
             Status::internal("database error")

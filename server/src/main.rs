@@ -131,6 +131,10 @@ struct ServerArgs {
     /// 1,000 runs on two cores).
     #[arg(long, default_value_t = 1_000)]
     max_runs_per_request: usize,
+    /// The most workers registered at once (idle ones unseen for a lease period make
+    /// room for a new registration; past it registrations are refused).
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u32).range(1..))]
+    max_workers: u32,
     /// The largest REST request body, in bytes.
     #[arg(long, default_value_t = 4 << 20)]
     max_body_bytes: usize,
@@ -383,6 +387,7 @@ async fn server(args: ServerArgs) -> anyhow::Result<()> {
     queue.backoff_cap = Duration::from_secs(args.backoff_cap_secs);
     queue.max_runs_per_sweep = args.max_runs_per_sweep;
     queue.max_runs_per_request = args.max_runs_per_request;
+    queue.max_workers = args.max_workers as usize;
     let config = CoordinatorConfig {
         db_path: args.db,
         rest_addr: args.listen,

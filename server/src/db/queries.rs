@@ -20,6 +20,8 @@ pub const CLAIM: &str = include_str!("queries/claim.sql");
 pub const COMPLETE_RUN: &str = include_str!("queries/complete_run.sql");
 /// `queries/count_deps_among.sql`.
 pub const COUNT_DEPS_AMONG: &str = include_str!("queries/count_deps_among.sql");
+/// `queries/count_workers.sql`.
+pub const COUNT_WORKERS: &str = include_str!("queries/count_workers.sql");
 /// `queries/delete_alias.sql`.
 pub const DELETE_ALIAS: &str = include_str!("queries/delete_alias.sql");
 /// `queries/delete_stale_workers.sql`.

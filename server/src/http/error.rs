@@ -89,8 +89,9 @@ impl From<QueueError> for ApiError {
             QueueError::NotFound(what) => Self::NotFound(format!("{what} not found")),
             QueueError::Invalid(spec) => spec.into(),
             QueueError::Conflict(message) => Self::Conflict(message),
-            // Only the worker protocol raises it (another run's artifact that is no input).
-            QueueError::Forbidden(message) => Self::Conflict(message),
+            // Only the worker protocol raises these (another run's artifact that is no
+            // input; a registration past max_workers).
+            QueueError::Forbidden(message) | QueueError::Exhausted(message) => Self::Conflict(message),
             QueueError::StaleLease { .. } => Self::Conflict(err.to_string()),
             QueueError::Db(db) => Self::Internal(db.into()),
         }

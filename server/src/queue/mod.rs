@@ -53,6 +53,10 @@ pub struct QueueSettings {
     /// stored in one transaction, and every other write (heartbeats, claims, the
     /// reaper) waits for it: about 0.2 s per 1,000 runs on two cores.
     pub max_runs_per_request: usize,
+    /// The most workers registered at once; a registration past it first forgets the
+    /// idle workers unseen for a lease period (a live one registers again on its next
+    /// call), and is refused when that frees nothing.
+    pub max_workers: usize,
     /// The largest artifact accepted, in bytes.
     pub max_artifact_bytes: usize,
     /// What one imported bundle may hold.
@@ -74,6 +78,7 @@ impl QueueSettings {
             backoff_cap: Duration::from_secs(600),
             max_runs_per_sweep: 10_000,
             max_runs_per_request: 1_000,
+            max_workers: 10_000,
             max_artifact_bytes: 512 << 20,
             bundle: crate::bundle::check::Limits::default(),
             code_version: code_version.into(),
@@ -103,6 +108,9 @@ pub enum QueueError {
     /// The caller may not see it (another run's artifact that is not an input).
     #[error("{0}")]
     Forbidden(String),
+    /// A bound on what the coordinator holds is reached (registered workers).
+    #[error("{0}")]
+    Exhausted(String),
     /// The database failed.
     #[error("database: {0}")]
     Db(#[from] sqlx::Error),

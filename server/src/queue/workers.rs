@@ -71,15 +71,25 @@ pub const FORGET_WORKERS_AFTER: std::time::Duration = std::time::Duration::from_
 impl Queue {
     /// Registers a worker process and returns its id; workers unseen for
     /// [`FORGET_WORKERS_AFTER`] that hold no lease are forgotten first (their attempts keep
-    /// their names), so registrations do not pile up.
+    /// their names), so registrations do not pile up. At `max_workers` registrations the
+    /// idle ones unseen for a lease period are forgotten too, and the registration is
+    /// refused when none was.
     pub async fn register_worker(&self, worker: &WorkerInfo) -> Result<String> {
         let worker_id = format!("w-{}", random_token(8));
         let kinds = serde_json::to_string(&worker.kinds).expect("kind names serialize");
         let name = if worker.name.is_empty() { &worker.host } else { &worker.name };
         let mut tx = self.db.write().await?;
-        let unseen_since = now_ms() - FORGET_WORKERS_AFTER.as_millis() as i64;
-        sqlx::query(queries::KEEP_STALE_WORKER_NAMES).bind(unseen_since).execute(&mut *tx).await?;
-        sqlx::query(queries::DELETE_STALE_WORKERS).bind(unseen_since).execute(&mut *tx).await?;
+        forget_workers_unseen_since(&mut tx, now_ms() - FORGET_WORKERS_AFTER.as_millis() as i64).await?;
+        let cap = self.settings.max_workers;
+        if registered_workers(&mut tx).await? >= cap {
+            forget_workers_unseen_since(&mut tx, now_ms() - self.settings.lease.as_millis() as i64).await?;
+            if registered_workers(&mut tx).await? >= cap {
+                return Err(QueueError::Exhausted(format!(
+                    "{cap} workers are registered and seen within the last lease period (max_workers); \
+                     try again later or start the coordinator with a larger --max-workers"
+                )));
+            }
+        }
         sqlx::query(queries::INSERT_WORKER)
             .bind(&worker_id)
             .bind(&worker.host)
@@ -120,4 +130,18 @@ impl Queue {
             })
             .collect())
     }
+}
+
+/// Forgets the workers unseen since `unseen_since` (epoch ms) that hold no lease, moving
+/// their names to their attempts first.
+async fn forget_workers_unseen_since(tx: &mut sqlx::SqliteConnection, unseen_since: i64) -> Result<()> {
+    sqlx::query(queries::KEEP_STALE_WORKER_NAMES).bind(unseen_since).execute(&mut *tx).await?;
+    sqlx::query(queries::DELETE_STALE_WORKERS).bind(unseen_since).execute(&mut *tx).await?;
+    Ok(())
+}
+
+/// Workers registered now.
+async fn registered_workers(tx: &mut sqlx::SqliteConnection) -> Result<usize> {
+    let count: i64 = sqlx::query_scalar(queries::COUNT_WORKERS).fetch_one(&mut *tx).await?;
+    Ok(count as usize)
 }

@@ -1,0 +1,2 @@
+-- Workers registered now.
+SELECT COUNT(*) FROM workers
