@@ -116,3 +116,31 @@ base:
 seeds: [0, 1, 2]
 requires: { cpus: 2 }
 table: { rows: [warm_start.teacher], metrics: [sr_pct, cr_pct, tr_pct, mean_return, train_seconds] }
+---
+# Stage 6: the entity rows' features. Stage 4's best (DAgger warm start, lr 1e-4) with the
+# rows as offsets only (CrowdNav++'s) and with each position's clearance beside them (the
+# distance to the robot minus both radii), two seeds: stage 4's failures were collisions.
+#   relnav table nav-learning-features --rows policy.entity_features --metric sr_pct,cr_pct,human_cr_pct,obstacle_cr_pct,tr_pct,mean_return,warm_start_last_action_mse
+name: nav-learning-features
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4, epochs: 4 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  policy.entity_features: [offsets, clearance]
+seeds: [0, 1]
+requires: { cpus: 2 }
+table: { rows: [policy.entity_features], metrics: [sr_pct, cr_pct, human_cr_pct, obstacle_cr_pct, tr_pct, mean_return, warm_start_last_action_mse] }

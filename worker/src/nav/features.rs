@@ -11,6 +11,9 @@
 //!   `2 * (1 + P) + 2` (14 for P = 5): the current position and the P predicted positions, each
 //!   minus the robot's current position (as CrowdNav++'s `spatial_edges`), then radius, then
 //!   is_obstacle (0/1). Obstacles are static and repeat their position for every predicted step.
+//!   With [`EntityFeatures::Clearance`] the offsets are followed by `1 + P` clearances, each
+//!   position's distance to the robot minus both radii (CrowdNav's SARL feeds the distance
+//!   and the radius sum beside the offsets), so a row is `3 * (1 + P) + 2` wide (20 for P = 5).
 //!   Rows are not sorted by distance (CrowdNav++ sorts): attention does not depend on row order.
 //!   Present rows come first so that a batch can drop the absent rows after the last present one
 //!   ([`FeatureBatch::used_entities`]): they are masked everywhere and change no output.
@@ -27,6 +30,8 @@
 //! * when nothing is present (no visible human, no obstacle), row 0 stays all zeros and is
 //!   marked attendable in the robot mask, as CrowdNav++ forces `detected_human_num >= 1` with a
 //!   padding row.
+
+use serde::{Deserialize, Serialize};
 
 use crate::sim::env::Observation;
 use crate::sim::geometry::Vec2;
@@ -81,21 +86,46 @@ pub enum FeatureError {
     },
 }
 
+/// What an entity row holds besides its radius and obstacle flag.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EntityFeatures {
+    /// The current and predicted positions minus the robot's (CrowdNav++'s spatial edges).
+    #[default]
+    Offsets,
+    /// The offsets, then each position's clearance: its distance to the robot minus the
+    /// entity's and the robot's radii (negative when they overlap). Ours: a collision is
+    /// a sign change of one feature rather than a circle in the offsets' plane.
+    Clearance,
+}
+
+impl EntityFeatures {
+    /// Features per entity row with `predict_steps` forecasts.
+    pub fn width(self, predict_steps: usize) -> usize {
+        let positions = 1 + predict_steps;
+        match self {
+            Self::Offsets => 2 * positions + 2,
+            Self::Clearance => 3 * positions + 2,
+        }
+    }
+}
+
 /// The fixed sizes every observation is written into.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FeatureLayout {
     max_entities: usize,
     predict_steps: usize,
+    entity: EntityFeatures,
 }
 
 impl FeatureLayout {
     /// Rows for `max_entities` humans and obstacles with `predict_steps` predicted positions
-    /// (the environment's `predict_steps`).
-    pub fn new(max_entities: usize, predict_steps: usize) -> Result<Self, FeatureError> {
+    /// (the environment's `predict_steps`), each holding `entity`'s features.
+    pub fn new(max_entities: usize, predict_steps: usize, entity: EntityFeatures) -> Result<Self, FeatureError> {
         if max_entities == 0 {
             return Err(FeatureError::NoRows);
         }
-        Ok(Self { max_entities, predict_steps })
+        Ok(Self { max_entities, predict_steps, entity })
     }
 
     /// Entity rows per environment.
@@ -108,9 +138,14 @@ impl FeatureLayout {
         self.predict_steps
     }
 
-    /// Features per entity row: `2 * (1 + predict_steps) + 2`.
+    /// What each entity row holds.
+    pub fn entity(&self) -> EntityFeatures {
+        self.entity
+    }
+
+    /// Features per entity row ([`EntityFeatures::width`]).
     pub fn entity_features(&self) -> usize {
-        2 * (1 + self.predict_steps) + 2
+        self.entity.width(self.predict_steps)
     }
 
     fn entity_len(&self) -> usize {
@@ -421,9 +456,10 @@ fn write_humans(layout: FeatureLayout, obs: &Observation, entities: &mut [f32], 
     let mut index = 0;
     for slot in (0..n).filter(|&slot| obs.visible[slot]) {
         let row = &mut entities[index * width..][..width];
-        put(row, 0, obs.human_positions[slot] - origin);
+        let radii = obs.human_radii[slot] + obs.robot.radius;
+        put_position(layout, row, 0, obs.human_positions[slot] - origin, radii);
         for step in 0..layout.predict_steps {
-            put(row, step + 1, obs.predicted[step * n + slot] - origin);
+            put_position(layout, row, step + 1, obs.predicted[step * n + slot] - origin, radii);
         }
         row[width - 2] = obs.human_radii[slot] as f32;
         mask[index] = true;
@@ -445,8 +481,9 @@ fn write_obstacles(
     for (k, obstacle) in obs.obstacles.iter().enumerate() {
         let index = first + k;
         let row = &mut entities[index * width..][..width];
+        let radii = obstacle.radius + obs.robot.radius;
         for step in 0..=layout.predict_steps {
-            put(row, step, obstacle.position - obs.robot.position);
+            put_position(layout, row, step, obstacle.position - obs.robot.position, radii);
         }
         row[width - 2] = obstacle.radius as f32;
         row[width - 1] = 1.0;
@@ -466,10 +503,15 @@ fn write_pair_mask(mask: &[bool], is_obstacle: &[bool], pair_mask: &mut [bool]) 
     }
 }
 
-/// Writes `v` as the `position`-th (x, y) pair of `row`.
-fn put(row: &mut [f32], position: usize, v: Vec2) {
+/// Writes the `position`-th offset `v` (entity minus robot) as an (x, y) pair of `row` and,
+/// with clearances, its distance minus `radii` (both radii) after the offsets.
+fn put_position(layout: FeatureLayout, row: &mut [f32], position: usize, v: Vec2, radii: f64) {
     row[2 * position] = v.x as f32;
     row[2 * position + 1] = v.y as f32;
+    if layout.entity == EntityFeatures::Clearance {
+        let offsets = 2 * (1 + layout.predict_steps);
+        row[offsets + position] = (v.length() - radii) as f32;
+    }
 }
 
 #[cfg(test)]
@@ -481,7 +523,7 @@ mod tests {
     const P: usize = 2;
 
     fn layout(max_entities: usize) -> FeatureLayout {
-        FeatureLayout::new(max_entities, P).unwrap()
+        FeatureLayout::new(max_entities, P, EntityFeatures::Offsets).unwrap()
     }
 
     /// Robot at (1, 1) heading for (4, 5); humans `(x, y, visible)` moving +0.5 m in x per
@@ -519,15 +561,20 @@ mod tests {
         features
     }
 
-    fn row(view: &EnvFeatures<'_>, index: usize) -> Vec<f32> {
-        let width = 2 * (1 + P) + 2;
+    /// Row `index` of a view of `P` forecasts, `width` wide.
+    fn row_of(view: &EnvFeatures<'_>, index: usize, width: usize) -> Vec<f32> {
         view.entities[index * width..][..width].to_vec()
     }
 
+    fn row(view: &EnvFeatures<'_>, index: usize) -> Vec<f32> {
+        row_of(view, index, EntityFeatures::Offsets.width(P))
+    }
+
     #[test]
-    fn entity_width_is_fourteen_for_five_predicted_steps() {
-        assert_eq!(FeatureLayout::new(30, 5).unwrap().entity_features(), 14);
-        assert_eq!(FeatureLayout::new(0, 5), Err(FeatureError::NoRows));
+    fn entity_width_is_fourteen_for_five_predicted_steps_and_twenty_with_clearances() {
+        assert_eq!(FeatureLayout::new(30, 5, EntityFeatures::Offsets).unwrap().entity_features(), 14);
+        assert_eq!(FeatureLayout::new(30, 5, EntityFeatures::Clearance).unwrap().entity_features(), 20);
+        assert_eq!(FeatureLayout::new(0, 5, EntityFeatures::Offsets), Err(FeatureError::NoRows));
     }
 
     #[test]
@@ -545,6 +592,32 @@ mod tests {
         assert_eq!(row(&view, 1), vec![-2.0, 0.5, -2.0, 0.5, -2.0, 0.5, 0.75, 1.0]);
         assert_eq!(row(&view, 2), vec![0.0; 8]);
         assert_eq!(view.mask, &[true, true, false, false]);
+    }
+
+    /// Each position's clearance is its distance to the robot minus both radii: the human
+    /// (r 0.25) 5 m away at (4, 5) then moving off in x, the obstacle (r 0.75) touching.
+    #[test]
+    fn clearance_rows_add_distance_minus_both_radii_after_the_offsets() {
+        let layout = FeatureLayout::new(3, P, EntityFeatures::Clearance).unwrap();
+        let obs = observation(&[(4.0, 5.0, true)], &[(1.0, 2.05, 0.75)]);
+        let mut features = Features::new(layout);
+        features.fill(&obs).unwrap();
+        let view = features.view();
+        let width = EntityFeatures::Clearance.width(P);
+        let human = row_of(&view, 0, width);
+        let expected_human = [3.0, 4.0, 3.5, 4.0, 4.0, 4.0];
+        assert_eq!(human[..6], expected_human.map(|v| v as f32));
+        let clearances: Vec<f64> =
+            [(3.0f64, 4.0f64), (3.5, 4.0), (4.0, 4.0)].iter().map(|&(x, y)| x.hypot(y) - 0.25 - 0.3).collect();
+        for (got, want) in human[6..9].iter().zip(&clearances) {
+            assert!((f64::from(*got) - want).abs() < 1e-6, "{human:?}");
+        }
+        assert_eq!(human[9..], [0.25, 0.0]);
+        let obstacle = row_of(&view, 1, width);
+        for clearance in &obstacle[6..9] {
+            assert!(clearance.abs() < 1e-6, "touching gives a zero clearance: {obstacle:?}");
+        }
+        assert_eq!(obstacle[9..], [0.75, 1.0]);
     }
 
     #[test]
@@ -624,7 +697,7 @@ mod tests {
     #[test]
     fn predictions_of_the_wrong_length_are_an_error() {
         let obs = observation(&[(2.0, 3.0, true)], &[]);
-        let err = Features::new(FeatureLayout::new(3, 5).unwrap()).fill(&obs).unwrap_err();
+        let err = Features::new(FeatureLayout::new(3, 5, EntityFeatures::Offsets).unwrap()).fill(&obs).unwrap_err();
         assert_eq!(err, FeatureError::Shape { field: "predicted", len: 2, expected: 5 });
     }
 
@@ -695,7 +768,7 @@ mod tests {
         let mut env = NavEnv::new(EnvConfig::default(), Arc::new(ConstantVelocity)).unwrap();
         env.reset_world(world);
         let obs = env.step(Vec2::ZERO).unwrap().observation;
-        let mut features = Features::new(FeatureLayout::new(5, 5).unwrap());
+        let mut features = Features::new(FeatureLayout::new(5, 5, EntityFeatures::Offsets).unwrap());
         features.fill(&obs).unwrap();
         let view = features.view();
         assert_eq!(view.robot, &[0.0, 8.0, 0.0, 0.0, 1.0, 0.3, 8.0]);

@@ -228,7 +228,11 @@ fn demonstrate_chunk(
     pool: &rayon::ThreadPool,
 ) -> Result<Chunk, TrainError> {
     let (n, steps) = (config.ppo.n_envs, chunk_steps(config));
-    let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
+    let layout = FeatureLayout::new(
+        max_entities(&config.env.scenario),
+        config.env.predict_steps,
+        config.policy.entity_features,
+    )?;
     let sizes = RolloutConfig { n_steps: steps, n_envs: n, hidden: config.policy.gru_hidden };
     let mut rollout = Rollout::new(sizes, layout)?;
     let mut envs = VecEnv::new(config.effective_env(), forecaster.clone(), n, case_seed)?;

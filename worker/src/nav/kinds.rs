@@ -389,24 +389,34 @@ mod tests {
         assert!(matches!(&err, JobError::Input(message) if message.contains("cannot resume")), "{err}");
     }
 
+    /// A saved policy scored by `nav.eval` gives what its training's final evaluation gave,
+    /// whichever entity features it reads (the navigator builds them from the network's
+    /// config).
     #[test]
     fn nav_eval_of_the_final_policy_reproduces_the_final_evaluation() {
-        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
-        let trained = run(&tiny(2), &context(&artifacts, &metrics)).expect("trains");
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = dir.path().join(FINAL_POLICY);
-        std::fs::write(&path, artifacts.get(FINAL_POLICY).expect("store").expect("stored")).expect("writes");
-        let registry = Registry::standard();
-        let eval = registry.get("nav.eval").expect("registered");
-        let prepared = eval.prepare(&json!({ "policy": "rl", "checkpoint": path, "episodes": 3 })).expect("valid");
-        let scored = eval.run(&prepared.canonical, &context(&artifacts, &metrics)).expect("evaluates");
-        for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m", "itr_pct"] {
-            assert_eq!(scored.metrics.get(name), trained.metrics.get(name), "{name}");
+        for features in ["offsets", "clearance"] {
+            let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+            let mut config = tiny(2);
+            config["policy"]["entity_features"] = json!(features);
+            let trained = run(&config, &context(&artifacts, &metrics)).expect("trains");
+            let dir = tempfile::tempdir().expect("tempdir");
+            let path = dir.path().join(FINAL_POLICY);
+            std::fs::write(&path, artifacts.get(FINAL_POLICY).expect("store").expect("stored")).expect("writes");
+            let registry = Registry::standard();
+            let eval = registry.get("nav.eval").expect("registered");
+            let prepared = eval.prepare(&json!({ "policy": "rl", "checkpoint": path, "episodes": 3 })).expect("valid");
+            let scored = eval.run(&prepared.canonical, &context(&artifacts, &metrics)).expect("evaluates");
+            for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m", "itr_pct"] {
+                assert_eq!(scored.metrics.get(name), trained.metrics.get(name), "{features}: {name}");
+            }
+            if features == "offsets" {
+                let config = json!({ "policy": "rl", "checkpoint": path, "forecast": { "kind": "oracle" } });
+                let prepared = eval.prepare(&config).expect("valid");
+                let err =
+                    eval.run(&prepared.canonical, &JobContext::local(0)).expect_err("trained with constant velocity");
+                assert!(err.to_string().contains("forecast"), "{err}");
+            }
         }
-        let config = json!({ "policy": "rl", "checkpoint": path, "forecast": { "kind": "oracle" } });
-        let prepared = eval.prepare(&config).expect("valid");
-        let err = eval.run(&prepared.canonical, &JobContext::local(0)).expect_err("trained with constant velocity");
-        assert!(err.to_string().contains("forecast"), "{err}");
     }
 
     /// `render` stores the asked episodes as pictures, each a PNG of the episode it names
@@ -490,5 +500,10 @@ mod tests {
         );
         let err = train.prepare(&json!({ "policy": "huge" })).expect_err("unknown preset");
         assert_eq!(err.field.as_deref(), Some("policy"), "{err:?}");
+        let mut sizes = serde_json::to_value(crate::nav::network::PolicyConfig::compact()).expect("json");
+        sizes["entity_features"] = json!("distances");
+        let err = train.prepare(&json!({ "policy": sizes })).expect_err("unknown entity features");
+        assert_eq!(err.field.as_deref(), Some("policy"), "{err:?}");
+        assert!(err.message.contains("distances"), "{err:?}");
     }
 }

@@ -31,7 +31,7 @@ pub struct LearnedPolicy {
 impl LearnedPolicy {
     /// `net` (on a non-autodiff device) acting in environments shaped like `env`.
     pub fn new(net: PolicyNet, env: &EnvConfig) -> Result<Self, JobError> {
-        let layout = FeatureLayout::new(max_entities(&env.scenario), env.predict_steps)
+        let layout = FeatureLayout::new(max_entities(&env.scenario), env.predict_steps, net.config.entity_features)
             .map_err(|err| JobError::Input(err.to_string()))?;
         let device = Device::flex();
         let hidden = net.initial_hidden(1, &device);

@@ -3,7 +3,8 @@
 //!
 //! One step, for each row of a batch (an environment):
 //! 1. Each entity's features x~ (current and predicted positions relative to the robot,
-//!    radius, obstacle flag) pass an MLP `14 -> entity_hidden -> attention_width` (ReLU
+//!    optionally their clearances, radius, obstacle flag) pass an MLP
+//!    `14 (20 with clearances) -> entity_hidden -> attention_width` (ReLU
 //!    after each layer, CrowdNav++'s reading of the paper's "linear layers").
 //! 2. Human-human/obstacle attention: Q, K, V = linear maps of that embedding, scaled
 //!    dot-product attention with `attention_heads` heads over the entities that the
@@ -55,13 +56,12 @@ use serde::{Deserialize, Serialize};
 use crate::job::ConfigError;
 use crate::predict::fused::dense;
 
+use super::features::EntityFeatures;
 pub use super::features::ROBOT_FEATURES;
 pub use super::rollout::ACTION_DIM;
 
-/// Features of an entity (human, then obstacles) with the env's 5 predicted steps:
-/// current and predicted positions minus the robot's (12), radius, is_obstacle
-/// ([`FeatureLayout::entity_features`](super::features::FeatureLayout::entity_features)).
-pub const ENTITY_FEATURES: usize = 14;
+/// Forecast positions per entity row: the environment's `predict_steps` must be this.
+pub const PREDICTED_POSITIONS: usize = 5;
 /// The score given to a masked attention entry before the softmax: far below any
 /// real score (scores are O(10) at most), so the row maximum is over attended
 /// entries; the masked weight is then zeroed exactly. burn's `MultiHeadAttention`
@@ -96,6 +96,9 @@ pub struct PolicyConfig {
     /// Initial value of the state-independent log-std of each action dimension
     /// (CrowdNav++: 0, a standard deviation of 1 m/s before the env rescales the action).
     pub log_std_init: f64,
+    /// What each entity row holds: offsets (CrowdNav++'s, the default) or offsets and
+    /// clearances (ours).
+    pub entity_features: EntityFeatures,
 }
 
 impl PolicyConfig {
@@ -114,6 +117,7 @@ impl PolicyConfig {
             head_width: 256,
             head_layers: 2,
             log_std_init: 0.0,
+            entity_features: EntityFeatures::Offsets,
         }
     }
 
@@ -132,7 +136,13 @@ impl PolicyConfig {
             head_width: 64,
             head_layers: 2,
             log_std_init: 0.0,
+            entity_features: EntityFeatures::Offsets,
         }
+    }
+
+    /// Inputs of the entity MLP: the width of an entity row.
+    pub fn entity_inputs(&self) -> usize {
+        self.entity_features.width(PREDICTED_POSITIONS)
     }
 
     /// Checks every field, naming the first bad one.
@@ -183,6 +193,8 @@ struct Sizes {
     head_width: usize,
     head_layers: usize,
     log_std_init: f64,
+    #[serde(default)]
+    entity_features: EntityFeatures,
 }
 
 impl TryFrom<serde_json::Value> for PolicyConfig {
@@ -207,6 +219,7 @@ impl TryFrom<serde_json::Value> for PolicyConfig {
                 head_width: s.head_width,
                 head_layers: s.head_layers,
                 log_std_init: s.log_std_init,
+                entity_features: s.entity_features,
             }),
         }
     }
@@ -377,7 +390,7 @@ impl PolicyNet {
         }
         let attention = |d_in, d_out| LinearConfig::new(d_in, d_out).init(device);
         Self {
-            entity_in: orthogonal_linear(ENTITY_FEATURES, config.entity_hidden, relu_gain, device),
+            entity_in: orthogonal_linear(config.entity_inputs(), config.entity_hidden, relu_gain, device),
             entity_out: orthogonal_linear(config.entity_hidden, config.attention_width, relu_gain, device),
             hho_query: attention(config.attention_width, config.attention_width),
             hho_key: attention(config.attention_width, config.attention_width),
@@ -595,6 +608,8 @@ mod tests {
     use crate::predict::train::training_device;
 
     const N: usize = 5;
+    /// Entity features of the presets (offsets, 5 forecasts).
+    const ENTITY_FEATURES: usize = 14;
 
     /// One step's inputs (see [`masks`]).
     struct Inputs {
@@ -657,7 +672,7 @@ mod tests {
         use crate::sim::forecast::ConstantVelocity;
 
         let config = EnvConfig::default();
-        let layout = FeatureLayout::new(30, config.predict_steps).expect("layout");
+        let layout = FeatureLayout::new(30, config.predict_steps, EntityFeatures::Offsets).expect("layout");
         assert_eq!(layout.entity_features(), ENTITY_FEATURES);
         let observations: Vec<_> = (0..3)
             .map(|seed| {

@@ -378,6 +378,7 @@ fn check(name: &'static str, len: usize, expected: usize) -> Result<(), RolloutE
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nav::features::EntityFeatures;
     use crate::sim::env::{Observation, RobotState};
     use crate::sim::geometry::Vec2;
     use rand::SeedableRng;
@@ -388,7 +389,7 @@ mod tests {
     const H: usize = 2;
 
     fn layout() -> FeatureLayout {
-        FeatureLayout::new(2, 1).unwrap()
+        FeatureLayout::new(2, 1, EntityFeatures::Offsets).unwrap()
     }
 
     /// Env `e` at step `t`: the robot at (t, e), so features identify the step and env.
@@ -424,7 +425,7 @@ mod tests {
 
     #[test]
     fn default_sizes_are_crowdnavs() {
-        let layout = FeatureLayout::new(30, 5).unwrap();
+        let layout = FeatureLayout::new(30, 5, EntityFeatures::Offsets).unwrap();
         let rollout = Rollout::new(RolloutConfig::default(), layout).unwrap();
         assert_eq!(rollout.config(), RolloutConfig { n_steps: 30, n_envs: 16, hidden: 128 });
         let features = rollout.features(29).unwrap();

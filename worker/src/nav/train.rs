@@ -44,7 +44,7 @@ use super::distribution::{log_prob_f64, sample_f64};
 use super::features::{FeatureBatch, FeatureError, FeatureLayout};
 use super::gae::{Gae, GaeError};
 use super::imitation::{self, WarmStart, WarmStartReport};
-use super::network::{ENTITY_FEATURES, PolicyConfig, PolicyNet};
+use super::network::{PREDICTED_POSITIONS, PolicyConfig, PolicyNet};
 use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
 use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
@@ -55,9 +55,6 @@ use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
 use crate::sim::reward::RewardTerms;
 use crate::sim::scenario::ScenarioConfig;
-
-/// Forecast positions per entity row of the network: `(14 - 4) / 2`.
-pub const PREDICTED_POSITIONS: usize = (ENTITY_FEATURES - 4) / 2;
 
 /// Finished episodes the rates and the mean return are taken over (CrowdNav++: 100).
 pub const RECENT_EPISODES: usize = 100;
@@ -434,7 +431,11 @@ impl Trainer {
         }
         let n_envs = config.ppo.n_envs;
         let hidden = config.policy.gru_hidden;
-        let layout = FeatureLayout::new(max_entities(&config.env.scenario), config.env.predict_steps)?;
+        let layout = FeatureLayout::new(
+            max_entities(&config.env.scenario),
+            config.env.predict_steps,
+            config.policy.entity_features,
+        )?;
         let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
         let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
         let segment = Segment::at(&config, seed, progress.updates, &forecaster)?;
@@ -823,6 +824,7 @@ pub(crate) mod tests {
             head_width: 32,
             head_layers: 1,
             log_std_init: 0.0,
+            entity_features: crate::nav::features::EntityFeatures::Offsets,
         }
     }
 
