@@ -18,8 +18,10 @@
 //! ```
 #![deny(missing_docs)]
 
-/// Job kinds, their registry, and the context a running job sees.
+/// The kind contract: job kinds, their registry, and the context a running job sees.
 pub mod job;
+/// The kinds this build offers ([`job::Registry::standard`]).
+pub mod kinds;
 
 /// The font of every figure.
 pub mod fonts;

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use serde_json::Value;
 
-use super::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, testing};
+use super::{ConfigError, JobContext, JobError, JobKind, JobOutput, Requires};
 
 /// A config accepted by its kind.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,24 +118,6 @@ pub struct Registry {
 }
 
 impl Registry {
-    /// The kinds offered to users.
-    pub fn standard() -> Self {
-        let mut registry = Self::default();
-        registry.register::<crate::sim::dataset::CrowdDatasetKind>();
-        registry.register::<crate::nav::kinds::NavEvalKind>();
-        registry.register::<crate::nav::kinds::NavTrainKind>();
-        registry.register::<crate::predict::kinds::TrainKind>();
-        registry.register::<crate::predict::kinds::EvalKind>();
-        registry
-    }
-
-    /// The standard kinds plus the test-only ones of [`testing`].
-    pub fn with_test_kinds() -> Self {
-        let mut registry = Self::standard();
-        registry.register::<testing::SleepKind>();
-        registry
-    }
-
     /// Adds a kind, replacing one of the same name.
     pub fn register<K: JobKind>(&mut self) {
         self.kinds.insert(K::NAME, Arc::new(Typed::<K>(PhantomData)));
