@@ -14,7 +14,7 @@ use relnav_server::auth::Auth;
 use relnav_server::client::{ApiClient, sweep_documents};
 use relnav_server::runtime::check_serving;
 
-use crate::ServerUrl;
+use super::ServerUrl;
 
 /// `relnav slurm ...`.
 #[derive(Args)]
