@@ -10,8 +10,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use relnav_proto::v1::{ClaimRequest, CompleteRequest, HeartbeatRequest, RegisterRequest, RunToken};
-use relnav_server::auth::Auth;
-use relnav_server::runtime::connect;
+use relnav_worker::runtime::{ClientAuth, connect};
 use serde_json::{Value, json};
 use support::{Server, Worker, eventually, get_json, relnav, submit, sweep_counts, wait_for_count};
 
@@ -109,7 +108,7 @@ async fn a_stale_lease_token_is_refused_over_grpc() {
     let server = Server::start(&dir.path().join("relnav.db"), None, &["--lease-secs", "1", "--heartbeat-secs", "0.3"]);
     let submitted = submit(&server, json!({ "name": "s", "kind": "test.sleep" })).await;
     let run_id = submitted["run_ids"][0].as_i64().unwrap();
-    let mut client = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
+    let mut client = connect(&server.grpc, &ClientAuth::anonymous(), 1 << 20).unwrap();
     let register = RegisterRequest {
         host: "t".into(),
         cores: 1,
@@ -158,7 +157,7 @@ async fn an_artifact_upload_without_the_lease_is_refused_before_its_bytes_are_re
     let server = Server::start(&dir.path().join("relnav.db"), None, &[]);
     let submitted = submit(&server, json!({ "name": "s", "kind": "test.sleep" })).await;
     let run_id = submitted["run_ids"][0].as_i64().unwrap();
-    let mut client = connect(&server.grpc, &Auth::default(), 4 << 20).unwrap();
+    let mut client = connect(&server.grpc, &ClientAuth::anonymous(), 4 << 20).unwrap();
     let pulled = Arc::new(AtomicUsize::new(0));
     let counter = pulled.clone();
     let chunks = futures::stream::iter(0..200).map(move |index| {
@@ -310,12 +309,12 @@ async fn a_token_guards_rest_and_grpc_and_open_binds_need_one() {
     let server = Server::start(&dir.path().join("relnav.db"), None, &["--token", "s3cret"]);
     let unauthorised = reqwest::get(format!("{}/v1/sweeps", server.rest)).await.unwrap();
     assert_eq!(unauthorised.status(), 401);
-    let mut anonymous = connect(&server.grpc, &Auth::default(), 1 << 20).unwrap();
+    let mut anonymous = connect(&server.grpc, &ClientAuth::anonymous(), 1 << 20).unwrap();
     let register =
         RegisterRequest { host: "t".into(), cores: 1, code_version: "t".into(), ..RegisterRequest::default() };
     let err = anonymous.register(register.clone()).await.unwrap_err();
     assert_eq!(err.code(), tonic::Code::Unauthenticated);
-    let mut trusted = connect(&server.grpc, &Auth::new(Some("s3cret".into())).unwrap(), 1 << 20).unwrap();
+    let mut trusted = connect(&server.grpc, &ClientAuth::bearer(Some("s3cret")).unwrap(), 1 << 20).unwrap();
     assert!(trusted.register(register).await.is_ok());
     let mut health = tonic_health::pb::health_client::HealthClient::new(
         tonic::transport::Endpoint::from_shared(server.grpc.clone()).unwrap().connect().await.unwrap(),
@@ -804,7 +803,7 @@ async fn stalled_connections_are_closed_and_bounded() {
     let health = reqwest::get(format!("{}/healthz", server.rest)).await.unwrap();
     assert_eq!(health.status(), 200);
     // Workers' and clients' gRPC calls go on as before.
-    let client = connect(&server.grpc, &Auth::new(None).unwrap(), 4 << 20).unwrap();
+    let client = connect(&server.grpc, &ClientAuth::anonymous(), 4 << 20).unwrap();
     let request = RegisterRequest { host: "h".into(), cores: 2, ..RegisterRequest::default() };
     client.clone().register(request).await.unwrap();
 }

@@ -11,3 +11,6 @@ pub mod v1 {
 
 /// The encoded file descriptor set of every relnav .proto, for server reflection.
 pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/relnav_descriptor.bin"));
+
+/// The bytes of one artifact chunk on the wire, either way (PutArtifact, GetArtifact).
+pub const ARTIFACT_CHUNK_BYTES: usize = 1 << 20;

@@ -63,6 +63,11 @@ impl Auth {
         }
     }
 
+    /// The client side: the token each gRPC call of a worker or client carries.
+    pub fn client(&self) -> anyhow::Result<relnav_worker::runtime::ClientAuth> {
+        relnav_worker::runtime::ClientAuth::bearer(self.token.as_deref())
+    }
+
     /// The header value a client sends, if auth is on.
     pub fn header_value(&self) -> Option<String> {
         self.token.as_ref().map(|token| format!("Bearer {token}"))

@@ -20,9 +20,6 @@ use tonic::{Request, Response, Status, Streaming};
 use crate::auth::Auth;
 use crate::queue::{Failure, Offer, Queue, QueueError, WorkerInfo};
 use crate::reported;
-
-/// Bytes per streamed artifact chunk.
-pub const ARTIFACT_CHUNK_BYTES: usize = 1 << 20;
 /// The longest a Claim may wait.
 pub const MAX_CLAIM_WAIT: Duration = Duration::from_secs(60);
 
@@ -203,7 +200,7 @@ impl Coordinator for CoordinatorService {
         };
         let chunks: Vec<Vec<u8>> = match data.is_empty() {
             true => vec![Vec::new()],
-            false => data.chunks(ARTIFACT_CHUNK_BYTES).map(<[u8]>::to_vec).collect(),
+            false => data.chunks(relnav_proto::ARTIFACT_CHUNK_BYTES).map(<[u8]>::to_vec).collect(),
         };
         let name = request.name;
         let stream = futures::stream::iter(chunks.into_iter().enumerate().map(move |(index, data)| {

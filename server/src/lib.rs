@@ -1,11 +1,10 @@
-//! relnav's coordinator and worker runtime: a leased SQLite run queue behind a
-//! REST API (sweeps, runs, result tables) and a gRPC service for workers.
+//! relnav's coordinator: a leased SQLite run queue behind a REST API (sweeps, runs,
+//! result tables) and a gRPC service for workers.
 //!
 //! A sweep submitted over REST ([`http`]) is expanded and validated against the
 //! job-kind registry ([`sweep`]), stored as runs ([`queue`]), leased to workers
-//! over gRPC ([`grpc`]), executed by [`runtime`] through `relnav-worker`, and
-//! summarised into the paper's tables ([`table`]). Only this crate knows HTTP,
-//! gRPC and SQL.
+//! over gRPC ([`grpc`]), executed by `relnav_worker::runtime`, and summarised into
+//! the paper's tables ([`table`]). Only this crate knows HTTP routes and SQL.
 #![deny(missing_docs)]
 
 /// Bearer-token checks shared by REST and gRPC.
@@ -34,8 +33,6 @@ pub mod queue;
 pub mod quote;
 /// Bounds on names, counts and error texts a worker sends over gRPC.
 pub mod reported;
-/// The worker runtime: claims runs and executes them.
-pub mod runtime;
 /// Sweep specs and their expansion.
 pub mod sweep;
 /// Result tables.

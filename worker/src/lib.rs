@@ -5,7 +5,9 @@
 //! every config of a sweep before storing it, and by the worker runtime, which
 //! executes claimed runs through it. The simulator (the paper's Section V and
 //! VI-A) and the relational trajectory predictor (Section IV) are registered here
-//! as kinds as they land. This crate knows no HTTP, gRPC or SQL.
+//! as kinds as they land. The worker process ([`runtime`]) is here too: it claims runs
+//! from a coordinator over gRPC (`relnav-proto`) and never depends on the coordinator's
+//! crate. Nothing here knows HTTP routes or SQL.
 //!
 //! ```
 //! use relnav_worker::job::{JobContext, Registry};
@@ -22,6 +24,8 @@
 pub mod job;
 /// The kinds this build offers ([`job::Registry::standard`]).
 pub mod kinds;
+/// The worker process: registers with a coordinator, claims runs and executes them.
+pub mod runtime;
 
 /// The font of every figure.
 pub mod fonts;

@@ -21,10 +21,10 @@ use relnav_server::auth::Auth;
 use relnav_server::coordinator::{self, CoordinatorConfig, RunningCoordinator};
 use relnav_server::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES};
 use relnav_server::queue::QueueSettings;
-use relnav_server::runtime::connect;
 use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
 use relnav_worker::predict::config::Preset;
+use relnav_worker::runtime::{ClientAuth, connect};
 use relnav_worker::sim::bench::{BenchOptions, bench_env};
 use serde_json::json;
 
@@ -141,7 +141,7 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
     let begin = Instant::now();
     let mut tasks = Vec::new();
     for index in 0..args.workers {
-        let client = connect(&url, &Auth::default(), 16 << 20)?;
+        let client = connect(&url, &ClientAuth::anonymous(), 16 << 20)?;
         let sweep_ids = drained.clone();
         tasks.push(tokio::spawn(async move {
             let mut client = client;

@@ -10,10 +10,8 @@ use anyhow::Context as _;
 use relnav_proto::v1::predictor_client::PredictorClient;
 use relnav_proto::v1::{AgentHistory, PredictReply, PredictRequest};
 use relnav_server::auth::Auth;
-use relnav_server::runtime::ClientAuth;
 use serde::Deserialize;
 use serde_json::{Value, json};
-use tonic::metadata::MetadataValue;
 use tonic::transport::Endpoint;
 
 /// Options of `relnav predict`.
@@ -54,14 +52,13 @@ struct InputFile {
 pub async fn run(args: PredictArgs) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
     let input: InputFile = serde_json::from_str(&text).with_context(|| format!("{}", args.input.display()))?;
-    let auth = Auth::new(args.token).context("--token")?;
-    let header = auth.header_value().map(|value| MetadataValue::from_str(&value)).transpose().context("--token")?;
+    let auth = Auth::new(args.token).context("--token")?.client().context("--token")?;
     let channel = Endpoint::from_str(&args.server)
         .with_context(|| format!("--server: bad URL `{}`", args.server))?
         .connect()
         .await
         .with_context(|| format!("cannot reach {}", args.server))?;
-    let mut client = PredictorClient::with_interceptor(channel, ClientAuth::new(header))
+    let mut client = PredictorClient::with_interceptor(channel, auth)
         .max_decoding_message_size(256 << 20)
         .max_encoding_message_size(64 << 20);
     let request = PredictRequest {

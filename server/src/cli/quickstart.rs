@@ -16,9 +16,9 @@ use relnav_server::client::{ApiClient, TableRequest, sweep_documents};
 use relnav_server::coordinator::{self, CoordinatorConfig};
 use relnav_server::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES};
 use relnav_server::queue::QueueSettings;
-use relnav_server::runtime::{Placement, WorkerConfig, run_worker};
 use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
+use relnav_worker::runtime::{ClientAuth, Placement, WorkerConfig, run_worker};
 use tokio::sync::watch;
 
 /// The quickstart's options.
@@ -82,7 +82,8 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
             threads: args.threads,
             data_dir: args.data,
             cache_dir: args.cache,
-            auth: Auth::default(),
+            auth: ClientAuth::anonymous(),
+            code_version: relnav_server::CODE_VERSION.to_owned(),
             registry: Registry::standard(),
             claim_wait: Duration::from_secs(2),
             grace: Duration::from_secs(5),

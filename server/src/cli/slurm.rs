@@ -12,7 +12,7 @@ use anyhow::Context as _;
 use clap::{Args, Subcommand};
 use relnav_server::auth::Auth;
 use relnav_server::client::{ApiClient, sweep_documents};
-use relnav_server::runtime::check_serving;
+use relnav_worker::runtime::check_serving;
 
 use super::ServerUrl;
 
@@ -215,7 +215,7 @@ async fn submit(args: SubmitArgs) -> anyhow::Result<()> {
         .get_json("/v1/kinds")
         .await
         .with_context(|| format!("the coordinator's REST API at {} does not answer", args.server.server))?;
-    check_serving(&args.coordinator, &auth).await.context("--coordinator")?;
+    check_serving(&args.coordinator, &auth.client().context("--token")?).await.context("--coordinator")?;
     let sweeps = sweep_ids(&client, &args.sweep, args.dry_run).await?;
     let spec = job_spec(&args, sweeps)?;
     let script = spec.script();

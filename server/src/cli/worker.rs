@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::Args;
 use relnav_server::auth::Auth;
-use relnav_server::runtime::{Placement, StopReason, WorkerConfig, run_worker};
+use relnav_worker::runtime::{Placement, StopReason, WorkerConfig, run_worker};
 use tokio::sync::watch;
 
 use super::{TokenArg, registry, seconds, terminated};
@@ -65,7 +65,8 @@ pub async fn run(args: WorkerArgs) -> anyhow::Result<()> {
         threads,
         data_dir: args.data,
         cache_dir: args.cache,
-        auth: Auth::new(args.token.token).context("--token")?,
+        auth: Auth::new(args.token.token).context("--token")?.client().context("--token")?,
+        code_version: relnav_server::CODE_VERSION.to_owned(),
         registry: registry(args.test_kinds),
         claim_wait: Duration::from_secs(10),
         grace: Duration::from_secs(args.grace_secs),

@@ -7,15 +7,15 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::job::{ArtifactStore, CancelFlag, JobError, MetricSink};
 use relnav_proto::v1::{ArtifactChunk, GetArtifactRequest, MetricPoint, ReportMetricsRequest, RunToken};
-use relnav_worker::job::{ArtifactStore, CancelFlag, JobError, MetricSink};
 use sha2::{Digest, Sha256};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 use tonic::Code;
 
 use super::CoordinatorClient;
-use crate::grpc::ARTIFACT_CHUNK_BYTES;
+use relnav_proto::ARTIFACT_CHUNK_BYTES;
 
 /// Points per `ReportMetrics` call at most.
 const BATCH: usize = 1000;

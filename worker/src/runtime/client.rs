@@ -15,16 +15,24 @@ use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
 
-use crate::auth::Auth;
-
 /// Adds `authorization: Bearer TOKEN` to each request when auth is on.
 #[derive(Debug, Clone)]
 pub struct ClientAuth(Option<MetadataValue<Ascii>>);
 
 impl ClientAuth {
-    /// Sends `header` (`Bearer TOKEN`) with every call, or nothing for `None`.
-    pub fn new(header: Option<MetadataValue<Ascii>>) -> Self {
-        Self(header)
+    /// Sends `Bearer TOKEN` with every call, or nothing for `None`.
+    pub fn bearer(token: Option<&str>) -> anyhow::Result<Self> {
+        let header = match token {
+            Some("") => anyhow::bail!("the token must not be empty"),
+            Some(token) => Some(MetadataValue::try_from(format!("Bearer {token}"))),
+            None => None,
+        };
+        Ok(Self(header.transpose().context("the token must be printable ASCII")?))
+    }
+
+    /// Sends no token.
+    pub fn anonymous() -> Self {
+        Self(None)
     }
 }
 
@@ -41,7 +49,7 @@ impl Interceptor for ClientAuth {
 pub type CoordinatorClient = coordinator_client::CoordinatorClient<InterceptedService<Channel, ClientAuth>>;
 
 /// A client for the coordinator at `url` (connects on first use).
-pub fn connect(url: &str, auth: &Auth, max_message_bytes: usize) -> anyhow::Result<CoordinatorClient> {
+pub fn connect(url: &str, auth: &ClientAuth, max_message_bytes: usize) -> anyhow::Result<CoordinatorClient> {
     let (channel, interceptor) = lazy_channel(url, auth)?;
     Ok(coordinator_client::CoordinatorClient::with_interceptor(channel, interceptor)
         .max_decoding_message_size(max_message_bytes)
@@ -50,7 +58,7 @@ pub fn connect(url: &str, auth: &Auth, max_message_bytes: usize) -> anyhow::Resu
 
 /// Checks that a coordinator answers at `url` and accepts `auth`: its gRPC health
 /// service reports the `Coordinator` service as serving, within 5 s.
-pub async fn check_serving(url: &str, auth: &Auth) -> anyhow::Result<()> {
+pub async fn check_serving(url: &str, auth: &ClientAuth) -> anyhow::Result<()> {
     let (channel, interceptor) = lazy_channel(url, auth)?;
     let mut health = HealthClient::with_interceptor(channel, interceptor);
     let request = HealthCheckRequest { service: "relnav.v1.Coordinator".into() };
@@ -63,15 +71,10 @@ pub async fn check_serving(url: &str, auth: &Auth) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn lazy_channel(url: &str, auth: &Auth) -> anyhow::Result<(Channel, ClientAuth)> {
+fn lazy_channel(url: &str, auth: &ClientAuth) -> anyhow::Result<(Channel, ClientAuth)> {
     let endpoint = Endpoint::from_str(url)
         .with_context(|| format!("bad coordinator URL `{url}`"))?
         .connect_timeout(std::time::Duration::from_secs(5))
         .tcp_nodelay(true);
-    let header = auth
-        .header_value()
-        .map(|value| MetadataValue::try_from(value.as_str()))
-        .transpose()
-        .context("the token must be printable ASCII")?;
-    Ok((endpoint.connect_lazy(), ClientAuth(header)))
+    Ok((endpoint.connect_lazy(), auth.clone()))
 }

@@ -21,16 +21,15 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::job::{CancelFlag, ContextParts, JobContext, JobError, JobOutput, Progress, Registry};
 use anyhow::Context as _;
 use relnav_proto::v1::{
     ClaimRequest, CompleteRequest, FailRequest, HeartbeatRequest, Lease, RegisterRequest, ReleaseRequest, RunToken,
 };
-use relnav_worker::job::{CancelFlag, ContextParts, JobContext, JobError, JobOutput, Progress, Registry};
 use tokio::sync::{oneshot, watch};
 use tonic::Code;
 
 use self::sinks::{GrpcArtifacts, MetricForwarder};
-use crate::auth::Auth;
 
 /// How a worker process runs.
 pub struct WorkerConfig {
@@ -42,8 +41,10 @@ pub struct WorkerConfig {
     pub data_dir: Option<PathBuf>,
     /// Where regenerable files are cached.
     pub cache_dir: PathBuf,
-    /// The bearer token.
-    pub auth: Auth,
+    /// The bearer token each call carries.
+    pub auth: ClientAuth,
+    /// The git commit of its build, as it registers.
+    pub code_version: String,
     /// The job kinds it runs.
     pub registry: Registry,
     /// How long one Claim waits for work.
@@ -199,7 +200,7 @@ async fn register(client: &CoordinatorClient, config: &WorkerConfig) -> Result<(
     let request = RegisterRequest {
         host: placement.host.clone(),
         cores: std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
-        code_version: crate::CODE_VERSION.to_owned(),
+        code_version: config.code_version.clone(),
         kinds: config.registry.names().into_iter().map(str::to_owned).collect(),
         name: placement.name.clone(),
         slurm_job: placement.slurm_job.clone().unwrap_or_default(),
