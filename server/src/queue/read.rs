@@ -13,6 +13,7 @@ use sqlx::sqlite::SqliteRow;
 use sqlx::{Executor, Row, Sqlite};
 
 use super::{Queue, QueueError, RunStatus};
+use crate::db::queries;
 use crate::table::{RunRow, TableSpec};
 
 type Result<T, E = QueueError> = std::result::Result<T, E>;
@@ -227,21 +228,11 @@ pub struct ArtifactBytes {
     pub sha256: String,
 }
 
-const RUN_COLUMNS: &str = "r.id, r.kind, r.seed, r.status, r.attempts, r.max_attempts, r.priority, r.progress, \
-     r.last_error, r.worker_id, r.code_version, r.created_at, r.finished_at";
-
 impl Queue {
     /// Every sweep, newest first, with counts.
     pub async fn sweeps(&self) -> Result<Vec<SweepView>> {
-        let rows = sqlx::query("SELECT id, name, kind, created_at, cancelled_at FROM sweeps ORDER BY id DESC")
-            .fetch_all(self.db.pool())
-            .await?;
-        let counts = sqlx::query(
-            "SELECT sr.sweep_id, r.status, COUNT(*) AS n FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
-             GROUP BY sr.sweep_id, r.status",
-        )
-        .fetch_all(self.db.pool())
-        .await?;
+        let rows = sqlx::query(queries::LIST_SWEEPS).fetch_all(self.db.pool()).await?;
+        let counts = sqlx::query(queries::SWEEP_STATUS_COUNTS).fetch_all(self.db.pool()).await?;
         let mut by_sweep: BTreeMap<i64, StatusCounts> = BTreeMap::new();
         for row in counts {
             let status: String = row.get("status");
@@ -259,24 +250,21 @@ impl Queue {
 
     /// One sweep with counts and its spec.
     pub async fn sweep(&self, sweep_id: i64) -> Result<SweepView> {
-        let row = sqlx::query("SELECT id, name, kind, created_at, cancelled_at, spec FROM sweeps WHERE id = ?1")
+        let row = sqlx::query(queries::SWEEP_BY_ID)
             .bind(sweep_id)
             .fetch_optional(self.db.pool())
             .await?
             .ok_or_else(|| QueueError::NotFound(format!("sweep {sweep_id}")))?;
-        let counts = sqlx::query(
-            "SELECT r.status, COUNT(*) AS n FROM sweep_runs sr JOIN runs r ON r.id = sr.run_id \
-             WHERE sr.sweep_id = ?1 GROUP BY r.status",
-        )
-        .bind(sweep_id)
-        .fetch_all(self.db.pool())
-        .await?
-        .iter()
-        .map(|row| {
-            let status: String = row.get("status");
-            (status.parse().expect("the schema allows only known statuses"), row.get::<i64, _>("n") as u64)
-        })
-        .collect();
+        let counts = sqlx::query(queries::ONE_SWEEP_STATUS_COUNTS)
+            .bind(sweep_id)
+            .fetch_all(self.db.pool())
+            .await?
+            .iter()
+            .map(|row| {
+                let status: String = row.get("status");
+                (status.parse().expect("the schema allows only known statuses"), row.get::<i64, _>("n") as u64)
+            })
+            .collect();
         let spec: String = row.get("spec");
         Ok(sweep_view(&row, counts, serde_json::from_str(&spec).ok()))
     }
@@ -284,18 +272,7 @@ impl Queue {
     /// A page of runs matching `filter`, by id.
     pub async fn runs(&self, filter: &RunFilter) -> Result<RunPage> {
         let limit = filter.limit.clamp(1, 1000);
-        let mut sql = format!("SELECT {RUN_COLUMNS} FROM runs r WHERE r.id > ?1");
-        if filter.sweep.is_some() {
-            sql.push_str(" AND r.id IN (SELECT run_id FROM sweep_runs WHERE sweep_id = ?2)");
-        }
-        if filter.status.is_some() {
-            sql.push_str(" AND r.status = ?3");
-        }
-        if filter.kind.is_some() {
-            sql.push_str(" AND r.kind = ?4");
-        }
-        sql.push_str(" ORDER BY r.id LIMIT ?5");
-        let rows = sqlx::query(sqlx::AssertSqlSafe(sql))
+        let rows = sqlx::query(queries::LIST_RUNS)
             .bind(filter.after.unwrap_or(0))
             .bind(filter.sweep)
             .bind(filter.status.map(RunStatus::as_str))
@@ -317,45 +294,30 @@ impl Queue {
     /// Everything about one run.
     pub async fn run(&self, run_id: i64) -> Result<RunDetail> {
         let pool = self.db.pool();
-        let row = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "SELECT {RUN_COLUMNS}, r.config, r.config_hash, res.result FROM runs r \
-             LEFT JOIN results res ON res.run_id = r.id WHERE r.id = ?1"
-        )))
-        .bind(run_id)
-        .fetch_optional(pool)
-        .await?
-        .ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))?;
-        let depends_on = sqlx::query_scalar("SELECT depends_on FROM run_deps WHERE run_id = ?1 ORDER BY depends_on")
+        let row = sqlx::query(queries::RUN_DETAIL)
+            .bind(run_id)
+            .fetch_optional(pool)
+            .await?
+            .ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))?;
+        let depends_on = sqlx::query_scalar(queries::RUN_DEPENDENCIES).bind(run_id).fetch_all(pool).await?;
+        let sweeps = sqlx::query_scalar(queries::RUN_SWEEPS).bind(run_id).fetch_all(pool).await?;
+        let attempts_log = sqlx::query(queries::RUN_ATTEMPTS)
             .bind(run_id)
             .fetch_all(pool)
-            .await?;
-        let sweeps = sqlx::query_scalar("SELECT sweep_id FROM sweep_runs WHERE run_id = ?1 ORDER BY sweep_id")
-            .bind(run_id)
-            .fetch_all(pool)
-            .await?;
-        let attempts_log = sqlx::query(
-            "SELECT a.number, a.worker_id, COALESCE(w.name, a.worker_name) AS worker_name, a.code_version, a.outcome, a.error, a.started_at, \
-             a.ended_at FROM attempts a LEFT JOIN workers w ON w.id = a.worker_id WHERE a.run_id = ?1 ORDER BY a.id",
-        )
-        .bind(run_id)
-        .fetch_all(pool)
-        .await?
-        .iter()
-        .map(|row| AttemptView {
-            number: row.get::<i64, _>("number") as u32,
-            worker_id: row.get("worker_id"),
-            worker_name: row.get("worker_name"),
-            code_version: row.get("code_version"),
-            outcome: row.get("outcome"),
-            error: row.get("error"),
-            started_at: row.get("started_at"),
-            ended_at: row.get("ended_at"),
-        })
-        .collect();
-        let artifacts = sqlx::query_scalar("SELECT name FROM artifacts WHERE run_id = ?1 ORDER BY name")
-            .bind(run_id)
-            .fetch_all(pool)
-            .await?;
+            .await?
+            .iter()
+            .map(|row| AttemptView {
+                number: row.get::<i64, _>("number") as u32,
+                worker_id: row.get("worker_id"),
+                worker_name: row.get("worker_name"),
+                code_version: row.get("code_version"),
+                outcome: row.get("outcome"),
+                error: row.get("error"),
+                started_at: row.get("started_at"),
+                ended_at: row.get("ended_at"),
+            })
+            .collect();
+        let artifacts = sqlx::query_scalar(queries::RUN_ARTIFACT_NAMES).bind(run_id).fetch_all(pool).await?;
         let config: String = row.get("config");
         let result: Option<String> = row.get("result");
         Ok(RunDetail {
@@ -528,16 +490,15 @@ impl Queue {
     }
 
     async fn run_exists(&self, run_id: i64) -> Result<()> {
-        let found: Option<i64> =
-            sqlx::query_scalar("SELECT id FROM runs WHERE id = ?1").bind(run_id).fetch_optional(self.db.pool()).await?;
+        let found: Option<String> =
+            sqlx::query_scalar(queries::RUN_EXISTS).bind(run_id).fetch_optional(self.db.pool()).await?;
         found.map(|_| ()).ok_or_else(|| QueueError::NotFound(format!("run {run_id}")))
     }
 }
 
 /// Whether a sweep exists.
 pub(super) async fn sweep_exists<'e, E: Executor<'e, Database = Sqlite>>(executor: E, sweep_id: i64) -> Result<bool> {
-    let found: Option<i64> =
-        sqlx::query_scalar("SELECT id FROM sweeps WHERE id = ?1").bind(sweep_id).fetch_optional(executor).await?;
+    let found: Option<i64> = sqlx::query_scalar(queries::SWEEP_EXISTS).bind(sweep_id).fetch_optional(executor).await?;
     Ok(found.is_some())
 }
 

@@ -107,14 +107,7 @@ impl Queue {
 
     /// Registered workers, newest first; only those of one Slurm job when given.
     pub async fn workers(&self, slurm_job: Option<&str>) -> Result<Vec<WorkerView>> {
-        let rows = sqlx::query(
-            "SELECT w.id, w.name, w.host, w.slurm_job, w.cores, w.code_version, w.registered_at, w.last_seen_at, \
-             (SELECT json_group_array(r.id) FROM runs r WHERE r.worker_id = w.id AND r.status = 'leased') AS leased \
-             FROM workers w WHERE ?1 IS NULL OR w.slurm_job = ?1 ORDER BY w.registered_at DESC, w.id",
-        )
-        .bind(slurm_job)
-        .fetch_all(self.db.pool())
-        .await?;
+        let rows = sqlx::query(queries::LIST_WORKERS).bind(slurm_job).fetch_all(self.db.pool()).await?;
         Ok(rows
             .iter()
             .map(|row| WorkerView {

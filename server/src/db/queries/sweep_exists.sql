@@ -1,0 +1,2 @@
+-- Whether sweep ?1 exists (its id).
+SELECT id FROM sweeps WHERE id = ?1
