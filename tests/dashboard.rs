@@ -505,7 +505,7 @@ async fn time_to_mark(browser: &Browser, url: &str, mark: &str) -> (f64, Value) 
     (times[1], detail)
 }
 
-/// The two figures, measured in the browser (printed, not asserted: a timing
+/// Two figures of the dashboard's speed, measured in the browser (printed, not asserted: a timing
 /// is a benchmark's figure, not a test's verdict): a sweep of 2,500 runs with 1,000,000
 /// metric points until its table is drawn, and a run of 100,000 points until its curves are.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -620,7 +620,7 @@ async fn exit_status(child: &mut std::process::Child, timeout: Duration) -> std:
     .await
 }
 
-/// The batch-scheduler options (issue 14): a worker stops by itself, with status 0,
+/// The batch-scheduler options: a worker stops by itself, with status 0,
 /// after `--max-runs` runs or once no run was offered for `--exit-when-idle` seconds.
 #[tokio::test]
 async fn a_batch_worker_stops_after_max_runs_or_once_idle_with_status_zero() {
@@ -646,7 +646,7 @@ async fn a_batch_worker_stops_after_max_runs_or_once_idle_with_status_zero() {
     assert!(!status.success(), "a worker asked to drain an unknown sweep stops with an error");
 }
 
-/// Issue 10 point 4: a kill -9 of the worker in the middle of a `nav.train` run costs at
+/// A kill -9 of the worker in the middle of a `nav.train` run costs at
 /// most one checkpoint interval. The next worker resumes from the run's stored
 /// `checkpoint.last.bpk`, and the run ends with every update done once in its result.
 #[tokio::test(flavor = "multi_thread")]
@@ -692,7 +692,7 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
     assert_eq!(result["metrics"]["train_updates"], json!(updates as f64), "every update done once: {result}");
 }
 
-/// Issue 11 point 6 (Fig. 7 c of a local run): `relnav plot --dir` draws a finished
+/// Fig. 7 c of a local run: `relnav plot --dir` draws a finished
 /// `relnav run predict.train --out DIR` from its files alone, no coordinator: the
 /// validation curve, the losses, and a scene with its incidence map per window.
 #[tokio::test(flavor = "multi_thread")]

@@ -1,4 +1,4 @@
-//! Workers on a real Slurm (issue 14): a single-node cluster started by
+//! Workers on a real Slurm: a single-node cluster started by
 //! `tests/slurm/cluster.sh`, a sweep of `nav.eval` runs drained by a 2-task job array
 //! from `relnav slurm submit`, and one task scancelled mid-run.
 //!

@@ -1,4 +1,4 @@
-//! The `relnav.v1.Predictor` gRPC service (issue 4, point 7): lists the servable
+//! The `relnav.v1.Predictor` gRPC service: lists the servable
 //! models and samples futures for a scene on a bounded blocking pool.
 //!
 //! The coordinator shares one service between gRPC and REST: `GET /v1/models` is
@@ -417,7 +417,7 @@ mod tests {
                 assert!(status.message().contains("max_sample_values"), "{status:?}");
             }
         }
-        // The issue's case: N = 256, K = 100, T_f = 100 (20.5 MB) under 16 MiB.
+        // The largest reply asked of the endpoint: N = 256, K = 100, T_f = 100 (20.5 MB) under 16 MiB.
         let (service, _dir) = service(16 << 20).await;
         let status = service.predict(request(CONSTANT_VELOCITY, walkers(256), 100, 100)).await.expect_err("too big");
         assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");

@@ -4,12 +4,12 @@
 //! `queue`: claim + heartbeat + complete cycles per second with 8 (`--workers`) concurrent
 //! gRPC workers on loopback, claiming any run or (`--drain`) only the sweep's. `table`: `GET table` latency on a database of 10,000 runs
 //! and 1,000,000 metric points. Both use a fresh SQLite file in a temporary folder.
-//! `sim`: environment steps per second of the crowd simulator (issue 3).
-//! `ppo`: env steps per second of whole PPO iterations of the navigator (issue 10).
-//! `predict`: training samples per second of the full predictor on ETH-UCY eth (issue 4);
+//! `sim`: environment steps per second of the crowd simulator.
+//! `ppo`: env steps per second of whole PPO iterations of the navigator.
+//! `predict`: training samples per second of the full predictor on ETH-UCY eth;
 //! `--dump-batches PATH` also writes the batches it trained as JSON, for the PyTorch anchor
-//! (`experiments/anchors/`, issue 11).
-//! `serve`: Predict latency for N = 20, K = 20 through the serving model (issue 4).
+//! (`experiments/anchors/`).
+//! `serve`: Predict latency for N = 20, K = 20 through the serving model.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -278,7 +278,7 @@ fn sim() -> anyhow::Result<()> {
 }
 
 /// Env steps per second of whole PPO iterations (rollout with constant-velocity or
-/// learned forecasts, update) for the compact and the CrowdNav++-sized network (issue 10).
+/// learned forecasts, update) for the compact and the CrowdNav++-sized network.
 fn ppo(threads: usize, only: Option<&str>) -> anyhow::Result<()> {
     use relnav_worker::nav::bench::{PpoBenchOptions, bench_ppo, untrained_learned_forecaster};
     use relnav_worker::nav::network::PolicyConfig;
@@ -328,7 +328,7 @@ fn predictor_preset(name: Option<&str>) -> anyhow::Result<Preset> {
     })
 }
 
-/// Training samples per second of a predictor variant on ETH-UCY eth (issue 4; `--preset`, issue 11),
+/// Training samples per second of a predictor variant on ETH-UCY eth (`--preset`),
 /// and with `dump` the batches it trained written there as JSON.
 fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool, dump: Option<PathBuf>) -> anyhow::Result<()> {
     use relnav_worker::predict::bench::{BenchOptions, bench_train};
@@ -373,7 +373,7 @@ fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool, dump: 
     Ok(())
 }
 
-/// Predict latency of the serving path for N = 20 agents and K = 20 samples (issue 4).
+/// Predict latency of the serving path for N = 20 agents and K = 20 samples.
 fn serve(checkpoint: Option<PathBuf>) -> anyhow::Result<()> {
     use relnav_worker::predict::serving::{BENCH_AGENTS, BENCH_SAMPLES, bench_predict, load_trained, untrained};
     let model = match &checkpoint {

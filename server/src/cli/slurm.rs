@@ -1,5 +1,5 @@
 //! `relnav slurm submit`: workers on a cluster, as one Slurm job array that drains a
-//! sweep (issue 14). Slurm schedules the nodes; each array task is one `relnav worker`.
+//! sweep. Slurm schedules the nodes; each array task is one `relnav worker`.
 //!
 //! The script holds no secret: the token reaches the tasks in the environment `sbatch`
 //! is called with (`RELNAV_TOKEN`, exported to the job), never on a command line.

@@ -1,4 +1,4 @@
-//! REST handlers for model aliases (issue 4, point 7): name a trained predictor so the
+//! REST handlers for model aliases: name a trained predictor so the
 //! prediction endpoint serves it as `PredictRequest.model = "<alias>"`.
 //!
 //! Each handler is one queue call; errors map through `ApiError`.

@@ -1,4 +1,4 @@
-//! REST handler for the registered workers (issue 14): where each runs (its host, or
+//! REST handler for the registered workers: where each runs (its host, or
 //! `slurm-JOB_TASK@host`), when it was last seen, and the runs it holds now.
 
 use axum::Json;

@@ -1,4 +1,4 @@
-//! Model aliases: names for trained predictors (issue 4, point 7), so clients of the
+//! Model aliases: names for trained predictors, so clients of the
 //! prediction endpoint ask for `eth-full` rather than a run id that changes with every retrain.
 //!
 //! An alias names one succeeded `predict.train` run that holds its best checkpoint;

@@ -71,7 +71,7 @@ pub struct QueueSettings {
 }
 
 impl QueueSettings {
-    /// The defaults the issue asks for: 60 s leases renewed every 20 s, retries
+    /// The defaults: 60 s leases renewed every 20 s, retries
     /// after 5 s doubling to at most 10 min, at most 10,000 runs a sweep; and at most
     /// 1,000 runs a submission, so that its transaction holds the write lock for
     /// well under a second.

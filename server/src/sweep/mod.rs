@@ -601,7 +601,7 @@ mod ranges {
     }
 
     #[test]
-    fn horizons_and_counts_of_the_issue_are_refused() {
+    fn horizons_and_counts_past_their_bounds_are_refused() {
         let registry = Registry::standard();
         let nav = registry.get("nav.eval").expect("nav.eval");
         for (config, field) in [

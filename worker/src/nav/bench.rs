@@ -1,4 +1,4 @@
-//! The learner's throughput benchmark (issue 10 point 9): env steps per second of whole
+//! The learner's throughput benchmark: env steps per second of whole
 //! PPO iterations, rollout with a forecaster (constant velocity, or the full relational
 //! predictor untrained) and update, on the paper's crowd.
 //!

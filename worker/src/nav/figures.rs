@@ -65,8 +65,8 @@ pub fn learning_curves(runs: &[CurveRecord]) -> ChartGrid {
 }
 
 /// [`learning_curves`] with one line per group: the mean over its seeds at the env
-/// steps all of them logged, one sample standard deviation shaded either side (issue
-/// 10 point 2 compares the networks' return and SR curves so).
+/// steps all of them logged, one sample standard deviation shaded either side (how the
+/// networks' return and SR curves are compared).
 pub fn learning_curves_over_seeds(groups: &[CurveGroup]) -> ChartGrid {
     grid(|metric| {
         groups

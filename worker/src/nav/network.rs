@@ -87,7 +87,7 @@ pub struct PolicyConfig {
     pub robot_width: usize,
     /// Width of the single-head robot-human/obstacle attention's query and key.
     pub robot_attention_width: usize,
-    /// Hidden width of the GRU (the issue: 128).
+    /// Hidden width of the GRU (CrowdNav++: 128).
     pub gru_hidden: usize,
     /// Width of each tanh layer of the actor and critic towers.
     pub head_width: usize,
@@ -276,7 +276,7 @@ pub fn masked_softmax<const D: usize>(scores: Tensor<D>, attend: Tensor<D, Bool>
 /// `rows * n` padded entity slots. The per-entity layers run on the present entities
 /// only, then [`scatter`](Self::scatter) lays them out padded for the attention, the
 /// absent slots zero: absent slots are masked as keys and unused as queries, so this
-/// changes no output, only the cost (issue 10, point 9).
+/// changes no output, only the cost.
 pub struct Present {
     /// `[P]`: the flat slot `row * n + i` of each present entity, in slot order.
     slots: Tensor<1, Int>,

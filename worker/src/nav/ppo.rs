@@ -428,7 +428,7 @@ pub struct SequenceInput {
 impl SequenceInput {
     /// Tensors on `device` from `features` of `steps * batch` rows, with only the entity
     /// rows in use ([`FeatureBatch::used_entities`]): the absent rows after them are
-    /// masked everywhere and would change no output, only cost (issue 10, point 9).
+    /// masked everywhere and would change no output, only cost.
     ///
     /// # Panics
     /// If `features.len() != steps * batch`.

@@ -116,7 +116,7 @@ pub struct NavTrainConfig {
     /// The environment.
     #[serde(default)]
     pub env: EnvConfig,
-    /// What the observation's forecasts are (the issue's `predictor` section).
+    /// What the observation's forecasts are (constant velocity, a trained predictor or the oracle).
     #[serde(default)]
     pub forecast: ForecastSource,
     /// The network's sizes.
@@ -137,7 +137,7 @@ pub struct NavTrainConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainSchedule {
-    /// Env steps to train for, rounded up to whole updates (the issue: 2e7).
+    /// Env steps to train for, rounded up to whole updates (CrowdNav++: 2e7).
     pub total_env_steps: u64,
     /// Updates between checkpoints, which are also segment boundaries (50 = 24,000 env steps).
     pub checkpoint_every: u64,
@@ -1088,7 +1088,7 @@ pub(crate) mod tests {
         assert_eq!(NavTrainConfig::default().updates(), 20_000_000_u64.div_ceil(480));
     }
 
-    /// The learning test (issue 10): on the easy task (no humans, no obstacles, a 6 m
+    /// The learning test: on the easy task (no humans, no obstacles, a 6 m
     /// square), PPO must lift the success rate of the last 100 episodes from its initial
     /// level (a random walk, well below 50 %) to at least 80 % within 100 updates of
     /// 8 envs x 30 steps. Choices for speed on 2 cores: the tiny network above, lr 1e-3

@@ -1,5 +1,5 @@
 //! The adjusted Rand index between two partitions of the same items (Hubert and Arabie, 1985).
-//! Scores the argmax hyperedge membership against ground-truth groups on synthetic data (issue 4, point 5).
+//! Scores the argmax hyperedge membership against ground-truth groups on synthetic data.
 //!
 //! ARI = (sum_ij C(n_ij, 2) - E) / (max - E), with E = sum_i C(a_i, 2) sum_j C(b_j, 2) / C(n, 2)
 //! and max = (sum_i C(a_i, 2) + sum_j C(b_j, 2)) / 2, over the contingency table n_ij of

@@ -67,7 +67,7 @@ pub enum StaticDecoding {
     /// beta = 0 kept (default): the dynamic variants' decoder, so a static row differs
     /// from a dynamic one only by not re-inferring relations, as the paper's ablation reads.
     SlidingWindow,
-    /// All the future frames in one step (relnav before issue 11).
+    /// All the future frames in one step (revision 1 of `predict.train`).
     OneShot,
 }
 
@@ -234,7 +234,7 @@ pub struct ModelConfig {
     /// Weight of L_IM, minus the mutual information between a window's nodes and its
     /// hyperedges (loss.rs; not in the paper, which has no term on I_PIM). Without it
     /// the memberships stay near their initial 1/2, or, sharpened alone, put every
-    /// node in the same hyperedges, and score ARI 0 (issue 11, point 6). Absent in
+    /// node in the same hyperedges, and score ARI 0. Absent in
     /// checkpoints before it: 0.
     #[serde(default)]
     pub membership_information_weight: f64,
@@ -387,7 +387,7 @@ impl ModelSection {
             hidden: self.hidden.unwrap_or(128),
             gru_hidden: self.gru_hidden.unwrap_or(128),
             tau: self.tau.unwrap_or(0.5),
-            // The paper's L_Rec (Section IV-F), not NRI's sigma^2 = 5e-5 (issue 11).
+            // The paper's L_Rec (Section IV-F), not NRI's sigma^2 = 5e-5.
             output_variance: self.output_variance.unwrap_or(0.5),
             kl_weight: self.kl_weight.unwrap_or(1.0),
             smoothness_weight: self.smoothness_weight.unwrap_or(weight(sm)),
@@ -549,7 +549,7 @@ pub struct EvalConfig {
     /// not a calibrated spread, so it is not used here.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output_sigma: Option<f64>,
-    /// Picks `output_sigma` on validation windows instead (issue 11): after training,
+    /// Picks `output_sigma` on validation windows instead: after training,
     /// the best checkpoint's validation minADE_K is measured with the means and with
     /// each of these sigmas (at most 16), and the best is used on test
     /// (`selected_output_sigma`, 0 for the means). Never picked on test.

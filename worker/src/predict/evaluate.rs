@@ -1,5 +1,5 @@
 //! Evaluation of a trained predictor: minADE_K / minFDE_K overall and on the difficult subset, error vs horizon, ARI.
-//! Implements the protocol of the paper's Section VI-B (Tables I-III) plus the hyperedge-vs-group score of issue 4.
+//! Implements the protocol of the paper's Section VI-B (Tables I-III) plus the hyperedge-vs-group score (ARI) on the synthetic crowds.
 //!
 //! Every window is predicted K times with hard (straight-through one-hot)
 //! relation samples; the K samples differ through the sampled relations and, with

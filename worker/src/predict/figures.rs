@@ -111,7 +111,7 @@ pub fn val_curves(runs: &[RunRecord], k: usize) -> LineChart {
 }
 
 /// Validation ARI of the hyperedges against the true groups per epoch, one line per
-/// run that has groups to score (issue 11 point 6).
+/// run that has groups to score.
 pub fn ari_curves(runs: &[RunRecord]) -> LineChart {
     LineChart {
         title: "validation ARI, hyperedges vs groups, per epoch".into(),

@@ -118,7 +118,7 @@ impl JobKind for TrainKind {
     const NAME: &'static str = "predict.train";
     const DESCRIPTION: &'static str = "train a relational trajectory predictor variant, select on val, score on test";
     /// 2: the paper's L_Rec (sigma^2 = 1/2), equal attention on the hypergraph only,
-    /// static variants decoded through the sliding window (issue 11).
+    /// static variants decoded through the sliding window.
     const REVISION: u32 = 2;
     type Config = TrainJobConfig;
 

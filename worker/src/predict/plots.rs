@@ -1,4 +1,4 @@
-//! Figures of trained predictors, drawn with plotters as PNG and SVG (issue 4, point 8):
+//! Figures of trained predictors, drawn with plotters as PNG and SVG:
 //! the paper's Fig. 7 (a) curves, (b) error vs horizon, (c) incidence heat maps, and Fig. 8 / 9 scenes.
 //!
 //! Each figure is a value ([`LineChart`], [`Heatmap`], [`SceneFigure`]) drawn by

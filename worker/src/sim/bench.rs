@@ -1,5 +1,5 @@
 //! The simulator's throughput benchmark: environment steps per second for one
-//! environment on one thread and for 16 vectorised environments on 2 threads (issue 3).
+//! environment on one thread and for 16 vectorised environments on 2 threads.
 //!
 //! Cases have 25 humans (5 groups of 5) and 5 obstacles; the robot heads straight for
 //! its goal and episodes restart when they end (reset time is included).

@@ -26,7 +26,7 @@ pub enum HullShape {
         buffer: f64,
     },
     /// The hull of points sampled on each member's circle (Katyal et al. 2022's
-    /// group-aware baseline; relnav's GI before issue 9).
+    /// group-aware baseline; relnav's first GI reading).
     MemberDiscs {
         /// Points sampled on each circle (at least 3).
         #[serde(default = "HullShape::default_samples")]

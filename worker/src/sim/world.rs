@@ -218,21 +218,6 @@ impl World {
         self.step_index += 1;
     }
 
-    /// Each group's member centroid, indexed by group.
-    pub fn group_centroids(&self) -> impl Iterator<Item = Vec2> + '_ {
-        (0..self.groups.len()).map(|g| {
-            let (sum, count) = self
-                .humans
-                .iter()
-                .filter(|h| h.group == g)
-                .fold((Vec2::ZERO, 0usize), |(s, c), h| (s + h.position, c + 1));
-            match count {
-                0 => Vec2::ZERO,
-                _ => sum / count as f64,
-            }
-        })
-    }
-
     /// Each group's spread (mean distance of its members to their centroid, metres),
     /// for groups of at least two members, appended to `out` in group order.
     pub fn group_spreads(&self, out: &mut Vec<f64>) {
