@@ -22,7 +22,7 @@ use crate::db::Db;
 use crate::grpc::{CoordinatorService, interceptor};
 use crate::http::{AppState, app};
 use crate::listen::{self, ConnectionLimits};
-use crate::predictor::PredictorService;
+use crate::predictor::PredictService;
 use crate::queue::{Queue, QueueSettings};
 
 /// Everything a coordinator needs to start.
@@ -117,7 +117,7 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
     // One prediction service for gRPC and REST (`GET /v1/models`): one model cache,
     // one bound on inference, the same listing.
     let predictor_service =
-        Arc::new(PredictorService::new(queue.clone(), config.inference_threads, config.max_grpc_message_bytes));
+        Arc::new(PredictService::new(queue.clone(), config.inference_threads, config.max_grpc_message_bytes));
     let state = AppState::with_predictor(queue.clone(), config.auth.clone(), predictor_service.clone());
     let router = app(state, config.max_body_bytes);
     let (rest_stop, limits) = (stopped.clone(), config.connections);
@@ -125,7 +125,7 @@ pub async fn start(config: CoordinatorConfig) -> anyhow::Result<RunningCoordinat
 
     let (health, health_service) = tonic_health::server::health_reporter();
     health.set_serving::<CoordinatorServer<CoordinatorService>>().await;
-    health.set_serving::<PredictorServer<PredictorService>>().await;
+    health.set_serving::<PredictorServer<PredictService>>().await;
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(relnav_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)

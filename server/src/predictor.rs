@@ -2,7 +2,7 @@
 //! models and samples futures for a scene on a bounded blocking pool.
 //!
 //! The coordinator shares one service between gRPC and REST: `GET /v1/models` is
-//! [`PredictorService::models`], the listing ListModels answers with.
+//! [`PredictService::models`], the listing ListModels answers with.
 //!
 //! A model name is looked up as a built-in model, then as an alias (the
 //! `model_aliases` table, read on every call so a moved alias takes effect at
@@ -76,7 +76,7 @@ struct Served {
 
 /// The service: the built-in models, trained runs loaded on first use, and a
 /// bound on concurrent inference.
-pub struct PredictorService {
+pub struct PredictService {
     models: BTreeMap<String, Served>,
     trained: Mutex<BTreeMap<i64, Served>>,
     /// Listings of trained runs read from their checkpoints' headers (ListModels).
@@ -87,7 +87,7 @@ pub struct PredictorService {
     max_message_bytes: usize,
 }
 
-impl PredictorService {
+impl PredictService {
     /// A service with the built-in models, running at most `concurrency`
     /// predictions at once on tokio's blocking pool, whose replies must fit
     /// `max_message_bytes` (the server's gRPC encoding limit).
@@ -301,7 +301,7 @@ fn check_finite(prediction: &Prediction) -> Result<(), Status> {
 }
 
 #[tonic::async_trait]
-impl Predictor for PredictorService {
+impl Predictor for PredictService {
     async fn list_models(&self, _: Request<ListModelsRequest>) -> Result<Response<ListModelsReply>, Status> {
         let models = self.models().await.map_err(|err| Status::internal(err.to_string()))?;
         Ok(Response::new(ListModelsReply { models }))
@@ -376,11 +376,11 @@ mod tests {
     use crate::db::Db;
     use crate::queue::QueueSettings;
 
-    async fn service(max_message_bytes: usize) -> (PredictorService, tempfile::TempDir) {
+    async fn service(max_message_bytes: usize) -> (PredictService, tempfile::TempDir) {
         let dir = tempfile::tempdir().expect("a temporary folder");
         let db = Db::open(&dir.path().join("relnav.db")).await.expect("the database opens");
         let queue = Queue::new(db, QueueSettings::standard("test"), Registry::with_test_kinds());
-        (PredictorService::new(queue, 2, max_message_bytes), dir)
+        (PredictService::new(queue, 2, max_message_bytes), dir)
     }
 
     fn request(model: &str, agents: Vec<Vec<f32>>, num_samples: u32, horizon: u32) -> Request<PredictRequest> {
@@ -392,7 +392,7 @@ mod tests {
         (0..n).map(|i| vec![i as f32, 0.0, i as f32, 0.5]).collect()
     }
 
-    async fn info(service: &PredictorService) -> ModelInfo {
+    async fn info(service: &PredictService) -> ModelInfo {
         let asked = Request::new(GetModelRequest { model: CONSTANT_VELOCITY.into() });
         service.get_model(asked).await.expect("the built-in model").into_inner()
     }

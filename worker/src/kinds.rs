@@ -13,8 +13,8 @@ impl Registry {
         registry.register::<crate::sim::dataset::CrowdDatasetKind>();
         registry.register::<crate::nav::kinds::NavEvalKind>();
         registry.register::<crate::nav::kinds::NavTrainKind>();
-        registry.register::<crate::predict::kinds::TrainKind>();
-        registry.register::<crate::predict::kinds::EvalKind>();
+        registry.register::<crate::predict::kinds::PredictTrainKind>();
+        registry.register::<crate::predict::kinds::PredictEvalKind>();
         registry
     }
 

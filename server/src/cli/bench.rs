@@ -25,7 +25,7 @@ use relnav_server::sweep::{Format, SweepSpec};
 use relnav_worker::job::Registry;
 use relnav_worker::predict::config::Preset;
 use relnav_worker::runtime::{ClientAuth, connect};
-use relnav_worker::sim::bench::{BenchOptions, bench_env};
+use relnav_worker::sim::bench::{SimBenchOptions, bench_env};
 use serde_json::json;
 
 /// Which benchmark.
@@ -263,7 +263,7 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
 /// Environment steps per second: one environment with 25 humans and 5 obstacles
 /// on one thread, and 16 vectorised environments on 2 threads.
 fn sim() -> anyhow::Result<()> {
-    let options = BenchOptions::default();
+    let options = SimBenchOptions::default();
     let report = bench_env(&options)?;
     println!(
         "sim: one env ({} humans, {} obstacles), 1 thread: {:.0} steps/s",
@@ -331,10 +331,10 @@ fn predictor_preset(name: Option<&str>) -> anyhow::Result<Preset> {
 /// Training samples per second of a predictor variant on ETH-UCY eth (`--preset`),
 /// and with `dump` the batches it trained written there as JSON.
 fn predict(data: PathBuf, threads: usize, preset: Preset, one_pass: bool, dump: Option<PathBuf>) -> anyhow::Result<()> {
-    use relnav_worker::predict::bench::{BenchOptions, bench_train};
+    use relnav_worker::predict::bench::{PredictBenchOptions, bench_train};
     use relnav_worker::predict::train::Passes;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
-    let mut options = BenchOptions { preset, record_batches: dump.is_some(), ..Default::default() };
+    let mut options = PredictBenchOptions { preset, record_batches: dump.is_some(), ..Default::default() };
     if one_pass {
         options.passes = Passes::One;
     }

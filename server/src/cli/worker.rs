@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::Args;
 use relnav_server::auth::Auth;
-use relnav_worker::runtime::{Placement, StopReason, WorkerConfig, run_worker};
+use relnav_worker::runtime::{ExitReason, Placement, WorkerConfig, run_worker};
 use tokio::sync::watch;
 
 use super::{TokenArg, registry, seconds, terminated};
@@ -84,9 +84,9 @@ pub async fn run(args: WorkerArgs) -> anyhow::Result<()> {
     });
     let stats = run_worker(config, stopped).await?;
     let reason = match stats.reason {
-        StopReason::Signal => "signal",
-        StopReason::Idle => "idle",
-        StopReason::MaxRuns => "max-runs",
+        ExitReason::Signal => "signal",
+        ExitReason::Idle => "idle",
+        ExitReason::MaxRuns => "max-runs",
     };
     tracing::info!(
         completed = stats.completed,

@@ -29,7 +29,7 @@ use axum::routing::{get, post};
 use tower_http::trace::TraceLayer;
 
 use crate::auth::Auth;
-use crate::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES, PredictorService};
+use crate::predictor::{DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES, PredictService};
 use crate::queue::Queue;
 
 /// What every handler can reach (cheap to clone).
@@ -41,7 +41,7 @@ pub struct AppState {
     pub auth: Auth,
     /// The prediction endpoint's service, for its model listing (the coordinator
     /// shares one with the gRPC server, so both list the same models and limits).
-    pub predictor: Arc<PredictorService>,
+    pub predictor: Arc<PredictService>,
     /// One import at a time: each holds its bundle in memory while it is checked.
     pub imports: Arc<tokio::sync::Semaphore>,
 }
@@ -50,12 +50,12 @@ impl AppState {
     /// State over `queue` with a prediction service of its own, at `relnav server`'s
     /// default inference threads and gRPC message limit.
     pub fn new(queue: Queue, auth: Auth) -> Self {
-        let predictor = PredictorService::new(queue.clone(), DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES);
+        let predictor = PredictService::new(queue.clone(), DEFAULT_INFERENCE_THREADS, DEFAULT_MAX_MESSAGE_BYTES);
         Self::with_predictor(queue, auth, Arc::new(predictor))
     }
 
     /// State sharing `predictor` (the one the gRPC server serves).
-    pub fn with_predictor(queue: Queue, auth: Auth, predictor: Arc<PredictorService>) -> Self {
+    pub fn with_predictor(queue: Queue, auth: Auth, predictor: Arc<PredictService>) -> Self {
         Self { queue, auth, predictor, imports: Arc::new(tokio::sync::Semaphore::new(1)) }
     }
 }

@@ -1,7 +1,7 @@
 //! REST handler for the prediction endpoint's models: the listing gRPC `ListModels`
 //! gives (built-in models, aliases, succeeded `predict.train` runs), as JSON.
 //!
-//! The listing is [`PredictorService::models`](crate::predictor::PredictorService::models),
+//! The listing is [`PredictService::models`](crate::predictor::PredictService::models),
 //! the one the gRPC service answers with, read from the service both servers share.
 
 use std::collections::BTreeMap;

@@ -14,7 +14,7 @@ use burn::tensor::{Bytes, Device};
 use serde::{Deserialize, Serialize};
 
 use super::network::PolicyNet;
-use super::train::{NavTrainConfig, Progress};
+use super::train::{NavTrainConfig, TrainProgress};
 
 const MAGIC: &[u8] = b"RELNAVPOLICY1\n";
 const BLOCKS: [&str; 3] = ["header", "network record", "optimizer record"];
@@ -36,7 +36,7 @@ pub struct PolicyHeader {
     /// The training config (network sizes, environment, forecast, PPO, budget).
     pub config: NavTrainConfig,
     /// How far training had come.
-    pub progress: Progress,
+    pub progress: TrainProgress,
 }
 
 /// A decoded checkpoint.

@@ -29,7 +29,7 @@ use super::network::PolicyNet;
 use super::ppo::{
     PARALLEL_PARTS, PpoError, TimeLimit, adam, clipped_step, gradients_in_parts, replay, tensor1, tensor2,
 };
-use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutConfig, StepRecord};
+use super::rollout::{ACTION_DIM, Minibatch, RolloutBuffer, RolloutConfig, StepRecord};
 use super::train::{NavTrainConfig, TrainError, clip_norm, max_entities};
 use crate::job::ConfigError;
 use crate::sim::env::{Outcome, VecEnv};
@@ -108,7 +108,7 @@ pub struct WarmStartReport {
 /// One chunk of demonstrations: the teacher's commands as actions, the rewards'
 /// discounted returns, and which steps' returns the critic may learn.
 struct Chunk {
-    rollout: Rollout,
+    rollout: RolloutBuffer,
     /// `[n_steps * n_envs]`, row `t * n_envs + e`: the step's episode ended inside the chunk.
     value_known: Vec<bool>,
 }
@@ -234,7 +234,7 @@ fn demonstrate_chunk(
         config.policy.entity_features,
     )?;
     let sizes = RolloutConfig { n_steps: steps, n_envs: n, hidden: config.policy.gru_hidden };
-    let mut rollout = Rollout::new(sizes, layout)?;
+    let mut rollout = RolloutBuffer::new(sizes, layout)?;
     let mut envs = VecEnv::new(config.effective_env(), forecaster.clone(), n, case_seed)?;
     let mut value_known = vec![false; steps * n];
     let mut episode_start = vec![0usize; n];

@@ -186,7 +186,7 @@ fn forecast_input(source: &ForecastSource) -> Option<ArtifactInput> {
         ForecastSource::Learned { checkpoint } => Some(ArtifactInput {
             field: "forecast.checkpoint".into(),
             reference: checkpoint.clone(),
-            kinds: &[crate::predict::kinds::TrainKind::NAME],
+            kinds: &[crate::predict::kinds::PredictTrainKind::NAME],
         }),
         _ => None,
     }

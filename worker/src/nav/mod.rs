@@ -34,7 +34,7 @@ pub mod navigator;
 pub mod network;
 /// Recurrent PPO's update: minibatches of sequences, global gradient clipping, Adam.
 pub mod ppo;
-/// Rollout storage and minibatches of whole environment sequences.
+/// RolloutBuffer storage and minibatches of whole environment sequences.
 pub mod rollout;
 /// The training loop: rollouts on a VecEnv, GAE, PPO updates, per-update reports.
 pub mod train;

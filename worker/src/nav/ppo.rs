@@ -1,7 +1,7 @@
 //! Recurrent PPO's update: epochs of minibatches of whole environment sequences, the clipped loss, a global gradient-norm clip and Adam.
 //! Section V trains the navigator with PPO as CrowdNav++ does; these are its conventions (RL.md), said where CleanRL differs.
 //!
-//! One [`Ppo::update`] on a [`Rollout`] whose advantages are computed:
+//! One [`Ppo::update`] on a [`RolloutBuffer`] whose advantages are computed:
 //! for each of `epochs` epochs, the environments are shuffled (the update's own seeded
 //! stream) and cut into `minibatches` groups; each group's `n_steps` sequences are replayed
 //! with [`PolicyNet::forward_sequence`] from the GRU state stored at rollout step 0, with
@@ -14,7 +14,7 @@
 //! same, so it is not used), and Adam steps.
 //!
 //! Conventions (CrowdNav++'s, where CleanRL differs): advantages are normalised once over
-//! the whole `n_steps x n_envs` batch ([`Rollout::compute_advantages`] with `normalize`,
+//! the whole `n_steps x n_envs` batch ([`RolloutBuffer::compute_advantages`] with `normalize`,
 //! called by the trainer), not per minibatch; no observation or reward normalisation; no
 //! learning-rate annealing; timeouts are terminal. The diagnostics (approx_kl, clip
 //! fraction, explained variance) are CleanRL's.
@@ -31,7 +31,7 @@ use super::distribution::{entropy, log_prob};
 use super::features::FeatureBatch;
 use super::loss::{PpoInputs, PpoLoss, PpoLossConfig, PpoStats, ppo_loss};
 use super::network::PolicyNet;
-use super::rollout::{ACTION_DIM, Minibatch, Rollout, RolloutError};
+use super::rollout::{ACTION_DIM, Minibatch, RolloutBuffer, RolloutError};
 use crate::job::ConfigError;
 
 /// Why an update failed.
@@ -42,7 +42,7 @@ pub enum PpoError {
     Config(#[from] ConfigError),
     /// The rollout could not be cut into minibatches.
     #[error(transparent)]
-    Rollout(#[from] RolloutError),
+    RolloutBuffer(#[from] RolloutError),
     /// The rollout's sizes are not the config's.
     #[error("the rollout has {got_envs} envs x {got_steps} steps, the ppo config {n_envs} x {n_steps}")]
     Sizes {
@@ -246,7 +246,7 @@ impl Ppo {
     }
 
     /// One PPO update on `rollout` (its advantages computed, normalised if wanted).
-    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats, PpoError> {
+    pub fn update(&mut self, rollout: &RolloutBuffer) -> Result<UpdateStats, PpoError> {
         let sizes = rollout.config();
         if (sizes.n_envs, sizes.n_steps) != (self.config.n_envs, self.config.n_steps) {
             return Err(PpoError::Sizes {

@@ -1,4 +1,4 @@
-//! Rollout storage for recurrent PPO: `n_steps x n_envs` steps of features, actions,
+//! RolloutBuffer storage for recurrent PPO: `n_steps x n_envs` steps of features, actions,
 //! log-probs, values, rewards and dones, and minibatches of whole environment sequences (Section V).
 //!
 //! As CrowdNav++'s recurrent generator: a minibatch is a set of whole environments, each with
@@ -128,7 +128,7 @@ pub struct Minibatch {
 
 /// One PPO iteration's experience.
 #[derive(Debug, Clone)]
-pub struct Rollout {
+pub struct RolloutBuffer {
     config: RolloutConfig,
     features: Vec<FeatureBatch>,
     actions: Vec<f32>,
@@ -143,7 +143,7 @@ pub struct Rollout {
     advantages_ready: bool,
 }
 
-impl Rollout {
+impl RolloutBuffer {
     /// Zeroed storage for `config`, features in `layout`.
     pub fn new(config: RolloutConfig, layout: FeatureLayout) -> Result<Self, RolloutError> {
         let RolloutConfig { n_steps, n_envs, hidden } = config;
@@ -271,12 +271,12 @@ impl Rollout {
         &self.dones
     }
 
-    /// `[T, n_envs]`, valid after [`Rollout::compute_advantages`].
+    /// `[T, n_envs]`, valid after [`RolloutBuffer::compute_advantages`].
     pub fn advantages(&self) -> &[f32] {
         &self.advantages
     }
 
-    /// `[T, n_envs]`, valid after [`Rollout::compute_advantages`].
+    /// `[T, n_envs]`, valid after [`RolloutBuffer::compute_advantages`].
     pub fn returns(&self) -> &[f32] {
         &self.returns
     }
@@ -291,7 +291,7 @@ impl Rollout {
         Ok(self.minibatch_parts(n_minibatches, 1, rng)?.into_iter().flatten().collect())
     }
 
-    /// [`Rollout::minibatches`] (the same shuffle), each minibatch cut into `parts` groups
+    /// [`RolloutBuffer::minibatches`] (the same shuffle), each minibatch cut into `parts` groups
     /// of whole sequences whose sizes differ by at most one (fewer where the minibatch has
     /// fewer environments), for the update to differentiate side by side.
     pub fn minibatch_parts<R: Rng + ?Sized>(
@@ -400,9 +400,9 @@ mod tests {
     }
 
     /// A full rollout: value `10 t + e`, reward 1, env 1 done after step 0, env 2 after step 1.
-    fn rollout() -> Rollout {
+    fn rollout() -> RolloutBuffer {
         let config = RolloutConfig { n_steps: T, n_envs: N, hidden: H };
-        let mut rollout = Rollout::new(config, layout()).unwrap();
+        let mut rollout = RolloutBuffer::new(config, layout()).unwrap();
         let hidden: Vec<f32> = (0..N * H).map(|i| i as f32).collect();
         rollout.set_initial_hidden(&hidden).unwrap();
         for t in 0..T {
@@ -426,7 +426,7 @@ mod tests {
     #[test]
     fn default_sizes_are_crowdnavs() {
         let layout = FeatureLayout::new(30, 5, EntityFeatures::Offsets).unwrap();
-        let rollout = Rollout::new(RolloutConfig::default(), layout).unwrap();
+        let rollout = RolloutBuffer::new(RolloutConfig::default(), layout).unwrap();
         assert_eq!(rollout.config(), RolloutConfig { n_steps: 30, n_envs: 16, hidden: 128 });
         let features = rollout.features(29).unwrap();
         assert_eq!(features.robot_shape(), [16, 7]);
@@ -441,7 +441,7 @@ mod tests {
     #[test]
     fn bad_sizes_and_shapes_are_errors() {
         let zero = RolloutConfig { n_envs: 0, ..RolloutConfig::default() };
-        assert_eq!(Rollout::new(zero, layout()).unwrap_err(), RolloutError::Zero { name: "n_envs" });
+        assert_eq!(RolloutBuffer::new(zero, layout()).unwrap_err(), RolloutError::Zero { name: "n_envs" });
         let mut rollout = rollout();
         let short = StepRecord {
             actions: &[0.0; N],

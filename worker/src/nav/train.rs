@@ -46,7 +46,7 @@ use super::gae::{Gae, GaeError};
 use super::imitation::{self, WarmStart, WarmStartReport};
 use super::network::{PREDICTED_POSITIONS, PolicyConfig, PolicyNet};
 use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
-use super::rollout::{ACTION_DIM, Rollout, RolloutConfig, RolloutError, StepRecord};
+use super::rollout::{ACTION_DIM, RolloutBuffer, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, EnvError, Observation, Outcome, VecEnv};
 use crate::sim::eval::EvalCases;
@@ -87,7 +87,7 @@ pub enum TrainError {
     Features(#[from] FeatureError),
     /// The rollout refused its input.
     #[error(transparent)]
-    Rollout(#[from] RolloutError),
+    RolloutBuffer(#[from] RolloutError),
     /// GAE refused its parameters.
     #[error(transparent)]
     Gae(#[from] GaeError),
@@ -215,7 +215,7 @@ impl NavTrainConfig {
 
 /// How far a trainer has come: what a checkpoint stores besides the network and Adam.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Progress {
+pub struct TrainProgress {
     /// Updates done.
     pub updates: u64,
     /// Env steps taken (all environments).
@@ -330,7 +330,7 @@ pub struct Trainer {
     envs: VecEnv,
     /// The update the current segment started at.
     segment: u64,
-    rollout: Rollout,
+    rollout: RolloutBuffer,
     gae: Gae,
     noise: ChaCha8Rng,
     hidden: Vec<f32>,
@@ -401,7 +401,7 @@ impl Trainer {
         };
         let mut rng = stream_rng(seed, streams::DEMOS);
         let (net, report) = imitation::warm_start(net, &config, warm, &forecaster, &mut rng, pool, &device)?;
-        let progress = Progress { warm_start: Some(report), ..Progress::default() };
+        let progress = TrainProgress { warm_start: Some(report), ..TrainProgress::default() };
         Self::build(config, seed, net, device, forecaster, progress)
     }
 
@@ -413,7 +413,7 @@ impl Trainer {
         device: Device,
         forecaster: Arc<dyn Forecaster>,
     ) -> Result<Self, TrainError> {
-        Self::build(config, seed, net, device, forecaster, Progress::default())
+        Self::build(config, seed, net, device, forecaster, TrainProgress::default())
     }
 
     /// A trainer at `progress`, its first segment starting there.
@@ -423,7 +423,7 @@ impl Trainer {
         net: PolicyNet,
         device: Device,
         forecaster: Arc<dyn Forecaster>,
-        progress: Progress,
+        progress: TrainProgress,
     ) -> Result<Self, TrainError> {
         config.validate()?;
         if net.config != config.policy {
@@ -436,7 +436,7 @@ impl Trainer {
             config.env.predict_steps,
             config.policy.entity_features,
         )?;
-        let rollout = Rollout::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
+        let rollout = RolloutBuffer::new(RolloutConfig { n_steps: config.ppo.n_steps, n_envs, hidden }, layout)?;
         let gae = Gae::new(config.ppo.gamma as f32, config.ppo.lambda as f32)?;
         let segment = Segment::at(&config, seed, progress.updates, &forecaster)?;
         let ppo = Ppo::new(config.ppo.clone(), net, device, segment.shuffle_seed)?;
@@ -515,8 +515,8 @@ impl Trainer {
     }
 
     /// How far training has come.
-    pub fn progress(&self) -> Progress {
-        Progress {
+    pub fn progress(&self) -> TrainProgress {
+        TrainProgress {
             updates: self.updates,
             env_steps: self.env_steps,
             episodes: self.episodes,

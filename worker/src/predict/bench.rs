@@ -8,7 +8,7 @@
 //! and spread of the step time. A sample is one window (scene) of the batch; the
 //! mean agent count per window is reported with it because cost grows with N^2.
 //!
-//! With [`BenchOptions::record_batches`] it also keeps a [`BatchDump`]: every batch it
+//! With [`PredictBenchOptions::record_batches`] it also keeps a [`BatchDump`]: every batch it
 //! trained, warm-up ones marked, as [`Batch::fill_rotated`] produced it, with the model's
 //! config and parameter shapes, so that another implementation of the same model can
 //! train on exactly these batches (`relnav bench predict --dump-batches PATH`, read by
@@ -28,13 +28,13 @@ use super::PredictError;
 use super::checkpoint::new_optimizer;
 use super::config::{ModelConfig, ModelSection, Preset, TrainConfig};
 use super::data::{Batch, DatasetConfig, DatasetName, Part, WindowSet, epoch_order};
-use super::model::Predictor;
+use super::model::RelationalPredictor;
 use super::nn::Noise;
 use super::train::{Passes, bucketed_batches, train_step, training_device};
 
 /// What to time.
 #[derive(Debug, Clone)]
-pub struct BenchOptions {
+pub struct PredictBenchOptions {
     /// The variant (default: the full model).
     pub preset: Preset,
     /// Windows per step (32).
@@ -52,7 +52,7 @@ pub struct BenchOptions {
     pub record_batches: bool,
 }
 
-impl Default for BenchOptions {
+impl Default for PredictBenchOptions {
     fn default() -> Self {
         Self {
             preset: Preset::Full,
@@ -98,7 +98,7 @@ pub struct TrainBench {
     /// Each timed step, in order (not in the JSON figures).
     #[serde(skip)]
     pub per_step: Vec<StepTime>,
-    /// The batches trained, with [`BenchOptions::record_batches`] (not in the JSON figures).
+    /// The batches trained, with [`PredictBenchOptions::record_batches`] (not in the JSON figures).
     #[serde(skip)]
     pub batches: Option<BatchDump>,
 }
@@ -222,7 +222,7 @@ pub struct StepTime {
 pub fn bench_train(
     data_root: &Path,
     pool: &rayon::ThreadPool,
-    options: &BenchOptions,
+    options: &PredictBenchOptions,
 ) -> Result<TrainBench, PredictError> {
     let dataset = DatasetConfig { name: DatasetName::EthUcy, ..DatasetConfig::default() };
     let set = dataset.load(data_root, Part::Train)?;
@@ -236,7 +236,7 @@ fn bench_train_on(
     dataset: &str,
     config: &ModelConfig,
     pool: &rayon::ThreadPool,
-    options: &BenchOptions,
+    options: &PredictBenchOptions,
 ) -> Result<TrainBench, PredictError> {
     if set.len() < options.batch_size {
         return Err(PredictError::Empty(format!("{dataset} has {} windows, fewer than a batch", set.len())));
@@ -245,7 +245,7 @@ fn bench_train_on(
         let device = training_device();
         let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
         device.seed(rng.next_u64());
-        let mut model = Predictor::new(config, &device);
+        let mut model = RelationalPredictor::new(config, &device);
         let parameters = model.num_params();
         // The trainer's defaults: its first epoch's learning rate and its gradient clip.
         let TrainConfig { lr, grad_clip, .. } = TrainConfig::default();
@@ -329,7 +329,7 @@ fn bench_train_on(
 
 /// The name and shape of each parameter tensor of `model`, in field order (shapes are
 /// read without drawing lazily initialised values).
-fn parameter_shapes(model: &Predictor) -> Vec<ParameterShape> {
+fn parameter_shapes(model: &RelationalPredictor) -> Vec<ParameterShape> {
     struct Shapes {
         path: Vec<String>,
         tensors: Vec<ParameterShape>,
@@ -357,8 +357,8 @@ mod tests {
     use super::*;
     use crate::predict::fixtures;
 
-    fn options(record_batches: bool) -> BenchOptions {
-        BenchOptions {
+    fn options(record_batches: bool) -> PredictBenchOptions {
+        PredictBenchOptions {
             preset: Preset::Scg,
             batch_size: 2,
             warmup_steps: 1,

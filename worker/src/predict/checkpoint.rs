@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::PredictError;
 use super::config::ModelConfig;
-use super::model::Predictor;
+use super::model::RelationalPredictor;
 
 const MAGIC: &[u8] = b"RELNAVCKPT1\n";
 
@@ -41,7 +41,7 @@ pub struct Checkpoint {
     /// Its header.
     pub header: CheckpointHeader,
     /// The model, on the device it was loaded to.
-    pub model: Predictor,
+    pub model: RelationalPredictor,
     /// The optimizer's burnpack record, when the checkpoint has one (see [`restore_optimizer`]).
     pub optimizer: Option<Vec<u8>>,
 }
@@ -49,7 +49,7 @@ pub struct Checkpoint {
 /// Encodes `model` (and `optimizer`, for resuming) under `header`.
 pub fn encode(
     header: &CheckpointHeader,
-    model: &Predictor,
+    model: &RelationalPredictor,
     optimizer: Option<&ModuleOptimizer>,
 ) -> Result<Vec<u8>, PredictError> {
     let json = serde_json::to_vec(header).map_err(|err| PredictError::Checkpoint(err.to_string()))?;
@@ -70,7 +70,7 @@ pub fn decode(bytes: &[u8], device: &Device) -> Result<Checkpoint, PredictError>
     let header = parse_header(blocks[0])?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(blocks[1].to_vec()))
         .map_err(|err| PredictError::Record(err.to_string()))?;
-    let model = Predictor::new(&header.model, device)
+    let model = RelationalPredictor::new(&header.model, device)
         .try_load_record(record)
         .map_err(|err| PredictError::Record(err.to_string()))?;
     let optimizer = (!blocks[2].is_empty()).then(|| blocks[2].to_vec());
@@ -135,7 +135,7 @@ mod tests {
     #[test]
     fn a_checkpoint_round_trips_model_config_and_optimizer() {
         let device = Device::flex().autodiff();
-        let model = Predictor::new(&header().model, &device);
+        let model = RelationalPredictor::new(&header().model, &device);
         let optimizer = new_optimizer(1.0);
         let bytes = encode(&header(), &model, Some(&optimizer)).expect("encodes");
         let restored = decode(&bytes, &device).expect("decodes");
@@ -156,7 +156,7 @@ mod tests {
     #[test]
     fn damaged_checkpoints_are_errors_not_panics() {
         let device = Device::flex();
-        let model = Predictor::new(&header().model, &device);
+        let model = RelationalPredictor::new(&header().model, &device);
         let bytes = encode(&header(), &model, None).expect("encodes");
         let check = |bytes: &[u8], needle: &str| match decode(bytes, &device) {
             Ok(_) => panic!("decoded damaged bytes ({needle})"),

@@ -19,7 +19,7 @@ use super::ari::adjusted_rand_index;
 use super::data::{Batch, DifficultRule, WindowSet};
 use super::loss::RelationStats;
 use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
-use super::model::{Kernels, Predictor, RolloutInput};
+use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 
 /// How to evaluate.
@@ -63,7 +63,7 @@ pub fn batch_tensors(batch: &Batch, device: &Device) -> (Tensor<4>, Tensor<4>, T
 
 /// Scores `model` (in validation mode, on `device`) on `set`.
 pub fn evaluate(
-    model: &Predictor,
+    model: &RelationalPredictor,
     set: &WindowSet,
     options: &EvalOptions,
     device: &Device,
@@ -175,7 +175,7 @@ mod tests {
         let set = fixtures::load(&root, Part::Test);
         let device = Device::flex();
         device.seed(2);
-        let model = Predictor::new(&fixtures::model_config(Preset::Scg), &device);
+        let model = RelationalPredictor::new(&fixtures::model_config(Preset::Scg), &device);
         let agents: Vec<usize> = (0..set.len()).map(|i| set.window(i).n_agents()).collect();
         let fewest = *agents.iter().min().expect("windows");
         assert!(agents.iter().any(|&n| fewest < n), "the fixture needs windows of different sizes: {agents:?}");
@@ -221,7 +221,7 @@ mod tests {
         let device = Device::flex();
         device.seed(3);
         // The full model: its K samples differ through the sampled relations.
-        let model = Predictor::new(&fixtures::model_config(Preset::Full), &device);
+        let model = RelationalPredictor::new(&fixtures::model_config(Preset::Full), &device);
         let k = 4;
         let options =
             EvalOptions { samples: k, batch_size: set.len(), max_batches: 0, difficult: None, output_sigma: None };

@@ -19,7 +19,7 @@ use super::checkpoint;
 use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
 use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
 use super::evaluate::{EvalOptions, Evaluation, evaluate};
-use super::model::Predictor;
+use super::model::RelationalPredictor;
 use super::nn::Noise;
 use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
 use crate::job::{
@@ -27,9 +27,9 @@ use crate::job::{
 };
 
 /// `predict.train`: trains, validates and tests one variant of the predictor.
-pub struct TrainKind;
+pub struct PredictTrainKind;
 
-/// The config of [`TrainKind`]. `{ dataset: { name: synthetic }, train: { epochs: 1 } }` is valid.
+/// The config of [`PredictTrainKind`]. `{ dataset: { name: synthetic }, train: { epochs: 1 } }` is valid.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainJobConfig {
@@ -82,9 +82,9 @@ impl TrainJobConfig {
 }
 
 /// `predict.eval`: scores a stored checkpoint on a split of a dataset.
-pub struct EvalKind;
+pub struct PredictEvalKind;
 
-/// The config of [`EvalKind`].
+/// The config of [`PredictEvalKind`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvalJobConfig {
@@ -114,7 +114,7 @@ pub enum EvalPart {
     Val,
 }
 
-impl JobKind for TrainKind {
+impl JobKind for PredictTrainKind {
     const NAME: &'static str = "predict.train";
     const DESCRIPTION: &'static str = "train a relational trajectory predictor variant, select on val, score on test";
     /// 2: the paper's L_Rec (sigma^2 = 1/2), equal attention on the hypergraph only,
@@ -186,7 +186,7 @@ impl JobKind for TrainKind {
 /// `eval.output_sigma`, or the one of the means (0) and `eval.output_sigma_candidates`
 /// with the lowest validation minADE_K (the same noise for each), with every score.
 fn pick_output_sigma(
-    model: &Predictor,
+    model: &RelationalPredictor,
     val: &WindowSet,
     config: &TrainJobConfig,
     device: &Device,
@@ -209,7 +209,7 @@ fn pick_output_sigma(
     (best.filter(|&sigma| 0.0 < sigma), scores)
 }
 
-impl JobKind for EvalKind {
+impl JobKind for PredictEvalKind {
     const NAME: &'static str = "predict.eval";
     const DESCRIPTION: &'static str = "score a stored predictor checkpoint on a dataset split";
     type Config = EvalJobConfig;
@@ -230,7 +230,7 @@ impl JobKind for EvalKind {
         vec![ArtifactInput {
             field: "checkpoint".into(),
             reference: config.checkpoint.clone(),
-            kinds: &[TrainKind::NAME],
+            kinds: &[PredictTrainKind::NAME],
         }]
     }
 

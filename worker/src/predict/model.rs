@@ -1,7 +1,7 @@
 //! The whole predictor: encoder, decoder and the dynamic evolution of relations (Section IV-D).
 //! Implements the sliding-window re-inference, GRU-CG / GRU-HG over q(z_beta) and the iterative decoding.
 //!
-//! One [`Predictor::rollout`] predicts the whole future in relational steps
+//! One [`RelationalPredictor::rollout`] predicts the whole future in relational steps
 //! beta = 0, 1, ...: step beta encodes the last T_h frames (ground truth, then the
 //! model's own predicted means as the window slides into the future), samples
 //! the relations and decodes `period` frames. A dynamic branch passes each
@@ -22,9 +22,9 @@ use super::encoder::{Encoder, PairwiseCode};
 use super::host::{HostEncoder, HostError, HostGru};
 use super::nn::{Evolution, Noise, StackedGru, gumbel_softmax};
 
-/// The relational trajectory predictor. Should be created with [`Predictor::new`].
+/// The relational trajectory predictor. Should be created with [`RelationalPredictor::new`].
 #[derive(Module, Debug)]
-pub struct Predictor {
+pub struct RelationalPredictor {
     /// Relational reasoning (Section IV-B).
     pub encoder: Encoder,
     /// Relation-based prediction (Section IV-C).
@@ -80,14 +80,14 @@ pub enum Kernels {
     #[default]
     Burn,
     /// The host kernels of [`host`](super::host) with the model's weights
-    /// ([`Predictor::host_kernels`], copied once for many rollouts); used only on
+    /// ([`RelationalPredictor::host_kernels`], copied once for many rollouts); used only on
     /// burn-flex without autodiff, burn's ops elsewhere.
     Host(Arc<HostKernels>),
 }
 
 /// The modules the host kernels replace, copied to the host: the encoder's pairwise
 /// part, the decoder's edge functions, GRU-CG and GRU-HG. Should be created with
-/// [`Predictor::host_kernels`].
+/// [`RelationalPredictor::host_kernels`].
 #[derive(Debug, Clone)]
 pub struct HostKernels {
     encoder: HostEncoder,
@@ -96,7 +96,7 @@ pub struct HostKernels {
     gru_hg: HostGru,
 }
 
-impl Predictor {
+impl RelationalPredictor {
     /// A freshly initialised predictor (parameters from the device's seed).
     pub fn new(config: &ModelConfig, device: &Device) -> Self {
         let gru = |types| StackedGru::new(types, config.gru_hidden, types, 2, device);
@@ -294,7 +294,7 @@ mod tests {
         Noise::new(ChaCha8Rng::seed_from_u64(seed))
     }
 
-    fn host_kernels(model: &Predictor) -> Kernels {
+    fn host_kernels(model: &RelationalPredictor) -> Kernels {
         Kernels::Host(Arc::new(model.host_kernels().expect("f32 weights")))
     }
 
@@ -317,7 +317,7 @@ mod tests {
         let (b, n) = (batch.batch_size, batch.max_agents);
         for preset in [Preset::Scg, Preset::Shg, Preset::ScgShg, Preset::Full, Preset::EqualAttention] {
             let config = fixtures::model_config(preset);
-            let model = Predictor::new(&config, &device);
+            let model = RelationalPredictor::new(&config, &device);
             let k = 3;
             let input = RolloutInput {
                 observed: observed.clone(),
@@ -354,7 +354,7 @@ mod tests {
         let batch = Batch::assemble(&set, &mixed_windows(&set));
         let device = Device::flex();
         let config = fixtures::model_config(Preset::Full);
-        let model = Predictor::new(&config, &device);
+        let model = RelationalPredictor::new(&config, &device);
         // The same batch with garbage written into every padded row.
         let mut garbage = batch.clone();
         let track = batch.n_frames * 2;
@@ -421,7 +421,7 @@ mod tests {
         let device = Device::flex();
         device.seed(3);
         let config = fixtures::model_config(Preset::Full);
-        let model = Predictor::new(&config, &device);
+        let model = RelationalPredictor::new(&config, &device);
         let (b, n, k) = (2, 5, 3);
         let window = Tensor::<4>::random([b, n, config.encoding_horizon, 2], Distribution::Default, &device);
         let mask = vec![1.0f32, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0];
@@ -471,7 +471,7 @@ mod tests {
         let (observed, _, mask) = batch_tensors(&batch, &device);
         for preset in [Preset::Full, Preset::Scg, Preset::Shg, Preset::ScgShg, Preset::EqualAttention] {
             let config = fixtures::model_config(preset);
-            let model = Predictor::new(&config, &device);
+            let model = RelationalPredictor::new(&config, &device);
             let means = |kernels: Kernels| -> Vec<f32> {
                 let input =
                     RolloutInput { observed: observed.clone(), mask: mask.clone(), output_sigma: None, kernels };
@@ -495,7 +495,7 @@ mod tests {
         let device = Device::flex();
         let (observed, _, mask) = batch_tensors(&batch, &device);
         let config = fixtures::model_config(Preset::Scg);
-        let model = Predictor::new(&config, &device);
+        let model = RelationalPredictor::new(&config, &device);
         let k = 4;
         let spread = |sigma: Option<f64>| -> f64 {
             let input = RolloutInput {

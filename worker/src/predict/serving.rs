@@ -3,7 +3,7 @@
 //!
 //! A request's histories are centred on the centroid of its agents at the last
 //! observed frame, exactly as training batches are ([`Batch`](super::data::Batch)
-//! without rotation), run through [`Predictor::rollout`] with hard relation
+//! without rotation), run through [`RelationalPredictor::rollout`] with hard relation
 //! samples (the encoder's first step once for all K samples, as
 //! [`evaluate`](super::evaluate::evaluate) does), and mapped back to the request's
 //! units. The K samples are drawn in two rollouts of K/2 (run side by side on a
@@ -25,7 +25,7 @@ use super::config::{ModelConfig, Preset};
 use super::inference::{
     InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, ReplySize, TrajectoryModel,
 };
-use super::model::{HostKernels, Kernels, Predictor, Rollout, RolloutInput};
+use super::model::{HostKernels, Kernels, RelationalPredictor, Rollout, RolloutInput};
 use super::nn::Noise;
 
 /// The most agents one request may have (the pairwise part costs `O(N^2)` per sample).
@@ -74,7 +74,7 @@ pub fn reply_size_of(config: &ModelConfig, n_agents: usize, num_samples: usize, 
 /// burn's modules are `Sync`, so concurrent requests share the one model
 /// without a lock (each rollout only reads the parameters).
 pub struct TrainedModel {
-    model: Predictor,
+    model: RelationalPredictor,
     config: ModelConfig,
     device: Device,
     /// The host kernels, copied once at load (`None`: burn's ops).
@@ -407,7 +407,7 @@ pub fn untrained(preset: Preset, obs_len: usize, pred_len: usize) -> Result<Trai
 pub fn untrained_checkpoint(preset: Preset, obs_len: usize, pred_len: usize) -> Result<Vec<u8>, PredictError> {
     let config =
         super::config::ModelSection::preset(preset).resolve(super::data::DatasetName::EthUcy, obs_len, pred_len);
-    let model = Predictor::new(&config, &Device::flex());
+    let model = RelationalPredictor::new(&config, &Device::flex());
     let header = checkpoint::CheckpointHeader {
         model: config,
         epochs_done: 0,
@@ -428,7 +428,7 @@ mod tests {
         let config = fixtures::model_config(preset);
         let device = Device::flex();
         device.seed(11);
-        let model = Predictor::new(&config, &device);
+        let model = RelationalPredictor::new(&config, &device);
         let header = CheckpointHeader {
             model: config,
             epochs_done: 0,

@@ -28,7 +28,7 @@ use super::config::{EvalConfig, ModelConfig, TrainConfig};
 use super::data::{Batch, WindowSet, epoch_order};
 use super::evaluate::{EvalOptions, batch_tensors, evaluate};
 use super::loss::loss;
-use super::model::{Kernels, Predictor, RolloutInput};
+use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
 use crate::job::JobContext;
@@ -57,7 +57,7 @@ pub(crate) mod streams {
 /// The outcome of a training run.
 pub struct Trained {
     /// The best-validation model, in validation mode.
-    pub best: Predictor,
+    pub best: RelationalPredictor,
     /// Its validation minADE and the 1-based epoch.
     pub best_val: (f64, usize),
     /// Validation (minADE, minFDE) per epoch.
@@ -179,18 +179,18 @@ impl Passes {
 /// summed losses and gradients are the whole batch's (the loss divides sums over
 /// windows by the batch's real agents, [`loss`]).
 pub fn train_step(
-    model: Predictor,
+    model: RelationalPredictor,
     optimizer: &mut burn::optim::ModuleOptimizer,
     batch: &Batch,
     variant: &ModelConfig,
     lr: f64,
     noise: &mut Noise,
     passes: Passes,
-) -> Result<(Predictor, StepLosses), PredictError> {
+) -> Result<(RelationalPredictor, StepLosses), PredictError> {
     // Replicas (below) must copy drawn parameters, not each draw their own.
     let model = crate::init::materialised(model);
     let all_agents = batch.n_agents.iter().sum::<usize>().max(1) as f64;
-    let pass = |model: &Predictor, run: Range<usize>, noise: &mut Noise| {
+    let pass = |model: &RelationalPredictor, run: Range<usize>, noise: &mut Noise| {
         let part = match run.len() == batch.batch_size {
             true => Cow::Borrowed(batch),
             false => Cow::Owned(batch.select(run)),
@@ -212,7 +212,7 @@ pub fn train_step(
             runs.into_par_iter().map(|(run, mut noise)| pass(&model.valid().train(), run, &mut noise)).collect()
         }
     };
-    let mut accumulator = GradientsAccumulator::<Predictor>::new();
+    let mut accumulator = GradientsAccumulator::<RelationalPredictor>::new();
     let mut losses = StepLosses::default();
     for result in passes {
         let (grads, part) = result?;
@@ -226,7 +226,7 @@ pub fn train_step(
 /// The loss of `model` on `batch` (one soft sample per window): its weighted total,
 /// to differentiate, and its terms as numbers.
 fn forward(
-    model: &Predictor,
+    model: &RelationalPredictor,
     batch: &Batch,
     variant: &ModelConfig,
     noise: &mut Noise,
@@ -303,7 +303,7 @@ pub fn train(
         }
         None => {
             let init_seed = ctx.rng(streams::INIT).next_u64();
-            let model = crate::init::seeded(&device, init_seed, || Predictor::new(config, &device));
+            let model = crate::init::seeded(&device, init_seed, || RelationalPredictor::new(config, &device));
             let header = CheckpointHeader {
                 model: config.clone(),
                 epochs_done: 0,
@@ -439,7 +439,7 @@ mod tests {
             let run = |passes: Passes| {
                 let device = training_device();
                 device.seed(11);
-                let mut model = Predictor::new(&config, &device);
+                let mut model = RelationalPredictor::new(&config, &device);
                 let mut optimizer = checkpoint::new_optimizer(1.0);
                 let mut losses = Vec::new();
                 for _ in 0..2 {
@@ -484,7 +484,7 @@ mod tests {
         let config = config.clone();
         let device = training_device();
         device.seed(7);
-        let mut model = Predictor::new(&config, &device);
+        let mut model = RelationalPredictor::new(&config, &device);
         let mut optimizer = checkpoint::new_optimizer(1.0);
         let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(3));
         let batch = Batch::assemble(&set, &(0..8).collect::<Vec<_>>());

@@ -65,7 +65,7 @@ pub struct WorkerConfig {
 
 /// Why a worker stopped.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum StopReason {
+pub enum ExitReason {
     /// It was told to (SIGTERM, Ctrl-C).
     #[default]
     Signal,
@@ -85,7 +85,7 @@ pub struct WorkerStats {
     /// Runs dropped because the lease was lost, or given back.
     pub dropped: u64,
     /// Why it stopped.
-    pub reason: StopReason,
+    pub reason: ExitReason,
 }
 
 impl WorkerStats {
@@ -125,14 +125,14 @@ pub async fn run_worker(config: WorkerConfig, mut stop: watch::Receiver<bool>) -
     let mut last_offer = tokio::time::Instant::now();
     while !*stop.borrow() {
         if config.max_runs.is_some_and(|max| stats.runs() >= max) {
-            stats.reason = StopReason::MaxRuns;
+            stats.reason = ExitReason::MaxRuns;
             break;
         }
         let idle_left = match config.exit_when_idle {
             Some(idle) => match idle.checked_sub(last_offer.elapsed()) {
                 Some(left) if !left.is_zero() => Some(left),
                 _ => {
-                    stats.reason = StopReason::Idle;
+                    stats.reason = ExitReason::Idle;
                     break;
                 }
             },

@@ -15,7 +15,7 @@ use super::geometry::Vec2;
 
 /// What to time.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BenchOptions {
+pub struct SimBenchOptions {
     /// Timed steps of the single environment.
     pub single_steps: u64,
     /// Timed vectorised steps (each steps every environment once).
@@ -28,7 +28,7 @@ pub struct BenchOptions {
     pub seed: u64,
 }
 
-impl Default for BenchOptions {
+impl Default for SimBenchOptions {
     fn default() -> Self {
         Self { single_steps: 20_000, vec_steps: 2_000, n_envs: 16, threads: 2, seed: 0 }
     }
@@ -65,7 +65,7 @@ pub fn bench_config() -> EnvConfig {
 ///
 /// # Panics
 /// If the OS refuses threads for the pool.
-pub fn bench_env(options: &BenchOptions) -> Result<BenchReport, EnvError> {
+pub fn bench_env(options: &SimBenchOptions) -> Result<BenchReport, EnvError> {
     let config = bench_config();
     let toward_goal = |o: &StepOutcome| (o.observation.robot.goal - o.observation.robot.position).normalize_or_zero();
 
@@ -120,7 +120,7 @@ mod tests {
 
     #[test]
     fn bench_runs_on_full_cases() {
-        let options = BenchOptions { single_steps: 50, vec_steps: 5, n_envs: 3, threads: 2, seed: 1 };
+        let options = SimBenchOptions { single_steps: 50, vec_steps: 5, n_envs: 3, threads: 2, seed: 1 };
         let report = bench_env(&options).expect("bench runs");
         assert_eq!((report.n_humans, report.n_obstacles), (25, 5));
         assert!(report.single_env_steps_per_s > 0.0 && report.vec_env_steps_per_s > 0.0);

@@ -29,11 +29,11 @@ pub const FORMAT_VERSION: &str = "relnav-crowd v1";
 /// Which random stream family a case comes from: each split draws its own cases.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CaseSplit {
-    /// Predictor training cases.
+    /// RelationalPredictor training cases.
     Train,
-    /// Predictor validation cases.
+    /// RelationalPredictor validation cases.
     Val,
-    /// Predictor test cases.
+    /// RelationalPredictor test cases.
     Test,
     /// Navigation training episodes (RL).
     NavTrain,
