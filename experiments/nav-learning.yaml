@@ -144,3 +144,34 @@ grid:
 seeds: [0, 1]
 requires: { cpus: 2 }
 table: { rows: [policy.entity_features], metrics: [sr_pct, cr_pct, human_cr_pct, obstacle_cr_pct, tr_pct, mean_return, warm_start_last_action_mse] }
+---
+# Stage 7: how well the warm start fits its teacher. Stage 6's clearance rows with the
+# DAgger warm start alone, scored before any PPO step (lr 1e-9 and one update of 480 env
+# steps), at 4 and 16 epochs a round and two cloning step sizes: the clone's action error
+# (0.18 m^2/s^2 at 4 epochs) is the suspected source of the collisions PPO starts from.
+#   relnav table nav-learning-clone-fit --rows warm_start.epochs --cols warm_start.lr --metric warm_start_last_action_mse,warm_start_student_sr_pct,sr_pct,cr_pct
+name: nav-learning-clone-fit
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-9, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 480, eval_episodes: 200, eval_cases: val }
+grid:
+  warm_start.epochs: [4, 16]
+  warm_start.lr: [1.0e-3, 3.0e-4]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [warm_start.epochs], cols: warm_start.lr, metrics: [warm_start_last_action_mse, warm_start_student_sr_pct, sr_pct, cr_pct] }
