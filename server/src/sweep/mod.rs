@@ -412,7 +412,7 @@ mod tests {
     /// The environments (reward included) that the navigation sweeps of `experiments/`
     /// run their episodes in, each once, with the gamma their returns are discounted at.
     fn experiment_envs() -> Vec<(String, EnvConfig, relnav_worker::sim::forecast::ForecastSource, f64)> {
-        use relnav_worker::nav::train::NavTrainConfig;
+        use relnav_worker::nav::config::NavTrainConfig;
         use relnav_worker::sim::eval::NavEvalConfig;
         let mut envs: Vec<(String, EnvConfig, _, f64)> = Vec::new();
         for (file, name, kind, runs) in experiment_sweeps() {

@@ -12,8 +12,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::config::NavTrainConfig;
 use super::network::PolicyConfig;
-use super::train::{NavTrainConfig, TrainError, Trainer};
+use super::train::{TrainError, Trainer};
 use crate::sim::forecast::Forecaster;
 
 /// What to time.

@@ -13,8 +13,8 @@ use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device};
 use serde::{Deserialize, Serialize};
 
+use super::config::{NavTrainConfig, TrainProgress};
 use super::network::PolicyNet;
-use super::train::{NavTrainConfig, TrainProgress};
 
 const MAGIC: &[u8] = b"RELNAVPOLICY1\n";
 const BLOCKS: [&str; 3] = ["header", "network record", "optimizer record"];

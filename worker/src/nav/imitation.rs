@@ -22,6 +22,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::config::{NavTrainConfig, max_entities};
 use super::features::FeatureLayout;
 use super::gae::Gae;
 use super::navigator::LearnedPolicy;
@@ -30,7 +31,7 @@ use super::ppo::{
     PARALLEL_PARTS, PpoError, TimeLimit, adam, clipped_step, gradients_in_parts, replay, tensor1, tensor2,
 };
 use super::rollout::{ACTION_DIM, Minibatch, RolloutBuffer, RolloutConfig, StepRecord};
-use super::train::{NavTrainConfig, TrainError, clip_norm, max_entities};
+use super::train::{TrainError, clip_norm};
 use crate::job::ConfigError;
 use crate::sim::env::{Outcome, VecEnv};
 use crate::sim::eval::NavEvalConfig;
@@ -489,8 +490,9 @@ pub fn action_error(net: &PolicyNet, demos: &Demonstrations) -> Result<f64, Trai
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nav::config::TrainSchedule;
+    use crate::nav::train::Trainer;
     use crate::nav::train::tests::{cv, tiny_policy};
-    use crate::nav::train::{TrainSchedule, Trainer};
     use crate::sim::env::EnvConfig;
 
     fn pool() -> rayon::ThreadPool {

@@ -15,9 +15,10 @@ use burn::module::Module;
 use serde_json::json;
 
 use super::checkpoint;
+use super::config::NavTrainConfig;
 use super::forecast;
 use super::navigator;
-use super::train::{NavTrainConfig, TrainError, Trainer, UpdateReport};
+use super::train::{TrainError, Trainer, UpdateReport};
 use crate::job::{
     ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, StopReason,
 };

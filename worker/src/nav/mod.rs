@@ -4,7 +4,8 @@
 //! Reading order: [`features`] (an observation as network inputs and masks),
 //! [`network`] (human-human/obstacle and robot-human/obstacle attention, GRU, heads),
 //! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
-//! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`train`] (the training loop),
+//! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`config`] (what a run is
+//! asked to do), [`train`] (the training loop),
 //! [`checkpoint`], [`navigator`] (the trained network as a simulator policy) and [`kinds`]
 //! (`nav.train`, `nav.eval`). Where the paper is silent, CrowdNav++ (RL.md).
 
@@ -12,6 +13,8 @@
 pub mod bench;
 /// Navigator checkpoints: network, Adam state and progress.
 pub mod checkpoint;
+/// What a `nav.train` run is asked to do, and how far it has come.
+pub mod config;
 /// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
 pub mod distribution;
 /// Observation features and attention masks, for one environment and in batches.

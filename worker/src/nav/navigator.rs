@@ -9,10 +9,11 @@ use std::sync::Arc;
 use burn::tensor::{Device, Tensor};
 
 use super::checkpoint::{self, PolicyHeader};
+use super::config::max_entities;
 use super::features::{FeatureBatch, FeatureLayout};
 use super::network::PolicyNet;
 use super::ppo::SequenceInput;
-use super::train::{clip_norm, host, max_entities};
+use super::train::{clip_norm, host};
 use crate::job::{JobContext, JobError};
 use crate::sim::env::{EnvConfig, Observation};
 use crate::sim::eval::{NavEvalConfig, Navigator};

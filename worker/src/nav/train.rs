@@ -37,27 +37,23 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::checkpoint::{self, CheckpointError, PolicyCheckpoint, PolicyHeader};
+use super::config::{EpisodeEnd, NavTrainConfig, RECENT_EPISODES, TrainProgress, max_entities};
 use super::distribution::{log_prob_f64, sample_f64};
 use super::features::{FeatureBatch, FeatureError, FeatureLayout};
 use super::gae::{Gae, GaeError};
-use super::imitation::{self, WarmStart, WarmStartReport};
-use super::network::{PREDICTED_POSITIONS, PolicyConfig, PolicyNet};
-use super::ppo::{Ppo, PpoConfig, PpoError, SequenceInput, TimeLimit, UpdateStats};
+use super::imitation::{self, WarmStartReport};
+use super::network::PolicyNet;
+use super::ppo::{Ppo, PpoError, SequenceInput, TimeLimit, UpdateStats};
 use super::rollout::{ACTION_DIM, RolloutBuffer, RolloutConfig, RolloutError, StepRecord};
 use crate::job::ConfigError;
-use crate::sim::env::{EnvConfig, EnvError, Observation, Outcome, VecEnv};
-use crate::sim::eval::EvalCases;
-use crate::sim::forecast::{ForecastSource, Forecaster};
+use crate::sim::env::{EnvError, Observation, Outcome, VecEnv};
+use crate::sim::forecast::Forecaster;
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
 use crate::sim::reward::RewardTerms;
-use crate::sim::scenario::ScenarioConfig;
-
-/// Finished episodes the rates and the mean return are taken over (CrowdNav++: 100).
-pub const RECENT_EPISODES: usize = 100;
 
 /// Random streams of a run, all from its seed.
 pub mod streams {
@@ -106,134 +102,6 @@ pub enum TrainError {
     /// A checkpoint cannot be resumed with this config.
     #[error("cannot resume: {0}")]
     Resume(String),
-}
-
-/// What to train: the environment and its forecasts, the network's sizes, PPO, and the
-/// schedule. The reward is `env.reward` (one place, so the two cannot disagree).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NavTrainConfig {
-    /// The environment.
-    #[serde(default)]
-    pub env: EnvConfig,
-    /// What the observation's forecasts are (constant velocity, a trained predictor or the oracle).
-    #[serde(default)]
-    pub forecast: ForecastSource,
-    /// The network's sizes.
-    #[serde(default)]
-    pub policy: PolicyConfig,
-    /// PPO's hyperparameters.
-    #[serde(default)]
-    pub ppo: PpoConfig,
-    /// Budget, checkpoints, logging and the final evaluation.
-    #[serde(default)]
-    pub train: TrainSchedule,
-    /// Behaviour cloning of a rule-based policy before PPO (ours; none by default, as CrowdNav++).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub warm_start: Option<WarmStart>,
-}
-
-/// How long to train, how often to checkpoint and log, and how to evaluate at the end.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrainSchedule {
-    /// Env steps to train for, rounded up to whole updates (CrowdNav++: 2e7).
-    pub total_env_steps: u64,
-    /// Updates between checkpoints, which are also segment boundaries (50 = 24,000 env steps).
-    pub checkpoint_every: u64,
-    /// Updates between metric points (1 = every update).
-    pub log_every: u64,
-    /// Test episodes the final policy is scored on with mean actions (the paper: 500; 0: none).
-    pub eval_episodes: u64,
-    /// Which cases the final evaluation plays: `test` (reported) or `val` (for choosing
-    /// settings, never reported).
-    pub eval_cases: EvalCases,
-}
-
-impl Default for TrainSchedule {
-    fn default() -> Self {
-        Self {
-            total_env_steps: 20_000_000,
-            checkpoint_every: 50,
-            log_every: 1,
-            eval_episodes: 500,
-            eval_cases: EvalCases::Test,
-        }
-    }
-}
-
-impl TrainSchedule {
-    /// Checks every field, naming the first bad one.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let limits = [
-            ("total_env_steps", self.total_env_steps, 1, 10_000_000_000),
-            ("checkpoint_every", self.checkpoint_every, 1, 1_000_000),
-            ("log_every", self.log_every, 1, 1_000_000),
-            ("eval_episodes", self.eval_episodes, 0, 1_000_000),
-        ];
-        for (name, value, min, max) in limits {
-            if !(min..=max).contains(&value) {
-                return Err(ConfigError::field(name, format!("must be in [{min}, {max}]")));
-            }
-        }
-        Ok(())
-    }
-}
-
-impl NavTrainConfig {
-    /// Checks every section, naming the field.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        self.env.validate().map_err(|err| err.within("env"))?;
-        self.policy.validate().map_err(|err| err.within("policy"))?;
-        self.ppo.validate().map_err(|err| err.within("ppo"))?;
-        self.train.validate().map_err(|err| err.within("train"))?;
-        if let Some(warm) = &self.warm_start {
-            warm.validate().map_err(|err| err.within("warm_start"))?;
-        }
-        if self.env.predict_steps != PREDICTED_POSITIONS {
-            let message = format!("must be {PREDICTED_POSITIONS}: the network's entity rows hold that many forecasts");
-            return Err(ConfigError::field("env.predict_steps", message));
-        }
-        self.forecast.check(&self.env)
-    }
-
-    /// The environment episodes run in: without a forecast, no prediction reward.
-    pub fn effective_env(&self) -> EnvConfig {
-        self.forecast.env_for(&self.env)
-    }
-
-    /// Env steps per update, `n_envs * n_steps`.
-    pub fn steps_per_update(&self) -> u64 {
-        (self.ppo.n_envs * self.ppo.n_steps) as u64
-    }
-
-    /// Updates the budget buys, `ceil(total_env_steps / steps_per_update)`.
-    pub fn updates(&self) -> u64 {
-        self.train.total_env_steps.div_ceil(self.steps_per_update())
-    }
-}
-
-/// How far a trainer has come: what a checkpoint stores besides the network and Adam.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrainProgress {
-    /// Updates done.
-    pub updates: u64,
-    /// Env steps taken (all environments).
-    pub env_steps: u64,
-    /// Episodes finished.
-    pub episodes: u64,
-    /// The last [`RECENT_EPISODES`] finished episodes, oldest first.
-    pub recent: Vec<EpisodeEnd>,
-    /// Seconds spent training, over all attempts.
-    pub train_seconds: f64,
-    /// What the warm start did, if the config asks for one.
-    #[serde(default)]
-    pub warm_start: Option<WarmStartReport>,
-}
-
-/// Entity rows the features need: every human a case can have plus every obstacle.
-pub fn max_entities(scenario: &ScenarioConfig) -> usize {
-    (scenario.n_groups * scenario.group_size_max + scenario.obstacles_max).max(1)
 }
 
 /// One update's report.
@@ -290,18 +158,6 @@ struct Acted {
     values: Vec<f32>,
     /// The GRU state after the step, `[n_envs, gru_hidden]`.
     hidden: Vec<f32>,
-}
-
-/// A finished episode.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeEnd {
-    /// Its undiscounted return.
-    pub ret: f64,
-    /// How it ended.
-    pub outcome: Outcome,
-    /// Its reward summed term by term.
-    #[serde(default)]
-    pub terms: RewardTerms,
 }
 
 /// How the robot moved over one rollout: sums over its steps and environments.
@@ -809,6 +665,10 @@ pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::nav::config::TrainSchedule;
+    use crate::nav::network::PolicyConfig;
+    use crate::nav::ppo::PpoConfig;
+    use crate::sim::env::EnvConfig;
 
     /// A tiny network for fast tests (the learning test's choice too): width 16, 2 heads,
     /// GRU 16, one tanh layer of 32 per head.
