@@ -175,3 +175,32 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [warm_start.epochs], cols: warm_start.lr, metrics: [warm_start_last_action_mse, warm_start_student_sr_pct, sr_pct, cr_pct] }
+---
+# Stage 8: PPO from a better-fitted clone. Stage 7 found the clone under-fitted (16
+# epochs a round halve its action error and lift its validation SR before any PPO step);
+# stage 6's clearance run with 16 and 32 epochs a round, then PPO as before.
+#   relnav table nav-learning-fitted-clone --rows warm_start.epochs --metric sr_pct,cr_pct,tr_pct,mean_return,warm_start_last_action_mse,warm_start_student_sr_pct
+name: nav-learning-fitted-clone
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  warm_start.epochs: [16, 32]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, warm_start_last_action_mse, warm_start_student_sr_pct] }
