@@ -208,10 +208,7 @@ fn teachers(
     forecaster: &Arc<dyn Forecaster>,
     n: usize,
 ) -> Vec<Box<dyn Policy>> {
-    let mut eval: NavEvalConfig =
-        serde_json::from_value(serde_json::json!({})).expect("every nav.eval field has a default");
-    eval.policy = teacher;
-    eval.env = config.env.clone();
+    let eval = NavEvalConfig { policy: teacher, env: config.env.clone(), ..NavEvalConfig::default() };
     let navigator = eval.baseline(forecaster.clone()).expect("the warm start's teacher is validated rule-based");
     (0..n).map(|_| (navigator.make)()).collect()
 }

@@ -195,13 +195,14 @@ fn forecast_input(source: &ForecastSource) -> Option<ArtifactInput> {
 
 /// `nav.eval`'s config for the final evaluation: the training env and forecast, the test cases.
 fn final_eval_config(config: &NavTrainConfig, episodes: u64) -> NavEvalConfig {
-    let mut eval: NavEvalConfig = serde_json::from_value(json!({})).expect("every nav.eval field has a default");
-    eval.policy = PolicyName::Rl;
-    eval.episodes = episodes;
-    eval.cases = config.train.eval_cases;
-    eval.env = config.env.clone();
-    eval.forecast = config.forecast.clone();
-    eval
+    NavEvalConfig {
+        policy: PolicyName::Rl,
+        episodes,
+        cases: config.train.eval_cases,
+        env: config.env.clone(),
+        forecast: config.forecast.clone(),
+        ..NavEvalConfig::default()
+    }
 }
 
 impl JobKind for NavEvalKind {

@@ -70,6 +70,25 @@ pub struct NavEvalConfig {
     pub render: RenderSpec,
 }
 
+impl Default for NavEvalConfig {
+    /// What an empty `nav.eval` config means: every field at its serde default.
+    fn default() -> Self {
+        Self {
+            policy: Self::default_policy(),
+            checkpoint: None,
+            forecast: ForecastSource::default(),
+            cases: EvalCases::default(),
+            episodes: Self::default_episodes(),
+            orca: Self::default_robot_orca(),
+            dsoa: DsoaConfig::default(),
+            env: EnvConfig::default(),
+            intrusion_horizon: Self::default_intrusion_horizon(),
+            intrusion_radius: Self::default_intrusion_radius(),
+            render: RenderSpec::default(),
+        }
+    }
+}
+
 /// Which episodes `nav.eval` draws: `episode-I.png` (the whole paths, titled with the
 /// outcome and metrics) and, with `gif`, `episode-I.gif`, stored as the run's artifacts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -398,6 +417,12 @@ fn summarise(config: &NavEvalConfig, records: &[EpisodeRecord], returns: &[f64],
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_config_is_the_empty_one() {
+        let empty: NavEvalConfig = serde_json::from_value(serde_json::json!({})).expect("every field has a default");
+        assert_eq!(NavEvalConfig::default(), empty);
+    }
     use crate::job::Registry;
 
     fn run(config: serde_json::Value, threads: usize) -> JobOutput {
