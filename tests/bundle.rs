@@ -362,7 +362,8 @@ async fn a_training_run_exported_halfway_finishes_elsewhere_as_the_uninterrupted
     support::eventually("a checkpoint past the first interval", Duration::from_secs(120), || async {
         let detail = get_json(&format!("{}/v1/runs/{run_id}", source.rest)).await;
         let stored = detail["artifacts"].as_array()?.iter().any(|name| name == "checkpoint.last.bpk");
-        (stored && detail["progress"].as_f64()? > 2.0 * every as f64 / updates as f64).then_some(())
+        let training = detail["phase"] == "train";
+        (stored && training && detail["progress"].as_f64()? > 2.0 * every as f64 / updates as f64).then_some(())
     })
     .await;
     doomed.kill();

@@ -129,7 +129,10 @@ async fn a_stale_lease_token_is_refused_over_grpc() {
     tokio::time::sleep(Duration::from_millis(1600)).await;
     let _worker = Worker::start(&server.grpc, &[]);
     wait_for_count(&server, submitted["sweep_id"].as_i64().unwrap(), "succeeded", 1, Duration::from_secs(20)).await;
-    let heartbeat = client.heartbeat(HeartbeatRequest { run: Some(stale.clone()), progress: 0.5 }).await.unwrap_err();
+    let heartbeat = client
+        .heartbeat(HeartbeatRequest { run: Some(stale.clone()), progress: 0.5, phase: String::new() })
+        .await
+        .unwrap_err();
     assert_eq!(heartbeat.code(), tonic::Code::FailedPrecondition, "{heartbeat}");
     // What a worker sends is bounded before anything is read into the database.
     let long = RegisterRequest { host: "h".repeat(100_000), cores: 1, ..RegisterRequest::default() };
@@ -671,7 +674,8 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
         let detail = run(&server, run_id).await;
         let stored = detail["artifacts"].as_array()?.iter().any(|name| name == "checkpoint.last.bpk");
         let progress = detail["progress"].as_f64()?;
-        (stored && progress > 2.0 * every as f64 / updates as f64).then_some(progress)
+        let training = detail["phase"] == "train";
+        (stored && training && progress > 2.0 * every as f64 / updates as f64).then_some(progress)
     })
     .await;
     doomed.kill();

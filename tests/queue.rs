@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use relnav_server::queue::{
-    Failure, Offer, Queue, QueueError, QueueSettings, RunFilter, RunStatus, SeriesFilter, WorkerInfo,
+    Failure, Offer, Queue, QueueError, QueueSettings, RunDetail, RunFilter, RunStatus, SeriesFilter, WorkerInfo,
 };
 use relnav_server::sweep::SweepSpec;
 use relnav_worker::job::JobOutput;
@@ -53,7 +53,7 @@ async fn sixteen_claimers_lease_each_run_once() {
         tasks.push(tokio::spawn(async move {
             while let Some(lease) = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap() {
                 *claimed.lock().await.entry(lease.run_id).or_default() += 1;
-                queue.heartbeat(lease.run_id, &lease.token, 0.5).await.unwrap();
+                queue.heartbeat(lease.run_id, &lease.token, None, 0.5).await.unwrap();
                 assert!(queue.complete(lease.run_id, &lease.token, &output(1.0)).await.unwrap());
             }
         }));
@@ -100,6 +100,27 @@ async fn completion_is_recorded_exactly_once() {
     assert!(matches!(err, QueueError::StaleLease { .. }), "{err}");
 }
 
+/// A run's phase is what its latest heartbeat said; a new lease starts with none, and
+/// a succeeded run has none left to be in.
+#[tokio::test]
+async fn the_phase_is_the_last_heartbeats_until_the_run_ends_or_is_leased_again() {
+    let (queue, _dir) = queue().await;
+    let run_id = queue.submit(&spec("name: a\nkind: test.sleep")).await.unwrap().run_ids[0];
+    let worker_id = worker(&queue).await;
+    let shown = |run: RunDetail| (run.run.phase, run.run.progress);
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    queue.heartbeat(run_id, &lease.token, Some("train"), 0.25).await.unwrap();
+    assert_eq!(shown(queue.run(run_id).await.unwrap()), (Some("train".to_owned()), 0.25));
+    queue.heartbeat(run_id, &lease.token, Some("test"), 0.5).await.unwrap();
+    assert_eq!(shown(queue.run(run_id).await.unwrap()), (Some("test".to_owned()), 0.5));
+    queue.release(run_id, &lease.token).await.unwrap();
+    let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
+    assert_eq!(shown(queue.run(run_id).await.unwrap()), (None, 0.0), "a new attempt starts from nothing");
+    queue.heartbeat(run_id, &lease.token, Some("test"), 0.75).await.unwrap();
+    assert!(queue.complete(run_id, &lease.token, &output(1.0)).await.unwrap());
+    assert_eq!(shown(queue.run(run_id).await.unwrap()), (None, 1.0));
+}
+
 #[tokio::test]
 async fn expired_leases_are_requeued_and_stale_tokens_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -114,7 +135,7 @@ async fn expired_leases_are_requeued_and_stale_tokens_refused() {
     assert_eq!(queue.reap().await.unwrap(), 1);
     assert_eq!(status(&queue, run_id).await, RunStatus::Queued);
     for err in [
-        queue.heartbeat(run_id, &first.token, 0.1).await.unwrap_err(),
+        queue.heartbeat(run_id, &first.token, None, 0.1).await.unwrap_err(),
         queue.report_metrics(run_id, &first.token, &[(0, "loss".into(), 1.0)]).await.unwrap_err(),
         queue.put_artifact(run_id, &first.token, "a.bin", b"x").await.unwrap_err(),
         queue.complete(run_id, &first.token, &output(1.0)).await.unwrap_err(),
@@ -253,14 +274,14 @@ async fn cancel_stops_queued_runs_and_reaches_leased_ones_by_heartbeat() {
     let worker_id = worker(&queue).await;
     let submitted = queue.submit(&spec("name: a\nkind: test.sleep\ngrid: { value: [1, 2, 3] }")).await.unwrap();
     let lease = queue.claim(&worker_id, &Offer::cpus(2), Duration::ZERO).await.unwrap().unwrap();
-    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, 0.2).await.unwrap();
+    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, None, 0.2).await.unwrap();
     assert!(!cancel);
     assert_eq!(queue.cancel_sweep(submitted.sweep_id).await.unwrap(), 3);
     for &run_id in &submitted.run_ids[1..] {
         assert_eq!(status(&queue, run_id).await, RunStatus::Cancelled);
     }
     assert_eq!(status(&queue, lease.run_id).await, RunStatus::Leased);
-    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, 0.3).await.unwrap();
+    let (cancel, _) = queue.heartbeat(lease.run_id, &lease.token, None, 0.3).await.unwrap();
     assert!(cancel, "the heartbeat reply carries the cancel");
     let failure = Failure { error: "cancelled".into(), retryable: false, cancelled: true };
     assert_eq!(queue.fail(lease.run_id, &lease.token, &failure).await.unwrap().status, RunStatus::Cancelled);
@@ -642,7 +663,7 @@ async fn while_heartbeating<T>(queue: &Queue, work: impl Future<Output = T>) -> 
             let mut first = Some(started_tx);
             while !stop.load(std::sync::atomic::Ordering::Relaxed) {
                 let started = std::time::Instant::now();
-                let reply = queue.heartbeat(lease.run_id, &lease.token, 0.5).await;
+                let reply = queue.heartbeat(lease.run_id, &lease.token, None, 0.5).await;
                 heartbeats.longest = heartbeats.longest.max(started.elapsed());
                 heartbeats.sent += 1;
                 if let Err(err) = reply {

@@ -19,11 +19,14 @@ export function Status({ status }) {
   return html`<span class=${`status status-${status}`}>${status}</span>`;
 }
 
-export function Progress({ value, title }) {
+/** A bar of the fraction done; with `phase`, of that phase, named before the bar. */
+export function Progress({ value, title, phase }) {
   const pct = Math.max(0, Math.min(1, Number(value) || 0)) * 100;
-  return html`<span class="progress" title=${title ?? `${pct.toFixed(0)} %`} role="progressbar"
-    aria-valuenow=${pct.toFixed(0)} aria-valuemin="0" aria-valuemax="100">
+  const label = `${phase ? `${phase} ` : ''}${pct.toFixed(0)} %`;
+  const bar = html`<span class="progress" title=${title ?? label} role="progressbar"
+    aria-valuenow=${pct.toFixed(0)} aria-valuemin="0" aria-valuemax="100" aria-valuetext=${label}>
     <span class="progress-fill" style=${{ width: `${pct}%` }}></span></span>`;
+  return phase ? html`<span class="phase">${phase}</span> ${bar}` : bar;
 }
 
 /** A sweep's progress: the stacked share of each status. */

@@ -127,8 +127,9 @@ impl Coordinator for CoordinatorService {
     async fn heartbeat(&self, request: Request<HeartbeatRequest>) -> Result<Response<HeartbeatReply>, Status> {
         let request = request.into_inner();
         let run = token(request.run)?;
+        let phase = reported::check_phase(&request.phase)?;
         let (cancel, lease_expires_at_ms) =
-            self.queue.heartbeat(run.run_id, &run.lease_token, request.progress).await.map_err(status)?;
+            self.queue.heartbeat(run.run_id, &run.lease_token, phase, request.progress).await.map_err(status)?;
         Ok(Response::new(HeartbeatReply { cancel, lease_expires_at_ms }))
     }
 

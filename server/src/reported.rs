@@ -28,6 +28,23 @@ pub fn check_name(field: &str, value: &str) -> Result<(), Status> {
     }
 }
 
+/// The longest phase name a heartbeat may carry (32 bytes).
+pub const MAX_PHASE_BYTES: usize = 32;
+
+/// The phase a heartbeat names: none when empty, else a short lowercase name (the worker's
+/// [`relnav_worker::job::Phase`] names; a newer worker's new phase is stored as sent).
+pub fn check_phase(value: &str) -> Result<Option<&str>, Status> {
+    let fits = value.len() <= MAX_PHASE_BYTES && value.bytes().all(|b| b.is_ascii_lowercase() || b == b'-');
+    match (value.is_empty(), fits) {
+        (true, _) => Ok(None),
+        (false, true) => Ok(Some(value)),
+        (false, false) => Err(Status::invalid_argument(format!(
+            "phase {:?}: not at most {MAX_PHASE_BYTES} bytes of lowercase letters and '-'",
+            quote::prefix(value, quote::QUOTED_BYTES)
+        ))),
+    }
+}
+
 /// `count` is at most `max`.
 pub fn check_count(field: &str, count: usize, max: usize) -> Result<(), Status> {
     match count <= max {
@@ -65,6 +82,20 @@ mod tests {
         let mut output = JobOutput::default();
         output.metrics.extend((0..=MAX_RESULT_METRICS).map(|i| (format!("m{i}"), 1.0)));
         assert!(check_result(&output).is_err());
+    }
+
+    #[test]
+    fn a_phase_is_every_name_a_worker_gives_and_nothing_else() {
+        for phase in relnav_worker::job::Phase::ALL {
+            assert_eq!(check_phase(phase.name()).expect("a worker's phase"), Some(phase.name()));
+        }
+        assert_eq!(check_phase("").expect("none"), None);
+        for bad in ["Train", "train\n", "tr ain", &"p".repeat(MAX_PHASE_BYTES + 1), &"\u{7}".repeat(1 << 20)] {
+            let refused = check_phase(bad).expect_err(bad);
+            assert_eq!(refused.code(), tonic::Code::InvalidArgument);
+            assert!(refused.message().starts_with("phase "), "{}", refused.message());
+            assert!(refused.message().len() < 1024, "a bounded quote: {}", refused.message().len());
+        }
     }
 
     #[test]

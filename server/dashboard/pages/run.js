@@ -18,7 +18,7 @@ export function RunPage({ id }) {
   live.current = !FINISHED.includes(run.status);
   return html`<section class="run">
     <h1>Run ${run.id} <${Status} status=${run.status} /></h1>
-    <p class="meta"><code>${run.kind}</code> · seed ${run.seed} · <${Progress} value=${run.progress} /> ${(100 * run.progress).toFixed(0)} %
+    <p class="meta"><code>${run.kind}</code> · seed ${run.seed} · <${Progress} value=${run.progress} phase=${run.phase} /> ${(100 * run.progress).toFixed(0)} %
       · queued <${Time} ms=${run.created_at} />${run.finished_at ? html` · ended <${Time} ms=${run.finished_at} />` : ''}
       · attempts ${run.attempts} / ${run.max_attempts}</p>
     <p class="meta">sweeps: ${run.sweeps.map((sweep) => html`<${SweepLink} id=${sweep} /> `)}

@@ -57,7 +57,7 @@ function RunList({ sweep }) {
             <td><${RunLink} id=${run.id} /></td>
             <td>${run.seed}</td>
             <td><${Status} status=${run.status} /></td>
-            <td><${Progress} value=${run.progress} /></td>
+            <td><${Progress} value=${run.progress} phase=${run.phase} /></td>
             <td>${run.attempts} / ${run.max_attempts}</td>
             <td>${run.worker_id ? names.get(run.worker_id) ?? run.worker_id.slice(0, 8) : ''}</td>
             <td><${Time} ms=${run.finished_at} /></td>

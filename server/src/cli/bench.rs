@@ -163,7 +163,9 @@ async fn queue(args: &BenchArgs) -> anyhow::Result<()> {
                     ClaimRequest { worker_id: worker_id.clone(), cpus: 2, wait_ms: 0, sweep_ids: sweep_ids.clone() };
                 let Some(lease) = client.claim(request).await?.into_inner().lease else { break };
                 let run = RunToken { run_id: lease.run_id, lease_token: lease.lease_token };
-                client.heartbeat(HeartbeatRequest { run: Some(run.clone()), progress: 0.5 }).await?;
+                client
+                    .heartbeat(HeartbeatRequest { run: Some(run.clone()), progress: 0.5, phase: "train".into() })
+                    .await?;
                 let result_json = json!({ "metrics": { "value": 1.0 } }).to_string();
                 client.complete(CompleteRequest { run: Some(run), result_json }).await?;
                 cycles_ms.push(start.elapsed().as_secs_f64() * 1e3);

@@ -14,6 +14,8 @@ use relnav_worker::sim::eval::NavEvalConfig;
 use relnav_worker::sim::render::{RenderOptions, episode_title, render_episode, trace_episode};
 use serde_json::Value;
 
+use super::progress_bar::PhaseBar;
+
 /// Options of `relnav run`.
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -91,7 +93,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         None => ctx,
     };
     let started = Instant::now();
-    let output = kind.run(&prepared.canonical, &ctx)?;
+    let bar = PhaseBar::start(&args.kind, ctx.progress().clone());
+    let output = kind.run(&prepared.canonical, &ctx);
+    drop(bar);
+    let output = output?;
     eprintln!("{} finished in {:.2} s", args.kind, started.elapsed().as_secs_f64());
     if let Some(dir) = &args.out {
         let record =

@@ -7,6 +7,7 @@ mod bundle;
 mod local;
 mod plot;
 mod predict;
+mod progress_bar;
 mod quickstart;
 mod server;
 mod slurm;

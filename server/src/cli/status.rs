@@ -55,14 +55,19 @@ pub async fn run(args: StatusArgs) -> anyhow::Result<()> {
     }
 }
 
-/// Prints one line per run of sweep `id`: its status, progress, attempts and last error.
+/// Prints one line per run of sweep `id`: its status, phase and progress, attempts and last error.
 async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
-    println!("\n{:>5}  {:<10} {:>8} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed");
+    println!("\n{:>5}  {:<10} {:>18} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed");
     for run in client.sweep_runs(id).await? {
         let progress = run["progress"].as_f64().map_or(String::new(), |p| format!("{:.1} %", 100.0 * p));
+        // The phase is a short lowercase name (the coordinator refuses others).
+        let progress = match run["phase"].as_str() {
+            Some(phase) => format!("{phase} {progress}"),
+            None => progress,
+        };
         let attempts = format!("{}/{}", run["attempts"], run["max_attempts"]);
         println!(
-            "{:>5}  {:<10} {:>8} {:>8} {:>6}  {}",
+            "{:>5}  {:<10} {:>18} {:>8} {:>6}  {}",
             run["id"].to_string(),
             run["status"].as_str().unwrap_or(""),
             progress,

@@ -100,9 +100,9 @@ impl Queue {
         Ok(Some(lease))
     }
 
-    /// Renews a lease and stores progress; returns whether the run should stop and
-    /// the new expiry.
-    pub async fn heartbeat(&self, run_id: i64, token: &str, progress: f64) -> Result<(bool, i64)> {
+    /// Renews a lease and stores the run's phase and progress (the fraction of that
+    /// phase done); returns whether the run should stop and the new expiry.
+    pub async fn heartbeat(&self, run_id: i64, token: &str, phase: Option<&str>, progress: f64) -> Result<(bool, i64)> {
         let now = now_ms();
         let expires_at_ms = now + duration_ms(self.settings.lease);
         let progress = if progress.is_finite() { progress.clamp(0.0, 1.0) } else { 0.0 };
@@ -113,6 +113,7 @@ impl Queue {
             .bind(expires_at_ms)
             .bind(progress)
             .bind(now)
+            .bind(phase)
             .fetch_optional(&mut *tx)
             .await?
             .ok_or(QueueError::StaleLease { run_id })?;

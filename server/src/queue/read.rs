@@ -62,8 +62,12 @@ pub struct RunSummary {
     pub max_attempts: u32,
     /// Priority (higher first).
     pub priority: i64,
-    /// Fraction done, as last reported.
+    /// Fraction done of `phase` (of the whole run when it names none), as last reported.
     pub progress: f64,
+    /// The stage the run last reported it was in (`generate`, `warm-start`, `train`,
+    /// `validate`, `test`); none before its first report, for kinds that name none,
+    /// and once it succeeded.
+    pub phase: Option<String>,
     /// The last error, if any.
     pub last_error: Option<String>,
     /// The worker holding its lease.
@@ -553,6 +557,7 @@ fn run_summary(row: &SqliteRow) -> RunSummary {
         max_attempts: row.get::<i64, _>("max_attempts") as u32,
         priority: row.get("priority"),
         progress: row.get("progress"),
+        phase: row.get("phase"),
         last_error: row.get("last_error"),
         worker_id: row.get("worker_id"),
         code_version: row.get("code_version"),

@@ -5,13 +5,14 @@
 //! everything in memory for tests, benchmarks and command-line tools.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::JobError;
+use super::progress::{Phase, Progress, Tally};
 
 /// Receives metric points as a job produces them. Implementations buffer and must
 /// not block for long: the job calls this from its compute loop.
@@ -84,23 +85,6 @@ impl CancelFlag {
     }
 }
 
-/// A run's progress as a fraction in [0, 1], shared with whoever reports it.
-#[derive(Debug, Clone, Default)]
-pub struct Progress(Arc<AtomicU64>);
-
-impl Progress {
-    /// Sets progress to `done / total` (clamped to [0, 1]; `total == 0` means 0).
-    pub fn set(&self, done: u64, total: u64) {
-        let fraction = if total == 0 { 0.0 } else { (done as f64 / total as f64).clamp(0.0, 1.0) };
-        self.0.store(fraction.to_bits(), Ordering::Relaxed);
-    }
-
-    /// The current fraction.
-    pub fn fraction(&self) -> f64 {
-        f64::from_bits(self.0.load(Ordering::Relaxed))
-    }
-}
-
 /// Everything a job may use while it runs.
 pub struct JobContext {
     seed: u64,
@@ -166,6 +150,12 @@ impl JobContext {
         artifacts: Arc<dyn ArtifactStore>,
     ) -> Self {
         Self { metrics, artifacts, ..Self::local_with_threads(seed, threads) }
+    }
+
+    /// The same context reporting to `progress` (a watched one, say).
+    #[must_use]
+    pub fn with_progress(self, progress: Progress) -> Self {
+        Self { progress, ..self }
     }
 
     /// The same context reading the real datasets under `data_dir`.
@@ -257,9 +247,26 @@ impl JobContext {
         self.artifacts.get(name)
     }
 
-    /// Sets progress to `done / total`.
+    /// Sets the fraction done of the current phase (of the whole run, when the kind
+    /// names no phases) to `done / total`.
     pub fn set_progress(&self, done: u64, total: u64) {
         self.progress.set(done, total);
+    }
+
+    /// Enters `phase`, with nothing of it done yet. A kind enters its phases in
+    /// [`Phase`]'s order, so what the coordinator shows only moves forward.
+    pub fn begin_phase(&self, phase: Phase) {
+        self.progress.begin(phase);
+    }
+
+    /// The run's progress cell, for showing it while the job runs.
+    pub fn progress(&self) -> &Progress {
+        &self.progress
+    }
+
+    /// Enters `phase`, which will take `total` units of work, each counted on the tally.
+    pub fn tally(&self, phase: Phase, total: u64) -> Tally<'_> {
+        Tally::begin(&self.progress, phase, total)
     }
 
     /// The cancel flag's state.

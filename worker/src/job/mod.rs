@@ -6,16 +6,18 @@
 mod context;
 mod error;
 mod inputs;
+mod progress;
 mod registry;
 /// Test-only kinds: used by the queue's tests, never offered to users.
 pub mod testing;
 
 pub use context::{
     ArtifactStore, CancelFlag, ContextParts, DirArtifacts, JobContext, MemoryArtifacts, MemoryMetrics, MetricSink,
-    Progress, StopReason, TsvMetrics,
+    StopReason, TsvMetrics,
 };
 pub use error::{ConfigError, JobError};
 pub use inputs::{ArtifactInput, ArtifactRef, NamedPath};
+pub use progress::{Phase, Progress, Tally, Watcher};
 pub use registry::{ErasedKind, Prepared, Registry, canonical_text};
 
 use std::collections::BTreeMap;

@@ -20,7 +20,7 @@ use super::forecast;
 use super::navigator;
 use super::train::{TrainError, Trainer, UpdateReport};
 use crate::job::{
-    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Requires, StopReason,
+    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Phase, Requires, StopReason,
 };
 use crate::sim::eval::{NavEvalConfig, evaluate};
 use crate::sim::forecast::ForecastSource;
@@ -72,6 +72,8 @@ impl JobKind for NavTrainKind {
     fn run(config: NavTrainConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let (mut trainer, resumed_after) = start(&config, ctx)?;
         let total = config.updates();
+        ctx.begin_phase(Phase::Train);
+        ctx.set_progress(trainer.updates(), total);
         while trainer.updates() < total {
             if let Err(cancelled) = ctx.check_cancelled() {
                 // A stopping worker's run is resumed elsewhere: from the last periodic
@@ -102,6 +104,9 @@ impl JobKind for NavTrainKind {
 fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u64>), JobError> {
     let forecaster = forecast::forecaster(&config.forecast, &config.env, ctx)?;
     let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
+        if config.warm_start.is_some() {
+            ctx.begin_phase(Phase::WarmStart);
+        }
         return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster, ctx.pool())?, None));
     };
     let device = crate::predict::train::training_device();
@@ -246,7 +251,7 @@ mod tests {
     use super::*;
     use std::sync::OnceLock;
 
-    use crate::job::{ArtifactStore, CancelFlag, MemoryArtifacts, MemoryMetrics, MetricSink, Registry};
+    use crate::job::{ArtifactStore, CancelFlag, MemoryArtifacts, MemoryMetrics, MetricSink, Progress, Registry};
     use crate::nav::train::tests::tiny_policy;
 
     /// A tiny nav.train config: `updates` updates of 4 envs x 8 steps, checkpoints every 2.
@@ -373,6 +378,30 @@ mod tests {
                     assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
                 }
             }
+        }
+    }
+
+    /// What a coordinator shows of a run only moves forward: warm-start, train, then
+    /// the final evaluation's cases, each phase ending with all of it done.
+    #[test]
+    fn a_runs_phase_and_progress_only_move_forward() {
+        let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let record = seen.clone();
+        let progress = Progress::watched(Box::new(move |phase, fraction| {
+            record.lock().expect("not poisoned").push((phase, fraction));
+        }));
+        let mut config = tiny(4);
+        config["warm_start"] = json!({ "demo_env_steps": 256, "epochs": 1 });
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        run(&config, &context(&artifacts, &metrics).with_progress(progress)).expect("trains");
+        let seen = seen.lock().expect("not poisoned").clone();
+        assert!(seen.windows(2).all(|pair| pair[0] <= pair[1]), "phase, then fraction, never go back: {seen:?}");
+        let phases: Vec<Option<Phase>> = seen.iter().map(|(phase, _)| *phase).collect();
+        assert_eq!(phases.first(), Some(&Some(Phase::WarmStart)), "{seen:?}");
+        for phase in [Phase::Train, Phase::Test] {
+            let last =
+                seen.iter().rev().find(|(p, _)| *p == Some(phase)).unwrap_or_else(|| panic!("{phase:?}: {seen:?}"));
+            assert_eq!(last.1, 1.0, "{phase:?} ends with all of it done");
         }
     }
 

@@ -439,9 +439,10 @@ pub struct TrainConfig {
     /// At most this many batches per epoch, for quick runs (0: all).
     #[serde(default)]
     pub max_batches_per_epoch: usize,
-    /// At most this many validation batches per epoch (0: all).
-    #[serde(default)]
-    pub max_val_batches: usize,
+    /// At most this many validation batches per epoch (0: all; left out: the
+    /// dataset's budget, [`DatasetName::eval_windows`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_val_batches: Option<usize>,
 }
 
 impl TrainConfig {
@@ -502,7 +503,9 @@ impl TrainConfig {
             ConfigError::check_range("lr_step_epochs", step, 1..=100_000)?;
         }
         ConfigError::check_range("max_batches_per_epoch", self.max_batches_per_epoch, 0..=1_000_000_000)?;
-        ConfigError::check_range("max_val_batches", self.max_val_batches, 0..=1_000_000_000)?;
+        if let Some(batches) = self.max_val_batches {
+            ConfigError::check_range("max_val_batches", batches, 0..=1_000_000_000)?;
+        }
         if self.epochs < self.warmup() {
             return Err(ConfigError::field("warmup_epochs", "must not exceed epochs"));
         }
@@ -523,7 +526,7 @@ impl Default for TrainConfig {
             rotate: Self::default_rotate(),
             split_batches: Self::default_split_batches(),
             max_batches_per_epoch: 0,
-            max_val_batches: 0,
+            max_val_batches: None,
         }
     }
 }
@@ -538,9 +541,10 @@ pub struct EvalConfig {
     /// Windows per evaluation batch (16; K samples multiply its memory).
     #[serde(default = "EvalConfig::default_batch_size")]
     pub batch_size: usize,
-    /// At most this many test batches (0: all), for quick runs.
-    #[serde(default)]
-    pub max_batches: usize,
+    /// At most this many test batches (0: all; left out: the dataset's budget,
+    /// [`DatasetName::eval_windows`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_batches: Option<usize>,
     /// Draws each sample's positions from the predicted Gaussian N(mu, sigma^2 I)
     /// with this sigma (in the data's unit, per step, fed back into the sliding
     /// window), so samples differ through relations and outputs jointly. Left out: the
@@ -572,7 +576,9 @@ impl EvalConfig {
             return Err(ConfigError::field("samples", "must be in 1..=100"));
         }
         ConfigError::check_range("batch_size", self.batch_size, 1..=65_536)?;
-        ConfigError::check_range("max_batches", self.max_batches, 0..=1_000_000_000)?;
+        if let Some(batches) = self.max_batches {
+            ConfigError::check_range("max_batches", batches, 0..=1_000_000_000)?;
+        }
         let bad = |sigma: &f64| !(0.0 < *sigma && *sigma <= 1e6);
         if self.output_sigma.as_ref().is_some_and(bad) {
             return Err(ConfigError::field("output_sigma", "must be finite and positive"));
@@ -595,7 +601,7 @@ impl Default for EvalConfig {
         Self {
             samples: Self::default_samples(),
             batch_size: Self::default_batch_size(),
-            max_batches: 0,
+            max_batches: None,
             output_sigma: None,
             output_sigma_candidates: Vec::new(),
         }

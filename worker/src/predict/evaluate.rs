@@ -37,6 +37,17 @@ pub struct EvalOptions {
     pub output_sigma: Option<f64>,
 }
 
+impl EvalOptions {
+    /// The batches an evaluation of `n_windows` windows scores.
+    pub fn batches(&self, n_windows: usize) -> usize {
+        let all = n_windows.div_ceil(self.batch_size.max(1));
+        match self.max_batches {
+            0 => all,
+            limit => all.min(limit),
+        }
+    }
+}
+
 /// The scores of one evaluation.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
@@ -61,13 +72,15 @@ pub fn batch_tensors(batch: &Batch, device: &Device) -> (Tensor<4>, Tensor<4>, T
     (all.clone().narrow(2, 0, obs), all.narrow(2, obs, frames - obs), mask)
 }
 
-/// Scores `model` (in validation mode, on `device`) on `set`.
+/// Scores `model` (in validation mode, on `device`) on `set`, calling `on_batch`
+/// after each of its [`EvalOptions::batches`] batches (to report progress).
 pub fn evaluate(
     model: &RelationalPredictor,
     set: &WindowSet,
     options: &EvalOptions,
     device: &Device,
     noise: &mut Noise,
+    on_batch: &mut dyn FnMut(),
 ) -> Evaluation {
     let config = &model.config;
     let pred_len = set.protocol().pred_len;
@@ -82,10 +95,7 @@ pub fn evaluate(
     let k = options.samples;
     // The host kernels, copied once for every batch (unused off burn-flex).
     let kernels = model.host_kernels().map_or(Kernels::Burn, |kernels| Kernels::Host(Arc::new(kernels)));
-    for (number, chunk) in indices.chunks(options.batch_size.max(1)).enumerate() {
-        if 0 < options.max_batches && options.max_batches <= number {
-            break;
-        }
+    for chunk in indices.chunks(options.batch_size.max(1)).take(options.batches(set.len())) {
         batch.fill(set, chunk);
         let (observed, _, mask) = batch_tensors(&batch, device);
         let input =
@@ -116,6 +126,7 @@ pub fn evaluate(
                 ari_count += 1;
             }
         }
+        on_batch();
     }
     let overall_summary = overall.summary();
     let difficult = difficult.and_then(|_| (0 < hard_subset.summary().n_agents).then(|| hard_subset.summary()));
@@ -184,7 +195,8 @@ mod tests {
         let picked = set.difficult_indices(&rule);
         let options =
             EvalOptions { samples: 2, batch_size: 3, max_batches: 0, difficult: Some(rule), output_sigma: None };
-        let scores = evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(1)));
+        let scores =
+            evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(1)), &mut || {});
         let difficult = scores.difficult.expect("some windows are difficult");
         assert_eq!(difficult.n_scenes, picked.len());
         assert_eq!(difficult.n_agents, picked.iter().map(|&i| agents[i]).sum::<usize>());
@@ -225,7 +237,8 @@ mod tests {
         let k = 4;
         let options =
             EvalOptions { samples: k, batch_size: set.len(), max_batches: 0, difficult: None, output_sigma: None };
-        let scores = evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(9)));
+        let scores =
+            evaluate(&model, &set, &options, &device, &mut Noise::new(ChaCha8Rng::seed_from_u64(9)), &mut || {});
 
         // The same one batch, drawn again with the same noise, scored by hand.
         let mut batch = Batch::default();

@@ -23,7 +23,7 @@ use super::model::RelationalPredictor;
 use super::nn::Noise;
 use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
 use crate::job::{
-    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, NamedPath, Requires,
+    ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, NamedPath, Phase, Requires,
 };
 
 /// `predict.train`: trains, validates and tests one variant of the predictor.
@@ -149,17 +149,19 @@ impl JobKind for PredictTrainKind {
         let (train_set, val_set, test_set) =
             (config.load(Part::Train, ctx)?, config.load(Part::Val, ctx)?, config.load(Part::Test, ctx)?);
         // The registry runs every kind on its context's pool, so burn's kernels use the job's threads.
-        let trained = train::train(&model_config, &config.train, &config.eval, &train_set, &val_set, ctx)?;
+        let validation = train::validation_options(&config.eval, &config.train, config.dataset.name);
+        let trained = train::train(&model_config, &config.train, &validation, &train_set, &val_set, ctx)?;
         ctx.check_cancelled()?;
         let device = train::training_device().inner();
         let (sigma, sigma_scores) = pick_output_sigma(&trained.best, &val_set, &config, &device, ctx);
-        let options = EvalOptions { output_sigma: sigma, ..eval_options(&config.eval, &config.dataset) };
+        let options = EvalOptions { output_sigma: sigma, ..eval_options(&config.eval, &config.dataset, Part::Test) };
+        let mut tally = ctx.tally(Phase::Test, 2 * options.batches(test_set.len()) as u64);
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
-        let scores = evaluate(&trained.best, &test_set, &options, &device, &mut noise);
+        let scores = evaluate(&trained.best, &test_set, &options, &device, &mut noise, &mut || tally.add());
         // K = 1 beside K: how much of minADE_K the samples' diversity buys.
         let single = EvalOptions { samples: 1, output_sigma: None, difficult: None, ..options.clone() };
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE + 1));
-        let one = evaluate(&trained.best, &test_set, &single, &device, &mut noise);
+        let one = evaluate(&trained.best, &test_set, &single, &device, &mut noise, &mut || tally.add());
         let mut output = report(&scores, "test");
         let metrics = &mut output.metrics;
         metrics.insert("test_min_ade_1".into(), one.overall.min_ade);
@@ -196,13 +198,15 @@ fn pick_output_sigma(
     if eval.output_sigma_candidates.is_empty() {
         return (eval.output_sigma, Vec::new());
     }
-    let base = train::validation_options(eval, &config.train);
+    let base = train::validation_options(eval, &config.train, config.dataset.name);
+    let candidates = 1 + eval.output_sigma_candidates.len();
+    let mut tally = ctx.tally(Phase::Validate, (candidates * base.batches(val.len())) as u64);
     let scores: Vec<(f64, f64)> = std::iter::once(0.0)
         .chain(eval.output_sigma_candidates.iter().copied())
         .map(|sigma| {
             let options = EvalOptions { output_sigma: (0.0 < sigma).then_some(sigma), ..base.clone() };
             let mut noise = Noise::new(ctx.rng(streams::SIGMA_NOISE));
-            (sigma, evaluate(model, val, &options, device, &mut noise).overall.min_ade)
+            (sigma, evaluate(model, val, &options, device, &mut noise, &mut || tally.add()).overall.min_ade)
         })
         .collect();
     let best = scores.iter().filter(|(_, ade)| ade.is_finite()).min_by(|a, b| a.1.total_cmp(&b.1)).map(|&(s, _)| s);
@@ -239,15 +243,16 @@ impl JobKind for PredictEvalKind {
         let device = train::training_device().inner();
         let restored = checkpoint::decode(&bytes, &device).map_err(JobError::from)?;
         let root = data_root(&config.dataset, ctx)?;
-        let part = match config.part {
-            EvalPart::Test => Part::Test,
-            EvalPart::Val => Part::Val,
+        let (part, phase) = match config.part {
+            EvalPart::Test => (Part::Test, Phase::Test),
+            EvalPart::Val => (Part::Val, Phase::Validate),
         };
         let set = config.dataset.load(&root, part).map_err(super::PredictError::from)?;
         check_protocol(&restored.header.model, &set)?;
-        let options = eval_options(&config.eval, &config.dataset);
+        let options = eval_options(&config.eval, &config.dataset, part);
+        let mut tally = ctx.tally(phase, options.batches(set.len()) as u64);
         let mut noise = Noise::new(ctx.rng(streams::TEST_NOISE));
-        let scores = evaluate(&restored.model, &set, &options, &device, &mut noise);
+        let scores = evaluate(&restored.model, &set, &options, &device, &mut noise, &mut || tally.add());
         let mut output = report(&scores, part.name());
         output.details = serde_json::json!({ "model": restored.header.model, part.name(): details(&scores) });
         Ok(output)
@@ -272,12 +277,13 @@ impl TrainJobConfig {
     }
 }
 
-/// How the final scoring samples and batches, with the dataset's difficult-subset rule.
-fn eval_options(eval: &EvalConfig, dataset: &DatasetConfig) -> EvalOptions {
+/// How the final scoring of `part` samples and batches (within `eval.max_batches` or
+/// the dataset's budget for the part), with the dataset's difficult-subset rule.
+fn eval_options(eval: &EvalConfig, dataset: &DatasetConfig, part: Part) -> EvalOptions {
     EvalOptions {
         samples: eval.samples,
         batch_size: eval.batch_size,
-        max_batches: eval.max_batches,
+        max_batches: dataset.name.eval_batches(part, eval.max_batches, eval.batch_size),
         difficult: Some(dataset.difficult),
         output_sigma: eval.output_sigma,
     }
@@ -370,6 +376,15 @@ mod tests {
     use crate::predict::fixtures;
 
     fn context(root: &Path, artifacts: Arc<MemoryArtifacts>, metrics: Arc<MemoryMetrics>) -> JobContext {
+        watched_context(root, artifacts, metrics, Progress::default())
+    }
+
+    fn watched_context(
+        root: &Path,
+        artifacts: Arc<MemoryArtifacts>,
+        metrics: Arc<MemoryMetrics>,
+        progress: Progress,
+    ) -> JobContext {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
         JobContext::new(ContextParts {
             seed: 5,
@@ -378,7 +393,7 @@ mod tests {
             metrics,
             artifacts,
             cancel: CancelFlag::default(),
-            progress: Progress::default(),
+            progress,
             data_dir: None,
             cache_dir: root.to_owned(),
         })
@@ -421,6 +436,40 @@ mod tests {
         assert_eq!(sized.generated().map(|g| g.seed), Some(3));
         let real = parse(json!({ "dataset": { "name": "eth_ucy" } }));
         assert_eq!(real.generated(), None);
+    }
+
+    /// What a coordinator shows of a run only moves forward: generate, train (each
+    /// epoch's validation included), validate, test, each from nothing done to all of it.
+    #[test]
+    fn a_runs_phase_and_progress_only_move_forward_and_each_phase_is_finished() {
+        let root = std::env::temp_dir().join(format!("relnav-predict-phases-{}", std::process::id()));
+        let seen = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let record = seen.clone();
+        let progress = Progress::watched(Box::new(move |phase, fraction| {
+            record.lock().expect("not poisoned").push((phase, fraction));
+        }));
+        let config = json!({
+            "dataset": { "name": "synthetic" },
+            "generate": { "crowd": { "train_cases": 3, "val_cases": 2, "test_cases": 2 } },
+            "model": { "preset": "full", "hidden": 16, "gru_hidden": 16 },
+            "train": { "epochs": 2, "warmup_epochs": 1, "batch_size": 4 },
+            "eval": { "samples": 2, "batch_size": 4, "output_sigma_candidates": [0.1] },
+        });
+        let registry = Registry::standard();
+        let kind = registry.get("predict.train").expect("registered");
+        let prepared = kind.prepare(&config).expect("valid");
+        let (artifacts, metrics) = (Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+        kind.run(&prepared.canonical, &watched_context(&root, artifacts, metrics, progress)).expect("trains");
+        let seen = seen.lock().expect("not poisoned").clone();
+        let phases: Vec<Phase> = seen.iter().filter_map(|(phase, _)| *phase).collect();
+        assert!(seen.iter().all(|(phase, _)| phase.is_some()), "every report names its phase");
+        assert!(seen.windows(2).all(|pair| pair[0] <= pair[1]), "phase, then fraction, never go back: {seen:?}");
+        for phase in [Phase::Generate, Phase::Train, Phase::Validate, Phase::Test] {
+            assert!(phases.contains(&phase), "{phase:?} never entered: {seen:?}");
+            let last = seen.iter().rev().find(|(p, _)| *p == Some(phase)).expect("entered").1;
+            assert_eq!(last, 1.0, "{phase:?} ends with all of it done");
+        }
+        std::fs::remove_dir_all(&root).expect("clean up");
     }
 
     #[test]

@@ -25,13 +25,13 @@ use rayon::prelude::*;
 use super::PredictError;
 use super::checkpoint::{self, CheckpointHeader};
 use super::config::{EvalConfig, ModelConfig, TrainConfig};
-use super::data::{Batch, WindowSet, epoch_order};
+use super::data::{Batch, DatasetName, Part, WindowSet, epoch_order};
 use super::evaluate::{EvalOptions, batch_tensors, evaluate};
 use super::loss::loss;
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
-use crate::job::JobContext;
+use crate::job::{JobContext, Phase};
 
 /// Artifact name of the best-validation checkpoint.
 pub const BEST_CHECKPOINT: &str = "checkpoint.best.bpk";
@@ -252,26 +252,27 @@ fn forward(
     Ok((terms.total, losses))
 }
 
-/// How validation windows are scored: `eval`'s samples and batches, at most
-/// `train.max_val_batches` of them, with no difficult subset.
-pub(crate) fn validation_options(eval: &EvalConfig, train: &TrainConfig) -> EvalOptions {
+/// How validation windows of `dataset` are scored: `eval`'s samples and batches, at
+/// most `train.max_val_batches` of them (or the dataset's budget), with no difficult subset.
+pub fn validation_options(eval: &EvalConfig, train: &TrainConfig, dataset: DatasetName) -> EvalOptions {
     EvalOptions {
         samples: eval.samples,
         batch_size: eval.batch_size,
-        max_batches: train.max_val_batches,
+        max_batches: dataset.eval_batches(Part::Val, train.max_val_batches, eval.batch_size),
         difficult: None,
         output_sigma: eval.output_sigma,
     }
 }
 
-/// Trains a model of `config` on `train` and selects it on `val`, reporting
+/// Trains a model of `config` on `train` and selects it on `val` (scored as
+/// `validation` says, see [`validation_options`]), reporting
 /// through `ctx` and resuming from its `checkpoint.last.bpk` artifact if one exists.
 /// Call it on `ctx.pool()` so that burn's kernels use the job's threads (a job kind's run
 /// already is: the registry installs the pool).
 pub fn train(
     config: &ModelConfig,
     options: &TrainConfig,
-    eval: &EvalConfig,
+    validation: &EvalOptions,
     train: &WindowSet,
     val: &WindowSet,
     ctx: &JobContext,
@@ -320,7 +321,6 @@ pub fn train(
         true => options.warmup(),
         false => 0,
     };
-    let eval_options = validation_options(eval, options);
     let n_batches = {
         let all = train.len().div_ceil(options.batch_size);
         match options.max_batches_per_epoch {
@@ -330,6 +330,10 @@ pub fn train(
     };
     let passes = Passes::of(options);
     let mut batch = Batch::default();
+    // The train phase counts each epoch's training batches and its validation batches.
+    let per_epoch = n_batches + validation.batches(val.len());
+    let mut tally = ctx.tally(Phase::Train, (options.epochs * per_epoch) as u64);
+    tally.add_units((header.epochs_done * per_epoch) as u64);
     for epoch in header.epochs_done..options.epochs {
         let epoch_started = Instant::now();
         let lr = options.lr_at(epoch);
@@ -342,7 +346,7 @@ pub fn train(
         let batches =
             bucketed_batches(train, &epoch_order(train.len(), &mut shuffle), options.batch_size, &mut shuffle);
         let mut sums = StepLosses::default();
-        for (step, indices) in batches.iter().take(n_batches).enumerate() {
+        for indices in batches.iter().take(n_batches) {
             ctx.check_cancelled()?;
             match options.rotate {
                 true => batch.fill_rotated(train, indices, &mut shuffle),
@@ -351,14 +355,13 @@ pub fn train(
             let (next, losses) = train_step(model, &mut optimizer, &batch, &variant, lr, &mut noise, passes)?;
             model = next;
             sums.add(&losses);
-            let done = (epoch * n_batches + step + 1) as u64;
-            ctx.set_progress(done, (options.epochs * n_batches) as u64);
+            tally.add();
         }
         let means = sums.scaled(1.0 / n_batches as f64);
 
         let valid = model.valid();
         let mut val_noise = Noise::new(ctx.rng(streams::VAL_NOISE + epoch as u64));
-        let scores = evaluate(&valid, val, &eval_options, &eval_device, &mut val_noise);
+        let scores = evaluate(&valid, val, validation, &eval_device, &mut val_noise, &mut || tally.add());
         let (ade, fde) = (scores.overall.min_ade, scores.overall.min_fde);
         let step = epoch as u64 + 1;
         for (name, value) in [

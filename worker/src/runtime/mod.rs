@@ -351,7 +351,9 @@ async fn heartbeat_loop(
 ) {
     loop {
         tokio::time::sleep(interval).await;
-        let request = HeartbeatRequest { run: Some(run.clone()), progress: progress.fraction() };
+        let (phase, fraction) = progress.snapshot();
+        let phase = phase.map(|phase| phase.name().to_owned()).unwrap_or_default();
+        let request = HeartbeatRequest { run: Some(run.clone()), progress: fraction, phase };
         match client.clone().heartbeat(request).await {
             Ok(reply) if reply.get_ref().cancel => {
                 tracing::info!(run = run.run_id, "cancel requested");

@@ -21,7 +21,7 @@ use sha2::{Digest, Sha256};
 use super::metrics::spread_summary;
 use super::scenario::{ScenarioConfig, generate};
 use super::world::WorldConfig;
-use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput};
+use crate::job::{ConfigError, JobContext, JobError, JobKind, JobOutput, Phase};
 
 /// The format's version tag, first line of every split file.
 pub const FORMAT_VERSION: &str = "relnav-crowd v1";
@@ -171,6 +171,7 @@ pub fn write_dataset(config: &CrowdDatasetConfig, ctx: &JobContext) -> Result<(P
     if final_dir.join("meta.json").is_file() {
         return Ok((final_dir, true));
     }
+    ctx.begin_phase(Phase::Generate);
     std::fs::create_dir_all(ctx.cache_dir())?;
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let tmp_dir =

@@ -25,7 +25,7 @@ use super::metrics::{
 use super::orca::OrcaParams;
 use super::policy::{DsoaConfig, DsoaPolicy, OrcaPolicy, Policy, PolicyName};
 use super::reward::RewardTerms;
-use crate::job::{ArtifactRef, ConfigError, JobContext, JobError, JobOutput};
+use crate::job::{ArtifactRef, ConfigError, JobContext, JobError, JobOutput, Phase};
 
 /// The config of `nav.eval`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,10 +224,19 @@ impl EvalCases {
             Self::Val => CaseSplit::NavVal.stream(index),
         }
     }
+
+    /// The phase a run is in while it plays these cases.
+    pub fn phase(self) -> Phase {
+        match self {
+            Self::Test => Phase::Test,
+            Self::Val => Phase::Validate,
+        }
+    }
 }
 
 /// Plays `config.episodes` episodes of `navigator` and summarises them (`nav.eval`'s run).
 pub fn evaluate(config: &NavEvalConfig, navigator: &Navigator, ctx: &JobContext) -> Result<JobOutput, JobError> {
+    ctx.begin_phase(config.cases.phase());
     let mut records = Vec::with_capacity(config.episodes as usize);
     let mut returns = Vec::with_capacity(config.episodes as usize);
     let batch = 32u64;

@@ -6,7 +6,7 @@
 -- so no two claimers can take the same run.
 UPDATE runs
 SET status = 'leased', lease_token = ?1, lease_expires_at = ?2, worker_id = ?3,
-    attempts = attempts + 1, progress = 0, updated_at = ?4
+    attempts = attempts + 1, progress = 0, phase = NULL, updated_at = ?4
 WHERE id = (
     SELECT r.id FROM runs r
     WHERE r.status = 'queued' AND r.not_before <= ?4 AND r.cancel_requested = 0

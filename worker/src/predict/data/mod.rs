@@ -61,6 +61,30 @@ pub enum DatasetName {
     Synthetic,
 }
 
+impl DatasetName {
+    /// How many windows of `part` a run that names no evaluation budget scores
+    /// (validation each epoch, test at the end); `None`: every one. The real benchmarks
+    /// are scored whole, as their protocol says. The synthetic crowds' 2,000 validation
+    /// and 2,000 test cases (the paper's) give 12,000 windows each, which the full model
+    /// scores with K = 20 at about 1.3 windows/s on one thread (`BENCHMARKS.md`
+    /// "Evaluation budget"), so by default a synthetic run selects on the first 32
+    /// validation windows and tests on the first 96, about two minutes in all
+    /// (`train.max_val_batches: 0` and `eval.max_batches: 0` score every window).
+    pub fn eval_windows(self, part: Part) -> Option<usize> {
+        match (self, part) {
+            (DatasetName::Synthetic, Part::Val) => Some(32),
+            (DatasetName::Synthetic, Part::Test) => Some(96),
+            _ => None,
+        }
+    }
+
+    /// `budget` in batches of `batch_size` windows (0: all), or when it is `None` the
+    /// dataset's budget for `part` ([`Self::eval_windows`]).
+    pub fn eval_batches(self, part: Part, budget: Option<usize>, batch_size: usize) -> usize {
+        budget.unwrap_or_else(|| self.eval_windows(part).map_or(0, |windows| windows.div_ceil(batch_size.max(1))))
+    }
+}
+
 /// One of the three parts of a split.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Part {
@@ -366,6 +390,22 @@ mod tests {
 
     fn parse(json: serde_json::Value) -> Result<DatasetConfig, String> {
         serde_json::from_value(json).map_err(|err| err.to_string())
+    }
+
+    #[test]
+    fn a_budget_given_wins_zero_is_every_window_and_only_synthetic_data_has_a_default() {
+        let synthetic = DatasetName::Synthetic;
+        assert_eq!(synthetic.eval_batches(Part::Test, Some(3), 16), 3);
+        assert_eq!(synthetic.eval_batches(Part::Test, Some(0), 16), 0, "0 is every window");
+        let windows = synthetic.eval_windows(Part::Test).expect("a default");
+        assert_eq!(synthetic.eval_batches(Part::Test, None, 16), windows.div_ceil(16));
+        assert!(
+            synthetic.eval_batches(Part::Val, None, 7) * 7 >= synthetic.eval_windows(Part::Val).expect("a default")
+        );
+        for real in [DatasetName::EthUcy, DatasetName::Sdd, DatasetName::Nba] {
+            assert_eq!(real.eval_batches(Part::Test, None, 16), 0, "{real:?} is scored whole, as its protocol says");
+            assert_eq!(real.eval_batches(Part::Val, None, 16), 0);
+        }
     }
 
     #[test]
