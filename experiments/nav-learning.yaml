@@ -204,3 +204,30 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, warm_start_last_action_mse, warm_start_student_sr_pct] }
+---
+# Stage 9: stage 8's 16-epoch warm start (validation SR 81 %, CR 16 % after 2e5 PPO env
+# steps) trained to issue 25's budget, 2e6 env steps, three seeds, still scored on the
+# validation cases; the final policies are then scored on the test cases by nav.eval.
+#   relnav table nav-learning-2e6-fitted --rows warm_start.epochs --metric sr_pct,cr_pct,tr_pct,mean_return
+name: nav-learning-2e6-fitted
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4, epochs: 16 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val }
+seeds: [0, 1, 2]
+requires: { cpus: 2 }
+table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, gi_pct, itr_pct] }
