@@ -79,6 +79,16 @@ async fn a_sweep_runs_on_two_workers_and_tabulates_in_every_format() {
         .output()
         .unwrap();
     assert_eq!(String::from_utf8(by_name.stdout).unwrap(), md);
+    // A reader that stops early (`relnav status | head`) ends the report, not the command.
+    let mut piped = relnav()
+        .args(["status", "two-workers", "--server", &server.rest])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(piped.stdout.take());
+    let closed = piped.wait_with_output().unwrap();
+    assert!(closed.status.success(), "{}", String::from_utf8_lossy(&closed.stderr));
     let unknown = relnav().args(["status", "three-workers", "--server", &server.rest]).output().unwrap();
     assert!(!unknown.status.success());
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("no sweep is named `three-workers`"));

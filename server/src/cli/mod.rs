@@ -69,6 +69,17 @@ pub enum Command {
     Slurm(slurm::SlurmArgs),
 }
 
+/// Writes a command's report to stdout. A reader that stops early (`relnav status |
+/// head`) ends the report, not the command: a closed pipe is not an error here.
+pub fn print_report(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    match stdout.write_all(text.as_bytes()).and_then(|()| stdout.flush()) {
+        Err(err) if err.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        written => written.context("writing to stdout"),
+    }
+}
+
 #[derive(Args, Clone)]
 pub struct TokenArg {
     /// Bearer token for every REST and gRPC call.

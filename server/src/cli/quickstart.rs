@@ -53,6 +53,30 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
     let documents = sweep_documents(&text).with_context(|| format!("{}", args.file.display()))?;
     anyhow::ensure!(!documents.is_empty(), "{}: no sweep in the file", args.file.display());
 
+    let coordinator = start_coordinator(&args).await?;
+    let (stop, stopped) = watch::channel(false);
+    let worker = tokio::spawn(run_worker(worker_config(&args, coordinator.grpc_url()), stopped));
+    let client = ApiClient::new(&coordinator.rest_url(), Auth::default());
+    let sweeps = submit(&client, &documents).await?;
+    let failed_runs = watch_until_done(&client, &sweeps).await?;
+    for (id, spec) in &sweeps {
+        print_table(&client, *id, spec).await?;
+    }
+
+    if args.serve {
+        eprintln!("\ndashboard: {}/ (Ctrl-C stops)", coordinator.rest_url());
+        tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
+    }
+    let _ = stop.send(true);
+    worker.await.context("the worker task panicked")??;
+    coordinator.shutdown().await?;
+    anyhow::ensure!(failed_runs == 0, "{failed_runs} runs failed: see `relnav status` and GET /v1/runs?status=dead");
+    Ok(())
+}
+
+/// A coordinator on `args.db`, REST on `args.listen` (or a free port), gRPC on a free
+/// loopback port.
+async fn start_coordinator(args: &QuickstartArgs) -> anyhow::Result<coordinator::RunningCoordinator> {
     let loopback: SocketAddr = "127.0.0.1:0".parse().expect("a literal address");
     let coordinator = coordinator::start(CoordinatorConfig {
         db_path: args.db.clone(),
@@ -68,44 +92,47 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         connections: Default::default(),
     })
     .await?;
-    eprintln!(
-        "coordinator on {} (REST {}, gRPC {})",
-        args.db.display(),
-        coordinator.rest_url(),
-        coordinator.grpc_url()
-    );
-    eprintln!("dashboard: {}/", coordinator.rest_url());
-    let (stop, stopped) = watch::channel(false);
-    let worker = tokio::spawn(run_worker(
-        WorkerConfig {
-            coordinator: coordinator.grpc_url(),
-            threads: args.threads,
-            data_dir: args.data,
-            cache_dir: args.cache,
-            auth: ClientAuth::anonymous(),
-            code_version: relnav_server::CODE_VERSION.to_owned(),
-            registry: Registry::standard(),
-            claim_wait: Duration::from_secs(2),
-            grace: Duration::from_secs(5),
-            max_message_bytes: 16 << 20,
-            placement: Placement::from_env(),
-            sweeps: Vec::new(),
-            exit_when_idle: None,
-            max_runs: None,
-        },
-        stopped,
-    ));
+    let rest = coordinator.rest_url();
+    eprintln!("coordinator on {} (REST {rest}, gRPC {})", args.db.display(), coordinator.grpc_url());
+    eprintln!("dashboard: {rest}/");
+    Ok(coordinator)
+}
 
-    let client = ApiClient::new(&coordinator.rest_url(), Auth::default());
+/// The in-process worker: `args.threads` compute threads, claiming from `coordinator`.
+fn worker_config(args: &QuickstartArgs, coordinator: String) -> WorkerConfig {
+    WorkerConfig {
+        coordinator,
+        threads: args.threads,
+        data_dir: args.data.clone(),
+        cache_dir: args.cache.clone(),
+        auth: ClientAuth::anonymous(),
+        code_version: relnav_server::CODE_VERSION.to_owned(),
+        registry: Registry::standard(),
+        claim_wait: Duration::from_secs(2),
+        grace: Duration::from_secs(5),
+        max_message_bytes: 16 << 20,
+        placement: Placement::from_env(),
+        sweeps: Vec::new(),
+        exit_when_idle: None,
+        max_runs: None,
+    }
+}
+
+/// Submits each sweep document; returns the sweeps' ids and specs.
+async fn submit(client: &ApiClient, documents: &[serde_json::Value]) -> anyhow::Result<Vec<(i64, SweepSpec)>> {
     let mut sweeps = Vec::new();
-    for document in &documents {
+    for document in documents {
         let reply = client.submit(document).await?;
         let id = reply["sweep_id"].as_i64().context("the reply names the sweep")?;
         let spec = SweepSpec::parse(document.to_string().as_bytes(), Format::Json)?;
         eprintln!("sweep {id} `{}`: {} new runs, {} reused", spec.name, reply["new"], reply["reused"]);
         sweeps.push((id, spec));
     }
+    Ok(sweeps)
+}
 
+/// A progress bar per sweep, polled until every run has ended; returns how many failed.
+async fn watch_until_done(client: &ApiClient, sweeps: &[(i64, SweepSpec)]) -> anyhow::Result<u64> {
     let bars = MultiProgress::new();
     let style = ProgressStyle::with_template("{prefix:<28} [{bar:32}] {pos}/{len} {msg} ({elapsed})")
         .expect("a valid template")
@@ -134,40 +161,34 @@ pub async fn run(args: QuickstartArgs) -> anyhow::Result<()> {
         tokio::time::sleep(Duration::from_millis(500)).await;
     };
     progress.iter().for_each(ProgressBar::finish);
+    Ok(failed_runs)
+}
 
-    for (id, spec) in &sweeps {
-        let hint = spec.table.clone().unwrap_or_default();
-        let metrics = match hint.metrics.is_empty() {
-            true => metric_names(&client, *id).await?,
-            false => hint.metrics,
-        };
-        if metrics.is_empty() {
-            println!("\n## {} (sweep {id}): no run succeeded", spec.name);
-            continue;
-        }
-        let rows = match hint.rows.is_empty() {
-            true => spec.grid.keys().cloned().collect::<Vec<_>>(),
-            false => hint.rows,
-        };
-        let request = TableRequest {
-            rows: Some(rows.join(",")).filter(|rows| !rows.is_empty()),
-            cols: hint.cols,
-            metric: metrics.join(","),
-            format: Some("md".into()),
-            digits: Some(2),
-        };
-        println!("\n## {} (sweep {id})\n", spec.name);
-        print!("{}", client.table(*id, &request).await?);
+/// Prints sweep `id`'s result table as its spec's `table` hint asks (its grid's keys as
+/// rows and every metric when it gives none).
+async fn print_table(client: &ApiClient, id: i64, spec: &SweepSpec) -> anyhow::Result<()> {
+    let hint = spec.table.clone().unwrap_or_default();
+    let metrics = match hint.metrics.is_empty() {
+        true => metric_names(client, id).await?,
+        false => hint.metrics,
+    };
+    if metrics.is_empty() {
+        println!("\n## {} (sweep {id}): no run succeeded", spec.name);
+        return Ok(());
     }
-
-    if args.serve {
-        eprintln!("\ndashboard: {}/ (Ctrl-C stops)", coordinator.rest_url());
-        tokio::signal::ctrl_c().await.context("waiting for Ctrl-C")?;
-    }
-    let _ = stop.send(true);
-    worker.await.context("the worker task panicked")??;
-    coordinator.shutdown().await?;
-    anyhow::ensure!(failed_runs == 0, "{failed_runs} runs failed: see `relnav status` and GET /v1/runs?status=dead");
+    let rows = match hint.rows.is_empty() {
+        true => spec.grid.keys().cloned().collect::<Vec<_>>(),
+        false => hint.rows,
+    };
+    let request = TableRequest {
+        rows: Some(rows.join(",")).filter(|rows| !rows.is_empty()),
+        cols: hint.cols,
+        metric: metrics.join(","),
+        format: Some("md".into()),
+        digits: Some(2),
+    };
+    println!("\n## {} (sweep {id})\n", spec.name);
+    print!("{}", client.table(id, &request).await?);
     Ok(())
 }
 

@@ -1,10 +1,12 @@
 //! `relnav status`: sweeps with their runs' counts, one sweep's runs, or the registered workers.
 
+use std::fmt::Write as _;
+
 use clap::Args;
 use relnav_server::client::ApiClient;
 use relnav_server::terminal::printable;
 
-use super::{ServerUrl, client};
+use super::{ServerUrl, client, print_report};
 
 #[derive(Args)]
 pub struct StatusArgs {
@@ -24,7 +26,7 @@ pub struct StatusArgs {
 pub async fn run(args: StatusArgs) -> anyhow::Result<()> {
     let client = client(args.server)?;
     if args.workers || args.slurm_job.is_some() {
-        return workers(&client, args.slurm_job.as_deref()).await;
+        return print_report(&workers(&client, args.slurm_job.as_deref()).await?);
     }
     let one = match &args.sweep {
         Some(reference) => client.sweep_ids(std::slice::from_ref(reference)).await?.first().copied(),
@@ -34,30 +36,33 @@ pub async fn run(args: StatusArgs) -> anyhow::Result<()> {
         Some(id) => vec![client.sweep(id).await?],
         None => client.sweeps().await?.as_array().cloned().unwrap_or_default(),
     };
-    println!("{:>5}  {:<28} {:<16} {:>6}  counts", "sweep", "name", "kind", "runs");
+    let mut out = String::new();
+    writeln!(out, "{:>5}  {:<28} {:<16} {:>6}  counts", "sweep", "name", "kind", "runs")?;
     for sweep in sweeps {
         let counts = sweep["counts"]
             .as_object()
             .map(|counts| counts.iter().map(|(status, n)| format!("{status}={n}")).collect::<Vec<_>>().join(" "))
             .unwrap_or_default();
-        println!(
+        writeln!(
+            out,
             "{:>5}  {:<28} {:<16} {:>6}  {counts}",
             // serde_json's Value ignores widths: pad its text.
             sweep["id"].to_string(),
             printable(sweep["name"].as_str().unwrap_or("")),
             printable(sweep["kind"].as_str().unwrap_or("")),
             sweep["total"].to_string()
-        );
+        )?;
     }
-    match one {
-        Some(id) => sweep_runs(&client, id).await,
-        None => Ok(()),
+    if let Some(id) = one {
+        out.push_str(&sweep_runs(&client, id).await?);
     }
+    print_report(&out)
 }
 
-/// Prints one line per run of sweep `id`: its status, phase and progress, attempts and last error.
-async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
-    println!("\n{:>5}  {:<10} {:>18} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed");
+/// One line per run of sweep `id`: its status, phase and progress, attempts and last error.
+async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<String> {
+    let mut out = String::new();
+    writeln!(out, "\n{:>5}  {:<10} {:>18} {:>8} {:>6}  last error", "run", "status", "progress", "attempts", "seed")?;
     for run in client.sweep_runs(id).await? {
         let progress = run["progress"].as_f64().map_or(String::new(), |p| format!("{:.1} %", 100.0 * p));
         // The phase is a short lowercase name (the coordinator refuses others).
@@ -66,7 +71,8 @@ async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
             None => progress,
         };
         let attempts = format!("{}/{}", run["attempts"], run["max_attempts"]);
-        println!(
+        writeln!(
+            out,
             "{:>5}  {:<10} {:>18} {:>8} {:>6}  {}",
             run["id"].to_string(),
             run["status"].as_str().unwrap_or(""),
@@ -74,20 +80,21 @@ async fn sweep_runs(client: &ApiClient, id: i64) -> anyhow::Result<()> {
             attempts,
             run["seed"].to_string(),
             printable(run["last_error"].as_str().unwrap_or(""))
-        );
+        )?;
     }
-    Ok(())
+    Ok(out)
 }
 
-/// Prints the registered workers (of one Slurm job when given).
-async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<()> {
+/// The registered workers (of one Slurm job when given), a line each.
+async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<String> {
     let workers = client.workers(slurm_job).await?;
     let workers = workers.as_array().cloned().unwrap_or_default();
     if let (Some(job), true) = (slurm_job, workers.is_empty()) {
         anyhow::bail!("no worker of Slurm job {job} has registered (yet)");
     }
     let now = relnav_server::time::now_ms();
-    println!("{:<12} {:<32} {:>5} {:>10}  leased runs", "worker", "name", "cores", "last seen");
+    let mut out = String::new();
+    writeln!(out, "{:<12} {:<32} {:>5} {:>10}  leased runs", "worker", "name", "cores", "last seen")?;
     for worker in workers {
         let seen =
             worker["last_seen_at"].as_i64().map_or(String::new(), |at| format!("{:.0} s ago", (now - at) as f64 / 1e3));
@@ -95,13 +102,14 @@ async fn workers(client: &ApiClient, slurm_job: Option<&str>) -> anyhow::Result<
             .as_array()
             .map(|runs| runs.iter().map(ToString::to_string).collect::<Vec<_>>().join(" "))
             .unwrap_or_default();
-        println!(
+        writeln!(
+            out,
             "{:<12} {:<32} {:>5} {:>10}  {runs}",
             printable(worker["id"].as_str().unwrap_or("")),
             printable(worker["name"].as_str().unwrap_or("")),
             worker["cores"],
             seen
-        );
+        )?;
     }
-    Ok(())
+    Ok(out)
 }

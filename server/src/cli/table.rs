@@ -8,7 +8,7 @@ use relnav_server::bundle;
 use relnav_server::client::{ApiClient, TableRequest};
 use relnav_server::table::{Table, TableFormat};
 
-use super::{ServerUrl, client, registry};
+use super::{ServerUrl, client, print_report, registry};
 
 #[derive(Args)]
 pub struct TableArgs {
@@ -69,8 +69,7 @@ async fn print_table(client: &ApiClient, sweeps: &[i64], args: &TableArgs) -> an
         digits: Some(args.digits),
     };
     if let [sweep] = sweeps[..] {
-        print!("{}", client.table(sweep, &request).await?);
-        return Ok(());
+        return print_report(&client.table(sweep, &request).await?);
     }
     let format: TableFormat = serde_json::from_value(serde_json::Value::String(args.format.clone()))
         .map_err(|_| anyhow::anyhow!("--format: `{}` is not md, csv, tex or json", args.format))?;
@@ -84,6 +83,5 @@ async fn print_table(client: &ApiClient, sweeps: &[i64], args: &TableArgs) -> an
         parts.push((name, table));
     }
     let stacked = Table::stack(parts).context("stacking the sweeps' tables")?;
-    print!("{}", stacked.render(format, args.digits));
-    Ok(())
+    print_report(&stacked.render(format, args.digits))
 }

@@ -189,6 +189,23 @@ impl PredictionRequest {
     pub fn seed(&self) -> u64 {
         self.seed
     }
+
+    /// Whether this request, checked by [`PredictionRequest::new`] against some model's
+    /// limits, also fits `limits` (a request is checked once, but may reach another model).
+    pub fn check_fits(&self, limits: &ModelLimits) -> Result<(), InferenceError> {
+        let (n, t_h, k, horizon) = (self.n_agents, self.history_len, self.num_samples, self.horizon);
+        if t_h < limits.history_len {
+            return Err(InferenceError(format!("{t_h} history steps given, the model reads {}", limits.history_len)));
+        }
+        if limits.max_agents < n {
+            return Err(InferenceError(format!("{n} agents, the model takes 1..={}", limits.max_agents)));
+        }
+        if limits.max_horizon < horizon {
+            return Err(InferenceError(format!("horizon {horizon}, the model predicts 1..={}", limits.max_horizon)));
+        }
+        debug_assert!(0 < n && (1..=MAX_SAMPLES as usize).contains(&k) && self.histories.len() == n * t_h * 2);
+        Ok(())
+    }
 }
 
 /// The relations a model inferred at one relational step.

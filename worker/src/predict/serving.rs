@@ -23,7 +23,7 @@ use super::PredictError;
 use super::checkpoint;
 use super::config::{ModelConfig, Preset};
 use super::inference::{
-    InferenceError, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, RelationalStep, ReplySize, TrajectoryModel,
+    InferenceError, ModelLimits, Prediction, PredictionRequest, RelationalStep, ReplySize, TrajectoryModel,
 };
 use super::model::{HostKernels, Kernels, RelationalPredictor, Rollout, RolloutInput};
 use super::nn::Noise;
@@ -155,71 +155,74 @@ impl TrajectoryModel for TrainedModel {
     ///   `incidence` `[n_agents, max_hyperedges]`,
     ///   `hyperedge_type_probs` `[max_hyperedges, hyperedge_types]`
     fn predict(&self, request: &PredictionRequest) -> Result<Prediction, InferenceError> {
-        let (n, t_h, k, horizon) =
-            (request.n_agents(), request.history_len(), request.num_samples(), request.horizon());
-        let limits = self.limits();
-        let obs = self.config.obs_len;
-        if t_h < obs {
-            return Err(InferenceError(format!("{t_h} history steps given, the model reads {obs}")));
-        }
-        if n == 0 || limits.max_agents < n {
-            return Err(InferenceError(format!("{n} agents, the model takes 1..={}", limits.max_agents)));
-        }
-        if k == 0 || (MAX_SAMPLES as usize) < k {
-            return Err(InferenceError(format!("{k} samples, the model draws 1..={MAX_SAMPLES}")));
-        }
-        if horizon == 0 || limits.max_horizon < horizon {
-            return Err(InferenceError(format!("horizon {horizon}, the model predicts 1..={}", limits.max_horizon)));
-        }
-        let histories = request.histories();
-        if histories.len() != n * t_h * 2 {
-            return Err(InferenceError(format!("{} history values for [{n}, {t_h}, 2]", histories.len())));
-        }
-
-        // Centre on the agents' centroid at the last observed frame (f64 sums), as Batch does.
-        let (mut cx, mut cy) = (0.0f64, 0.0f64);
-        for agent in 0..n {
-            let at = (agent * t_h + t_h - 1) * 2;
-            cx += f64::from(histories[at]);
-            cy += f64::from(histories[at + 1]);
-        }
-        let (cx, cy) = ((cx / n as f64) as f32, (cy / n as f64) as f32);
-        let mut observed = Vec::with_capacity(n * obs * 2);
-        for agent in 0..n {
-            let track = &histories[(agent * t_h + t_h - obs) * 2..(agent + 1) * t_h * 2];
-            observed.extend(track.chunks_exact(2).flat_map(|point| [point[0] - cx, point[1] - cy]));
-        }
-
+        request.check_fits(&self.limits())?;
+        let (n, k, horizon) = (request.n_agents(), request.num_samples(), request.horizon());
+        let (observed, centre) = centred_observed(request, self.config.obs_len);
         let input = RolloutInput {
-            observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, obs, 2]), &self.device),
+            observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, self.config.obs_len, 2]), &self.device),
             mask: Tensor::<2>::ones([1, n], &self.device),
             output_sigma: None,
             kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Host),
         };
-        let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
-        // The K samples are drawn in SAMPLE_CHUNKS independent rollouts, each with its
-        // own noise stream, side by side when the pool has threads to spare: burn-flex
-        // runs element-wise ops (the GRUs' sigmoid and tanh) on one thread, so this is
-        // what uses the second core. The answer does not depend on the thread count.
-        let chunks = sample_chunks(k);
-        let rollout_chunk = |chunk: usize| {
-            let mut rng = ChaCha8Rng::seed_from_u64(request.seed());
-            rng.set_stream(chunk as u64);
-            self.model.rollout(&input, &variant, chunks[chunk], true, &mut Noise::new(rng))
-        };
-        let mut rollouts: Vec<Rollout> = (0..chunks.len()).into_par_iter().map(rollout_chunk).collect();
-        let means = Tensor::cat(rollouts.iter().map(|rollout| rollout.means.clone()).collect(), 0);
-        let rollout = rollouts.swap_remove(0); // sample 0's, for the relations
-
+        let (means, rollout) = self.sample(&input, horizon, k, request.seed());
         let mut samples = host(means, "samples")?; // [k, n, horizon, 2]
         if samples.len() != k * n * horizon * 2 {
             return Err(InferenceError(format!("{} sample values for [{k}, {n}, {horizon}, 2]", samples.len())));
         }
         for point in samples.chunks_exact_mut(2) {
-            point[0] += cx;
-            point[1] += cy;
+            point[0] += centre[0];
+            point[1] += centre[1];
         }
+        let relations = self.relations(&rollout, n)?;
+        let membership_probs = match rollout.membership {
+            Some(probs) => host(probs, "membership probabilities")?, // [n, M]
+            None => Vec::new(),
+        };
+        Ok(Prediction { samples, relations, membership_probs })
+    }
+}
 
+/// The last `obs` positions of each agent of `request`, centred on the agents'
+/// centroid at the last observed frame (f64 sums, as `Batch` does), and that centre.
+fn centred_observed(request: &PredictionRequest, obs: usize) -> (Vec<f32>, [f32; 2]) {
+    let (n, t_h, histories) = (request.n_agents(), request.history_len(), request.histories());
+    let (mut cx, mut cy) = (0.0f64, 0.0f64);
+    for agent in 0..n {
+        let at = (agent * t_h + t_h - 1) * 2;
+        cx += f64::from(histories[at]);
+        cy += f64::from(histories[at + 1]);
+    }
+    let (cx, cy) = ((cx / n as f64) as f32, (cy / n as f64) as f32);
+    let mut observed = Vec::with_capacity(n * obs * 2);
+    for agent in 0..n {
+        let track = &histories[(agent * t_h + t_h - obs) * 2..(agent + 1) * t_h * 2];
+        observed.extend(track.chunks_exact(2).flat_map(|point| [point[0] - cx, point[1] - cy]));
+    }
+    (observed, [cx, cy])
+}
+
+impl TrainedModel {
+    /// K = `k` rollouts of `horizon` steps: their means `[k, n, horizon, 2]` and the
+    /// first rollout (sample 0's relations). The K samples are drawn in SAMPLE_CHUNKS
+    /// independent rollouts, each with its own noise stream, side by side when the pool
+    /// has threads to spare: burn-flex runs element-wise ops (the GRUs' sigmoid and
+    /// tanh) on one thread, so this is what uses the second core. The answer does not
+    /// depend on the thread count.
+    fn sample(&self, input: &RolloutInput, horizon: usize, k: usize, seed: u64) -> (Tensor<4>, Rollout) {
+        let variant = ModelConfig { pred_len: horizon, ..self.config.clone() };
+        let chunks = sample_chunks(k);
+        let rollout_chunk = |chunk: usize| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(chunk as u64);
+            self.model.rollout(input, &variant, chunks[chunk], true, &mut Noise::new(rng))
+        };
+        let mut rollouts: Vec<Rollout> = (0..chunks.len()).into_par_iter().map(rollout_chunk).collect();
+        let means = Tensor::cat(rollouts.iter().map(|rollout| rollout.means.clone()).collect(), 0);
+        (means, rollouts.swap_remove(0))
+    }
+
+    /// Sample 0's relations at each relational step, with the self-edges zeroed.
+    fn relations(&self, rollout: &Rollout, n: usize) -> Result<Vec<RelationalStep>, InferenceError> {
         let first_sample = |tensor: Option<&Tensor<4>>| -> Result<Vec<f32>, InferenceError> {
             tensor.map_or(Ok(Vec::new()), |t| host(t.clone().narrow(0, 0, 1), "edge-type probabilities"))
         };
@@ -229,18 +232,15 @@ impl TrajectoryModel for TrainedModel {
             if self.config.group.is_on() { self.config.hyperedge_types } else { 0 },
         );
         let steps = rollout.edge_probs.len().max(rollout.hyperedge_probs.len());
-        let period = self.config.period();
+        // A static branch has one entry, in force at every step.
+        let pick = |beta: usize, len: usize| beta.min(len.saturating_sub(1));
         let mut relations = Vec::with_capacity(steps);
         for beta in 0..steps {
-            // A static branch has one entry, in force at every step.
-            let pick = |beta: usize, len: usize| beta.min(len.saturating_sub(1));
             let mut edge_type_probs = first_sample(rollout.edge_probs.get(pick(beta, rollout.edge_probs.len())))?; // [n, n, E]
             if !edge_type_probs.is_empty() {
                 if edge_type_probs.len() != n * n * edge_types {
-                    return Err(InferenceError(format!(
-                        "{} edge values for [{n}, {n}, {edge_types}]",
-                        edge_type_probs.len()
-                    )));
+                    let given = edge_type_probs.len();
+                    return Err(InferenceError(format!("{given} edge values for [{n}, {n}, {edge_types}]")));
                 }
                 for i in 0..n {
                     let at = (i * n + i) * edge_types;
@@ -256,7 +256,7 @@ impl TrajectoryModel for TrainedModel {
                 None => Vec::new(),
             };
             relations.push(RelationalStep {
-                step: beta * period,
+                step: beta * self.config.period(),
                 n_edge_types: edge_types,
                 edge_type_probs,
                 n_hyperedges: hyperedges,
@@ -265,11 +265,7 @@ impl TrajectoryModel for TrainedModel {
                 hyperedge_type_probs,
             });
         }
-        let membership_probs = match rollout.membership {
-            Some(probs) => host(probs, "membership probabilities")?, // [n, M]
-            None => Vec::new(),
-        };
-        Ok(Prediction { samples, relations, membership_probs })
+        Ok(relations)
     }
 }
 

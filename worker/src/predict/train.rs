@@ -26,12 +26,12 @@ use super::PredictError;
 use super::checkpoint::{self, CheckpointHeader};
 use super::config::{EvalConfig, ModelConfig, TrainConfig};
 use super::data::{Batch, DatasetName, Part, WindowSet, epoch_order};
-use super::evaluate::{EvalOptions, batch_tensors, evaluate};
+use super::evaluate::{EvalOptions, Evaluation, batch_tensors, evaluate};
 use super::loss::loss;
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
-use crate::job::{JobContext, Phase};
+use crate::job::{JobContext, Phase, Tally};
 
 /// Artifact name of the best-validation checkpoint.
 pub const BEST_CHECKPOINT: &str = "checkpoint.best.bpk";
@@ -286,127 +286,207 @@ pub fn train(
     let device = training_device();
     let eval_device = device.clone().inner();
     let started = Instant::now();
-
-    let (mut model, mut optimizer, mut header, resumed_after) = match ctx.get_artifact(LAST_CHECKPOINT)? {
-        Some(bytes) => {
-            let restored = checkpoint::decode(&bytes, &device)?;
-            if restored.header.model != *config {
-                return Err(PredictError::Checkpoint(
-                    "the stored checkpoint.last.bpk was written for another model config".into(),
-                ));
-            }
-            let optimizer = match restored.optimizer {
-                Some(record) => checkpoint::restore_optimizer(record, options.grad_clip)?,
-                None => checkpoint::new_optimizer(options.grad_clip),
-            };
-            let done = restored.header.epochs_done;
-            (restored.model, optimizer, restored.header, Some(done))
-        }
-        None => {
-            let init_seed = ctx.rng(streams::INIT).next_u64();
-            let model = crate::init::seeded(&device, init_seed, || RelationalPredictor::new(config, &device));
-            let header = CheckpointHeader {
-                model: config.clone(),
-                epochs_done: 0,
-                best_val: None,
-                val_curve: Vec::new(),
-                train_seconds: 0.0,
-            };
-            (model, checkpoint::new_optimizer(options.grad_clip), header, None)
-        }
-    };
+    let Start { mut model, mut optimizer, mut header, resumed_after } = start(config, options, &device, ctx)?;
     let seconds_before = header.train_seconds;
-
     let warmup = match config.has_warm_up() {
         true => options.warmup(),
         false => 0,
     };
-    let n_batches = {
-        let all = train.len().div_ceil(options.batch_size);
-        match options.max_batches_per_epoch {
-            0 => all,
-            limit => all.min(limit),
-        }
-    };
-    let passes = Passes::of(options);
-    let mut batch = Batch::default();
+    let n_batches = batches_per_epoch(train.len(), options);
     // The train phase counts each epoch's training batches and its validation batches.
     let per_epoch = n_batches + validation.batches(val.len());
     let mut tally = ctx.tally(Phase::Train, (options.epochs * per_epoch) as u64);
     tally.add_units((header.epochs_done * per_epoch) as u64);
     for epoch in header.epochs_done..options.epochs {
         let epoch_started = Instant::now();
-        let lr = options.lr_at(epoch);
         let variant = match epoch < warmup {
             true => config.warm_up(),
             false => config.clone(),
         };
-        let mut shuffle = ctx.rng(streams::SHUFFLE + epoch as u64);
-        let mut noise = Noise::new(ctx.rng(streams::TRAIN_NOISE + epoch as u64));
-        let batches =
-            bucketed_batches(train, &epoch_order(train.len(), &mut shuffle), options.batch_size, &mut shuffle);
-        let mut sums = StepLosses::default();
-        for indices in batches.iter().take(n_batches) {
-            ctx.check_cancelled()?;
-            match options.rotate {
-                true => batch.fill_rotated(train, indices, &mut shuffle),
-                false => batch.fill(train, indices),
-            }
-            let (next, losses) = train_step(model, &mut optimizer, &batch, &variant, lr, &mut noise, passes)?;
-            model = next;
-            sums.add(&losses);
-            tally.add();
-        }
-        let means = sums.scaled(1.0 / n_batches as f64);
-
+        let epoch_plan = Epoch { number: epoch, batches: n_batches, variant: &variant, lr: options.lr_at(epoch) };
+        let means;
+        (model, means) = train_epoch(model, &mut optimizer, train, options, &epoch_plan, ctx, &mut tally)?;
         let valid = model.valid();
         let mut val_noise = Noise::new(ctx.rng(streams::VAL_NOISE + epoch as u64));
         let scores = evaluate(&valid, val, validation, &eval_device, &mut val_noise, &mut || tally.add());
-        let (ade, fde) = (scores.overall.min_ade, scores.overall.min_fde);
-        let step = epoch as u64 + 1;
-        for (name, value) in [
-            ("loss", means.total),
-            ("loss_rec", means.reconstruction),
-            ("loss_kl", means.kl),
-            ("loss_sm", means.smoothness),
-            ("loss_sh", means.sharpness),
-            ("loss_sp", means.sparsity),
-            ("loss_im", means.membership_information),
-            ("lr", lr),
-            ("warm_up", f64::from(u8::from(epoch < warmup))),
-            ("val_min_ade", ade),
-            ("val_min_fde", fde),
-            ("edge_no_relation", scores.relations.edge_no_relation),
-            ("edge_entropy", scores.relations.edge_entropy),
-            ("hyperedge_no_relation", scores.relations.hyperedge_no_relation),
-            ("hyperedge_entropy", scores.relations.hyperedge_entropy),
-            ("membership_mean", scores.relations.membership),
-            ("epoch_seconds", epoch_started.elapsed().as_secs_f64()),
-        ] {
-            if value.is_finite() {
-                ctx.metric(step, name, value);
-            }
-        }
-        if let Some(ari) = scores.ari {
-            ctx.metric(step, "val_ari", ari);
-        }
-
+        report_epoch(ctx, &epoch_plan, &means, epoch < warmup, &scores, epoch_started.elapsed().as_secs_f64());
         header.epochs_done = epoch + 1;
-        header.val_curve.push((ade, fde));
+        header.val_curve.push((scores.overall.min_ade, scores.overall.min_fde));
         header.train_seconds = seconds_before + started.elapsed().as_secs_f64();
         // Warm-up epochs train a reduced model; only the full model competes for "best".
         let eligible = warmup <= epoch || options.epochs <= warmup;
-        if eligible && ade.is_finite() && header.best_val.is_none_or(|(best, _)| ade < best) {
-            header.best_val = Some((ade, epoch + 1));
-            ctx.put_artifact(BEST_CHECKPOINT, &checkpoint::encode(&header, &valid, None)?)?;
-        }
-        ctx.put_artifact(LAST_CHECKPOINT, &checkpoint::encode(&header, &model, Some(&optimizer))?)?;
+        keep_checkpoints(&mut header, &valid, &model, &optimizer, eligible.then_some(scores.overall.min_ade), ctx)?;
     }
+    finished(header, resumed_after, &eval_device, ctx)
+}
 
+/// The model, its optimizer and how far training has come: fresh, or what
+/// `checkpoint.last.bpk` holds (and after how many epochs it was written).
+struct Start {
+    model: RelationalPredictor,
+    optimizer: burn::optim::ModuleOptimizer,
+    header: CheckpointHeader,
+    resumed_after: Option<usize>,
+}
+
+/// A fresh model (parameters from the run's `INIT` stream), or the run's stored latest
+/// checkpoint when there is one, refused if it was written for another model config.
+fn start(
+    config: &ModelConfig,
+    options: &TrainConfig,
+    device: &Device,
+    ctx: &JobContext,
+) -> Result<Start, PredictError> {
+    let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
+        let init_seed = ctx.rng(streams::INIT).next_u64();
+        let model = crate::init::seeded(device, init_seed, || RelationalPredictor::new(config, device));
+        let header = CheckpointHeader {
+            model: config.clone(),
+            epochs_done: 0,
+            best_val: None,
+            val_curve: Vec::new(),
+            train_seconds: 0.0,
+        };
+        return Ok(Start {
+            model,
+            optimizer: checkpoint::new_optimizer(options.grad_clip),
+            header,
+            resumed_after: None,
+        });
+    };
+    let restored = checkpoint::decode(&bytes, device)?;
+    if restored.header.model != *config {
+        return Err(PredictError::Checkpoint(
+            "the stored checkpoint.last.bpk was written for another model config".into(),
+        ));
+    }
+    let optimizer = match restored.optimizer {
+        Some(record) => checkpoint::restore_optimizer(record, options.grad_clip)?,
+        None => checkpoint::new_optimizer(options.grad_clip),
+    };
+    let done = restored.header.epochs_done;
+    Ok(Start { model: restored.model, optimizer, header: restored.header, resumed_after: Some(done) })
+}
+
+/// Training batches per epoch: all of `windows`, or `max_batches_per_epoch` of them.
+fn batches_per_epoch(windows: usize, options: &TrainConfig) -> usize {
+    let all = windows.div_ceil(options.batch_size);
+    match options.max_batches_per_epoch {
+        0 => all,
+        limit => all.min(limit),
+    }
+}
+
+/// What one epoch trains: its number, batches, the model variant (reduced in warm-up)
+/// and learning rate.
+struct Epoch<'a> {
+    number: usize,
+    batches: usize,
+    variant: &'a ModelConfig,
+    lr: f64,
+}
+
+/// One epoch's training batches, each counted on `tally`: shuffled (and rotated) with
+/// the epoch's own random streams, so a resumed run repeats them exactly. Returns the
+/// trained model and the mean loss terms.
+fn train_epoch(
+    mut model: RelationalPredictor,
+    optimizer: &mut burn::optim::ModuleOptimizer,
+    train: &WindowSet,
+    options: &TrainConfig,
+    epoch: &Epoch<'_>,
+    ctx: &JobContext,
+    tally: &mut Tally<'_>,
+) -> Result<(RelationalPredictor, StepLosses), PredictError> {
+    let mut shuffle = ctx.rng(streams::SHUFFLE + epoch.number as u64);
+    let mut noise = Noise::new(ctx.rng(streams::TRAIN_NOISE + epoch.number as u64));
+    let batches = bucketed_batches(train, &epoch_order(train.len(), &mut shuffle), options.batch_size, &mut shuffle);
+    let passes = Passes::of(options);
+    let (mut batch, mut sums) = (Batch::default(), StepLosses::default());
+    for indices in batches.iter().take(epoch.batches) {
+        ctx.check_cancelled()?;
+        match options.rotate {
+            true => batch.fill_rotated(train, indices, &mut shuffle),
+            false => batch.fill(train, indices),
+        }
+        let losses;
+        (model, losses) = train_step(model, optimizer, &batch, epoch.variant, epoch.lr, &mut noise, passes)?;
+        sums.add(&losses);
+        tally.add();
+    }
+    Ok((model, sums.scaled(1.0 / epoch.batches as f64)))
+}
+
+/// Reports an epoch's loss terms, learning rate and validation scores at step
+/// `epoch + 1` (non-finite figures are left out).
+fn report_epoch(
+    ctx: &JobContext,
+    epoch: &Epoch<'_>,
+    means: &StepLosses,
+    warm_up: bool,
+    scores: &Evaluation,
+    seconds: f64,
+) {
+    let step = epoch.number as u64 + 1;
+    let relations = &scores.relations;
+    for (name, value) in [
+        ("loss", means.total),
+        ("loss_rec", means.reconstruction),
+        ("loss_kl", means.kl),
+        ("loss_sm", means.smoothness),
+        ("loss_sh", means.sharpness),
+        ("loss_sp", means.sparsity),
+        ("loss_im", means.membership_information),
+        ("lr", epoch.lr),
+        ("warm_up", f64::from(u8::from(warm_up))),
+        ("val_min_ade", scores.overall.min_ade),
+        ("val_min_fde", scores.overall.min_fde),
+        ("edge_no_relation", relations.edge_no_relation),
+        ("edge_entropy", relations.edge_entropy),
+        ("hyperedge_no_relation", relations.hyperedge_no_relation),
+        ("hyperedge_entropy", relations.hyperedge_entropy),
+        ("membership_mean", relations.membership),
+        ("epoch_seconds", seconds),
+    ] {
+        if value.is_finite() {
+            ctx.metric(step, name, value);
+        }
+    }
+    if let Some(ari) = scores.ari {
+        ctx.metric(step, "val_ari", ari);
+    }
+}
+
+/// Stores `checkpoint.best.bpk` when `val_min_ade` (given for epochs that compete) is
+/// the best so far, and always `checkpoint.last.bpk` with the optimizer, for resuming.
+fn keep_checkpoints(
+    header: &mut CheckpointHeader,
+    valid: &RelationalPredictor,
+    model: &RelationalPredictor,
+    optimizer: &burn::optim::ModuleOptimizer,
+    val_min_ade: Option<f64>,
+    ctx: &JobContext,
+) -> Result<(), PredictError> {
+    let best = |ade: &f64| ade.is_finite() && header.best_val.is_none_or(|(best, _)| *ade < best);
+    if let Some(ade) = val_min_ade.filter(best) {
+        header.best_val = Some((ade, header.epochs_done));
+        ctx.put_artifact(BEST_CHECKPOINT, &checkpoint::encode(header, valid, None)?)?;
+    }
+    ctx.put_artifact(LAST_CHECKPOINT, &checkpoint::encode(header, model, Some(optimizer))?)?;
+    Ok(())
+}
+
+/// The outcome once every epoch is done: the best checkpoint, read back for evaluation.
+fn finished(
+    header: CheckpointHeader,
+    resumed_after: Option<usize>,
+    device: &burn::tensor::Device,
+    ctx: &JobContext,
+) -> Result<Trained, PredictError> {
     let best_bytes = ctx
         .get_artifact(BEST_CHECKPOINT)?
         .ok_or_else(|| PredictError::Diverged("no epoch produced a finite validation score".into()))?;
-    let best = checkpoint::decode(&best_bytes, &eval_device)?;
+    let best = checkpoint::decode(&best_bytes, device)?;
     let best_val = header.best_val.ok_or_else(|| PredictError::Diverged("no best validation score".into()))?;
     Ok(Trained {
         best: best.model,

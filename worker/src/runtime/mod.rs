@@ -258,23 +258,13 @@ async fn execute(
         cache_dir: config.cache_dir.clone(),
     });
 
-    // The job runs off the async runtime (its thread hands it to the compute pool, where
-    // the registry runs every kind, and waits), so neither it nor a panic in it can stall
-    // the async tasks that heartbeat.
-    let (done_tx, mut done_rx) = oneshot::channel();
-    let registry = config.registry.clone();
-    let kind_name = lease.kind.clone();
-    let spawned = std::thread::Builder::new().name(format!("relnav-run-{}", lease.run_id)).spawn(move || {
-        let kind = registry.get(&kind_name).expect("the kind was looked up before spawning");
-        let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| kind.run(&canonical, &ctx)));
-        // Dropping the context closes the metric channel, so the forwarder can finish.
-        drop(ctx);
-        let _ = done_tx.send(outcome);
-    });
-    if let Err(err) = spawned {
-        return report_failure(client, &run, format!("cannot start a job thread: {err}"), true, false).await;
-    }
     let _ = kind;
+    let mut done_rx = match spawn_job(config.registry.clone(), lease.kind.clone(), canonical, ctx, lease.run_id) {
+        Ok(done) => done,
+        Err(err) => {
+            return report_failure(client, &run, format!("cannot start a job thread: {err}"), true, false).await;
+        }
+    };
 
     let heartbeats = tokio::spawn(heartbeat_loop(
         client.clone(),
@@ -284,27 +274,8 @@ async fn execute(
         cancel.clone(),
         lost.clone(),
     ));
-    let mut stopping = false;
-    let abandon = tokio::time::sleep(Duration::MAX);
-    tokio::pin!(abandon);
-    let outcome = loop {
-        tokio::select! {
-            outcome = &mut done_rx => break Some(outcome),
-            _ = stop.wait_for(|&stop| stop), if !stopping => {
-                stopping = true;
-                tracing::info!(run = run.run_id, "stopping: letting the run finish for up to {:?}", config.grace);
-                let grace = config.grace;
-                let cancel = cancel.clone();
-                tokio::spawn(async move {
-                    tokio::time::sleep(grace).await;
-                    cancel.stop_worker();
-                });
-                abandon.as_mut().reset(tokio::time::Instant::now() + config.grace + STOP_WAIT);
-            }
-            () = &mut abandon => break None,
-        }
-    };
-    let Some(outcome) = outcome else {
+    let outcome = wait_with_grace(&mut done_rx, stop, &cancel, config.grace, run.run_id).await;
+    let Some((outcome, stopping)) = outcome else {
         tracing::warn!(run = run.run_id, "the run did not stop within the grace period: giving its lease back");
         heartbeats.abort();
         release(client, &run).await;
@@ -317,26 +288,92 @@ async fn execute(
         tracing::warn!(run = run.run_id, "lease lost: dropping the run");
         return Ending::Dropped;
     }
+    report_outcome(client, &run, outcome, stopping).await
+}
+
+/// What a job thread sends back: its result, or the panic it caught.
+type JobOutcome = std::thread::Result<Result<JobOutput, JobError>>;
+
+/// Runs kind `kind` of `registry` on `ctx` on a thread of its own (which hands it to the
+/// compute pool, where the registry runs every kind, and waits), so neither the job nor
+/// a panic in it can stall the async tasks that heartbeat. Returns where its outcome comes.
+fn spawn_job(
+    registry: Registry,
+    kind: String,
+    canonical: serde_json::Value,
+    ctx: JobContext,
+    run_id: i64,
+) -> std::io::Result<oneshot::Receiver<JobOutcome>> {
+    let (done_tx, done_rx) = oneshot::channel();
+    std::thread::Builder::new().name(format!("relnav-run-{run_id}")).spawn(move || {
+        let kind = registry.get(&kind).expect("the kind was looked up before spawning");
+        let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| kind.run(&canonical, &ctx)));
+        // Dropping the context closes the metric channel, so the forwarder can finish.
+        drop(ctx);
+        let _ = done_tx.send(outcome);
+    })?;
+    Ok(done_rx)
+}
+
+/// Waits for the job; once the worker is asked to stop, lets it finish for `grace`,
+/// then asks it to stop too, and gives up on it [`STOP_WAIT`] later. Returns its
+/// outcome (with whether the worker was stopping), or `None` when it was abandoned.
+async fn wait_with_grace(
+    done: &mut oneshot::Receiver<JobOutcome>,
+    stop: &mut watch::Receiver<bool>,
+    cancel: &CancelFlag,
+    grace: Duration,
+    run_id: i64,
+) -> Option<(Result<JobOutcome, oneshot::error::RecvError>, bool)> {
+    let mut stopping = false;
+    let abandon = tokio::time::sleep(Duration::MAX);
+    tokio::pin!(abandon);
+    loop {
+        tokio::select! {
+            outcome = &mut *done => break Some((outcome, stopping)),
+            _ = stop.wait_for(|&stop| stop), if !stopping => {
+                stopping = true;
+                tracing::info!(run = run_id, "stopping: letting the run finish for up to {grace:?}");
+                let cancel = cancel.clone();
+                tokio::spawn(async move {
+                    tokio::time::sleep(grace).await;
+                    cancel.stop_worker();
+                });
+                abandon.as_mut().reset(tokio::time::Instant::now() + grace + STOP_WAIT);
+            }
+            () = &mut abandon => break None,
+        }
+    }
+}
+
+/// Tells the coordinator how the run ended: its result, a failure (retryable or not),
+/// or its lease given back (the worker stopping, the coordinator out of reach).
+async fn report_outcome(
+    client: &CoordinatorClient,
+    run: &RunToken,
+    outcome: Result<JobOutcome, oneshot::error::RecvError>,
+    stopping: bool,
+) -> Ending {
     match outcome {
-        Err(_) => report_failure(client, &run, "job thread vanished".into(), true, false).await,
+        Err(_) => report_failure(client, run, "job thread vanished".into(), true, false).await,
         Ok(Err(panic)) => {
             let message = panic
                 .downcast_ref::<&str>()
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".to_owned());
-            report_failure(client, &run, format!("job panicked: {message}"), true, false).await
+            report_failure(client, run, format!("job panicked: {message}"), true, false).await
         }
-        Ok(Ok(Ok(output))) => complete(client, &run, &output).await,
-        Ok(Ok(Err(JobError::Cancelled))) if stopping => release(client, &run).await,
+        Ok(Ok(Ok(output))) => complete(client, run, &output).await,
+        Ok(Ok(Err(JobError::Cancelled))) if stopping => release(client, run).await,
         Ok(Ok(Err(JobError::Unreachable(error)))) => {
             tracing::warn!(run = run.run_id, "giving the lease back: {error}");
-            release(client, &run).await
+            release(client, run).await
         }
-        Ok(Ok(Err(JobError::Cancelled))) => report_failure(client, &run, "cancelled".into(), false, true).await,
+        Ok(Ok(Err(JobError::Cancelled))) => report_failure(client, run, "cancelled".into(), false, true).await,
         Ok(Ok(Err(err))) => {
             let retryable = err.is_retryable();
-            report_failure(client, &run, err.to_string(), retryable, false).await
+            report_failure(client, run, err.to_string(), retryable, false).await
         }
     }
 }

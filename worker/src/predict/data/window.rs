@@ -293,6 +293,15 @@ impl WindowSet {
         self.groups.is_some()
     }
 
+    /// Which optional per-agent fields the set carries.
+    pub fn extras(&self) -> Extras {
+        match (self.agent_types.is_some(), self.groups.is_some()) {
+            (true, _) => Extras::AgentTypes,
+            (false, true) => Extras::Groups,
+            (false, false) => Extras::None,
+        }
+    }
+
     /// The source names, in the order they were added.
     pub fn sources(&self) -> &[String] {
         &self.sources
@@ -481,109 +490,148 @@ impl FrameTable {
         let n_frames = spec.obs_len + spec.pred_len;
         assert_eq!(n_frames, out.protocol.n_frames(), "spec and set disagree on the window length");
         assert!(0 < spec.frame_step && 0 < spec.stride && 0 < n_frames, "degenerate window spec");
-        let with_types = out.has_agent_types();
-        let with_groups = out.has_groups();
-
-        // Distinct frames and the row range of each.
-        let mut frame_ids: Vec<i64> = Vec::new();
-        let mut frame_starts: Vec<usize> = Vec::new();
-        for (index, row) in self.rows.iter().enumerate() {
-            if frame_ids.last() != Some(&row.frame) {
-                frame_ids.push(row.frame);
-                frame_starts.push(index);
-            }
-        }
-        frame_starts.push(self.rows.len());
-        let frame_rows = |frame_index: usize| &self.rows[frame_starts[frame_index]..frame_starts[frame_index + 1]];
-
-        // Scratch buffers reused across windows.
-        let mut window_frames: Vec<usize> = Vec::with_capacity(n_frames);
-        let mut candidates: Vec<i64> = Vec::new();
-        let mut kept: Vec<i64> = Vec::new();
-        let mut positions: Vec<f32> = Vec::new();
-        let mut types: Vec<AgentType> = Vec::new();
-        let mut groups: Vec<i64> = Vec::new();
+        let frames = Frames::of(&self.rows);
+        let extras = out.extras();
+        let mut scratch = Scratch::default();
         let mut added = 0;
-
-        for start in (0..frame_ids.len()).step_by(spec.stride) {
-            let f0 = frame_ids[start];
-            window_frames.clear();
-            for k in 0..n_frames {
-                let wanted = f0 + spec.frame_step * k as i64;
-                match frame_ids[start..].binary_search(&wanted) {
-                    Ok(offset) => window_frames.push(start + offset),
-                    Err(_) => break,
-                }
-            }
-            if window_frames.len() < n_frames {
+        for start in (0..frames.ids.len()).step_by(spec.stride) {
+            if !frames.window(start, spec.frame_step, n_frames, &mut scratch.frames) {
                 continue;
             }
-            // Intersect the (sorted) agent lists of all frames.
-            candidates.clear();
-            candidates.extend(frame_rows(window_frames[0]).iter().map(|row| row.agent));
-            for &frame_index in &window_frames[1..] {
-                kept.clear();
-                let rows = frame_rows(frame_index);
-                let mut cursor = 0;
-                for &agent in &candidates {
-                    while cursor < rows.len() && rows[cursor].agent < agent {
-                        cursor += 1;
-                    }
-                    if cursor < rows.len() && rows[cursor].agent == agent {
-                        kept.push(agent);
-                    }
-                }
-                std::mem::swap(&mut candidates, &mut kept);
-                if candidates.len() < spec.min_agents.max(1) {
-                    break;
-                }
-            }
-            if candidates.len() < spec.min_agents.max(1) {
+            if !frames.agents_in_all(&mut scratch, spec.min_agents.max(1)) {
                 continue;
             }
-            // Gather [n_agents, n_frames, 2] (and the extras) agent by agent.
-            positions.clear();
-            positions.resize(candidates.len() * n_frames * 2, 0.0);
-            types.clear();
-            groups.clear();
-            groups.resize(if with_groups { candidates.len() * n_frames } else { 0 }, 0);
-            for (k, &frame_index) in window_frames.iter().enumerate() {
-                let rows = frame_rows(frame_index);
-                let mut cursor = 0;
-                for (agent_index, &agent) in candidates.iter().enumerate() {
-                    while rows[cursor].agent < agent {
-                        cursor += 1;
-                    }
-                    let row = rows[cursor];
-                    let at = agent_index * n_frames + k;
-                    positions[at * 2] = row.x;
-                    positions[at * 2 + 1] = row.y;
-                    if with_groups {
-                        groups[at] = row.extra;
-                    }
-                    if with_types && k == 0 {
-                        types.push(if row.extra == AgentType::Ball.code() {
-                            AgentType::Ball
-                        } else {
-                            AgentType::Player
-                        });
-                    }
-                }
-            }
-            let n_visible_at_last_obs = frame_rows(window_frames[spec.obs_len.max(1) - 1]).len();
+            frames.gather(&mut scratch, n_frames, extras);
             out.push(NewWindow {
                 source,
-                start_frame: f0,
+                start_frame: frames.ids[start],
                 frame_step: spec.frame_step,
-                agent_ids: &candidates,
-                positions: &positions,
-                agent_types: with_types.then_some(types.as_slice()),
-                groups: with_groups.then_some(groups.as_slice()),
-                n_visible_at_last_obs,
+                agent_ids: &scratch.candidates,
+                positions: &scratch.positions,
+                agent_types: (extras == Extras::AgentTypes).then_some(scratch.types.as_slice()),
+                groups: (extras == Extras::Groups).then_some(scratch.groups.as_slice()),
+                n_visible_at_last_obs: frames.rows(scratch.frames[spec.obs_len.max(1) - 1]).len(),
             });
             added += 1;
         }
         Ok(added)
+    }
+}
+
+/// The distinct frames of a sorted source and the row range of each.
+struct Frames<'a> {
+    rows: &'a [Row],
+    /// Distinct frame ids, increasing.
+    ids: Vec<i64>,
+    /// Where each frame's rows start, and the end of the last.
+    starts: Vec<usize>,
+}
+
+/// Buffers reused across the windows of a source.
+#[derive(Default)]
+struct Scratch {
+    /// The window's frames, as indices into [`Frames::ids`].
+    frames: Vec<usize>,
+    /// The agents present in all of them, by id.
+    candidates: Vec<i64>,
+    kept: Vec<i64>,
+    /// `[agents, frames, 2]`.
+    positions: Vec<f32>,
+    types: Vec<AgentType>,
+    /// `[agents, frames]`.
+    groups: Vec<i64>,
+}
+
+impl<'a> Frames<'a> {
+    fn of(rows: &'a [Row]) -> Self {
+        let (mut ids, mut starts) = (Vec::new(), Vec::new());
+        for (index, row) in rows.iter().enumerate() {
+            if ids.last() != Some(&row.frame) {
+                ids.push(row.frame);
+                starts.push(index);
+            }
+        }
+        starts.push(rows.len());
+        Self { rows, ids, starts }
+    }
+
+    /// The rows of frame `index`, sorted by agent.
+    fn rows(&self, index: usize) -> &'a [Row] {
+        &self.rows[self.starts[index]..self.starts[index + 1]]
+    }
+
+    /// Fills `out` with the frames of the window starting at frame `start`, one every
+    /// `step` frame ids; false when one of them is missing.
+    fn window(&self, start: usize, step: i64, n_frames: usize, out: &mut Vec<usize>) -> bool {
+        out.clear();
+        let f0 = self.ids[start];
+        for k in 0..n_frames {
+            match self.ids[start..].binary_search(&(f0 + step * k as i64)) {
+                Ok(offset) => out.push(start + offset),
+                Err(_) => return false,
+            }
+        }
+        true
+    }
+
+    /// Intersects the (sorted) agent lists of the window's frames into
+    /// `scratch.candidates`; false when fewer than `min_agents` are in all of them.
+    fn agents_in_all(&self, scratch: &mut Scratch, min_agents: usize) -> bool {
+        let Scratch { frames, candidates, kept, .. } = scratch;
+        candidates.clear();
+        candidates.extend(self.rows(frames[0]).iter().map(|row| row.agent));
+        for &frame in &frames[1..] {
+            kept.clear();
+            let rows = self.rows(frame);
+            let mut cursor = 0;
+            for &agent in candidates.iter() {
+                while cursor < rows.len() && rows[cursor].agent < agent {
+                    cursor += 1;
+                }
+                if cursor < rows.len() && rows[cursor].agent == agent {
+                    kept.push(agent);
+                }
+            }
+            std::mem::swap(candidates, kept);
+            if candidates.len() < min_agents {
+                return false;
+            }
+        }
+        min_agents <= candidates.len()
+    }
+
+    /// Gathers the candidates' positions `[n_agents, n_frames, 2]` (and the extras)
+    /// agent by agent.
+    fn gather(&self, scratch: &mut Scratch, n_frames: usize, extras: Extras) {
+        let Scratch { frames, candidates, positions, types, groups, .. } = scratch;
+        positions.clear();
+        positions.resize(candidates.len() * n_frames * 2, 0.0);
+        types.clear();
+        groups.clear();
+        let (with_types, with_groups) = (extras == Extras::AgentTypes, extras == Extras::Groups);
+        groups.resize(if with_groups { candidates.len() * n_frames } else { 0 }, 0);
+        for (k, &frame) in frames.iter().enumerate() {
+            let rows = self.rows(frame);
+            let mut cursor = 0;
+            for (agent_index, &agent) in candidates.iter().enumerate() {
+                while rows[cursor].agent < agent {
+                    cursor += 1;
+                }
+                let row = rows[cursor];
+                let at = agent_index * n_frames + k;
+                positions[at * 2] = row.x;
+                positions[at * 2 + 1] = row.y;
+                if with_groups {
+                    groups[at] = row.extra;
+                }
+                if with_types && k == 0 {
+                    types.push(match row.extra == AgentType::Ball.code() {
+                        true => AgentType::Ball,
+                        false => AgentType::Player,
+                    });
+                }
+            }
+        }
     }
 }
 
