@@ -206,3 +206,64 @@ impl HostEdgeFns {
         Tensor::from_data(TensorData::new(sum, [rows, n, h]), &z.device())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::Distribution;
+    use burn::tensor::activation::softmax;
+
+    use super::*;
+    use crate::predict::config::Preset;
+    use crate::predict::encoder::Encoder;
+    use crate::predict::fixtures;
+
+    /// The gradient that reaches each hyperedge's memberships (the incidence sample's
+    /// column), at initialisation, when the hyperedges' types are `z` `[1, M, L_HG]`.
+    fn membership_gradients(z: impl Fn(usize, usize) -> Tensor<3>) -> Vec<f32> {
+        let device = Device::flex().autodiff();
+        device.seed(3);
+        let config = fixtures::model_config(Preset::Full);
+        let (n, m, types) = (4, config.max_hyperedges, config.hyperedge_types);
+        let (encoder, decoder) = (Encoder::new(&config, &device), Decoder::new(&config, &device));
+        let window = Tensor::<4>::random([1, n, config.encoding_horizon, 2], Distribution::Normal(0.0, 1.0), &device);
+        let code = encoder.pairwise(window, Tensor::<2>::ones([1, n], &device));
+        let incidence = Tensor::<3>::random([1, n, m], Distribution::Uniform(0.2, 0.8), &device).require_grad();
+        let relations = Relations { edges: None, hyperedges: Some((incidence.clone(), z(m, types))) };
+        let out = decoder.forward(&code, &code, &relations, None);
+        let weights = Tensor::<4>::random(out.dims(), Distribution::Normal(0.0, 1.0), &device);
+        let grads = (out * weights).sum().backward();
+        let gradient = incidence.grad(&grads).expect("the incidence is differentiated").into_data();
+        let gradient = gradient.try_to_vec::<f32>().expect("f32");
+        (0..m).map(|hyperedge| (0..n).map(|agent| gradient[agent * m + hyperedge].abs()).sum()).collect()
+    }
+
+    /// What the hypothesis of the paper's loss losing its groups rests on: the decoder
+    /// passes gradient to a hyperedge's memberships only through the types that send a
+    /// message. A hyperedge sampled as type 0 ("no hyperedge", no function) gives its
+    /// memberships none at all; one of any other type does, and so does a soft sample
+    /// (training's Gumbel-softmax), whose every type has some weight. So the more of
+    /// the type distribution sits on "no hyperedge", the less the decoder can teach the
+    /// incidence, whatever the types' share of the gradient through `encoder.group`.
+    #[test]
+    fn memberships_learn_from_the_decoder_through_every_type_but_no_hyperedge() {
+        let device = Device::flex().autodiff();
+        // Hard samples: hyperedge j of type j mod L_HG, so every type is there, 0 included.
+        let hard = membership_gradients(|m, types| {
+            let one_hot: Vec<f32> =
+                (0..m).flat_map(|j| (0..types).map(move |l| f32::from(u8::from(l == j % types)))).collect();
+            Tensor::<3>::from_data(TensorData::new(one_hot, [1, m, types]), &device)
+        });
+        let types = fixtures::model_config(Preset::Full).hyperedge_types;
+        assert!(hard.len() >= types, "every type is sampled once: {hard:?}");
+        for (hyperedge, &norm) in hard.iter().enumerate() {
+            match hyperedge % types {
+                0 => assert_eq!(norm, 0.0, "hyperedge {hyperedge} is no hyperedge: no message, no gradient"),
+                _ => assert!(norm > 0.0, "hyperedge {hyperedge} sends a message: its memberships learn"),
+            }
+        }
+        let soft = membership_gradients(|m, types| {
+            softmax(Tensor::<3>::random([1, m, types], Distribution::Normal(0.0, 1.0), &device), 2)
+        });
+        assert!(soft.iter().all(|&norm| norm > 0.0), "a soft sample of any type passes gradient: {soft:?}");
+    }
+}
