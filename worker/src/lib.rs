@@ -41,3 +41,5 @@ pub mod palette;
 pub mod predict;
 /// The group crowd simulator, navigation environment, metrics and baselines.
 pub mod sim;
+/// Tensor tools shared by the predictor and the navigator (gradient norms).
+pub mod tensor;

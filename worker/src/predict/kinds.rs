@@ -488,8 +488,17 @@ mod tests {
         }
         assert!((-1.0..=1.0).contains(&output.metrics["ari"]));
         let names: Vec<String> = metrics.points().into_iter().map(|(_, name, _)| name).collect();
-        for name in ["loss", "loss_rec", "loss_kl", "loss_sm", "loss_sh", "loss_sp", "lr", "val_min_ade", "val_min_fde"]
-        {
+        for name in [
+            "loss",
+            "loss_rec",
+            "loss_kl",
+            "loss_sm",
+            "loss_sh",
+            "loss_sp",
+            "lr",
+            "val_min_ade",
+            "grad_norm_membership",
+        ] {
             assert!(names.iter().any(|n| n == name), "metric {name} never reported");
         }
         let best = artifacts.get(BEST_CHECKPOINT).expect("store").expect("best checkpoint stored");

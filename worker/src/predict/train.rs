@@ -32,6 +32,7 @@ use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
 use crate::job::{JobContext, Phase, Tally};
+use crate::tensor::grads::squared_norm;
 
 /// Artifact name of the best-validation checkpoint.
 pub const BEST_CHECKPOINT: &str = "checkpoint.best.bpk";
@@ -109,6 +110,11 @@ pub struct StepLosses {
     pub sparsity: f64,
     /// L_IM (unweighted).
     pub membership_information: f64,
+    /// The L2 norm of the step's gradient on f_PIM, the membership MLP (0 without a
+    /// group branch, as in the warm-up): how much the loss teaches the incidence.
+    pub membership_grad_norm: f64,
+    /// The L2 norm of the step's gradient on f^2_HG,e, the hyperedge-type head.
+    pub hyperedge_type_grad_norm: f64,
 }
 
 impl StepLosses {
@@ -120,6 +126,8 @@ impl StepLosses {
         self.sharpness += other.sharpness;
         self.sparsity += other.sparsity;
         self.membership_information += other.membership_information;
+        self.membership_grad_norm += other.membership_grad_norm;
+        self.hyperedge_type_grad_norm += other.hyperedge_type_grad_norm;
     }
 
     fn scaled(&self, factor: f64) -> Self {
@@ -131,6 +139,8 @@ impl StepLosses {
             sharpness: self.sharpness * factor,
             sparsity: self.sparsity * factor,
             membership_information: self.membership_information * factor,
+            membership_grad_norm: self.membership_grad_norm * factor,
+            hyperedge_type_grad_norm: self.hyperedge_type_grad_norm * factor,
         }
     }
 }
@@ -219,7 +229,10 @@ pub fn train_step(
         accumulator.accumulate(&model, grads);
         losses.add(&part);
     }
-    let model = optimizer.step(lr, model, accumulator.grads());
+    let grads = accumulator.grads();
+    losses.membership_grad_norm = squared_norm(&model.encoder.incidence, &grads).sqrt();
+    losses.hyperedge_type_grad_norm = squared_norm(&model.encoder.hyper_edge2, &grads).sqrt();
+    let model = optimizer.step(lr, model, grads);
     Ok((model, losses))
 }
 
@@ -245,6 +258,7 @@ fn forward(
         sharpness: scalar(&terms.sharpness),
         sparsity: scalar(&terms.sparsity),
         membership_information: scalar(&terms.membership_information),
+        ..StepLosses::default()
     };
     if !losses.total.is_finite() {
         return Err(PredictError::Diverged(format!("loss {losses:?}")));
@@ -437,6 +451,8 @@ fn report_epoch(
         ("loss_sh", means.sharpness),
         ("loss_sp", means.sparsity),
         ("loss_im", means.membership_information),
+        ("grad_norm_membership", means.membership_grad_norm),
+        ("grad_norm_hyperedge_types", means.hyperedge_type_grad_norm),
         ("lr", epoch.lr),
         ("warm_up", f64::from(u8::from(warm_up))),
         ("val_min_ade", scores.overall.min_ade),
@@ -580,6 +596,17 @@ mod tests {
         }
         std::fs::remove_dir_all(&root).expect("clean up");
         out
+    }
+
+    /// The memberships learn only when the group branch is on: the warm-up's reduced
+    /// model (no hypergraph) sends f_PIM no gradient, the full model does.
+    #[test]
+    fn the_membership_gradient_is_measured_and_zero_without_the_group_branch() {
+        let full = fixtures::model_config(Preset::Full);
+        let on = step_losses(&full, "train-grad-on", 1)[0];
+        assert!(on.membership_grad_norm > 0.0 && on.hyperedge_type_grad_norm > 0.0, "{on:?}");
+        let off = step_losses(&full.warm_up(), "train-grad-off", 1)[0];
+        assert_eq!((off.membership_grad_norm, off.hyperedge_type_grad_norm), (0.0, 0.0), "{off:?}");
     }
 
     /// One term of a step's losses.
