@@ -138,11 +138,10 @@ impl RelationalPredictor {
         hard: bool,
         noise: &mut Noise,
     ) -> Rollout {
-        let [_, n, obs_len, _] = input.observed.dims();
+        let [_, _, obs_len, _] = input.observed.dims();
         let horizon = variant.encoding_horizon;
         assert!(horizon <= obs_len, "{obs_len} observed frames for an encoding horizon of {horizon}");
         let (pred_len, period) = (variant.pred_len, self.decoder.period);
-        let tau = variant.tau;
         let mask_k = input.mask.clone().repeat_dim(0, k); // [k batch, n]
 
         // The host kernels read and write host memory and have no gradient: burn-flex without autodiff only.
@@ -159,19 +158,21 @@ impl RelationalPredictor {
         let membership = variant.group.is_on().then(|| self.membership_probs(first.membership_logits.clone()));
         let mut code = first.repeat(k);
         let edge_mask = code.edge_mask.clone();
-        // Repeats beta = 0's batch rows for the K samples (sample-major), a no-op for k = 1.
-        let repeat = |t: Tensor<2>| if 1 < k { t.repeat_dim(0, k) } else { t };
 
         let mut track = input.observed.clone().narrow(2, obs_len - horizon, horizon).repeat_dim(0, k); // [k batch, n, horizon, 2]
         let mut means = Vec::new();
-        let (mut edge_probs, mut hyperedge_probs, mut incidences) = (Vec::new(), Vec::new(), Vec::new());
-        let mut gru_cg = Evolution::new(&self.gru_cg, kernels.map(|kernels| &kernels.gru_cg));
-        let mut gru_hg = Evolution::new(&self.gru_hg, kernels.map(|kernels| &kernels.gru_hg));
+        let mut state = Relational {
+            gru_cg: Evolution::new(&self.gru_cg, kernels.map(|kernels| &kernels.gru_cg)),
+            gru_hg: Evolution::new(&self.gru_hg, kernels.map(|kernels| &kernels.gru_hg)),
+            static_edges: None,
+            static_hyperedges: None,
+            edge_probs: Vec::new(),
+            hyperedge_probs: Vec::new(),
+            incidences: Vec::new(),
+        };
+        let draw = Draw { variant, hard, k };
         let edge_fns = kernels.map(|kernels| &kernels.edge_fns);
-        let (mut static_edges, mut static_hyperedges): (Option<Tensor<4>>, Option<(Tensor<3>, Tensor<3>)>) =
-            (None, None);
-        let n_periods = pred_len.div_ceil(period);
-        for beta in 0..n_periods {
+        for beta in 0..pred_len.div_ceil(period) {
             if 0 < beta {
                 // The window slides over the model's own predicted means.
                 let len = track.dims()[2];
@@ -180,72 +181,95 @@ impl RelationalPredictor {
             // What GRU-CG and the decoder's pair functions read: at beta = 0 every sample has
             // the same window, so they run once on the batch's rows (`code` repeats them).
             let shared = if beta == 0 { &first } else { &code };
-            let edges = match (variant.pairwise, &static_edges) {
-                (Inference::None, _) => None,
-                (Inference::Static, Some(z)) => Some(z.clone()),
-                (Inference::Static, None) => {
-                    edge_probs.push(softmax(code.edge_logits.clone(), 3));
-                    let z = gumbel_softmax(code.edge_logits.clone(), tau, hard, noise); // [k batch, n, n, L_CG]
-                    static_edges = Some(z.clone());
-                    Some(z)
-                }
-                (Inference::Dynamic, _) => {
-                    // GRU-CG over q(z_CG,beta): rows are the edges of `shared`.
-                    let [rows, _, _, types] = shared.edge_logits.dims();
-                    let q = softmax(shared.edge_logits.clone(), 3).reshape([rows * n * n, types]);
-                    let real = shared.edge_mask.clone().reshape([rows * n * n]); // self-loops and padding are never read
-                    let logits = gru_cg.step(q, Some(real));
-                    let logits = match beta {
-                        0 => {
-                            gru_cg.share(k);
-                            repeat(logits)
-                        }
-                        _ => logits,
-                    };
-                    let logits = logits.reshape([code.edge_logits.dims()[0], n, n, types]); // [k batch, n, n, L_CG]
-                    edge_probs.push(softmax(logits.clone(), 3));
-                    Some(gumbel_softmax(logits, tau, hard, noise))
-                }
-            };
-            let hyperedges = match (variant.group, &static_hyperedges) {
-                (Inference::None, _) => None,
-                (Inference::Static, Some(sample)) => Some(sample.clone()),
-                (group, _) => {
-                    let incidence = self.sample_incidence(&code, variant, hard, noise); // [k batch, n, M]
-                    let logits = self.encoder.group(&code, incidence.clone()); // [k batch, M, L_HG]
-                    let logits = match group {
-                        Inference::Dynamic => {
-                            let [rows_b, m, types] = logits.dims();
-                            let q = softmax(logits, 2).reshape([rows_b * m, types]);
-                            gru_hg.step(q, None).reshape([rows_b, m, types])
-                        }
-                        _ => logits,
-                    };
-                    hyperedge_probs.push(softmax(logits.clone(), 2));
-                    incidences.push(incidence.clone());
-                    let sample = (incidence, gumbel_softmax(logits, tau, hard, noise));
-                    if matches!(group, Inference::Static) {
-                        static_hyperedges = Some(sample.clone());
-                    }
-                    Some(sample)
-                }
-            };
-            // mu_{t+1} = x_t + dx_t, iterated over the period.
+            let edges = self.sample_edges(beta, &code, shared, &draw, noise, &mut state);
+            let hyperedges = self.sample_hyperedges(&code, &draw, noise, &mut state);
             let relations = Relations { edges, hyperedges };
             let displacement = self.decoder.forward(&code, shared, &relations, edge_fns); // [k batch, n, period, 2]
-            let len = track.dims()[2];
-            let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
             let steps = period.min(pred_len - beta * period);
-            let mut displacement = displacement.narrow(2, 0, steps); // [k batch, n, steps, 2]
-            if let Some(sigma) = input.output_sigma {
-                let rows = displacement.dims()[0];
-                displacement = displacement + noise.normal([rows, n, steps, 2], &track.device()).mul_scalar(sigma);
-            }
-            let future = displacement.cumsum(2) + last; // [k batch, n, steps, 2]
+            let future = next_means(&track, displacement, steps, input.output_sigma, noise); // [k batch, n, steps, 2]
             means.push(future.clone());
             track = Tensor::cat(vec![track, future], 2);
         }
+        let Relational { edge_probs, hyperedge_probs, incidences, .. } = state;
         Rollout { means: Tensor::cat(means, 2), edge_probs, hyperedge_probs, membership, incidences, edge_mask }
+    }
+
+    /// z_CG of relational step `beta`: none, the static branch's one sample (drawn at
+    /// the first step), or GRU-CG's evolution of q(z_CG) read from `shared`'s edges.
+    fn sample_edges(
+        &self,
+        beta: usize,
+        code: &PairwiseCode,
+        shared: &PairwiseCode,
+        draw: &Draw<'_>,
+        noise: &mut Noise,
+        state: &mut Relational<'_>,
+    ) -> Option<Tensor<4>> {
+        let tau = draw.variant.tau;
+        match (draw.variant.pairwise, &state.static_edges) {
+            (Inference::None, _) => None,
+            (Inference::Static, Some(z)) => Some(z.clone()),
+            (Inference::Static, None) => {
+                state.edge_probs.push(softmax(code.edge_logits.clone(), 3));
+                let z = gumbel_softmax(code.edge_logits.clone(), tau, draw.hard, noise); // [k batch, n, n, L_CG]
+                state.static_edges = Some(z.clone());
+                Some(z)
+            }
+            (Inference::Dynamic, _) => {
+                // GRU-CG over q(z_CG,beta): rows are the edges of `shared`.
+                let [rows, n, _, types] = shared.edge_logits.dims();
+                let q = softmax(shared.edge_logits.clone(), 3).reshape([rows * n * n, types]);
+                let real = shared.edge_mask.clone().reshape([rows * n * n]); // self-loops and padding are never read
+                let logits = state.gru_cg.step(q, Some(real));
+                // At beta = 0 the batch's rows stand for the K samples (sample-major).
+                let logits = match beta {
+                    0 => {
+                        state.gru_cg.share(draw.k);
+                        if 1 < draw.k { logits.repeat_dim(0, draw.k) } else { logits }
+                    }
+                    _ => logits,
+                };
+                let logits = logits.reshape([code.edge_logits.dims()[0], n, n, types]); // [k batch, n, n, L_CG]
+                state.edge_probs.push(softmax(logits.clone(), 3));
+                Some(gumbel_softmax(logits, tau, draw.hard, noise))
+            }
+        }
+    }
+
+    /// The incidence sample and z_HG of a relational step: none, the static branch's one
+    /// sample (drawn at the first step), or fresh ones, the types through GRU-HG when
+    /// the branch is dynamic.
+    fn sample_hyperedges(
+        &self,
+        code: &PairwiseCode,
+        draw: &Draw<'_>,
+        noise: &mut Noise,
+        state: &mut Relational<'_>,
+    ) -> Option<(Tensor<3>, Tensor<3>)> {
+        let group = draw.variant.group;
+        if let (Inference::Static, Some(sample)) = (group, &state.static_hyperedges) {
+            return Some(sample.clone());
+        }
+        if group == Inference::None {
+            return None;
+        }
+        let incidence = self.sample_incidence(code, draw.variant, draw.hard, noise); // [k batch, n, M]
+        let logits = self.encoder.group(code, incidence.clone()); // [k batch, M, L_HG]
+        let logits = match group {
+            Inference::Dynamic => {
+                let [rows_b, m, types] = logits.dims();
+                let q = softmax(logits, 2).reshape([rows_b * m, types]);
+                state.gru_hg.step(q, None).reshape([rows_b, m, types])
+            }
+            _ => logits,
+        };
+        state.hyperedge_probs.push(softmax(logits.clone(), 2));
+        state.incidences.push(incidence.clone());
+        let sample = (incidence, gumbel_softmax(logits, draw.variant.tau, draw.hard, noise));
+        if group == Inference::Static {
+            state.static_hyperedges = Some(sample.clone());
+        }
+        Some(sample)
     }
 
     /// I_PIM: the probability of each node being in each hyperedge.
@@ -276,6 +300,44 @@ impl RelationalPredictor {
         };
         incidence * code.node_mask.clone().unsqueeze_dim::<3>(2)
     }
+}
+
+/// How a rollout samples: the variant, hard or soft samples, and K.
+struct Draw<'v> {
+    variant: &'v ModelConfig,
+    hard: bool,
+    k: usize,
+}
+
+/// What a rollout carries from one relational step to the next: the GRUs' states, a
+/// static branch's one sample, and every step's distributions and incidence samples.
+struct Relational<'a> {
+    gru_cg: Evolution<'a>,
+    gru_hg: Evolution<'a>,
+    static_edges: Option<Tensor<4>>,
+    static_hyperedges: Option<(Tensor<3>, Tensor<3>)>,
+    edge_probs: Vec<Tensor<4>>,
+    hyperedge_probs: Vec<Tensor<3>>,
+    incidences: Vec<Tensor<3>>,
+}
+
+/// mu_{t+1} = x_t + dx_t, iterated over the first `steps` of a period's displacements
+/// (noised with `output_sigma` when given), from the last position of `track`.
+fn next_means(
+    track: &Tensor<4>,
+    displacement: Tensor<4>,
+    steps: usize,
+    output_sigma: Option<f64>,
+    noise: &mut Noise,
+) -> Tensor<4> {
+    let len = track.dims()[2];
+    let last = track.clone().narrow(2, len - 1, 1); // [k batch, n, 1, 2]
+    let mut displacement = displacement.narrow(2, 0, steps); // [k batch, n, steps, 2]
+    if let Some(sigma) = output_sigma {
+        let [rows, n, _, _] = displacement.dims();
+        displacement = displacement + noise.normal([rows, n, steps, 2], &track.device()).mul_scalar(sigma);
+    }
+    displacement.cumsum(2) + last // [k batch, n, steps, 2]
 }
 
 #[cfg(test)]
