@@ -114,11 +114,6 @@ impl Progress {
         let word = self.0.word.load(Ordering::Relaxed);
         (Phase::from_code(word >> 32), (word & FRACTION_BITS) as f64 / FULL as f64)
     }
-
-    /// The fraction done of the current phase.
-    pub fn fraction(&self) -> f64 {
-        self.snapshot().1
-    }
 }
 
 /// Counts the units of work of one phase (batches, windows, episodes) and sets the
@@ -163,11 +158,11 @@ mod tests {
         assert_eq!(progress.snapshot(), (Some(Phase::Test), 0.0));
         progress.set(3, 4);
         assert_eq!(progress.snapshot().0, Some(Phase::Test));
-        assert!((progress.fraction() - 0.75).abs() < 1e-9);
+        assert!((progress.snapshot().1 - 0.75).abs() < 1e-9);
         progress.set(9, 4);
-        assert_eq!(progress.fraction(), 1.0, "clamped");
+        assert_eq!(progress.snapshot().1, 1.0, "clamped");
         progress.set(1, 0);
-        assert_eq!(progress.fraction(), 0.0, "nothing of nothing");
+        assert_eq!(progress.snapshot().1, 0.0, "nothing of nothing");
     }
 
     #[test]

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::ari::adjusted_rand_index;
-use super::data::{Batch, DifficultRule, WindowSet};
+use super::data::{Batch, DifficultRule, WindowSet, batch_count};
 use super::loss::RelationStats;
 use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
@@ -40,11 +40,7 @@ pub struct EvalOptions {
 impl EvalOptions {
     /// The batches an evaluation of `n_windows` windows scores.
     pub fn batches(&self, n_windows: usize) -> usize {
-        let all = n_windows.div_ceil(self.batch_size.max(1));
-        match self.max_batches {
-            0 => all,
-            limit => all.min(limit),
-        }
+        batch_count(n_windows, self.batch_size, self.max_batches)
     }
 }
 

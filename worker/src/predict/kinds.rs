@@ -497,6 +497,7 @@ mod tests {
             "loss_sp",
             "lr",
             "val_min_ade",
+            "val_min_fde",
             "grad_norm_membership",
         ] {
             assert!(names.iter().any(|n| n == name), "metric {name} never reported");

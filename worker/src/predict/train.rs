@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use super::PredictError;
 use super::checkpoint::{self, CheckpointHeader};
 use super::config::{EvalConfig, ModelConfig, TrainConfig};
-use super::data::{Batch, DatasetName, Part, WindowSet, epoch_order};
+use super::data::{Batch, DatasetName, Part, WindowSet, batch_count, epoch_order};
 use super::evaluate::{EvalOptions, Evaluation, batch_tensors, evaluate};
 use super::loss::loss;
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
@@ -306,7 +306,7 @@ pub fn train(
         true => options.warmup(),
         false => 0,
     };
-    let n_batches = batches_per_epoch(train.len(), options);
+    let n_batches = batch_count(train.len(), options.batch_size, options.max_batches_per_epoch);
     // The train phase counts each epoch's training batches and its validation batches.
     let per_epoch = n_batches + validation.batches(val.len());
     let mut tally = ctx.tally(Phase::Train, (options.epochs * per_epoch) as u64);
@@ -380,15 +380,6 @@ fn start(
     };
     let done = restored.header.epochs_done;
     Ok(Start { model: restored.model, optimizer, header: restored.header, resumed_after: Some(done) })
-}
-
-/// Training batches per epoch: all of `windows`, or `max_batches_per_epoch` of them.
-fn batches_per_epoch(windows: usize, options: &TrainConfig) -> usize {
-    let all = windows.div_ceil(options.batch_size);
-    match options.max_batches_per_epoch {
-        0 => all,
-        limit => all.min(limit),
-    }
 }
 
 /// What one epoch trains: its number, batches, the model variant (reduced in warm-up)

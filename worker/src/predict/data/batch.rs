@@ -191,6 +191,16 @@ impl Batch {
     }
 }
 
+/// The batches of `batch_size` windows that cover `windows`, at most `limit` of them
+/// (0: no limit): an epoch's training batches, an evaluation's batches.
+pub fn batch_count(windows: usize, batch_size: usize, limit: usize) -> usize {
+    let all = windows.div_ceil(batch_size.max(1));
+    match limit {
+        0 => all,
+        limit => all.min(limit),
+    }
+}
+
 /// A shuffled order of `0..n_windows` for one epoch, drawn with `rng`.
 pub fn epoch_order<R: Rng + ?Sized>(n_windows: usize, rng: &mut R) -> Vec<usize> {
     let mut order: Vec<usize> = (0..n_windows).collect();

@@ -40,7 +40,7 @@ mod window;
 
 use std::path::{Path, PathBuf};
 
-pub use batch::{Batch, epoch_order};
+pub use batch::{Batch, batch_count, epoch_order};
 pub use error::DataError;
 pub use window::{AgentCount, AgentType, DifficultRule, Extras, NewWindow, Protocol, Unit, WindowRef, WindowSet};
 
@@ -66,9 +66,9 @@ impl DatasetName {
     /// (validation each epoch, test at the end); `None`: every one. The real benchmarks
     /// are scored whole, as their protocol says. The synthetic crowds' 2,000 validation
     /// and 2,000 test cases (the paper's) give 12,000 windows each, which the full model
-    /// scores with K = 20 at about 1.3 windows/s on one thread (`BENCHMARKS.md`
+    /// scores with K = 20 at about 1.4 windows/s on one thread (`BENCHMARKS.md`
     /// "Evaluation budget"), so by default a synthetic run selects on the first 32
-    /// validation windows and tests on the first 96, about two minutes in all
+    /// validation windows and tests on the first 96, about 1.5 min in all
     /// (`train.max_val_batches: 0` and `eval.max_batches: 0` score every window).
     pub fn eval_windows(self, part: Part) -> Option<usize> {
         match (self, part) {
@@ -81,7 +81,7 @@ impl DatasetName {
     /// `budget` in batches of `batch_size` windows (0: all), or when it is `None` the
     /// dataset's budget for `part` ([`Self::eval_windows`]).
     pub fn eval_batches(self, part: Part, budget: Option<usize>, batch_size: usize) -> usize {
-        budget.unwrap_or_else(|| self.eval_windows(part).map_or(0, |windows| windows.div_ceil(batch_size.max(1))))
+        budget.unwrap_or_else(|| self.eval_windows(part).map_or(0, |windows| batch_count(windows, batch_size, 0)))
     }
 }
 
