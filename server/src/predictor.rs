@@ -18,11 +18,12 @@ use relnav_proto::v1::predictor_server::Predictor;
 use relnav_proto::v1::{
     GetModelRequest, ListModelsReply, ListModelsRequest, ModelInfo, PredictReply, PredictRequest, RelationalStep,
 };
-use relnav_worker::predict::checkpoint;
 use relnav_worker::predict::inference::{
     ConstantVelocityModel, MAX_SAMPLES, ModelLimits, Prediction, PredictionRequest, ReplySize, TrajectoryModel,
 };
+use relnav_worker::predict::model::RelationalPredictor;
 use relnav_worker::predict::serving::{limits_of, load_trained, reply_size_of};
+use relnav_worker::tensor::checkpoint;
 use tokio::sync::{Mutex, Semaphore};
 
 use tonic::{Request, Response, Status};
@@ -203,8 +204,8 @@ impl PredictService {
             return Ok(info.clone());
         }
         let (run, artifact) = self.servable_run(run_id).await?;
-        let header =
-            checkpoint::header(&artifact.data).map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
+        let header = checkpoint::header::<RelationalPredictor>(&artifact.data)
+            .map_err(|err| Status::internal(format!("run {run_id}: {err}")))?;
         let limits = limits_of(&header.model);
         let relations = reply_size_of(&header.model, limits.max_agents, 0, limits.max_horizon);
         let info = run_info(&run, limits, relations, self.max_message_bytes);

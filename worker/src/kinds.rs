@@ -28,20 +28,36 @@ impl Registry {
 
 #[cfg(test)]
 mod tests {
-    /// The floor points at nothing above it: no module under `src/job/` names the
-    /// simulator, the navigator, the predictor or this module.
-    #[test]
-    fn the_job_modules_name_no_kind() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/job");
-        let mut read = 0;
-        for entry in std::fs::read_dir(&dir).expect("src/job is readable") {
+    use std::path::{Path, PathBuf};
+
+    /// Every `.rs` file under `dir`, recursively.
+    fn sources(dir: &Path) -> Vec<PathBuf> {
+        let mut files = Vec::new();
+        for entry in std::fs::read_dir(dir).unwrap_or_else(|err| panic!("{}: {err}", dir.display())) {
             let path = entry.expect("a directory entry").path();
-            let text = std::fs::read_to_string(&path).expect("a source file");
-            for above in ["crate::sim", "crate::nav", "crate::predict", "crate::kinds", "relnav_worker::"] {
-                assert!(!text.contains(above), "{} names {above}", path.display());
+            match path.is_dir() {
+                true => files.extend(sources(&path)),
+                false => files.extend(path.extension().is_some_and(|ext| ext == "rs").then_some(path)),
             }
-            read += 1;
         }
-        assert!(5 <= read, "read only {read} files of {}", dir.display());
+        files
+    }
+
+    /// The floors point at nothing above them: no module under `src/job/` (the kind
+    /// contract), `src/tensor/` or `src/figure/` (the shared kits) names the simulator, the
+    /// navigator, the predictor or this module.
+    #[test]
+    fn the_floor_modules_name_no_kind() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        for (floor, at_least) in [("job", 5), ("tensor", 8), ("figure", 5)] {
+            let files = sources(&root.join(floor));
+            for path in &files {
+                let text = std::fs::read_to_string(path).expect("a source file");
+                for above in ["crate::sim", "crate::nav", "crate::predict", "crate::kinds", "relnav_worker::"] {
+                    assert!(!text.contains(above), "{} names {above}", path.display());
+                }
+            }
+            assert!(at_least <= files.len(), "read only {} files under src/{floor}", files.len());
+        }
     }
 }

@@ -27,19 +27,13 @@ pub mod kinds;
 /// The worker process: registers with a coordinator, claims runs and executes them.
 pub mod runtime;
 
-/// The font of every figure.
-pub mod fonts;
-/// The block container of checkpoints.
-pub mod framing;
-/// Seeded parameter initialisation under one lock.
-pub mod init;
+/// Figures as PNG and SVG: charts, heat maps, scenes, with one palette and one font.
+pub mod figure;
 /// The learned navigator (Section V): features, attention network, Gaussian actions, recurrent PPO.
 pub mod nav;
-/// The colours of every figure.
-pub mod palette;
 /// The relational trajectory predictor's data loaders and metrics (Section VI-B).
 pub mod predict;
 /// The group crowd simulator, navigation environment, metrics and baselines.
 pub mod sim;
-/// Tensor tools shared by the predictor and the navigator (gradient norms).
+/// Tensor tools shared by the predictor and the navigator: device, init, fused ops, kernels, gradients, checkpoints.
 pub mod tensor;

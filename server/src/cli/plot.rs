@@ -17,6 +17,7 @@ use relnav_server::bundle::local::LocalBundles;
 use relnav_server::client::ApiClient;
 use relnav_server::predictor::CHECKPOINT;
 use relnav_server::queue::SERVED_KIND;
+use relnav_worker::figure::save;
 use relnav_worker::job::{JobContext, JobKind as _};
 use relnav_worker::nav::figures::{
     CurveGroup, CurveRecord, Curves, curves, learning_curves, learning_curves_over_seeds, read_tsv,
@@ -29,7 +30,6 @@ use relnav_worker::predict::figures::{
     val_curves, val_curves_over_seeds, window_figures,
 };
 use relnav_worker::predict::kinds::TrainJobConfig;
-use relnav_worker::predict::plots::save;
 use relnav_worker::predict::serving::load_trained;
 use serde_json::Value;
 

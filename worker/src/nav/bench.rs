@@ -60,7 +60,7 @@ pub fn untrained_learned_forecaster() -> Result<Arc<dyn Forecaster>, TrainError>
     let model =
         crate::predict::serving::untrained(crate::predict::config::Preset::Full, env.history_len, env.predict_steps)
             .map_err(|err| TrainError::Forecaster(err.to_string()))?;
-    let learned = super::forecast::LearnedForecaster::new(model, &env).map_err(TrainError::Forecaster)?;
+    let learned = super::learned_forecast::LearnedForecaster::new(model, &env).map_err(TrainError::Forecaster)?;
     Ok(Arc::new(learned))
 }
 

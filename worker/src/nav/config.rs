@@ -6,13 +6,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::imitation::{WarmStart, WarmStartReport};
 use super::network::{PREDICTED_POSITIONS, PolicyConfig};
 use super::ppo::PpoConfig;
 use crate::job::ConfigError;
 use crate::sim::env::{EnvConfig, Outcome};
 use crate::sim::eval::EvalCases;
 use crate::sim::forecast::ForecastSource;
+use crate::sim::policy::PolicyName;
 use crate::sim::reward::RewardTerms;
 use crate::sim::scenario::ScenarioConfig;
 
@@ -105,12 +105,12 @@ impl NavTrainConfig {
             let message = format!("must be {PREDICTED_POSITIONS}: the network's entity rows hold that many forecasts");
             return Err(ConfigError::field("env.predict_steps", message));
         }
-        self.forecast.check(&self.env)
+        self.env.check_forecast(&self.forecast)
     }
 
     /// The environment episodes run in: without a forecast, no prediction reward.
     pub fn effective_env(&self) -> EnvConfig {
-        self.forecast.env_for(&self.env)
+        self.env.with_forecast(&self.forecast)
     }
 
     /// Env steps per update, `n_envs * n_steps`.
@@ -157,4 +157,72 @@ pub struct EpisodeEnd {
     /// Its reward summed term by term.
     #[serde(default)]
     pub terms: RewardTerms,
+}
+
+/// How the network is warm-started before PPO.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WarmStart {
+    /// The rule-based policy imitated, with `nav.eval`'s default settings: `dsoa` or `orca`.
+    pub teacher: PolicyName,
+    /// Demonstrated env steps over all `ppo.n_envs` environments, rounded up to whole
+    /// chunks of `n_envs x time_limit / dt` steps (32,000: 10 chunks of the default env).
+    pub demo_env_steps: u64,
+    /// Passes over the demonstrations (10).
+    pub epochs: usize,
+    /// Adam's learning rate for the cloning, its own optimizer (1e-3).
+    pub lr: f64,
+    /// DAgger rounds after the first fit (0: plain cloning): each round the fitted network
+    /// drives (mean actions) on `demo_env_steps` more env steps while the teacher labels
+    /// every observation it meets, and the network is fitted again on everything so far
+    /// (Ross et al. 2011, with the teacher's share beta = 0 after the first round).
+    pub dagger_rounds: usize,
+    /// Weight of the critic's squared error, divided by the demonstrated returns' variance
+    /// (so 1 - explained variance), against the actor's squared error in m^2/s^2 (0.5).
+    pub value_coef: f64,
+}
+
+impl Default for WarmStart {
+    fn default() -> Self {
+        Self {
+            teacher: PolicyName::Dsoa,
+            demo_env_steps: 32_000,
+            dagger_rounds: 0,
+            epochs: 10,
+            lr: 1e-3,
+            value_coef: 0.5,
+        }
+    }
+}
+
+impl WarmStart {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.teacher == PolicyName::Rl {
+            return Err(ConfigError::field("teacher", "must be a rule-based policy: dsoa or orca"));
+        }
+        ConfigError::check_range("demo_env_steps", self.demo_env_steps, 1..=10_000_000)?;
+        ConfigError::check_range("dagger_rounds", self.dagger_rounds, 0..=20)?;
+        ConfigError::check_range("epochs", self.epochs, 1..=1000)?;
+        ConfigError::check_positive("lr", self.lr, 1.0)?;
+        ConfigError::check_range("value_coef", self.value_coef, 0.0..=100.0)
+    }
+}
+
+/// What the warm start did, kept with the trainer's progress.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WarmStartReport {
+    /// Env steps demonstrated.
+    pub demo_env_steps: u64,
+    /// The teacher's success rate over the demonstrated episodes that ended, percent.
+    pub teacher_sr_pct: f64,
+    /// The network's success rate (mean actions) over the episodes it drove in the last
+    /// DAgger round, percent; `None` without DAgger.
+    pub student_sr_pct: Option<f64>,
+    /// Mean squared action error (m^2/s^2, summed over both axes) over the first epoch.
+    pub first_action_mse: f64,
+    /// The same over the last epoch.
+    pub last_action_mse: f64,
+    /// The critic's mean squared error over the last epoch.
+    pub last_value_mse: f64,
 }

@@ -6,8 +6,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::predict::figures::mean_over;
-use crate::predict::plots::{ChartGrid, Corner, LineChart, Series};
+use crate::figure::{ChartGrid, Corner, LineChart, Series};
 
 /// Per-metric points `(env steps, value)` of one run, in step order.
 pub type Curves = BTreeMap<String, Vec<(f64, f64)>>;
@@ -74,7 +73,7 @@ pub fn learning_curves_over_seeds(groups: &[CurveGroup]) -> ChartGrid {
             .filter_map(|group| {
                 let curves: Vec<Vec<(f64, f64)>> =
                     group.runs.iter().filter_map(|run| run.get(metric).filter(|p| !p.is_empty()).cloned()).collect();
-                mean_over(&group.label, &curves)
+                Series::mean_over(&group.label, &curves)
             })
             .collect()
     })

@@ -20,91 +20,23 @@ use burn::tensor::{Device, Tensor};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
-use super::config::{NavTrainConfig, max_entities};
+use super::config::{NavTrainConfig, WarmStart, WarmStartReport, max_entities};
+use super::error::TrainError;
 use super::features::FeatureLayout;
 use super::gae::Gae;
 use super::navigator::LearnedPolicy;
+use super::navigator::clip_norm;
 use super::network::PolicyNet;
 use super::ppo::{
     PARALLEL_PARTS, PpoError, TimeLimit, adam, clipped_step, gradients_in_parts, replay, tensor1, tensor2,
 };
 use super::rollout::{ACTION_DIM, Minibatch, RolloutBuffer, RolloutConfig, StepRecord};
-use super::train::{TrainError, clip_norm};
 use crate::job::ConfigError;
 use crate::sim::env::{Outcome, VecEnv};
 use crate::sim::eval::NavEvalConfig;
 use crate::sim::forecast::Forecaster;
 use crate::sim::policy::{Policy, PolicyName};
-
-/// How the network is warm-started before PPO.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WarmStart {
-    /// The rule-based policy imitated, with `nav.eval`'s default settings: `dsoa` or `orca`.
-    pub teacher: PolicyName,
-    /// Demonstrated env steps over all `ppo.n_envs` environments, rounded up to whole
-    /// chunks of `n_envs x time_limit / dt` steps (32,000: 10 chunks of the default env).
-    pub demo_env_steps: u64,
-    /// Passes over the demonstrations (10).
-    pub epochs: usize,
-    /// Adam's learning rate for the cloning, its own optimizer (1e-3).
-    pub lr: f64,
-    /// DAgger rounds after the first fit (0: plain cloning): each round the fitted network
-    /// drives (mean actions) on `demo_env_steps` more env steps while the teacher labels
-    /// every observation it meets, and the network is fitted again on everything so far
-    /// (Ross et al. 2011, with the teacher's share beta = 0 after the first round).
-    pub dagger_rounds: usize,
-    /// Weight of the critic's squared error, divided by the demonstrated returns' variance
-    /// (so 1 - explained variance), against the actor's squared error in m^2/s^2 (0.5).
-    pub value_coef: f64,
-}
-
-impl Default for WarmStart {
-    fn default() -> Self {
-        Self {
-            teacher: PolicyName::Dsoa,
-            demo_env_steps: 32_000,
-            dagger_rounds: 0,
-            epochs: 10,
-            lr: 1e-3,
-            value_coef: 0.5,
-        }
-    }
-}
-
-impl WarmStart {
-    /// Checks every field, naming the first bad one.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.teacher == PolicyName::Rl {
-            return Err(ConfigError::field("teacher", "must be a rule-based policy: dsoa or orca"));
-        }
-        ConfigError::check_range("demo_env_steps", self.demo_env_steps, 1..=10_000_000)?;
-        ConfigError::check_range("dagger_rounds", self.dagger_rounds, 0..=20)?;
-        ConfigError::check_range("epochs", self.epochs, 1..=1000)?;
-        ConfigError::check_positive("lr", self.lr, 1.0)?;
-        ConfigError::check_range("value_coef", self.value_coef, 0.0..=100.0)
-    }
-}
-
-/// What the warm start did, kept with the trainer's progress.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct WarmStartReport {
-    /// Env steps demonstrated.
-    pub demo_env_steps: u64,
-    /// The teacher's success rate over the demonstrated episodes that ended, percent.
-    pub teacher_sr_pct: f64,
-    /// The network's success rate (mean actions) over the episodes it drove in the last
-    /// DAgger round, percent; `None` without DAgger.
-    pub student_sr_pct: Option<f64>,
-    /// Mean squared action error (m^2/s^2, summed over both axes) over the first epoch.
-    pub first_action_mse: f64,
-    /// The same over the last epoch.
-    pub last_action_mse: f64,
-    /// The critic's mean squared error over the last epoch.
-    pub last_value_mse: f64,
-}
 
 /// One chunk of demonstrations: the teacher's commands as actions, the rewards'
 /// discounted returns, and which steps' returns the critic may learn.
@@ -349,7 +281,7 @@ pub fn fit(
     rng: &mut ChaCha8Rng,
     device: &Device,
 ) -> Result<(PolicyNet, Fit), TrainError> {
-    let mut net = crate::init::materialised(net);
+    let mut net = crate::tensor::init::materialised(net);
     let mut optimizer: ModuleOptimizer = adam(&config.ppo);
     let mut epochs = Vec::with_capacity(warm.epochs);
     let mut order: Vec<usize> = (0..demos.chunks.len()).collect();
@@ -512,12 +444,12 @@ mod tests {
     fn cloning_lowers_the_action_error_on_held_out_demonstrations() {
         let warm = WarmStart { demo_env_steps: 8 * 80 * 4, epochs: 8, lr: 3e-3, ..WarmStart::default() };
         let config = config(warm.clone());
-        let (pool, device) = (pool(), crate::predict::train::training_device());
+        let (pool, device) = (pool(), crate::tensor::device::training_device());
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         let held_out = demonstrate(&config, &warm, &cv(), None, &mut rng, &pool).expect("demonstrations");
         assert_eq!(held_out.env_steps(), 8 * 80 * 4);
         assert!(50.0 < held_out.driver_sr_pct(), "DSOA succeeds {} %", held_out.driver_sr_pct());
-        let fresh = crate::init::seeded(&device, 0, || PolicyNet::new(&config.policy, &device));
+        let fresh = crate::tensor::init::seeded(&device, 0, || PolicyNet::new(&config.policy, &device));
         let before = action_error(&fresh, &held_out).expect("error");
         let trainer = Trainer::new(config, 3, cv(), &pool).expect("warm-started");
         let after = action_error(trainer.net(), &held_out).expect("error");

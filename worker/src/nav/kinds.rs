@@ -14,10 +14,10 @@
 use burn::module::Module;
 use serde_json::json;
 
-use super::checkpoint;
 use super::config::NavTrainConfig;
-use super::forecast;
+use super::learned_forecast;
 use super::navigator;
+use super::network::PolicyNet;
 use super::train::{TrainError, Trainer, UpdateReport};
 use crate::job::{
     ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Phase, Requires, StopReason,
@@ -27,6 +27,7 @@ use crate::sim::forecast::ForecastSource;
 use crate::sim::policy::PolicyName;
 use crate::sim::render::render_artifacts;
 use crate::sim::reward::RewardTerms;
+use crate::tensor::checkpoint;
 
 /// The resumable checkpoint of a `nav.train` run.
 pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
@@ -102,15 +103,15 @@ impl JobKind for NavTrainKind {
 
 /// A fresh trainer, or one resumed from the run's stored checkpoint (and after how many updates).
 fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u64>), JobError> {
-    let forecaster = forecast::forecaster(&config.forecast, &config.env, ctx)?;
+    let forecaster = learned_forecast::forecaster(&config.forecast, &config.env, ctx)?;
     let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
         if config.warm_start.is_some() {
             ctx.begin_phase(Phase::WarmStart);
         }
         return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster, ctx.pool())?, None));
     };
-    let device = crate::predict::train::training_device();
-    let restored = checkpoint::decode(&bytes, &device).map_err(TrainError::from)?;
+    let device = crate::tensor::device::training_device();
+    let restored = checkpoint::decode::<PolicyNet>(&bytes, &device).map_err(TrainError::from)?;
     let done = restored.header.progress.updates;
     Ok((Trainer::resume(config.clone(), ctx.seed(), restored, device, forecaster)?, Some(done)))
 }
@@ -280,12 +281,12 @@ mod tests {
         struct Collect(Vec<f32>);
         impl ModuleVisitor for Collect {
             fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-                self.0.extend(crate::nav::train::host(param.val()));
+                self.0.extend(crate::tensor::to_host(param.val()));
             }
         }
-        let restored = checkpoint::decode(bytes, &Device::flex()).expect("decodes");
+        let restored = checkpoint::decode::<PolicyNet>(bytes, &Device::flex()).expect("decodes");
         let mut collect = Collect(Vec::new());
-        restored.net.visit(&mut collect);
+        restored.model.visit(&mut collect);
         collect.0
     }
 
@@ -319,7 +320,7 @@ mod tests {
         assert_eq!(steps, vec![32, 64, 96, 128], "one point per update at its env step count");
         assert!(logged.iter().any(|p| p.1 == "explained_variance") && logged.iter().any(|p| p.1 == "env_steps_per_s"));
         let final_policy = artifacts.get(FINAL_POLICY).expect("store").expect("final policy stored");
-        assert!(checkpoint::decode(&final_policy, &Device::flex()).expect("decodes").optimizer.is_none());
+        assert!(checkpoint::decode::<PolicyNet>(&final_policy, &Device::flex()).expect("decodes").optimizer.is_none());
 
         // Stopped after 2 updates (a segment boundary), then leased again with the full budget.
         let (resumed, resumed_metrics) = (started_store(&initial), Arc::new(MemoryMetrics::default()));
@@ -412,7 +413,7 @@ mod tests {
         ctx.cancel_flag().cancel();
         assert!(matches!(run(&tiny(4), &ctx), Err(JobError::Cancelled)));
         let stored = artifacts.get(LAST_CHECKPOINT).expect("store").expect("checkpoint on cancel");
-        let header = checkpoint::decode(&stored, &Device::flex()).expect("decodes").header;
+        let header = checkpoint::decode::<PolicyNet>(&stored, &Device::flex()).expect("decodes").header;
         assert_eq!(header.progress.updates, 0);
         let mut other = tiny(4);
         other["ppo"]["lr"] = json!(1e-3);

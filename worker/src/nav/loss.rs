@@ -224,7 +224,7 @@ mod tests {
         // Gradient of the policy loss w.r.t. log pi: -ratio A / n where the unclipped
         // term is the minimum (ratio 1.1, A 2 inside; ratio 1.5, A -1 above the range),
         // 0 where the clipped one is (ratio 1.5, A 2).
-        let device = crate::predict::train::training_device();
+        let device = crate::tensor::device::training_device();
         let log_prob = Tensor::<1>::from_data([1.1f32.ln(), 1.5f32.ln(), 1.5f32.ln()], &device).require_grad();
         let zeros = Tensor::<1>::zeros([3], &device);
         let inputs = PpoInputs {

@@ -11,24 +11,26 @@
 
 /// `relnav bench ppo`: env steps per second of whole PPO iterations.
 pub mod bench;
-/// Navigator checkpoints: network, Adam state and progress.
+/// Navigator checkpoints: the header type of the shared codec, and how the network is rebuilt.
 pub mod checkpoint;
 /// What a `nav.train` run is asked to do, and how far it has come.
 pub mod config;
 /// The diagonal Gaussian over velocity actions: log-probability, entropy, samples.
 pub mod distribution;
+/// Why `nav.train` failed.
+pub mod error;
 /// Observation features and attention masks, for one environment and in batches.
 pub mod features;
 /// Learning curves of `nav.train` runs.
 pub mod figures;
-/// The trained relational predictor as the environment's forecaster.
-pub mod forecast;
 /// Generalised advantage estimation, returns and advantage normalisation.
 pub mod gae;
 /// A warm start by behaviour cloning of DSOA or ORCA before PPO.
 pub mod imitation;
 /// The job kinds `nav.train` and `nav.eval`.
 pub mod kinds;
+/// The trained relational predictor as the environment's forecaster.
+pub mod learned_forecast;
 /// The PPO loss: clipped surrogate, clipped value loss, entropy, approx_kl, clip fraction.
 pub mod loss;
 /// A trained network as a simulator policy (mean actions), and `nav.eval`'s navigators.

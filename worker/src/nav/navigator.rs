@@ -8,18 +8,19 @@ use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor};
 
-use super::checkpoint::{self, PolicyHeader};
+use super::checkpoint::PolicyHeader;
 use super::config::max_entities;
 use super::features::{FeatureBatch, FeatureLayout};
 use super::network::PolicyNet;
 use super::ppo::SequenceInput;
-use super::train::{clip_norm, host};
 use crate::job::{JobContext, JobError};
 use crate::sim::env::{EnvConfig, Observation};
 use crate::sim::eval::{NavEvalConfig, Navigator};
 use crate::sim::forecast::Forecaster;
 use crate::sim::geometry::Vec2;
 use crate::sim::policy::{Policy, PolicyName};
+use crate::tensor::checkpoint;
+use crate::tensor::to_host;
 
 /// The policy network driving the robot with mean actions.
 pub struct LearnedPolicy {
@@ -61,7 +62,7 @@ impl Policy for LearnedPolicy {
             reset,
         );
         self.hidden = hidden;
-        let mean = host(mean);
+        let mean = to_host(mean);
         let action = Vec2::new(f64::from(mean[0]), f64::from(mean[1]));
         clip_norm(action, observation.robot.v_max)
     }
@@ -81,15 +82,15 @@ pub fn learned(net: PolicyNet, env: &EnvConfig, forecaster: Arc<dyn Forecaster>)
 /// Decodes navigator checkpoint bytes (from `what`); its header and the network on the
 /// inference device.
 pub fn load(bytes: &[u8], what: &str) -> Result<(PolicyHeader, PolicyNet), JobError> {
-    let restored = checkpoint::decode(bytes, &Device::flex())
+    let restored = checkpoint::decode::<PolicyNet>(bytes, &Device::flex())
         .map_err(|err| JobError::Input(format!("checkpoint {what}: {err}")))?;
-    Ok((restored.header, restored.net))
+    Ok((restored.header, restored.model))
 }
 
 /// The navigator `nav.eval` runs for `config`: a baseline, or the checkpoint's network
 /// with the config's forecast, which must be the one it was trained with.
 pub fn for_eval(config: &NavEvalConfig, ctx: &JobContext) -> Result<Navigator, JobError> {
-    let forecaster = super::forecast::forecaster(&config.forecast, &config.env, ctx)?;
+    let forecaster = super::learned_forecast::forecaster(&config.forecast, &config.env, ctx)?;
     if let Some(navigator) = config.baseline(forecaster.clone()) {
         return Ok(navigator);
     }
@@ -103,4 +104,13 @@ pub fn for_eval(config: &NavEvalConfig, ctx: &JobContext) -> Result<Navigator, J
         )));
     }
     learned(net, &config.env, forecaster)
+}
+
+/// `v` scaled down to norm `max` where it is longer.
+pub fn clip_norm(v: Vec2, max: f64) -> Vec2 {
+    let norm = v.length();
+    match max < norm {
+        true => v * (max / norm),
+        false => v,
+    }
 }

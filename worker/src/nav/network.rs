@@ -54,7 +54,7 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::job::ConfigError;
-use crate::predict::fused::dense;
+use crate::tensor::fused::dense;
 
 use super::features::EntityFeatures;
 pub use super::features::ROBOT_FEATURES;
@@ -605,7 +605,7 @@ mod tests {
     use burn::tensor::{Distribution, TensorData};
 
     use super::*;
-    use crate::predict::train::training_device;
+    use crate::tensor::device::training_device;
 
     const N: usize = 5;
     /// Entity features of the presets (offsets, 5 forecasts).

@@ -33,6 +33,7 @@ use super::loss::{PpoInputs, PpoLoss, PpoLossConfig, PpoStats, ppo_loss};
 use super::network::PolicyNet;
 use super::rollout::{ACTION_DIM, Minibatch, RolloutBuffer, RolloutError};
 use crate::job::ConfigError;
+use crate::tensor::checkpoint::{self, CheckpointError};
 use crate::tensor::grads::clip_global_norm;
 
 /// Why an update failed.
@@ -214,7 +215,7 @@ impl Ppo {
     pub fn new(config: PpoConfig, net: PolicyNet, device: Device, seed: u64) -> Result<Self, PpoError> {
         config.validate()?;
         // The update's replicas must copy drawn parameters, not each draw their own.
-        let net = crate::init::materialised(net);
+        let net = crate::tensor::init::materialised(net);
         let optimizer = adam(&config);
         Ok(Self { config, net, optimizer, rng: ChaCha8Rng::seed_from_u64(seed), device })
     }
@@ -235,9 +236,9 @@ impl Ppo {
     }
 
     /// Adam's state from a checkpoint's optimizer record.
-    pub fn restore_optimizer(&mut self, record: Vec<u8>) -> Result<(), super::checkpoint::CheckpointError> {
+    pub fn restore_optimizer(&mut self, record: Vec<u8>) -> Result<(), CheckpointError> {
         let fresh = std::mem::replace(&mut self.optimizer, adam(&self.config));
-        self.optimizer = super::checkpoint::restore_optimizer(fresh, record)?;
+        self.optimizer = checkpoint::restore_optimizer::<PolicyNet>(fresh, record)?;
         Ok(())
     }
 

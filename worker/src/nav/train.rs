@@ -39,21 +39,25 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::checkpoint::{self, CheckpointError, PolicyCheckpoint, PolicyHeader};
-use super::config::{EpisodeEnd, NavTrainConfig, RECENT_EPISODES, TrainProgress, max_entities};
+use super::checkpoint::PolicyHeader;
+use super::config::{EpisodeEnd, NavTrainConfig, RECENT_EPISODES, TrainProgress, WarmStartReport, max_entities};
 use super::distribution::{log_prob_f64, sample_f64};
-use super::features::{FeatureBatch, FeatureError, FeatureLayout};
-use super::gae::{Gae, GaeError};
-use super::imitation::{self, WarmStartReport};
+pub use super::error::TrainError;
+use super::features::{FeatureBatch, FeatureLayout};
+use super::gae::Gae;
+use super::imitation;
+use super::navigator::clip_norm;
 use super::network::PolicyNet;
-use super::ppo::{Ppo, PpoError, SequenceInput, TimeLimit, UpdateStats};
-use super::rollout::{ACTION_DIM, RolloutBuffer, RolloutConfig, RolloutError, StepRecord};
+use super::ppo::{Ppo, SequenceInput, TimeLimit, UpdateStats};
+use super::rollout::{ACTION_DIM, RolloutBuffer, RolloutConfig, StepRecord};
 use crate::job::ConfigError;
-use crate::sim::env::{EnvError, Observation, Outcome, VecEnv};
+use crate::sim::env::{Observation, Outcome, VecEnv};
 use crate::sim::forecast::Forecaster;
 use crate::sim::geometry::Vec2;
 use crate::sim::metrics::{collision_rate_pct, success_rate_pct, timeout_rate_pct};
 use crate::sim::reward::RewardTerms;
+use crate::tensor::checkpoint::{self, Decoded};
+use crate::tensor::to_host;
 
 /// Random streams of a run, all from its seed.
 pub mod streams {
@@ -67,41 +71,6 @@ pub mod streams {
     pub const CASES: u64 = 4;
     /// The warm start's demonstration cases and shuffling.
     pub const DEMOS: u64 = 5;
-}
-
-/// Why training failed.
-#[derive(Debug, thiserror::Error)]
-pub enum TrainError {
-    /// A config is invalid.
-    #[error("invalid nav.train config: {0}")]
-    Config(#[from] ConfigError),
-    /// The environment failed.
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// An observation did not fit the features.
-    #[error(transparent)]
-    Features(#[from] FeatureError),
-    /// The rollout refused its input.
-    #[error(transparent)]
-    RolloutBuffer(#[from] RolloutError),
-    /// GAE refused its parameters.
-    #[error(transparent)]
-    Gae(#[from] GaeError),
-    /// The update failed.
-    #[error(transparent)]
-    Ppo(#[from] PpoError),
-    /// The compute pool could not be built.
-    #[error("thread pool: {0}")]
-    Pool(String),
-    /// A checkpoint could not be written or does not fit.
-    #[error(transparent)]
-    Checkpoint(#[from] CheckpointError),
-    /// The forecaster could not be built.
-    #[error("forecaster: {0}")]
-    Forecaster(String),
-    /// A checkpoint cannot be resumed with this config.
-    #[error("cannot resume: {0}")]
-    Resume(String),
 }
 
 /// One update's report.
@@ -249,9 +218,9 @@ impl Trainer {
         pool: &rayon::ThreadPool,
     ) -> Result<Self, TrainError> {
         config.validate()?;
-        let device = crate::predict::train::training_device();
+        let device = crate::tensor::device::training_device();
         let init_seed = stream_rng(seed, streams::INIT).random();
-        let net = crate::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
+        let net = crate::tensor::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
         let Some(warm) = &config.warm_start else {
             return Self::with_net(config, seed, net, device, forecaster);
         };
@@ -325,7 +294,7 @@ impl Trainer {
     pub fn resume(
         config: NavTrainConfig,
         seed: u64,
-        checkpoint: PolicyCheckpoint,
+        checkpoint: Decoded<PolicyNet>,
         device: Device,
         forecaster: Arc<dyn Forecaster>,
     ) -> Result<Self, TrainError> {
@@ -339,7 +308,7 @@ impl Trainer {
             ));
         }
         let progress = checkpoint.header.progress;
-        let mut trainer = Self::build(config, seed, checkpoint.net, device, forecaster, progress)?;
+        let mut trainer = Self::build(config, seed, checkpoint.model, device, forecaster, progress)?;
         if let Some(record) = checkpoint.optimizer {
             trainer.ppo.restore_optimizer(record)?;
         }
@@ -506,7 +475,7 @@ impl Trainer {
         let reset = Tensor::<2>::zeros([1, n], device);
         let (mean, log_std, value, hidden) =
             net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
-        Acted { mean: host(mean), log_std: host(log_std), values: host(value), hidden: host(hidden) }
+        Acted { mean: to_host(mean), log_std: to_host(log_std), values: to_host(value), hidden: to_host(hidden) }
     }
 
     /// Gaussian samples (unclipped) and their log-probs, `[n_envs * 2]` and `[n_envs]`.
@@ -638,15 +607,6 @@ pub fn run(
     Ok(TrainReport { updates, stopped_early: false })
 }
 
-/// `v` scaled down to norm `max` where it is longer.
-pub fn clip_norm(v: Vec2, max: f64) -> Vec2 {
-    let norm = v.length();
-    match max < norm {
-        true => v * (max / norm),
-        false => v,
-    }
-}
-
 /// Two independent standard normal draws (Box-Muller).
 fn standard_normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
     // 1 - U in (0, 1], so the logarithm is finite.
@@ -655,11 +615,6 @@ fn standard_normal_pair(rng: &mut ChaCha8Rng) -> [f64; 2] {
     let r = (-2.0 * u1.ln()).sqrt();
     let angle = std::f64::consts::TAU * u2;
     [r * angle.cos(), r * angle.sin()]
-}
-
-/// A tensor's values on the host.
-pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec::<f32>().expect("data converted to f32 reads back as f32")
 }
 
 #[cfg(test)]
@@ -723,7 +678,7 @@ pub(crate) mod tests {
             train: TrainSchedule { total_env_steps: 2 * 32, ..TrainSchedule::default() },
             ..NavTrainConfig::default()
         };
-        let device = crate::predict::train::training_device();
+        let device = crate::tensor::device::training_device();
         let net = PolicyNet::new(&config.policy, &device);
         let pool = pool();
         let run_once = |seed: u64| {
@@ -755,7 +710,7 @@ pub(crate) mod tests {
             ppo: PpoConfig { n_envs, n_steps, ..PpoConfig::default() },
             ..NavTrainConfig::default()
         };
-        let device = crate::predict::train::training_device();
+        let device = crate::tensor::device::training_device();
         let net = PolicyNet::new(&config.policy, &device);
         let mut trainer = Trainer::with_net(config, seed, net, device, cv()).expect("valid");
         let pool = pool();
@@ -782,8 +737,8 @@ pub(crate) mod tests {
         let (mean, log_std, value, _) =
             net.forward_sequence(input.robot, input.entities, input.mask, input.pair_mask, hidden, reset);
         let actions = Tensor::<2>::from_data(TensorData::new(batch.actions.clone(), [steps * m, 2]), &device);
-        let log_probs = host(super::super::distribution::log_prob(actions, mean.reshape([steps * m, 2]), log_std));
-        let values = host(value);
+        let log_probs = to_host(super::super::distribution::log_prob(actions, mean.reshape([steps * m, 2]), log_std));
+        let values = to_host(value);
         let worst =
             |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs() / (1.0 + y.abs())).fold(0.0, f32::max);
         assert!(worst(&values, &batch.old_values) < 1e-5, "values differ by {}", worst(&values, &batch.old_values));
@@ -800,7 +755,7 @@ pub(crate) mod tests {
             hidden,
             Tensor::<2>::zeros([steps, m], &device),
         );
-        assert!(1e-3 < worst(&host(value), &batch.old_values), "the resets change nothing");
+        assert!(1e-3 < worst(&to_host(value), &batch.old_values), "the resets change nothing");
     }
 
     /// Every parameter's gradient, flattened in field order.
@@ -823,7 +778,7 @@ pub(crate) mod tests {
     #[test]
     fn a_minibatch_differentiated_in_parts_has_the_whole_minibatchs_gradient() {
         let (trainer, pool) = collected(6, 20, 4);
-        let (loss, device) = (trainer.config.ppo.loss(), crate::predict::train::training_device());
+        let (loss, device) = (trainer.config.ppo.loss(), crate::tensor::device::training_device());
         let gradients = |parts: usize| {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let cut = trainer.rollout.minibatch_parts(1, parts, &mut rng).expect("parts").remove(0);

@@ -25,12 +25,13 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::PredictError;
-use super::checkpoint::new_optimizer;
 use super::config::{ModelConfig, ModelSection, Preset, TrainConfig};
 use super::data::{Batch, DatasetConfig, DatasetName, Part, WindowSet, epoch_order};
 use super::model::RelationalPredictor;
 use super::nn::Noise;
-use super::train::{Passes, bucketed_batches, train_step, training_device};
+use super::train::new_optimizer;
+use super::train::{Passes, bucketed_batches, train_step};
+use crate::tensor::device::training_device;
 
 /// What to time.
 #[derive(Debug, Clone)]

@@ -1,25 +1,17 @@
-//! Checkpoints: the model's burnpack record with its config, plus the optimizer and progress for resuming.
-//! Stores the trained predictor of Section IV so that `predict.eval` and a resumed `predict.train` can rebuild it.
+//! The predictor's checkpoints (Section IV): the resolved model config and the training's
+//! progress in the header of the shared codec ([`crate::tensor::checkpoint`]).
 //!
-//! Layout (little-endian): the magic `RELNAVCKPT1\n`, then three length-prefixed
-//! (u64) blocks: a JSON [`CheckpointHeader`] (the resolved [`ModelConfig`], epochs
-//! done, the best validation score and the curve so far), the model's burnpack
-//! record (burn's own format, `Module::into_record`), and the optimizer's
-//! burnpack record (empty in a best-model checkpoint). Loading rebuilds the
-//! module from the header's config and applies the record, so a checkpoint is
-//! self-describing.
+//! The magic is `RELNAVCKPT1\n`; the header a JSON [`CheckpointHeader`] (the resolved
+//! [`ModelConfig`], epochs done, the best validation score and the curve so far); the
+//! optimizer's record is empty in a best-model checkpoint. `predict.eval` and a resumed
+//! `predict.train` rebuild the model from the header.
 
-use burn::module::Module;
-use burn::optim::{AdamConfig, ModuleOptimizer};
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device};
+use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
-use super::PredictError;
 use super::config::ModelConfig;
 use super::model::RelationalPredictor;
-
-const MAGIC: &[u8] = b"RELNAVCKPT1\n";
+use crate::tensor::checkpoint::Checkpointed;
 
 /// What a checkpoint says about itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -36,91 +28,32 @@ pub struct CheckpointHeader {
     pub train_seconds: f64,
 }
 
-/// A decoded checkpoint.
-pub struct Checkpoint {
-    /// Its header.
-    pub header: CheckpointHeader,
-    /// The model, on the device it was loaded to.
-    pub model: RelationalPredictor,
-    /// The optimizer's burnpack record, when the checkpoint has one (see [`restore_optimizer`]).
-    pub optimizer: Option<Vec<u8>>,
-}
+impl Checkpointed for RelationalPredictor {
+    type Header = CheckpointHeader;
+    const MAGIC: &'static [u8] = b"RELNAVCKPT1\n";
+    const WHAT: &'static str = "predictor checkpoint";
 
-/// Encodes `model` (and `optimizer`, for resuming) under `header`.
-pub fn encode(
-    header: &CheckpointHeader,
-    model: &RelationalPredictor,
-    optimizer: Option<&ModuleOptimizer>,
-) -> Result<Vec<u8>, PredictError> {
-    let json = serde_json::to_vec(header).map_err(|err| PredictError::Checkpoint(err.to_string()))?;
-    let record = model.clone().into_record().into_bytes().map_err(|err| PredictError::Record(err.to_string()))?;
-    let optim = match optimizer {
-        Some(optimizer) => optimizer.into_bytes().map_err(|err| PredictError::Record(err.to_string()))?.to_vec(),
-        None => Vec::new(),
-    };
-    Ok(crate::framing::encode(MAGIC, &[json.as_slice(), &record[..], optim.as_slice()]))
-}
-
-/// Decodes a checkpoint onto `device` (an autodiff device to continue training).
-pub fn decode(bytes: &[u8], device: &Device) -> Result<Checkpoint, PredictError> {
-    let (blocks, rest) = split_blocks(bytes, 3)?;
-    if !rest.is_empty() {
-        return Err(PredictError::Checkpoint("trailing bytes after the optimizer record".into()));
+    fn check(header: &CheckpointHeader) -> Result<(), String> {
+        header.model.validate().map_err(|err| err.to_string())
     }
-    let header = parse_header(blocks[0])?;
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(blocks[1].to_vec()))
-        .map_err(|err| PredictError::Record(err.to_string()))?;
-    let model = RelationalPredictor::new(&header.model, device)
-        .try_load_record(record)
-        .map_err(|err| PredictError::Record(err.to_string()))?;
-    let optimizer = (!blocks[2].is_empty()).then(|| blocks[2].to_vec());
-    Ok(Checkpoint { header, model, optimizer })
-}
 
-/// Reads only a checkpoint's header (what the model is and how it was trained),
-/// without decoding its records.
-pub fn header(bytes: &[u8]) -> Result<CheckpointHeader, PredictError> {
-    let (blocks, _) = split_blocks(bytes, 1)?;
-    parse_header(blocks[0])
-}
-
-/// The first `count` length-prefixed blocks after the magic, and what follows them.
-fn split_blocks(bytes: &[u8], count: usize) -> Result<(Vec<&[u8]>, &[u8]), PredictError> {
-    let names = ["header", "model record", "optimizer record"];
-    crate::framing::split(bytes, MAGIC, "relnav checkpoint", &names[..count])
-        .map_err(|err| PredictError::Checkpoint(err.0))
-}
-
-/// The JSON header block, its model config validated.
-fn parse_header(block: &[u8]) -> Result<CheckpointHeader, PredictError> {
-    let header: CheckpointHeader =
-        serde_json::from_slice(block).map_err(|err| PredictError::Checkpoint(format!("header: {err}")))?;
-    header.model.validate().map_err(|err| PredictError::Checkpoint(format!("model config: {err}")))?;
-    Ok(header)
-}
-
-/// The trainer's optimizer: Adam, with per-parameter gradient-norm clipping when `clip > 0`.
-pub fn new_optimizer(clip: f64) -> ModuleOptimizer {
-    let config = AdamConfig::new();
-    let config = match 0.0 < clip {
-        true => config.with_grad_clipping(Some(burn::optim::grad_clipping::GradientClippingConfig::Norm(clip as f32))),
-        false => config,
-    };
-    config.init()
-}
-
-/// The trainer's optimizer with the state of a checkpoint's optimizer record.
-pub fn restore_optimizer(record: Vec<u8>, clip: f64) -> Result<ModuleOptimizer, PredictError> {
-    new_optimizer(clip).from_bytes(Bytes::from_bytes_vec(record)).map_err(|err| PredictError::Record(err.to_string()))
+    fn fresh(header: &CheckpointHeader, device: &Device) -> Self {
+        RelationalPredictor::new(&header.model, device)
+    }
 }
 
 #[cfg(test)]
 mod tests {
+    use burn::module::Module;
     use burn::tensor::{Distribution, Tensor};
 
     use super::*;
     use crate::predict::config::Preset;
     use crate::predict::fixtures;
+    use crate::predict::train::new_optimizer;
+    use crate::tensor::checkpoint::{decode, encode, restore_optimizer};
+
+    const MAGIC: &[u8] = <RelationalPredictor as Checkpointed>::MAGIC;
 
     fn header() -> CheckpointHeader {
         CheckpointHeader {
@@ -138,10 +71,11 @@ mod tests {
         let model = RelationalPredictor::new(&header().model, &device);
         let optimizer = new_optimizer(1.0);
         let bytes = encode(&header(), &model, Some(&optimizer)).expect("encodes");
-        let restored = decode(&bytes, &device).expect("decodes");
+        let restored = decode::<RelationalPredictor>(&bytes, &device).expect("decodes");
         assert_eq!(restored.header, header());
         assert!(restored.optimizer.is_some());
-        restore_optimizer(restored.optimizer.expect("present"), 1.0).expect("optimizer record applies");
+        restore_optimizer::<RelationalPredictor>(new_optimizer(1.0), restored.optimizer.expect("present"))
+            .expect("optimizer record applies");
         // Same parameters: the same encoder output on the same input.
         let window = Tensor::<4>::random([2, 3, 4, 2], Distribution::Default, &device);
         let mask = Tensor::<2>::ones([2, 3], &device);
@@ -150,7 +84,7 @@ mod tests {
         let diff: f32 = (a - b).abs().max().into_scalar();
         assert_eq!(diff, 0.0);
         let best = encode(&header(), &model.valid(), None).expect("encodes");
-        assert!(decode(&best, &device.inner()).expect("decodes").optimizer.is_none());
+        assert!(decode::<RelationalPredictor>(&best, &device.inner()).expect("decodes").optimizer.is_none());
     }
 
     #[test]
@@ -158,7 +92,7 @@ mod tests {
         let device = Device::flex();
         let model = RelationalPredictor::new(&header().model, &device);
         let bytes = encode(&header(), &model, None).expect("encodes");
-        let check = |bytes: &[u8], needle: &str| match decode(bytes, &device) {
+        let check = |bytes: &[u8], needle: &str| match decode::<RelationalPredictor>(bytes, &device) {
             Ok(_) => panic!("decoded damaged bytes ({needle})"),
             Err(err) => assert!(err.to_string().contains(needle), "{err}"),
         };

@@ -13,8 +13,9 @@ use burn::tensor::{Device, Tensor, TensorData};
 use super::config::ModelConfig;
 use super::encoder::PairwiseCode;
 use super::host::pairs::Pair;
-use super::host::{HostError, HostPairMlp, to_host};
+use super::host::{HostError, HostPairMlp};
 use super::nn::{Mlp, PairMlp, Pairs};
+use crate::tensor::to_host;
 
 /// The decoder's modules. Should be created with [`Decoder::new`].
 #[derive(Module, Debug)]

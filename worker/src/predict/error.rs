@@ -7,6 +7,7 @@
 use crate::job::JobError;
 use crate::predict::data::DataError;
 use crate::predict::inference::{InferenceError, RequestError};
+use crate::tensor::checkpoint::CheckpointError;
 
 /// Why training, evaluation or a benchmark could not proceed.
 #[derive(Debug, thiserror::Error)]
@@ -14,12 +15,12 @@ pub enum PredictError {
     /// The dataset could not be loaded.
     #[error(transparent)]
     Data(#[from] DataError),
-    /// A checkpoint's bytes do not form a checkpoint of this format.
-    #[error("checkpoint: {0}")]
-    Checkpoint(String),
-    /// burn could not write or apply a module or optimizer record.
-    #[error("model record: {0}")]
-    Record(String),
+    /// A checkpoint could not be written, or its bytes do not form a predictor checkpoint.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// A stored checkpoint cannot be resumed with this config.
+    #[error("cannot resume: {0}")]
+    Resume(String),
     /// A split has no windows where some are needed.
     #[error("{0}")]
     Empty(String),
@@ -42,12 +43,14 @@ impl From<PredictError> for JobError {
         match err {
             PredictError::Job(inner) => inner,
             PredictError::Data(DataError::Io { .. }) => JobError::Failed(err.to_string()),
-            PredictError::Data(_) | PredictError::Checkpoint(_) | PredictError::Empty(_) | PredictError::Request(_) => {
-                JobError::Input(err.to_string())
-            }
-            PredictError::Record(_) | PredictError::Diverged(_) | PredictError::Inference(_) => {
-                JobError::Failed(err.to_string())
-            }
+            PredictError::Data(_)
+            | PredictError::Checkpoint(CheckpointError::Format { .. })
+            | PredictError::Resume(_)
+            | PredictError::Empty(_)
+            | PredictError::Request(_) => JobError::Input(err.to_string()),
+            PredictError::Checkpoint(CheckpointError::Record { .. })
+            | PredictError::Diverged(_)
+            | PredictError::Inference(_) => JobError::Failed(err.to_string()),
         }
     }
 }

@@ -6,13 +6,13 @@
 //! loaded checkpoint on test windows and gives a [`SceneFigure`] (samples, ground
 //! truth, hyperedges as ellipses) and, with a group branch, the incidence heat map.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use super::PredictError;
 use super::data::WindowSet;
 use super::inference::{PredictionRequest, TrajectoryModel};
-use super::plots::{ChartGrid, Corner, Heatmap, LineChart, SceneFigure, Series};
 use super::serving::TrainedModel;
+use crate::figure::{ChartGrid, Corner, Heatmap, LineChart, SceneFigure, Series};
 
 /// Per-epoch metrics drawn as the loss chart.
 pub const LOSS_METRICS: [&str; 7] = ["loss", "loss_rec", "loss_kl", "loss_sm", "loss_sh", "loss_sp", "loss_im"];
@@ -49,48 +49,17 @@ pub struct SeedGroup {
     pub runs: Vec<RunRecord>,
 }
 
-/// The mean over `curves` at every x that all of them have, with a band of one sample
-/// standard deviation (n - 1, as `relnav table` reports it; 0 for one curve) on each side.
-/// The paper's Fig. 7 shades "variance" without saying over what; read as the spread over
-/// random initialisations (seeds), as its text says.
-pub(crate) fn mean_over(label: &str, curves: &[Vec<(f64, f64)>]) -> Option<Series> {
-    let first = curves.first()?;
-    // Each curve's first y at each x, looked up by the x's bits (-0 read as 0; NaN never
-    // matches, as with `==`): a search per point was quadratic in the curve's length, and
-    // a 2e7-step nav.train run logs 41,667 points.
-    let key = |x: f64| (x + 0.0).to_bits();
-    let lookups: Vec<HashMap<u64, f64>> =
-        curves.iter().map(|curve| curve.iter().rev().map(|&(x, y)| (key(x), y)).collect()).collect();
-    let values_at = |x: f64| -> Option<Vec<f64>> {
-        match x.is_nan() {
-            true => None,
-            false => lookups.iter().map(|lookup| lookup.get(&key(x)).copied()).collect(),
-        }
-    };
-    let (mut points, mut band) = (Vec::new(), Vec::new());
-    for values in first.iter().filter_map(|&(x, _)| Some((x, values_at(x)?))) {
-        let (x, ys) = values;
-        let mean = ys.iter().sum::<f64>() / ys.len() as f64;
-        let dof = ys.len().saturating_sub(1).max(1) as f64;
-        let std = (ys.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / dof).sqrt();
-        points.push((x, mean));
-        band.push((x, mean - std, mean + std));
-    }
-    let label = format!("{label} ({} seeds)", curves.len());
-    (!points.is_empty()).then_some(Series { label, points, band })
-}
-
 /// [`val_curves`] with one line per seed group: the mean over its seeds and their spread.
 pub fn val_curves_over_seeds(groups: &[SeedGroup], k: usize) -> LineChart {
     let curve = |run: &RunRecord| run.metrics.get("val_min_ade").cloned();
-    let series = groups.iter().filter_map(|group| mean_over(&group.label, &curves(group, curve))).collect();
+    let series = groups.iter().filter_map(|group| Series::mean_over(&group.label, &curves(group, curve))).collect();
     LineChart { series, ..val_curves(&[], k) }
 }
 
 /// [`horizon_curves`] with one line per seed group: the mean over its seeds and their spread.
 pub fn horizon_curves_over_seeds(groups: &[SeedGroup], k: usize) -> LineChart {
     let curve = |run: &RunRecord| Some(run.horizon_points());
-    let series = groups.iter().filter_map(|group| mean_over(&group.label, &curves(group, curve))).collect();
+    let series = groups.iter().filter_map(|group| Series::mean_over(&group.label, &curves(group, curve))).collect();
     LineChart { series, ..horizon_curves(&[], k) }
 }
 
@@ -247,26 +216,11 @@ pub fn window_figures(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::figure::save;
     use crate::predict::config::Preset;
     use crate::predict::data::Part;
     use crate::predict::fixtures;
-    use crate::predict::plots::save;
     use crate::predict::serving::untrained;
-
-    #[test]
-    fn a_seed_mean_reads_each_curves_first_point_at_an_x() {
-        let curves =
-            [vec![(1.0, 1.0), (1.0, 5.0), (2.0, 2.0)], vec![(2.0, 4.0), (1.0, 3.0)], vec![(1.0, 2.0), (2.0, 3.0)]];
-        let line = mean_over("g", &curves).expect("a line");
-        assert_eq!(
-            line.points,
-            vec![(1.0, 2.0), (1.0, 2.0), (2.0, 3.0)],
-            "x order of the first curve, first y of each"
-        );
-        assert!(mean_over("g", &[vec![(f64::NAN, 1.0)], vec![(f64::NAN, 1.0)]]).is_none(), "NaN never matches");
-        let zero = mean_over("g", &[vec![(0.0, 1.0)], vec![(-0.0, 3.0)]]).expect("0 and -0 match");
-        assert_eq!(zero.points, vec![(0.0, 2.0)]);
-    }
 
     #[test]
     fn a_checkpoint_draws_its_windows_with_samples_hyperedges_and_incidence() {

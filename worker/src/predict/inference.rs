@@ -8,6 +8,9 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::sim::forecast::{ConstantVelocity, Forecaster, HistoryView};
+use crate::sim::geometry::Vec2;
+
 /// The most samples one request may ask for.
 pub const MAX_SAMPLES: u32 = 100;
 
@@ -272,7 +275,8 @@ pub trait TrajectoryModel: Send + Sync {
     fn predict(&self, request: &PredictionRequest) -> Result<Prediction, InferenceError>;
 }
 
-/// Extrapolates each agent's last displacement; samples add isotropic Gaussian
+/// Extrapolates each agent's last displacement (the simulator's [`ConstantVelocity`]
+/// rule); samples add isotropic Gaussian
 /// noise growing with the horizon (`noise_std * sqrt(step)` metres), so K > 1
 /// samples differ. With `noise_std = 0` every sample is the same straight line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -297,16 +301,12 @@ impl TrajectoryModel for ConstantVelocityModel {
     }
 
     fn predict(&self, request: &PredictionRequest) -> Result<Prediction, InferenceError> {
-        let (n, t_h, k, t_f) = (request.n_agents(), request.history_len(), request.num_samples(), request.horizon());
-        let history = request.histories();
+        let (n, k, t_f) = (request.n_agents(), request.num_samples(), request.horizon());
+        let lines = straight_lines(request);
         let mut rng = ChaCha8Rng::seed_from_u64(request.seed());
         let mut samples = vec![0.0f32; k * n * t_f * 2];
         for sample in 0..k {
             for agent in 0..n {
-                let last = (agent * t_h + t_h - 1) * 2;
-                let previous = last - 2;
-                let (x, y) = (history[last], history[last + 1]);
-                let (vx, vy) = (x - history[previous], y - history[previous + 1]);
                 for step in 0..t_f {
                     let (nx, ny) = match self.noise_std {
                         0.0 => (0.0, 0.0),
@@ -317,14 +317,34 @@ impl TrajectoryModel for ConstantVelocityModel {
                         }
                     };
                     let at = ((sample * n + agent) * t_f + step) * 2;
-                    let ahead = (step + 1) as f32;
-                    samples[at] = x + ahead * vx + nx;
-                    samples[at + 1] = y + ahead * vy + ny;
+                    let point = lines[step * n + agent];
+                    samples[at] = point.x as f32 + nx;
+                    samples[at + 1] = point.y as f32 + ny;
                 }
             }
         }
         Ok(Prediction { samples, relations: Vec::new(), membership_probs: Vec::new() })
     }
+}
+
+/// Every agent's last displacement extrapolated over the request's horizon, `[horizon,
+/// n_agents]`: the simulator's [`ConstantVelocity`] forecaster, so the endpoint's model and
+/// Table VI's "RL (constant velocity)" forecasts are one rule.
+fn straight_lines(request: &PredictionRequest) -> Vec<Vec2> {
+    let (n, t_h, history) = (request.n_agents(), request.history_len(), request.histories());
+    // The request is agent-major `[n, t_h, 2]`; the forecaster reads step-major `[t_h, n]`.
+    let at = |t: usize, agent: usize| {
+        let i = (agent * t_h + t) * 2;
+        Vec2::new(f64::from(history[i]), f64::from(history[i + 1]))
+    };
+    let positions: Vec<Vec2> = (0..t_h).flat_map(|t| (0..n).map(move |agent| at(t, agent))).collect();
+    let visible = vec![true; positions.len()];
+    // The forecaster extrapolates steps, never seconds, so the step's length is not read.
+    let view =
+        HistoryView { positions: &positions, visible: &visible, n_humans: n, history_len: t_h, dt: 0.0, future: &[] };
+    let mut lines = vec![Vec2::ZERO; request.horizon() * n];
+    ConstantVelocity.forecast(&view, request.horizon(), &mut lines);
+    lines
 }
 
 /// Two independent standard normal values (Box-Muller).

@@ -15,7 +15,6 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use super::checkpoint;
 use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
 use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
 use super::evaluate::{EvalOptions, Evaluation, evaluate};
@@ -25,6 +24,7 @@ use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
 use crate::job::{
     ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, NamedPath, Phase, Requires,
 };
+use crate::tensor::checkpoint as codec;
 
 /// `predict.train`: trains, validates and tests one variant of the predictor.
 pub struct PredictTrainKind;
@@ -152,7 +152,7 @@ impl JobKind for PredictTrainKind {
         let validation = train::validation_options(&config.eval, &config.train, config.dataset.name);
         let trained = train::train(&model_config, &config.train, &validation, &train_set, &val_set, ctx)?;
         ctx.check_cancelled()?;
-        let device = train::training_device().inner();
+        let device = crate::tensor::device::training_device().inner();
         let (sigma, sigma_scores) = pick_output_sigma(&trained.best, &val_set, &config, &device, ctx);
         let options = EvalOptions { output_sigma: sigma, ..eval_options(&config.eval, &config.dataset, Part::Test) };
         let mut tally = ctx.tally(Phase::Test, 2 * options.batches(test_set.len()) as u64);
@@ -240,8 +240,9 @@ impl JobKind for PredictEvalKind {
 
     fn run(config: EvalJobConfig, ctx: &JobContext) -> Result<JobOutput, JobError> {
         let bytes = ctx.read_input(&config.checkpoint)?;
-        let device = train::training_device().inner();
-        let restored = checkpoint::decode(&bytes, &device).map_err(JobError::from)?;
+        let device = crate::tensor::device::training_device().inner();
+        let restored = codec::decode::<RelationalPredictor>(&bytes, &device)
+            .map_err(|err| JobError::from(super::PredictError::from(err)))?;
         let root = data_root(&config.dataset, ctx)?;
         let (part, phase) = match config.part {
             EvalPart::Test => (Part::Test, Phase::Test),

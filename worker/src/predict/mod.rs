@@ -34,8 +34,6 @@ mod error;
 pub mod evaluate;
 /// The figures of stored runs: curves, incidence heat maps, scenes (Fig. 7-9).
 pub mod figures;
-/// Differentiable fused ops for training on flex (backend extensions with hand-written backward passes).
-pub mod fused;
 /// Fused CPU kernels for inference (the GRU-CG / GRU-HG step).
 pub mod host;
 /// The job kinds.
@@ -46,8 +44,6 @@ pub mod loss;
 pub mod model;
 /// MLPs, the split pair MLP, Gumbel-softmax, the stacked GRU.
 pub mod nn;
-/// Figures of trained predictors, PNG and SVG (the paper's Fig. 7-9).
-pub mod plots;
 /// Serving a trained checkpoint through the prediction endpoint's model trait, and its latency bench.
 pub mod serving;
 /// Crowded training batches cut into sub-batches with the same loss.

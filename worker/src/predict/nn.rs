@@ -14,8 +14,9 @@ use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::fused::{self, bias_of, dense, gru_gates, linear, on_rows, product};
-use super::host::{HostGru, HostGruState, to_host};
+use super::host::{HostGru, HostGruState};
+use crate::tensor::fused::{self, bias_of, dense, gru_gates, linear, on_rows, product};
+use crate::tensor::to_host;
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
 pub const GUMBEL_EPS: f64 = 1e-10;
@@ -620,7 +621,7 @@ pub fn weighted_softmax<const D: usize>(scores: Tensor<D>, weights: Tensor<D>) -
 mod tests {
     use burn::tensor::Gradients;
 
-    use crate::predict::fused::testing::assert_close;
+    use crate::tensor::fused::testing::assert_close;
     use rand::SeedableRng;
 
     use super::*;

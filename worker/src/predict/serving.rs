@@ -20,13 +20,14 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::PredictError;
-use super::checkpoint;
+use super::checkpoint::CheckpointHeader;
 use super::config::{ModelConfig, Preset};
 use super::inference::{
     InferenceError, ModelLimits, Prediction, PredictionRequest, RelationalStep, ReplySize, TrajectoryModel,
 };
 use super::model::{HostKernels, Kernels, RelationalPredictor, Rollout, RolloutInput};
 use super::nn::Noise;
+use crate::tensor::checkpoint as codec;
 
 /// The most agents one request may have (the pairwise part costs `O(N^2)` per sample).
 pub const MAX_AGENTS: usize = 128;
@@ -91,7 +92,7 @@ impl std::fmt::Debug for TrainedModel {
 /// dropped) onto burn-flex for serving.
 pub fn load_trained(checkpoint: &[u8]) -> Result<TrainedModel, PredictError> {
     let device = Device::flex();
-    let decoded = checkpoint::decode(checkpoint, &device)?;
+    let decoded = codec::decode::<RelationalPredictor>(checkpoint, &device)?;
     let kernels = decoded.model.host_kernels().ok().map(Arc::new);
     Ok(TrainedModel { model: decoded.model, config: decoded.header.model, device, kernels })
 }
@@ -404,14 +405,9 @@ pub fn untrained_checkpoint(preset: Preset, obs_len: usize, pred_len: usize) -> 
     let config =
         super::config::ModelSection::preset(preset).resolve(super::data::DatasetName::EthUcy, obs_len, pred_len);
     let model = RelationalPredictor::new(&config, &Device::flex());
-    let header = checkpoint::CheckpointHeader {
-        model: config,
-        epochs_done: 0,
-        best_val: None,
-        val_curve: Vec::new(),
-        train_seconds: 0.0,
-    };
-    checkpoint::encode(&header, &model, None)
+    let header =
+        CheckpointHeader { model: config, epochs_done: 0, best_val: None, val_curve: Vec::new(), train_seconds: 0.0 };
+    Ok(codec::encode(&header, &model, None)?)
 }
 
 #[cfg(test)]
@@ -432,7 +428,7 @@ mod tests {
             val_curve: Vec::new(),
             train_seconds: 0.0,
         };
-        let bytes = checkpoint::encode(&header, &model, None).expect("encodes");
+        let bytes = codec::encode(&header, &model, None).expect("encodes");
         load_trained(&bytes).expect("loads")
     }
 
@@ -471,10 +467,10 @@ mod tests {
                 val_curve: Vec::new(),
                 train_seconds: 0.0,
             };
-            let bytes = checkpoint::encode(&header, &model.model, None).expect("encodes");
-            let read = checkpoint::header(&bytes).expect("a header");
+            let bytes = codec::encode(&header, &model.model, None).expect("encodes");
+            let read = codec::header::<RelationalPredictor>(&bytes).expect("a header");
             assert_eq!((limits_of(&read.model), &read), (model.limits(), &header));
-            assert!(checkpoint::header(&bytes[..20]).is_err(), "a truncated header is an error");
+            assert!(codec::header::<RelationalPredictor>(&bytes[..20]).is_err(), "a truncated header is an error");
         }
     }
 

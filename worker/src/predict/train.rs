@@ -17,13 +17,14 @@ use std::ops::Range;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{GradientsAccumulator, GradientsParams};
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
 use rand::RngCore;
 use rayon::prelude::*;
 
 use super::PredictError;
-use super::checkpoint::{self, CheckpointHeader};
+use super::checkpoint::CheckpointHeader;
 use super::config::{EvalConfig, ModelConfig, TrainConfig};
 use super::data::{Batch, DatasetName, Part, WindowSet, batch_count, epoch_order};
 use super::evaluate::{EvalOptions, Evaluation, batch_tensors, evaluate};
@@ -32,6 +33,8 @@ use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
 use crate::job::{JobContext, Phase, Tally};
+use crate::tensor::checkpoint::{self, restore_optimizer};
+use crate::tensor::device::training_device;
 use crate::tensor::grads::squared_norm;
 
 /// Artifact name of the best-validation checkpoint.
@@ -145,10 +148,14 @@ impl StepLosses {
     }
 }
 
-/// The training device: burn-flex on the CPU with autodiff. Another backend's
-/// device (`Device::cuda(..).autodiff()`) runs the same code.
-pub fn training_device() -> Device {
-    Device::flex().autodiff()
+/// The trainer's optimizer: Adam, with per-parameter gradient-norm clipping when `clip > 0`.
+pub fn new_optimizer(clip: f64) -> ModuleOptimizer {
+    let config = AdamConfig::new();
+    let config = match 0.0 < clip {
+        true => config.with_grad_clipping(Some(GradientClippingConfig::Norm(clip as f32))),
+        false => config,
+    };
+    config.init()
 }
 
 /// How [`train_step`] runs a batch.
@@ -198,7 +205,7 @@ pub fn train_step(
     passes: Passes,
 ) -> Result<(RelationalPredictor, StepLosses), PredictError> {
     // Replicas (below) must copy drawn parameters, not each draw their own.
-    let model = crate::init::materialised(model);
+    let model = crate::tensor::init::materialised(model);
     let all_agents = batch.n_agents.iter().sum::<usize>().max(1) as f64;
     let pass = |model: &RelationalPredictor, run: Range<usize>, noise: &mut Noise| {
         let part = match run.len() == batch.batch_size {
@@ -353,7 +360,7 @@ fn start(
 ) -> Result<Start, PredictError> {
     let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
         let init_seed = ctx.rng(streams::INIT).next_u64();
-        let model = crate::init::seeded(device, init_seed, || RelationalPredictor::new(config, device));
+        let model = crate::tensor::init::seeded(device, init_seed, || RelationalPredictor::new(config, device));
         let header = CheckpointHeader {
             model: config.clone(),
             epochs_done: 0,
@@ -361,22 +368,15 @@ fn start(
             val_curve: Vec::new(),
             train_seconds: 0.0,
         };
-        return Ok(Start {
-            model,
-            optimizer: checkpoint::new_optimizer(options.grad_clip),
-            header,
-            resumed_after: None,
-        });
+        return Ok(Start { model, optimizer: new_optimizer(options.grad_clip), header, resumed_after: None });
     };
-    let restored = checkpoint::decode(&bytes, device)?;
+    let restored = checkpoint::decode::<RelationalPredictor>(&bytes, device)?;
     if restored.header.model != *config {
-        return Err(PredictError::Checkpoint(
-            "the stored checkpoint.last.bpk was written for another model config".into(),
-        ));
+        return Err(PredictError::Resume("the stored checkpoint.last.bpk was written for another model config".into()));
     }
     let optimizer = match restored.optimizer {
-        Some(record) => checkpoint::restore_optimizer(record, options.grad_clip)?,
-        None => checkpoint::new_optimizer(options.grad_clip),
+        Some(record) => restore_optimizer::<RelationalPredictor>(new_optimizer(options.grad_clip), record)?,
+        None => new_optimizer(options.grad_clip),
     };
     let done = restored.header.epochs_done;
     Ok(Start { model: restored.model, optimizer, header: restored.header, resumed_after: Some(done) })
@@ -530,7 +530,7 @@ mod tests {
                 let device = training_device();
                 device.seed(11);
                 let mut model = RelationalPredictor::new(&config, &device);
-                let mut optimizer = checkpoint::new_optimizer(1.0);
+                let mut optimizer = new_optimizer(1.0);
                 let mut losses = Vec::new();
                 for _ in 0..2 {
                     let (next, step) =
@@ -575,7 +575,7 @@ mod tests {
         let device = training_device();
         device.seed(7);
         let mut model = RelationalPredictor::new(&config, &device);
-        let mut optimizer = checkpoint::new_optimizer(1.0);
+        let mut optimizer = new_optimizer(1.0);
         let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(3));
         let batch = Batch::assemble(&set, &(0..8).collect::<Vec<_>>());
         let mut out = Vec::new();

@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::forecast::{Forecaster, HistoryView};
+use super::forecast::{ForecastSource, Forecaster, HistoryView};
 use super::geometry::{GroupHull, HullShape, Vec2};
 use super::reward::{
     RewardConfig, RewardTerms, goal_term, group_term, inside_penalty_term, obstacle_distance_term, prediction_term,
@@ -64,6 +64,26 @@ impl EnvConfig {
     }
     fn default_predict_steps() -> usize {
         5
+    }
+
+    /// This environment as episodes with `forecast` run it: without a forecast, no
+    /// prediction reward.
+    pub fn with_forecast(&self, forecast: &ForecastSource) -> EnvConfig {
+        let mut env = self.clone();
+        env.reward.use_prediction &= forecast.predicts();
+        env
+    }
+
+    /// Whether this environment can give `forecast`'s forecasts: the oracle needs humans
+    /// that ignore the robot (field `forecast`, as configs name it).
+    pub fn check_forecast(&self, forecast: &ForecastSource) -> Result<(), ConfigError> {
+        match *forecast == ForecastSource::Oracle && self.world.robot_visible {
+            true => Err(ConfigError::field(
+                "forecast",
+                "the oracle needs humans that ignore the robot (world.robot_visible false)",
+            )),
+            false => Ok(()),
+        }
     }
 
     /// Checks what serde cannot.

@@ -160,7 +160,7 @@ impl NavEvalConfig {
         self.dsoa.validate().map_err(|err| err.within("dsoa"))?;
         ConfigError::check_range("intrusion_horizon", self.intrusion_horizon, 1..=1000)?;
         ConfigError::check_positive("intrusion_radius", self.intrusion_radius, 100.0)?;
-        self.forecast.check(&self.env)?;
+        self.env.check_forecast(&self.forecast)?;
         self.render.validate(self.episodes).map_err(|err| err.within("render"))?;
         match (self.policy, &self.checkpoint) {
             (PolicyName::Rl, None) => Err(ConfigError::field("checkpoint", "policy rl needs a nav.train checkpoint")),
@@ -189,7 +189,7 @@ impl NavEvalConfig {
 
     /// The environment the episodes run in: without a forecast, no prediction reward.
     pub fn effective_env(&self) -> EnvConfig {
-        self.forecast.env_for(&self.env)
+        self.env.with_forecast(&self.forecast)
     }
 }
 

@@ -41,25 +41,6 @@ impl ForecastSource {
         *self != Self::None
     }
 
-    /// `env` as episodes with these forecasts run it: without a forecast, no prediction reward.
-    pub fn env_for(&self, env: &super::env::EnvConfig) -> super::env::EnvConfig {
-        let mut env = env.clone();
-        env.reward.use_prediction &= self.predicts();
-        env
-    }
-
-    /// Whether `env` can give these forecasts: the oracle needs humans that ignore the
-    /// robot (field `forecast`, as configs name it).
-    pub fn check(&self, env: &super::env::EnvConfig) -> Result<(), crate::job::ConfigError> {
-        match *self == Self::Oracle && env.world.robot_visible {
-            true => Err(crate::job::ConfigError::field(
-                "forecast",
-                "the oracle needs humans that ignore the robot (world.robot_visible false)",
-            )),
-            false => Ok(()),
-        }
-    }
-
     /// The built-in forecaster; `None` for a learned one (the simulator knows no network).
     pub fn builtin(&self) -> Option<Arc<dyn Forecaster>> {
         match self {

@@ -17,9 +17,9 @@ use super::geometry::{GroupHull, HullShape, Vec2};
 use super::metrics::{IntrusionRule, intrusions, path_length_m};
 use super::policy::PolicyName;
 use super::world::Obstacle;
-use crate::fonts::{FONT, register_font};
+use crate::figure::fonts::{FONT, register_font};
+use crate::figure::palette::{self, OBSTACLE, ROBOT};
 use crate::job::{JobContext, JobError};
-use crate::palette::{self, OBSTACLE, ROBOT};
 
 /// Seconds between the time ticks drawn along every path.
 pub const TICK_S: f64 = 5.0;

@@ -54,34 +54,51 @@ impl ModuleVisitor for ScaleGradients<'_> {
 
 #[cfg(test)]
 mod tests {
-    use burn::tensor::Distribution;
+    use burn::module::Module;
+    use burn::nn::{Linear, LinearConfig};
+    use burn::tensor::{Device, Distribution};
 
     use super::*;
-    use crate::nav::network::{PolicyConfig, PolicyNet};
-    use crate::predict::train::training_device;
+    use crate::tensor::device::training_device;
 
-    fn total_norm(net: &PolicyNet, grads: &mut GradientsParams) -> f64 {
+    /// Two layers in a row: a module with more than one parameter tensor of each rank.
+    #[derive(Module, Debug)]
+    struct TwoLayers {
+        first: Linear,
+        second: Linear,
+    }
+
+    impl TwoLayers {
+        fn new(device: &Device) -> Self {
+            Self { first: LinearConfig::new(128, 64).init(device), second: LinearConfig::new(64, 2).init(device) }
+        }
+
+        fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+            self.second.forward(self.first.forward(x))
+        }
+    }
+
+    fn total_norm(net: &TwoLayers, grads: &mut GradientsParams) -> f64 {
         squared_norm(net, grads).sqrt()
     }
 
     #[test]
     fn clipping_scales_all_gradients_by_one_global_factor() {
         let device = training_device();
-        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
-        let hidden = Tensor::<2>::random([3, 128], Distribution::Uniform(-1.0, 1.0), &device);
-        let (mean, value) = net.heads(hidden);
-        let loss = mean.powi_scalar(2).sum() + value.sum().mul_scalar(10.0);
+        let net = TwoLayers::new(&device);
+        let x = Tensor::<2>::random([3, 128], Distribution::Uniform(-1.0, 1.0), &device);
+        let loss = net.forward(x).powi_scalar(2).sum().mul_scalar(10.0);
         let mut grads = GradientsParams::from_grads(loss.backward(), &net);
         let before = total_norm(&net, &mut grads);
         assert!(1.0 < before, "{before}");
         let weight_before: Vec<f32> =
-            grads.get::<2>(net.actor_mean.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
+            grads.get::<2>(net.second.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
         let returned = clip_global_norm(&net, &mut grads, 0.5);
         assert!((returned - before).abs() < 1e-9, "the norm before clipping is returned");
         let after = total_norm(&net, &mut grads);
         assert!((after - 0.5).abs() < 1e-4, "{after}");
         let weight_after: Vec<f32> =
-            grads.get::<2>(net.actor_mean.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
+            grads.get::<2>(net.second.weight.id).expect("grad").into_data().try_to_vec().expect("f32");
         let factor = 0.5 / before;
         for (a, b) in weight_after.iter().zip(&weight_before) {
             assert!((f64::from(*a) - factor * f64::from(*b)).abs() < 1e-6, "one factor for every parameter");

@@ -10,12 +10,12 @@
 use burn::tensor::{Tensor, TensorData};
 
 use super::HostError;
-use super::dense::Dense;
 use super::mlp::HostMlp;
 use super::pairs::{HostPairMlp, Pair};
-use super::to_host;
 use crate::predict::config::Attention;
 use crate::predict::encoder::{EPS, Encoder, LEAKY_SLOPE, PairwiseCode};
+use crate::tensor::kernels::dense::Dense;
+use crate::tensor::to_host;
 
 /// An [`Encoder`]'s pairwise part on the host. Should be created with [`HostEncoder::new`].
 #[derive(Debug, Clone)]

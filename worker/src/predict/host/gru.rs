@@ -9,8 +9,8 @@
 use burn::nn::{Gru, Linear};
 
 use super::HostError;
-use super::activation::{Kernel, sigmoid, tanh, vectorised};
-use super::dense::Dense;
+use crate::tensor::kernels::activation::{Kernel, sigmoid, tanh, vectorised};
+use crate::tensor::kernels::dense::Dense;
 
 /// A [`StackedGru`](crate::predict::nn::StackedGru)'s weights, copied to the host for [`HostGru::step`].
 #[derive(Debug, Clone)]

@@ -2,8 +2,8 @@
 //! ReLU between layers, the last layer linear, as [`Mlp`](crate::predict::nn::Mlp).
 
 use super::HostError;
-use super::dense::{Dense, add_bias};
 use crate::predict::nn::Mlp;
+use crate::tensor::kernels::dense::{Dense, add_bias};
 
 /// An [`Mlp`]'s weights on the host.
 #[derive(Debug, Clone)]

@@ -6,9 +6,9 @@
 //! pair adds its two rows with their scales, so a pair costs only the remaining layers.
 
 use super::HostError;
-use super::dense::Dense;
 use super::mlp::HostMlp;
 use crate::predict::nn::PairMlp;
+use crate::tensor::kernels::dense::Dense;
 
 /// A [`PairMlp`]'s weights on the host.
 #[derive(Debug, Clone)]

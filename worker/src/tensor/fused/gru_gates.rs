@@ -20,7 +20,7 @@ use burn::backend::{Autodiff, Backend, Dispatch, Flex, backend_extension};
 use burn::tensor::{Shape, Tensor};
 
 use super::flex::{tensor, values};
-use crate::predict::host::{Kernel, sigmoid, tanh, vectorised};
+use crate::tensor::kernels::{Kernel, sigmoid, tanh, vectorised};
 
 /// The fused gate op, on flex with and without autodiff.
 #[backend_extension(Flex, Autodiff)]

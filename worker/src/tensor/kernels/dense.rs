@@ -6,7 +6,7 @@ use std::mem::MaybeUninit;
 use burn::nn::Linear;
 use burn::tensor::Tensor;
 
-use super::HostError;
+use super::NotF32;
 
 /// `y = x W + b` with `W` `[d_in, d_out]` row-major, as burn's `Linear` stores it.
 #[derive(Debug, Clone)]
@@ -24,9 +24,8 @@ pub struct Dense {
 impl Dense {
     /// The `Linear`s' weights side by side (columns of the first, then the second, ...);
     /// a missing bias is zeros.
-    pub fn side_by_side(linears: &[&Linear]) -> Result<Self, HostError> {
-        let host =
-            |tensor: Tensor<2>| tensor.into_data().try_to_vec::<f32>().map_err(|e| HostError::Dtype(format!("{e:?}")));
+    pub fn side_by_side(linears: &[&Linear]) -> Result<Self, NotF32> {
+        let host = |tensor: Tensor<2>| tensor.into_data().try_to_vec::<f32>().map_err(|e| NotF32(format!("{e:?}")));
         let [d_in, _] = linears[0].weight.dims();
         let widths: Vec<usize> = linears.iter().map(|linear| linear.weight.dims()[1]).collect();
         let d_out = widths.iter().sum();

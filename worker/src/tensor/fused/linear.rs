@@ -11,7 +11,7 @@ use burn::backend::{Autodiff, Backend, Dispatch, Flex, TensorMetadata, backend_e
 use burn::tensor::Tensor;
 
 use super::flex::{tensor, values};
-use crate::predict::host::dense::{Operand, Threads, gemm_into};
+use crate::tensor::kernels::dense::{Operand, Threads, gemm_into};
 
 /// The fused linear op, on flex with and without autodiff.
 #[backend_extension(Flex, Autodiff)]
@@ -144,7 +144,7 @@ mod tests {
     use burn::tensor::{Device, Distribution, Gradients};
 
     use super::*;
-    use crate::predict::fused::testing::assert_close;
+    use crate::tensor::fused::testing::assert_close;
 
     fn values(tensor: Tensor<2>) -> Vec<f32> {
         tensor.into_data().try_to_vec::<f32>().expect("f32")
