@@ -33,6 +33,8 @@ pub mod queue;
 pub mod quote;
 /// Bounds on names, counts and error texts a worker sends over gRPC.
 pub mod reported;
+/// What a run is: status, attempts, config hash, artifact names.
+pub mod run;
 /// Sweep specs and their expansion.
 pub mod sweep;
 /// Result tables.

@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::queue::RunStatus;
+use crate::run::RunStatus;
 use crate::sweep::get_path;
 
 /// Running mean and variance (Welford's algorithm).

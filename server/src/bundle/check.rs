@@ -12,7 +12,7 @@ use sha2::{Digest, Sha256};
 
 use super::series::{self, Point, SERIES_FILE};
 use super::{BundleFile, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, Manifest};
-use crate::queue::{AttemptView, RunStatus, config_hash, is_artifact_name};
+use crate::run::{AttemptView, RunStatus, config_hash, is_artifact_name};
 use crate::sweep::SweepSpec;
 
 /// What one bundle may hold, checked before any of its files is read whole.

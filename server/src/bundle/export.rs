@@ -203,7 +203,7 @@ async fn read_series(client: &ApiClient, id: i64) -> anyhow::Result<BTreeMap<Str
 /// Artifact names come from the coordinator; one that is not a plain file name would
 /// leave the run's folder, so it is refused.
 fn check_file_name(name: &str) -> anyhow::Result<()> {
-    match crate::queue::is_artifact_name(name) {
+    match crate::run::is_artifact_name(name) {
         true => Ok(()),
         false => bail!("artifact name {name:?} is not a plain file name"),
     }

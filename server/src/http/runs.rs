@@ -26,7 +26,7 @@ pub const MAX_METRIC_POINTS: u32 = 100_000;
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
-pub struct ListQuery {
+pub struct RunListQuery {
     /// Only runs of this sweep.
     sweep: Option<i64>,
     /// Only runs with this status.
@@ -42,11 +42,11 @@ pub struct ListQuery {
 }
 
 /// Lists runs by id, a page at a time.
-#[utoipa::path(get, path = "/v1/runs", operation_id = "list_runs", params(ListQuery),
+#[utoipa::path(get, path = "/v1/runs", operation_id = "list_runs", params(RunListQuery),
     responses((status = 200, body = RunPage), (status = 400, body = ErrorBody)))]
 pub async fn list(
     State(state): State<AppState>,
-    ApiQuery(query): ApiQuery<ListQuery>,
+    ApiQuery(query): ApiQuery<RunListQuery>,
 ) -> Result<Json<RunPage>, ApiError> {
     let limit = query.limit.unwrap_or(100);
     if !(1..=MAX_LIMIT).contains(&limit) {
@@ -178,9 +178,9 @@ pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) ->
 /// An artifact's bytes, as the worker stored them.
 #[derive(utoipa::ToSchema)]
 #[schema(value_type = String, format = Binary)]
-pub struct ArtifactBytes(pub Vec<u8>);
+pub struct ArtifactBody(pub Vec<u8>);
 
-impl IntoResponse for ArtifactBytes {
+impl IntoResponse for ArtifactBody {
     fn into_response(self) -> Response {
         ([(CONTENT_TYPE, "application/octet-stream")], self.0).into_response()
     }
@@ -189,7 +189,7 @@ impl IntoResponse for ArtifactBytes {
 /// Downloads an artifact of a run.
 #[utoipa::path(get, path = "/v1/runs/{id}/artifacts/{name}", operation_id = "get_artifact",
     params(("id" = i64, Path), ("name" = String, Path)),
-    responses((status = 200, content_type = "application/octet-stream", body = ArtifactBytes,
+    responses((status = 200, content_type = "application/octet-stream", body = ArtifactBody,
             headers(("ETag" = String, description = "the SHA-256 of the bytes, quoted"))),
         (status = 400, body = ErrorBody, description = BAD_ID), (status = 404, body = ErrorBody)))]
 pub async fn artifact(
@@ -197,5 +197,5 @@ pub async fn artifact(
     ApiPath((id, name)): ApiPath<(i64, String)>,
 ) -> Result<impl IntoResponse, ApiError> {
     let artifact = state.queue.artifact(id, &name).await?;
-    Ok(([(ETAG, format!("\"{}\"", artifact.sha256))], ArtifactBytes(artifact.data)))
+    Ok(([(ETAG, format!("\"{}\"", artifact.sha256))], ArtifactBody(artifact.data)))
 }

@@ -12,17 +12,17 @@ use crate::queue::WorkerView;
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
-pub struct ListQuery {
+pub struct WorkerListQuery {
     /// Only the workers of this Slurm job (the id `sbatch` printed).
     slurm_job: Option<String>,
 }
 
 /// Lists the registered workers, newest first.
-#[utoipa::path(get, path = "/v1/workers", operation_id = "list_workers", params(ListQuery),
+#[utoipa::path(get, path = "/v1/workers", operation_id = "list_workers", params(WorkerListQuery),
     responses((status = 200, body = Vec<WorkerView>), (status = 400, body = ErrorBody)))]
 pub async fn list(
     State(state): State<AppState>,
-    ApiQuery(query): ApiQuery<ListQuery>,
+    ApiQuery(query): ApiQuery<WorkerListQuery>,
 ) -> Result<Json<Vec<WorkerView>>, ApiError> {
     Ok(Json(state.queue.workers(query.slurm_job.as_deref()).await?))
 }

@@ -4,7 +4,7 @@
 use sha2::{Digest, Sha256};
 
 use super::lease::lease_holder;
-use super::{ArtifactBytes, Queue, QueueError, Result, read};
+use super::{ArtifactBytes, Queue, QueueError, Result, is_artifact_name, read};
 use crate::db::{WriteTx, queries};
 use crate::sweep::SpecError;
 use crate::time::now_ms;
@@ -95,15 +95,6 @@ pub(super) async fn store_artifact(
         sqlx::query(queries::DELETE_ORPHAN_BLOB).bind(replaced).execute(&mut **tx).await?;
     }
     Ok(())
-}
-
-/// Whether `name` is an artifact name: 1-200 characters of `[A-Za-z0-9._-]`, not
-/// starting with `.`, so it is also a plain file name (bundles store artifacts by it).
-pub fn is_artifact_name(name: &str) -> bool {
-    !name.is_empty()
-        && name.len() <= 200
-        && name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'))
-        && !name.starts_with('.')
 }
 
 fn check_artifact_name(name: &str) -> Result<()> {

@@ -12,20 +12,17 @@ mod import;
 mod inputs;
 mod lease;
 mod read;
-mod status;
 mod submit;
 mod workers;
 
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use import::{ImportOutcome, ImportReport, ImportedRun, ImportedSweep};
 pub use read::{
-    ArtifactBytes, AttemptView, MetricPage, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, Series,
+    ArtifactBytes, MetricPage, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, MetricSeries,
     SeriesFilter, SeriesPage, StatusCounts, SweepFields, SweepView,
 };
-pub use status::RunStatus;
+pub use crate::run::{AttemptView, RunStatus, config_hash, is_artifact_name};
 pub use workers::{WorkerInfo, WorkerView};
-
-pub use artifacts::is_artifact_name;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -33,7 +30,6 @@ use std::time::Duration;
 use rand::Rng;
 use relnav_worker::job::Registry;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use tokio::sync::Notify;
 
 use self::artifacts::store_artifact;
@@ -220,20 +216,6 @@ impl Queue {
     }
 }
 
-/// The deduplication hash of a run's kind, the kind's revision and canonical config.
-/// Revision 1 hashes as before revisions existed, so stored runs of unrevised kinds
-/// are still found.
-pub fn config_hash(kind: &str, revision: u32, canonical_text: &str) -> String {
-    let mut hasher = Sha256::new();
-    hasher.update(kind.as_bytes());
-    if revision > 1 {
-        hasher.update(format!("@{revision}").as_bytes());
-    }
-    hasher.update(b"\n");
-    hasher.update(canonical_text.as_bytes());
-    hex::encode(hasher.finalize())
-}
-
 fn random_token(bytes: usize) -> String {
     let mut buffer = vec![0u8; bytes];
     rand::rng().fill(buffer.as_mut_slice());
@@ -242,19 +224,4 @@ fn random_token(bytes: usize) -> String {
 
 fn duration_ms(duration: Duration) -> i64 {
     i64::try_from(duration.as_millis()).unwrap_or(i64::MAX)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_kinds_revision_is_part_of_the_dedup_hash_and_revision_1_hashes_as_before() {
-        let text = r#"{"steps":3}"#;
-        // The hash every run stored before revisions existed.
-        let before = hex::encode(Sha256::digest(format!("test.sleep\n{text}").as_bytes()));
-        assert_eq!(config_hash("test.sleep", 1, text), before);
-        assert_ne!(config_hash("test.sleep", 2, text), before);
-        assert_ne!(config_hash("test.sleep", 2, text), config_hash("test.sleep", 3, text));
-    }
 }

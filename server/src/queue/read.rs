@@ -12,7 +12,7 @@ use serde_json::Value;
 use sqlx::sqlite::SqliteRow;
 use sqlx::{Executor, Row, Sqlite};
 
-use super::{Queue, QueueError, RunStatus};
+use super::{AttemptView, Queue, QueueError, RunStatus};
 use crate::db::queries;
 use crate::table::{RunRow, TableSpec};
 
@@ -104,28 +104,6 @@ pub struct RunFilter {
     pub limit: u32,
 }
 
-/// One attempt of a run (as a bundle carries it, too).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, serde::Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct AttemptView {
-    /// Attempt number.
-    pub number: u32,
-    /// The worker that ran it.
-    pub worker_id: String,
-    /// Where that worker ran (its host, or `slurm-JOB_TASK@host`).
-    pub worker_name: Option<String>,
-    /// The worker's git commit.
-    pub code_version: String,
-    /// running, succeeded, failed, lost, cancelled or released.
-    pub outcome: String,
-    /// Its error, if any.
-    pub error: Option<String>,
-    /// When it was leased (epoch ms).
-    pub started_at: i64,
-    /// When it ended (epoch ms).
-    pub ended_at: Option<i64>,
-}
-
 /// A run with everything stored about it.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct RunDetail {
@@ -165,7 +143,7 @@ pub struct MetricPointView {
 
 /// One metric of a run in columnar form: `steps[i]` and `values[i]` are one point.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
-pub struct Series {
+pub struct MetricSeries {
     /// The metric's name.
     pub name: String,
     /// The points' steps, in the order they were reported (a resumed run's later
@@ -193,7 +171,7 @@ pub struct MetricPage {
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct SeriesPage {
     /// The metrics with new points, by name.
-    pub series: Vec<Series>,
+    pub series: Vec<MetricSeries>,
     /// The largest point id returned, or the `after` asked for when nothing is
     /// new: pass it as `after` to get only the points reported since.
     pub cursor: i64,
@@ -358,7 +336,7 @@ impl Queue {
     /// reported. The id is the point's rowid, which only grows (see the migration
     /// `metrics_by_run`), so polling with the returned cursor misses nothing.
     pub async fn series(&self, run_id: i64, filter: &SeriesFilter) -> Result<SeriesPage> {
-        let mut by_name: BTreeMap<String, Series> = BTreeMap::new();
+        let mut by_name: BTreeMap<String, MetricSeries> = BTreeMap::new();
         let (cursor, more) = self
             .points_after(run_id, filter, |row| {
                 let (name, step, value): (&str, u64, f64) =
@@ -369,7 +347,7 @@ impl Queue {
                         series.values.push(value);
                     }
                     None => {
-                        let series = Series { name: name.to_owned(), steps: vec![step], values: vec![value] };
+                        let series = MetricSeries { name: name.to_owned(), steps: vec![step], values: vec![value] };
                         by_name.insert(name.to_owned(), series);
                     }
                 }
