@@ -15,13 +15,13 @@ mod read;
 mod submit;
 mod workers;
 
+pub use crate::run::{AttemptView, RunStatus, config_hash, is_artifact_name};
 pub use aliases::{AliasView, MAX_ALIAS_LEN, SERVED_KIND, check_alias};
 pub use import::{ImportOutcome, ImportReport, ImportedRun, ImportedSweep};
 pub use read::{
-    ArtifactBytes, MetricPage, MetricPointView, RunDetail, RunFilter, RunPage, RunSummary, MetricSeries,
-    SeriesFilter, SeriesPage, StatusCounts, SweepFields, SweepView,
+    ArtifactBytes, MetricPage, MetricPointView, MetricSeries, RunDetail, RunFilter, RunPage, RunSummary, SeriesFilter,
+    SeriesPage, StatusCounts, SweepFields, SweepView,
 };
-pub use crate::run::{AttemptView, RunStatus, config_hash, is_artifact_name};
 pub use workers::{WorkerInfo, WorkerView};
 
 use std::sync::Arc;

@@ -12,17 +12,22 @@
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
+use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use super::checkpoint::CheckpointHeader;
 use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
 use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
 use super::evaluate::{EvalOptions, Evaluation, evaluate};
 use super::model::RelationalPredictor;
 use super::nn::Noise;
-use super::train::{self, BEST_CHECKPOINT, LAST_CHECKPOINT, streams};
+use super::train::{
+    self, BEST_CHECKPOINT, EpochReport, EpochStreams, EpochWatch, LAST_CHECKPOINT, PredictorTrainer, streams,
+};
 use crate::job::{
     ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, NamedPath, Phase, Requires,
+    Tally,
 };
 use crate::tensor::checkpoint as codec;
 
@@ -150,7 +155,7 @@ impl JobKind for PredictTrainKind {
             (config.load(Part::Train, ctx)?, config.load(Part::Val, ctx)?, config.load(Part::Test, ctx)?);
         // The registry runs every kind on its context's pool, so burn's kernels use the job's threads.
         let validation = train::validation_options(&config.eval, &config.train, config.dataset.name);
-        let trained = train::train(&model_config, &config.train, &validation, &train_set, &val_set, ctx)?;
+        let trained = train_through(&model_config, &config.train, &validation, (&train_set, &val_set), ctx)?;
         ctx.check_cancelled()?;
         let device = crate::tensor::device::training_device().inner();
         let (sigma, sigma_scores) = pick_output_sigma(&trained.best, &val_set, &config, &device, ctx);
@@ -171,17 +176,128 @@ impl JobKind for PredictTrainKind {
         }
         metrics.insert("val_best_min_ade".into(), trained.best_val.0);
         metrics.insert("val_best_epoch".into(), trained.best_val.1 as f64);
-        metrics.insert("train_seconds".into(), trained.train_seconds);
+        metrics.insert("train_seconds".into(), trained.header.train_seconds);
         metrics.insert("train_windows".into(), train_set.len() as f64);
         output.details = serde_json::json!({
             "model": model_config,
-            "val_curve": trained.val_curve,
+            "val_curve": trained.header.val_curve,
             "resumed_after_epochs": trained.resumed_after,
             "artifacts": [BEST_CHECKPOINT, LAST_CHECKPOINT],
             "test": details(&scores),
             "output_sigma_val_min_ade": sigma_scores.iter().map(|(s, ade)| json!([s, ade.is_finite().then_some(*ade)])).collect::<Vec<_>>(),
         });
         Ok(output)
+    }
+}
+
+/// The outcome of a training run.
+struct Trained {
+    /// The best-validation model, in validation mode.
+    best: RelationalPredictor,
+    /// Its validation minADE and the 1-based epoch.
+    best_val: (f64, usize),
+    /// The last checkpoint's header: the validation curve, the training seconds.
+    header: CheckpointHeader,
+    /// Whether this attempt resumed from a checkpoint, and after how many epochs.
+    resumed_after: Option<usize>,
+}
+
+/// Trains a model of `config` through `ctx`: from the run's `checkpoint.last.bpk` when
+/// it has one, else fresh (parameters from the run's `INIT` stream); each epoch with its
+/// own random streams, logged at its 1-based step; `checkpoint.best.bpk` stored whenever
+/// an epoch is the best so far, `checkpoint.last.bpk` after every epoch. Returns the best
+/// model, read back.
+fn train_through(
+    config: &ModelConfig,
+    options: &TrainConfig,
+    validation: &EvalOptions,
+    sets: (&WindowSet, &WindowSet),
+    ctx: &JobContext,
+) -> Result<Trained, JobError> {
+    let (mut trainer, resumed_after) = match ctx.get_artifact(LAST_CHECKPOINT)? {
+        Some(bytes) => {
+            let trainer = PredictorTrainer::resume(config, options, validation, sets, &bytes)?;
+            let done = trainer.epochs_done();
+            (trainer, Some(done))
+        }
+        None => (PredictorTrainer::new(config, options, validation, sets, ctx.rng(streams::INIT).next_u64())?, None),
+    };
+    let per_epoch = trainer.units_per_epoch() as u64;
+    let mut watch = JobWatch { ctx, tally: ctx.tally(Phase::Train, options.epochs as u64 * per_epoch) };
+    watch.tally.add_units(trainer.epochs_done() as u64 * per_epoch);
+    while !trainer.is_done() {
+        let e = trainer.epochs_done() as u64;
+        let epoch_streams = EpochStreams {
+            shuffle: ctx.rng(streams::SHUFFLE + e),
+            train_noise: ctx.rng(streams::TRAIN_NOISE + e),
+            val_noise: ctx.rng(streams::VAL_NOISE + e),
+        };
+        let report = trainer.epoch(epoch_streams, &mut watch)?;
+        log_epoch(ctx, &report);
+        if report.best {
+            ctx.put_artifact(BEST_CHECKPOINT, &trainer.best_checkpoint()?)?;
+        }
+        ctx.put_artifact(LAST_CHECKPOINT, &trainer.last_checkpoint()?)?;
+    }
+    let header = trainer.header().clone();
+    let best_val =
+        header.best_val.ok_or_else(|| JobError::Failed("training diverged: no best validation score".into()))?;
+    let best_bytes = ctx
+        .get_artifact(BEST_CHECKPOINT)?
+        .ok_or_else(|| JobError::Failed("training diverged: no epoch produced a finite validation score".into()))?;
+    let best = codec::decode::<RelationalPredictor>(&best_bytes, &crate::tensor::device::training_device().inner())
+        .map_err(|err| JobError::from(super::PredictError::from(err)))?;
+    Ok(Trained { best: best.model, best_val, header, resumed_after })
+}
+
+/// A training run's progress and cancellation, as the trainer sees them.
+struct JobWatch<'c> {
+    ctx: &'c JobContext,
+    tally: Tally<'c>,
+}
+
+impl EpochWatch for JobWatch<'_> {
+    fn check(&mut self) -> Result<(), super::PredictError> {
+        Ok(self.ctx.check_cancelled()?)
+    }
+
+    fn unit_done(&mut self) {
+        self.tally.add();
+    }
+}
+
+/// Logs an epoch's loss terms, learning rate and validation scores at its 1-based step
+/// (non-finite figures are left out).
+fn log_epoch(ctx: &JobContext, report: &EpochReport) {
+    let step = report.epoch as u64;
+    let (means, relations) = (&report.means, &report.scores.relations);
+    for (name, value) in [
+        ("loss", means.total),
+        ("loss_rec", means.reconstruction),
+        ("loss_kl", means.kl),
+        ("loss_sm", means.smoothness),
+        ("loss_sh", means.sharpness),
+        ("loss_sp", means.sparsity),
+        ("loss_im", means.membership_information),
+        ("grad_norm_membership", means.membership_grad_norm),
+        ("grad_norm_hyperedge_types", means.hyperedge_type_grad_norm),
+        ("lr", report.lr),
+        ("warm_up", f64::from(u8::from(report.warm_up))),
+        ("val_min_ade", report.scores.overall.min_ade),
+        ("val_min_fde", report.scores.overall.min_fde),
+        ("edge_no_relation", relations.edge_no_relation),
+        ("edge_entropy", relations.edge_entropy),
+        ("hyperedge_no_relation", relations.hyperedge_no_relation),
+        ("hyperedge_entropy", relations.hyperedge_entropy),
+        ("membership_mean", relations.membership),
+        ("epoch_seconds", report.seconds),
+    ] {
+        if value.is_finite() {
+            ctx.metric(step, name, value);
+        }
+    }
+    if let Some(ari) = report.scores.ari {
+        ctx.metric(step, "val_ari", ari);
     }
 }
 

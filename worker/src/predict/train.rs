@@ -20,7 +20,7 @@ use burn::module::Module;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
-use rand::RngCore;
+use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::PredictError;
@@ -32,7 +32,6 @@ use super::loss::loss;
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
 use super::nn::Noise;
 use super::split;
-use crate::job::{JobContext, Phase, Tally};
 use crate::tensor::checkpoint::{self, restore_optimizer};
 use crate::tensor::device::training_device;
 use crate::tensor::grads::squared_norm;
@@ -56,20 +55,6 @@ pub(crate) mod streams {
     pub const TEST_NOISE: u64 = 4_000_000;
     /// Noise of the validation scoring that picks `eval.output_sigma` (the same draws for every candidate).
     pub const SIGMA_NOISE: u64 = 5_000_000;
-}
-
-/// The outcome of a training run.
-pub struct Trained {
-    /// The best-validation model, in validation mode.
-    pub best: RelationalPredictor,
-    /// Its validation minADE and the 1-based epoch.
-    pub best_val: (f64, usize),
-    /// Validation (minADE, minFDE) per epoch.
-    pub val_curve: Vec<(f64, f64)>,
-    /// Seconds spent training, over all attempts.
-    pub train_seconds: f64,
-    /// Whether this attempt resumed from a checkpoint, and after how many epochs.
-    pub resumed_after: Option<usize>,
 }
 
 /// Windows per bucket, in batches: a shuffled epoch is cut into buckets of this
@@ -285,82 +270,70 @@ pub fn validation_options(eval: &EvalConfig, train: &TrainConfig, dataset: Datas
     }
 }
 
-/// Trains a model of `config` on `train` and selects it on `val` (scored as
-/// `validation` says, see [`validation_options`]), reporting
-/// through `ctx` and resuming from its `checkpoint.last.bpk` artifact if one exists.
-/// Call it on `ctx.pool()` so that burn's kernels use the job's threads (a job kind's run
-/// already is: the registry installs the pool).
-pub fn train(
-    config: &ModelConfig,
-    options: &TrainConfig,
-    validation: &EvalOptions,
-    train: &WindowSet,
-    val: &WindowSet,
-    ctx: &JobContext,
-) -> Result<Trained, PredictError> {
-    if train.is_empty() {
-        return Err(PredictError::Empty("the training split has no windows".into()));
-    }
-    if val.is_empty() {
-        return Err(PredictError::Empty("the validation split has no windows".into()));
-    }
-    let device = training_device();
-    let eval_device = device.clone().inner();
-    let started = Instant::now();
-    let Start { mut model, mut optimizer, mut header, resumed_after } = start(config, options, &device, ctx)?;
-    let seconds_before = header.train_seconds;
-    let warmup = match config.has_warm_up() {
-        true => options.warmup(),
-        false => 0,
-    };
-    let n_batches = batch_count(train.len(), options.batch_size, options.max_batches_per_epoch);
-    // The train phase counts each epoch's training batches and its validation batches.
-    let per_epoch = n_batches + validation.batches(val.len());
-    let mut tally = ctx.tally(Phase::Train, (options.epochs * per_epoch) as u64);
-    tally.add_units((header.epochs_done * per_epoch) as u64);
-    for epoch in header.epochs_done..options.epochs {
-        let epoch_started = Instant::now();
-        let variant = match epoch < warmup {
-            true => config.warm_up(),
-            false => config.clone(),
-        };
-        let epoch_plan = Epoch { number: epoch, batches: n_batches, variant: &variant, lr: options.lr_at(epoch) };
-        let means;
-        (model, means) = train_epoch(model, &mut optimizer, train, options, &epoch_plan, ctx, &mut tally)?;
-        let valid = model.valid();
-        let mut val_noise = Noise::new(ctx.rng(streams::VAL_NOISE + epoch as u64));
-        let scores = evaluate(&valid, val, validation, &eval_device, &mut val_noise, &mut || tally.add());
-        report_epoch(ctx, &epoch_plan, &means, epoch < warmup, &scores, epoch_started.elapsed().as_secs_f64());
-        header.epochs_done = epoch + 1;
-        header.val_curve.push((scores.overall.min_ade, scores.overall.min_fde));
-        header.train_seconds = seconds_before + started.elapsed().as_secs_f64();
-        // Warm-up epochs train a reduced model; only the full model competes for "best".
-        let eligible = warmup <= epoch || options.epochs <= warmup;
-        keep_checkpoints(&mut header, &valid, &model, &optimizer, eligible.then_some(scores.overall.min_ade), ctx)?;
-    }
-    finished(header, resumed_after, &eval_device, ctx)
+/// The random streams of one epoch, drawn by the caller from the run's seed
+/// (`streams::SHUFFLE + e`, `TRAIN_NOISE + e`, `VAL_NOISE + e`), so that a resumed run
+/// repeats every epoch exactly.
+pub struct EpochStreams {
+    /// Shuffling and rotation of the training windows.
+    pub shuffle: ChaCha8Rng,
+    /// Gumbel noise of the training batches.
+    pub train_noise: ChaCha8Rng,
+    /// Gumbel noise of the validation scoring.
+    pub val_noise: ChaCha8Rng,
 }
 
-/// The model, its optimizer and how far training has come: fresh, or what
-/// `checkpoint.last.bpk` holds (and after how many epochs it was written).
-struct Start {
-    model: RelationalPredictor,
-    optimizer: burn::optim::ModuleOptimizer,
+/// What one epoch did.
+pub struct EpochReport {
+    /// The epoch, 1-based (the step its metrics are logged at).
+    pub epoch: usize,
+    /// The mean loss terms over its training batches.
+    pub means: StepLosses,
+    /// Its learning rate.
+    pub lr: f64,
+    /// Whether it trained the warm-up's reduced model.
+    pub warm_up: bool,
+    /// The validation scores after it.
+    pub scores: Evaluation,
+    /// Whether its model is the best so far (see [`PredictorTrainer::best_checkpoint`]).
+    pub best: bool,
+    /// Seconds it took, validation included.
+    pub seconds: f64,
+}
+
+/// The predictor's trainer: a model of one config, its optimizer and how far training
+/// has come, epoch by epoch, on a training and a validation set. It knows no job: the
+/// caller draws each epoch's random streams, counts progress, stores the checkpoints it
+/// encodes and logs its reports, so the same loop runs under a worker or in a test.
+pub struct PredictorTrainer<'d> {
+    options: TrainConfig,
+    validation: EvalOptions,
+    train: &'d WindowSet,
+    val: &'d WindowSet,
+    /// The model being trained; taken out only while an epoch trains it, so the
+    /// optimizer's steps own its parameters (and may update them in place).
+    model: Option<RelationalPredictor>,
+    optimizer: ModuleOptimizer,
     header: CheckpointHeader,
-    resumed_after: Option<usize>,
+    warmup: usize,
+    batches: usize,
+    eval_device: Device,
+    started: Instant,
+    seconds_before: f64,
 }
 
-/// A fresh model (parameters from the run's `INIT` stream), or the run's stored latest
-/// checkpoint when there is one, refused if it was written for another model config.
-fn start(
-    config: &ModelConfig,
-    options: &TrainConfig,
-    device: &Device,
-    ctx: &JobContext,
-) -> Result<Start, PredictError> {
-    let Some(bytes) = ctx.get_artifact(LAST_CHECKPOINT)? else {
-        let init_seed = ctx.rng(streams::INIT).next_u64();
-        let model = crate::tensor::init::seeded(device, init_seed, || RelationalPredictor::new(config, device));
+impl<'d> PredictorTrainer<'d> {
+    /// A fresh model of `config` (parameters drawn with `init_seed`) to be trained on
+    /// `train` and selected on `val`, scored as `validation` says ([`validation_options`]).
+    /// Run it on the job's pool, so that burn's kernels use the job's threads.
+    pub fn new(
+        config: &ModelConfig,
+        options: &TrainConfig,
+        validation: &EvalOptions,
+        (train, val): (&'d WindowSet, &'d WindowSet),
+        init_seed: u64,
+    ) -> Result<Self, PredictError> {
+        let device = training_device();
+        let model = crate::tensor::init::seeded(&device, init_seed, || RelationalPredictor::new(config, &device));
         let header = CheckpointHeader {
             model: config.clone(),
             epochs_done: 0,
@@ -368,140 +341,192 @@ fn start(
             val_curve: Vec::new(),
             train_seconds: 0.0,
         };
-        return Ok(Start { model, optimizer: new_optimizer(options.grad_clip), header, resumed_after: None });
-    };
-    let restored = checkpoint::decode::<RelationalPredictor>(&bytes, device)?;
-    if restored.header.model != *config {
-        return Err(PredictError::Resume("the stored checkpoint.last.bpk was written for another model config".into()));
+        Self::assemble(options, validation, (train, val), model, new_optimizer(options.grad_clip), header)
     }
-    let optimizer = match restored.optimizer {
-        Some(record) => restore_optimizer::<RelationalPredictor>(new_optimizer(options.grad_clip), record)?,
-        None => new_optimizer(options.grad_clip),
-    };
-    let done = restored.header.epochs_done;
-    Ok(Start { model: restored.model, optimizer, header: restored.header, resumed_after: Some(done) })
+
+    /// The trainer a `checkpoint.last.bpk` was written from, refused if it was written for
+    /// another model config.
+    pub fn resume(
+        config: &ModelConfig,
+        options: &TrainConfig,
+        validation: &EvalOptions,
+        (train, val): (&'d WindowSet, &'d WindowSet),
+        last_checkpoint: &[u8],
+    ) -> Result<Self, PredictError> {
+        let restored = checkpoint::decode::<RelationalPredictor>(last_checkpoint, &training_device())?;
+        if restored.header.model != *config {
+            return Err(PredictError::Resume(
+                "the stored checkpoint.last.bpk was written for another model config".into(),
+            ));
+        }
+        let optimizer = match restored.optimizer {
+            Some(record) => restore_optimizer::<RelationalPredictor>(new_optimizer(options.grad_clip), record)?,
+            None => new_optimizer(options.grad_clip),
+        };
+        Self::assemble(options, validation, (train, val), restored.model, optimizer, restored.header)
+    }
+
+    fn assemble(
+        options: &TrainConfig,
+        validation: &EvalOptions,
+        (train, val): (&'d WindowSet, &'d WindowSet),
+        model: RelationalPredictor,
+        optimizer: ModuleOptimizer,
+        header: CheckpointHeader,
+    ) -> Result<Self, PredictError> {
+        if train.is_empty() {
+            return Err(PredictError::Empty("the training split has no windows".into()));
+        }
+        if val.is_empty() {
+            return Err(PredictError::Empty("the validation split has no windows".into()));
+        }
+        let warmup = match header.model.has_warm_up() {
+            true => options.warmup(),
+            false => 0,
+        };
+        Ok(Self {
+            options: options.clone(),
+            validation: validation.clone(),
+            train,
+            val,
+            model: Some(model),
+            optimizer,
+            warmup,
+            batches: batch_count(train.len(), options.batch_size, options.max_batches_per_epoch),
+            eval_device: training_device().inner(),
+            started: Instant::now(),
+            seconds_before: header.train_seconds,
+            header,
+        })
+    }
+
+    /// Epochs completed, over all attempts.
+    pub fn epochs_done(&self) -> usize {
+        self.header.epochs_done
+    }
+
+    /// Whether every epoch of the config is done.
+    pub fn is_done(&self) -> bool {
+        self.options.epochs <= self.header.epochs_done
+    }
+
+    /// Progress units of one epoch: its training batches and its validation batches.
+    pub fn units_per_epoch(&self) -> usize {
+        self.batches + self.validation.batches(self.val.len())
+    }
+
+    /// The header as it stands: epochs done, the best validation score, the curve.
+    pub fn header(&self) -> &CheckpointHeader {
+        &self.header
+    }
+
+    /// The model as trained so far.
+    fn model(&self) -> &RelationalPredictor {
+        self.model.as_ref().expect("the model is back in place after every epoch")
+    }
+
+    /// Trains the next epoch and scores it on the validation set, telling `watch` of
+    /// every batch. An error from `watch` (a cancellation) stops the epoch and leaves the
+    /// trainer unusable: resume from the last checkpoint.
+    pub fn epoch(&mut self, streams: EpochStreams, watch: &mut dyn EpochWatch) -> Result<EpochReport, PredictError> {
+        let started = Instant::now();
+        let number = self.header.epochs_done;
+        let warm_up = number < self.warmup;
+        let variant = match warm_up {
+            true => self.header.model.warm_up(),
+            false => self.header.model.clone(),
+        };
+        let lr = self.options.lr_at(number);
+        let EpochStreams { mut shuffle, train_noise, val_noise } = streams;
+        let plan = Epoch { batches: self.batches, variant: &variant, lr };
+        let model = self.model.take().expect("the model is back in place after every epoch");
+        let streams = (&mut shuffle, train_noise);
+        let (model, means) = train_epoch(model, &mut self.optimizer, self.train, &self.options, &plan, streams, watch)?;
+        let valid = model.valid();
+        self.model = Some(model);
+        let mut noise = Noise::new(val_noise);
+        let scores =
+            evaluate(&valid, self.val, &self.validation, &self.eval_device, &mut noise, &mut || watch.unit_done());
+        self.header.epochs_done = number + 1;
+        self.header.val_curve.push((scores.overall.min_ade, scores.overall.min_fde));
+        self.header.train_seconds = self.seconds_before + self.started.elapsed().as_secs_f64();
+        // Warm-up epochs train a reduced model; only the full model competes for "best".
+        let eligible = !warm_up || self.options.epochs <= self.warmup;
+        let ade = scores.overall.min_ade;
+        let best = eligible && ade.is_finite() && self.header.best_val.is_none_or(|(best, _)| ade < best);
+        if best {
+            self.header.best_val = Some((ade, number + 1));
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        Ok(EpochReport { epoch: number + 1, means, lr, warm_up, scores, best, seconds })
+    }
+
+    /// The latest epoch's model in validation mode under the current header, without its
+    /// optimizer: `checkpoint.best.bpk` when that epoch's report says `best`.
+    pub fn best_checkpoint(&self) -> Result<Vec<u8>, PredictError> {
+        Ok(checkpoint::encode(&self.header, &self.model().valid(), None)?)
+    }
+
+    /// The model with its optimizer under the current header: `checkpoint.last.bpk`,
+    /// which [`PredictorTrainer::resume`] continues from.
+    pub fn last_checkpoint(&self) -> Result<Vec<u8>, PredictError> {
+        Ok(checkpoint::encode(&self.header, self.model(), Some(&self.optimizer))?)
+    }
 }
 
-/// What one epoch trains: its number, batches, the model variant (reduced in warm-up)
-/// and learning rate.
+/// What one epoch trains: its batches, the model variant (reduced in warm-up) and
+/// learning rate.
 struct Epoch<'a> {
-    number: usize,
     batches: usize,
     variant: &'a ModelConfig,
     lr: f64,
 }
 
-/// One epoch's training batches, each counted on `tally`: shuffled (and rotated) with
-/// the epoch's own random streams, so a resumed run repeats them exactly. Returns the
-/// trained model and the mean loss terms.
+/// What a caller learns of an epoch as it runs.
+pub trait EpochWatch {
+    /// Before each training batch: an error (a cancellation) stops the epoch.
+    fn check(&mut self) -> Result<(), PredictError>;
+    /// After each training batch and each validation batch.
+    fn unit_done(&mut self);
+}
+
+/// Watching nothing: every batch goes ahead.
+impl EpochWatch for () {
+    fn check(&mut self) -> Result<(), PredictError> {
+        Ok(())
+    }
+
+    fn unit_done(&mut self) {}
+}
+
+/// One epoch's training batches, shuffled (and rotated) with the epoch's own random
+/// streams (`shuffle`, and the Gumbel noise's). Returns the trained model and the mean
+/// loss terms.
 fn train_epoch(
     mut model: RelationalPredictor,
-    optimizer: &mut burn::optim::ModuleOptimizer,
+    optimizer: &mut ModuleOptimizer,
     train: &WindowSet,
     options: &TrainConfig,
     epoch: &Epoch<'_>,
-    ctx: &JobContext,
-    tally: &mut Tally<'_>,
+    (shuffle, noise): (&mut ChaCha8Rng, ChaCha8Rng),
+    watch: &mut dyn EpochWatch,
 ) -> Result<(RelationalPredictor, StepLosses), PredictError> {
-    let mut shuffle = ctx.rng(streams::SHUFFLE + epoch.number as u64);
-    let mut noise = Noise::new(ctx.rng(streams::TRAIN_NOISE + epoch.number as u64));
-    let batches = bucketed_batches(train, &epoch_order(train.len(), &mut shuffle), options.batch_size, &mut shuffle);
+    let mut noise = Noise::new(noise);
+    let batches = bucketed_batches(train, &epoch_order(train.len(), shuffle), options.batch_size, shuffle);
     let passes = Passes::of(options);
     let (mut batch, mut sums) = (Batch::default(), StepLosses::default());
     for indices in batches.iter().take(epoch.batches) {
-        ctx.check_cancelled()?;
+        watch.check()?;
         match options.rotate {
-            true => batch.fill_rotated(train, indices, &mut shuffle),
+            true => batch.fill_rotated(train, indices, shuffle),
             false => batch.fill(train, indices),
         }
         let losses;
         (model, losses) = train_step(model, optimizer, &batch, epoch.variant, epoch.lr, &mut noise, passes)?;
         sums.add(&losses);
-        tally.add();
+        watch.unit_done();
     }
     Ok((model, sums.scaled(1.0 / epoch.batches as f64)))
-}
-
-/// Reports an epoch's loss terms, learning rate and validation scores at step
-/// `epoch + 1` (non-finite figures are left out).
-fn report_epoch(
-    ctx: &JobContext,
-    epoch: &Epoch<'_>,
-    means: &StepLosses,
-    warm_up: bool,
-    scores: &Evaluation,
-    seconds: f64,
-) {
-    let step = epoch.number as u64 + 1;
-    let relations = &scores.relations;
-    for (name, value) in [
-        ("loss", means.total),
-        ("loss_rec", means.reconstruction),
-        ("loss_kl", means.kl),
-        ("loss_sm", means.smoothness),
-        ("loss_sh", means.sharpness),
-        ("loss_sp", means.sparsity),
-        ("loss_im", means.membership_information),
-        ("grad_norm_membership", means.membership_grad_norm),
-        ("grad_norm_hyperedge_types", means.hyperedge_type_grad_norm),
-        ("lr", epoch.lr),
-        ("warm_up", f64::from(u8::from(warm_up))),
-        ("val_min_ade", scores.overall.min_ade),
-        ("val_min_fde", scores.overall.min_fde),
-        ("edge_no_relation", relations.edge_no_relation),
-        ("edge_entropy", relations.edge_entropy),
-        ("hyperedge_no_relation", relations.hyperedge_no_relation),
-        ("hyperedge_entropy", relations.hyperedge_entropy),
-        ("membership_mean", relations.membership),
-        ("epoch_seconds", seconds),
-    ] {
-        if value.is_finite() {
-            ctx.metric(step, name, value);
-        }
-    }
-    if let Some(ari) = scores.ari {
-        ctx.metric(step, "val_ari", ari);
-    }
-}
-
-/// Stores `checkpoint.best.bpk` when `val_min_ade` (given for epochs that compete) is
-/// the best so far, and always `checkpoint.last.bpk` with the optimizer, for resuming.
-fn keep_checkpoints(
-    header: &mut CheckpointHeader,
-    valid: &RelationalPredictor,
-    model: &RelationalPredictor,
-    optimizer: &burn::optim::ModuleOptimizer,
-    val_min_ade: Option<f64>,
-    ctx: &JobContext,
-) -> Result<(), PredictError> {
-    let best = |ade: &f64| ade.is_finite() && header.best_val.is_none_or(|(best, _)| *ade < best);
-    if let Some(ade) = val_min_ade.filter(best) {
-        header.best_val = Some((ade, header.epochs_done));
-        ctx.put_artifact(BEST_CHECKPOINT, &checkpoint::encode(header, valid, None)?)?;
-    }
-    ctx.put_artifact(LAST_CHECKPOINT, &checkpoint::encode(header, model, Some(optimizer))?)?;
-    Ok(())
-}
-
-/// The outcome once every epoch is done: the best checkpoint, read back for evaluation.
-fn finished(
-    header: CheckpointHeader,
-    resumed_after: Option<usize>,
-    device: &burn::tensor::Device,
-    ctx: &JobContext,
-) -> Result<Trained, PredictError> {
-    let best_bytes = ctx
-        .get_artifact(BEST_CHECKPOINT)?
-        .ok_or_else(|| PredictError::Diverged("no epoch produced a finite validation score".into()))?;
-    let best = checkpoint::decode(&best_bytes, device)?;
-    let best_val = header.best_val.ok_or_else(|| PredictError::Diverged("no best validation score".into()))?;
-    Ok(Trained {
-        best: best.model,
-        best_val,
-        val_curve: header.val_curve,
-        train_seconds: header.train_seconds,
-        resumed_after,
-    })
 }
 
 #[cfg(test)]

@@ -14,7 +14,6 @@ pub mod mlp;
 /// The split pair MLP on chosen pairs.
 pub mod pairs;
 
-
 use crate::tensor::kernels::NotF32;
 
 pub use encoder::HostEncoder;
