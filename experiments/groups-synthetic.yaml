@@ -1,4 +1,4 @@
-# Issue 11 point 6: do the full model's hyperedges find the true groups of the
+# Do the full model's hyperedges find the true groups of the
 # synthetic crowds? ARI of each test window's argmax memberships against the groups
 # (result `ari`; `val_ari` per epoch), at the paper's width (MLPs and GRUs of 128).
 # Prediction period 4 instead of the synthetic preset's 1 (3 relational steps, about 3x

@@ -1,4 +1,4 @@
-# The relational predictors the navigator reads (issue 10 point 6; Table VI's rows
+# The relational predictors the navigator reads (Table VI's rows
 # "Ours" and "Ours w/o DHG + GR", and CrowdNav++'s row, whose GST is replaced here by
 # the same pairwise-only predictor). Trained on this simulator's own crowd at the
 # environment's step and lengths: frames every 0.25 s (record_stride 1, the env's dt),

@@ -103,8 +103,8 @@ requires: { cpus: 2 }
 table: { rows: [ppo.lr], cols: policy.log_std_init, metrics: [sr_pct, cr_pct, tr_pct, mean_return] }
 ---
 # Stage 5: stage 4's best (DAgger warm start, lr 1e-4, log-std 0, timeouts bootstrapped)
-# to 2e6 env steps with three seeds, still scored on the validation cases: issue 25's
-# point 4 asks SR >= 90 %, CR <= 5 %, TR <= 5 % at this budget.
+# to 2e6 env steps with three seeds, still scored on the validation cases: the navigator's
+# targets are SR >= 90 %, CR <= 5 %, TR <= 5 % at this budget.
 #   relnav table nav-learning-2e6 --rows warm_start.teacher --metric sr_pct,cr_pct,tr_pct,mean_return,train_seconds
 name: nav-learning-2e6
 kind: nav.train
@@ -206,7 +206,7 @@ requires: { cpus: 2 }
 table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, warm_start_last_action_mse, warm_start_student_sr_pct] }
 ---
 # Stage 9: stage 8's 16-epoch warm start (validation SR 81 %, CR 16 % after 2e5 PPO env
-# steps) trained to issue 25's budget, 2e6 env steps, three seeds, still scored on the
+# steps) trained to the targets' budget, 2e6 env steps, three seeds, still scored on the
 # validation cases; the final policies are then scored on the test cases by nav.eval.
 #   relnav table nav-learning-2e6-fitted --rows warm_start.epochs --metric sr_pct,cr_pct,tr_pct,mean_return
 name: nav-learning-2e6-fitted

@@ -1,4 +1,4 @@
-# Issue 10 point 2: does the compact network learn at least as well as CrowdNav++'s
+# Does the compact network learn at least as well as CrowdNav++'s
 # sizes (`crowdnav`) on the same budget and seeds? Constant-
 # velocity forecasts, CrowdNav++'s PPO defaults and reward forms, the group reward on.
 # 2e6 env steps per run, on one thread each (two workers on a two-core machine): about

@@ -7,6 +7,10 @@
 
 mod support;
 
+/// The synthetic finished sweeps `relnav bench table` times with (the binary's own fixture).
+#[path = "../server/src/cli/fixture.rs"]
+mod fixture;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -528,12 +532,12 @@ async fn a_large_sweep_and_a_long_run_are_drawn_in_the_browser() {
         .expect("submits");
     let pool = queue.db().pool();
     let setup = Instant::now();
-    relnav_server::fixture::succeed_sweep(pool, large.sweep_id).await.expect("results");
-    relnav_server::fixture::metric_points(pool, large.sweep_id, &["loss"], 400).await.expect("points");
-    relnav_server::fixture::succeed_sweep(pool, long.sweep_id).await.expect("results");
+    fixture::succeed_sweep(pool, large.sweep_id).await.expect("results");
+    fixture::metric_points(pool, large.sweep_id, &["loss"], 400).await.expect("points");
+    fixture::succeed_sweep(pool, long.sweep_id).await.expect("results");
     let names: Vec<String> = (0..10).map(|i| format!("metric_{i}")).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    relnav_server::fixture::metric_points(pool, long.sweep_id, &names, 10_000).await.expect("points");
+    fixture::metric_points(pool, long.sweep_id, &names, 10_000).await.expect("points");
     println!(
         "dashboard bench: 2,500 runs with 1,000,000 points and a run of 100,000 stored in {:.1} s",
         setup.elapsed().as_secs_f64()

@@ -17,8 +17,6 @@ pub mod client;
 pub mod coordinator;
 /// The SQLite database.
 pub mod db;
-/// Synthetic finished sweeps for benchmarks.
-pub mod fixture;
 /// The gRPC service workers talk to.
 pub mod grpc;
 /// The REST API.

@@ -198,8 +198,8 @@ async fn table(args: &BenchArgs) -> anyhow::Result<()> {
     let submitted = coordinator.queue().submit(&grid_spec("bench-table", 100, 25, 4)?).await?;
     let pool = coordinator.queue().db().pool();
     let setup = Instant::now();
-    relnav_server::fixture::succeed_sweep(pool, submitted.sweep_id).await?;
-    relnav_server::fixture::metric_points(pool, submitted.sweep_id, &["loss"], 100).await?;
+    super::fixture::succeed_sweep(pool, submitted.sweep_id).await?;
+    super::fixture::metric_points(pool, submitted.sweep_id, &["loss"], 100).await?;
     println!(
         "table: {} runs, 1,000,000 metric points stored in {:.1} s",
         submitted.run_ids.len(),

@@ -4,6 +4,7 @@
 mod alias;
 mod bench;
 mod bundle;
+mod fixture;
 mod local;
 mod plot;
 mod predict;

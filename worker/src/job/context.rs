@@ -154,6 +154,7 @@ impl JobContext {
 
     /// The same context reporting to `progress` (a watched one, say).
     #[must_use]
+    #[cfg(test)]
     pub fn with_progress(self, progress: Progress) -> Self {
         Self { progress, ..self }
     }
@@ -288,6 +289,7 @@ impl JobContext {
     }
 
     /// The cancel flag itself, for handing to helper threads.
+    #[cfg(test)]
     pub fn cancel_flag(&self) -> &CancelFlag {
         &self.cancel
     }

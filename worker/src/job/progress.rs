@@ -83,6 +83,7 @@ const FRACTION_BITS: u64 = u32::MAX as u64;
 
 impl Progress {
     /// A cell that also tells `watcher` of every change (a test's record, say).
+    #[cfg(test)]
     pub fn watched(watcher: Watcher) -> Self {
         Self(Arc::new(Cell { word: AtomicU64::new(0), watcher: Some(watcher) }))
     }

@@ -44,6 +44,7 @@ pub fn log_prob_f64<const A: usize>(action: &[f64; A], mean: &[f64; A], log_std:
 }
 
 /// [`entropy`] on the host.
+#[cfg(test)]
 pub fn entropy_f64<const A: usize>(log_std: &[f64; A]) -> f64 {
     log_std.iter().map(|s| 0.5 * (1.0 + LN_2PI) + s).sum()
 }

@@ -310,6 +310,7 @@ impl FeatureBatch {
     }
 
     /// Copies a single environment's [`Features`] into environment `index`.
+    #[cfg(test)]
     pub fn set_features(&mut self, index: usize, features: &Features) -> Result<(), FeatureError> {
         self.check_index(index)?;
         self.check_layout(features.layout)?;
@@ -360,6 +361,7 @@ impl FeatureBatch {
     }
 
     /// `[n, max_entities]`.
+    #[cfg(test)]
     pub fn mask_shape(&self) -> [usize; 2] {
         [self.n, self.layout.max_entities]
     }
@@ -374,6 +376,7 @@ impl FeatureBatch {
     }
 
     /// `[n, max_entities, max_entities]`.
+    #[cfg(test)]
     pub fn pair_mask_shape(&self) -> [usize; 3] {
         [self.n, self.layout.max_entities, self.layout.max_entities]
     }

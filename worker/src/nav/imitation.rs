@@ -17,8 +17,10 @@ use std::sync::Arc;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
+use rand::Rng;
+#[cfg(test)]
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{NavTrainConfig, WarmStart, WarmStartReport, max_entities};
@@ -401,6 +403,7 @@ fn scalar(t: Tensor<1>) -> f64 {
 
 /// The mean squared action error (summed over both axes) of `net`'s mean actions on
 /// `demos`, each chunk replayed from a zero state (without autodiff).
+#[cfg(test)]
 pub fn action_error(net: &PolicyNet, demos: &Demonstrations) -> Result<f64, TrainError> {
     let (net, device) = (&net.valid(), &Device::flex());
     let mut sums = EpochSums::default();

@@ -536,6 +536,7 @@ impl PolicyNet {
     /// - `hidden`: `[b, gru_hidden]`, the state before this step; `reset`: `[b]`, 1 where
     ///   the state is to be zeroed first (the previous step ended an episode)
     /// - output: `(mean [b, 2], log_std [2], value [b], hidden [b, gru_hidden])`
+    #[cfg(test)]
     pub fn forward_step(
         &self,
         robot: Tensor<2>,

@@ -260,6 +260,7 @@ impl ModelConfig {
     }
 
     /// Relational steps needed to cover the future.
+    #[cfg(test)]
     pub fn n_periods(&self) -> usize {
         self.pred_len.div_ceil(self.period())
     }

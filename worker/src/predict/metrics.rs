@@ -110,6 +110,7 @@ impl MetricAccumulator {
     /// # Panics
     /// If the buffers do not have these shapes, `n_samples` is 0 or
     /// `truth_frames < pred_len`.
+    #[cfg(test)]
     pub fn add_scene(
         &mut self,
         samples: &[f32],

@@ -547,6 +547,7 @@ impl Noise {
 
     /// No noise: every draw is zero (Gumbel-softmax becomes the plain softmax at
     /// temperature tau), for comparing computations that would draw differently.
+    #[cfg(test)]
     pub fn silent() -> Self {
         Self { rng: None }
     }

@@ -178,6 +178,7 @@ impl Batch {
     ///
     /// # Panics
     /// If `b` is out of range or `points` has odd length.
+    #[cfg(test)]
     pub fn to_source_frame(&self, b: usize, points: &mut [f32]) {
         assert!(b < self.batch_size, "window {b} is not in a batch of {}", self.batch_size);
         assert!(points.len().is_multiple_of(2), "points must be (x, y) pairs");

@@ -274,6 +274,7 @@ impl WindowSet {
     }
 
     /// Total agents over all windows (an agent in two windows counts twice).
+    #[cfg(test)]
     pub fn n_agents_total(&self) -> usize {
         self.agent_ids.len()
     }

@@ -6,7 +6,7 @@
 
 use sqlx::SqlitePool;
 
-use crate::db::queries;
+use relnav_server::db::queries;
 
 /// The worker id the fixture's attempts carry.
 const WORKER: &str = "fixture";
