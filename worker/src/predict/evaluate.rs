@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::ari::adjusted_rand_index;
+use super::found_groups::{GroupSummary, GroupTally};
 use super::data::{Batch, DifficultRule, WindowSet, batch_count};
 use super::loss::RelationStats;
 use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
@@ -51,9 +51,10 @@ pub struct Evaluation {
     pub overall: MetricSummary,
     /// The difficult windows, when asked for and there are any.
     pub difficult: Option<MetricSummary>,
-    /// Mean ARI of argmax membership vs ground-truth groups, when the set has groups
-    /// and the model a group branch.
-    pub ari: Option<f64>,
+    /// The argmax memberships' groups against the true ones (mean ARI, groups found and
+    /// true per window, the largest found group's share), when the set has groups and the
+    /// model a group branch.
+    pub groups: Option<GroupSummary>,
     /// Relation statistics averaged over batches.
     pub relations: RelationStats,
     /// Windows scored.
@@ -84,7 +85,7 @@ pub fn evaluate(
         options.difficult.map(|rule| set.difficult_indices(&rule).into_iter().collect());
     let mut overall = MetricAccumulator::new(pred_len);
     let mut hard_subset = MetricAccumulator::new(pred_len);
-    let (mut ari_sum, mut ari_count) = (0.0, 0usize);
+    let mut groups = GroupTally::default();
     let mut stats = Vec::new();
     let mut batch = Batch::default();
     let indices: Vec<usize> = (0..set.len()).collect();
@@ -117,10 +118,7 @@ pub fn evaluate(
                     (0..batch.n_agents[w]).map(last_observed).collect()
                 })
                 .collect();
-            for ari in membership_aris(&probs, n, m, &truth) {
-                ari_sum += ari;
-                ari_count += 1;
-            }
+            groups.add_batch(&probs, n, m, &truth);
         }
         on_batch();
     }
@@ -130,28 +128,9 @@ pub fn evaluate(
         n_windows: overall_summary.n_scenes,
         overall: overall_summary,
         difficult,
-        ari: (0 < ari_count).then(|| ari_sum / ari_count as f64),
+        groups: groups.summary(),
         relations: mean_stats(&stats),
     }
-}
-
-/// The ARI of each window's argmax hyperedge membership against its true groups:
-/// `probs` is `[windows, n, M]`, `truth[w]` the groups of window w's real agents, which
-/// come first (the padded rows after them are not read).
-fn membership_aris(probs: &[f32], n: usize, m: usize, truth: &[Vec<i64>]) -> Vec<f64> {
-    truth
-        .iter()
-        .enumerate()
-        .map(|(w, groups)| {
-            let predicted: Vec<i64> =
-                (0..groups.len()).map(|a| argmax(&probs[(w * n + a) * m..(w * n + a + 1) * m]) as i64).collect();
-            adjusted_rand_index(groups, &predicted)
-        })
-        .collect()
-}
-
-fn argmax(row: &[f32]) -> usize {
-    row.iter().enumerate().fold((0, f32::NEG_INFINITY), |best, (i, &v)| if best.1 < v { (i, v) } else { best }).0
 }
 
 fn mean_stats(stats: &[RelationStats]) -> RelationStats {
@@ -255,30 +234,4 @@ mod tests {
         std::fs::remove_dir_all(&root).expect("clean up");
     }
 
-    #[test]
-    fn membership_is_scored_per_window_on_real_agents_only() {
-        let (n, m) = (3, 2);
-        #[rustfmt::skip]
-        let probs = [
-            // Window 0: agents 0 and 1 in hyperedge 1, agent 2 in hyperedge 0.
-            0.2, 0.8,  0.1, 0.9,  0.7, 0.3,
-            // Window 1: both real agents in hyperedge 0; the padded row says otherwise.
-            0.6, 0.4,  0.9, 0.1,  0.0, 1.0,
-        ];
-        // Window 0's groups match up to the labels: ARI 1. Window 1's two people are in
-        // two groups but predicted together: a single cluster scores 0.
-        let aris = membership_aris(&probs, n, m, &[vec![7, 7, 9], vec![1, 2]]);
-        assert_eq!(aris.len(), 2);
-        assert!((aris[0] - 1.0).abs() < 1e-12, "{aris:?}");
-        assert!(aris[1].abs() < 1e-12, "{aris:?}");
-        // Relabelled hyperedges score the same.
-        let swapped: Vec<f32> = probs.chunks(2).flat_map(|row| [row[1], row[0]]).collect();
-        assert_eq!(membership_aris(&swapped, n, m, &[vec![7, 7, 9], vec![1, 2]]), aris);
-    }
-
-    #[test]
-    fn argmax_takes_the_first_of_equal_maxima() {
-        assert_eq!(argmax(&[0.1, 0.7, 0.7]), 1);
-        assert_eq!(argmax(&[0.5]), 0);
-    }
 }

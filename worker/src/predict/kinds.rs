@@ -296,8 +296,11 @@ fn log_epoch(ctx: &JobContext, report: &EpochReport) {
             ctx.metric(step, name, value);
         }
     }
-    if let Some(ari) = report.scores.ari {
-        ctx.metric(step, "val_ari", ari);
+    if let Some(groups) = report.scores.groups {
+        ctx.metric(step, "val_ari", groups.ari);
+        ctx.metric(step, "val_groups_found", groups.found);
+        ctx.metric(step, "val_groups_true", groups.truth);
+        ctx.metric(step, "val_largest_group_share", groups.largest_share);
     }
 }
 
@@ -463,8 +466,11 @@ fn report(scores: &Evaluation, prefix: &str) -> JobOutput {
         put(format!("{prefix}_difficult_min_fde"), difficult.min_fde);
         put(format!("{prefix}_difficult_windows"), difficult.n_scenes as f64);
     }
-    if let Some(ari) = scores.ari {
-        put("ari".into(), ari);
+    if let Some(groups) = scores.groups {
+        put("ari".into(), groups.ari);
+        put("groups_found".into(), groups.found);
+        put("groups_true".into(), groups.truth);
+        put("largest_group_share".into(), groups.largest_share);
     }
     put("edge_no_relation".into(), scores.relations.edge_no_relation);
     put("hyperedge_no_relation".into(), scores.relations.hyperedge_no_relation);

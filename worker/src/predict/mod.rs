@@ -34,6 +34,8 @@ mod error;
 pub mod evaluate;
 /// The figures of stored runs: curves, incidence heat maps, scenes (Fig. 7-9).
 pub mod figures;
+/// The argmax memberships' groups scored against the true ones.
+pub mod found_groups;
 /// Fused CPU kernels for inference (the GRU-CG / GRU-HG step).
 pub mod host;
 /// The job kinds.
