@@ -15,8 +15,8 @@ use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::found_groups::{GroupSummary, GroupTally};
 use super::data::{Batch, DifficultRule, WindowSet, batch_count};
+use super::found_groups::{GroupSummary, GroupTally};
 use super::loss::RelationStats;
 use super::metrics::{MetricAccumulator, MetricSummary, ScoreShape};
 use super::model::{Kernels, RelationalPredictor, RolloutInput};
@@ -233,5 +233,4 @@ mod tests {
         assert!(ade < single.0 && fde <= single.1, "K = {k}: {ade} / {fde}; K = 1: {single:?}");
         std::fs::remove_dir_all(&root).expect("clean up");
     }
-
 }
