@@ -13,7 +13,8 @@ table:
 ---
 # The predictor's two ends of Table II on the synthetic group crowds this project
 # generates itself (60 / 10 / 20 cases): SCG (static pairwise graph) against the full
-# model (DCG + DHG + SM + SH + SP). Quickstart scale, about two minutes on two cores:
+# model (DCG + DHG + SM + SH + SP, with our one-hyperedge-per-node memberships and
+# L_IM: README "Predictor"). Quickstart scale, about two minutes on two cores:
 # MLP and GRU widths 32 instead of the paper's 128, 20 epochs of at most 12 batches
 # with the learning rate decayed by 0.97 per epoch instead of 0.85 (the epochs are
 # short), a prediction period of 4 frames instead of the synthetic preset's 1 (3

@@ -85,7 +85,8 @@ pub enum Membership {
     /// Each entry I_im is its own two-class Gumbel-softmax (in / out), so a node may
     /// join several hyperedges or none: the paper's "sampling I_HG,im (1 or 0)".
     Independent,
-    /// Each node's row is one Gumbel-softmax over the M hyperedges (one group per node).
+    /// Each node's row is one Gumbel-softmax over the M hyperedges (one group per node):
+    /// ours, the default with L_IM, since the paper's form finds no groups.
     OneOf,
 }
 
@@ -107,7 +108,9 @@ pub enum Preset {
     DcgDhgSmSh,
     /// The full model with equal attention weights.
     EqualAttention,
-    /// DCG + DHG + SM + SH + SP with learned attention (the paper's model).
+    /// DCG + DHG + SM + SH + SP with learned attention (the paper's model; like every
+    /// variant with a group branch, with our one-hyperedge-per-node memberships and L_IM
+    /// unless `membership` and `membership_information_weight` say otherwise).
     #[default]
     Full,
 }
@@ -131,7 +134,8 @@ pub struct ModelSection {
     /// `learned` or `equal` attention weights.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub attention: Option<Attention>,
-    /// Membership sampling: `independent` (default) or `one_of`.
+    /// Membership sampling: `one_of` (default where there is a group branch: ours) or
+    /// `independent` (the paper's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub membership: Option<Membership>,
     /// Edge types L_CG, "no edge" included (synthetic, eth_ucy, nba: 3; sdd: 5).
@@ -182,8 +186,9 @@ pub struct ModelSection {
     /// Weight of the sparsity loss L_SP (0.001 where the preset has SP, else 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparsity_weight: Option<f64>,
-    /// Weight of L_IM, minus the mutual information of nodes and hyperedges (0: the
-    /// paper has no membership term; see [`ModelConfig::membership_information_weight`]).
+    /// Weight of L_IM, minus the mutual information of nodes and hyperedges (30 where
+    /// there is a group branch: ours; 0 is the paper, which has no membership term; see
+    /// [`ModelConfig::membership_information_weight`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub membership_information_weight: Option<f64>,
 }
@@ -346,6 +351,11 @@ impl ModelConfig {
 /// The paper's regularizer weight (NOTES.md section 1).
 const REGULARIZER_WEIGHT: f64 = 0.001;
 
+/// L_IM's weight in every variant with a group branch: ours, not the paper's (which has
+/// no term on the memberships and whose hyperedges then take every agent into one,
+/// BENCHMARKS "Where the groups go"); 30 is the weight validation ARI picked.
+const MEMBERSHIP_INFORMATION_WEIGHT: f64 = 30.0;
+
 impl ModelSection {
     /// A section with only the preset set.
     pub fn preset(preset: Preset) -> Self {
@@ -373,12 +383,19 @@ impl ModelSection {
             DatasetName::Nba => (3, 5, 5, 5),
         };
         let weight = |on: bool| if on { REGULARIZER_WEIGHT } else { 0.0 };
+        let group = self.group.unwrap_or(group);
+        // Ours where there are hyperedges: one per node, and L_IM (the paper's loss alone
+        // is `membership: independent, membership_information_weight: 0`).
+        let (membership, information) = match group {
+            Off => (Membership::Independent, 0.0),
+            Static | Dynamic => (Membership::OneOf, MEMBERSHIP_INFORMATION_WEIGHT),
+        };
         ModelConfig {
             preset: self.preset,
             pairwise: self.pairwise.unwrap_or(pairwise),
-            group: self.group.unwrap_or(group),
+            group,
             attention: self.attention.unwrap_or(attention),
-            membership: self.membership.unwrap_or(Membership::Independent),
+            membership: self.membership.unwrap_or(membership),
             edge_types: self.edge_types.unwrap_or(types),
             hyperedge_types: self.hyperedge_types.unwrap_or(types),
             max_hyperedges: self.max_hyperedges.unwrap_or(m),
@@ -394,7 +411,7 @@ impl ModelSection {
             smoothness_weight: self.smoothness_weight.unwrap_or(weight(sm)),
             sharpness_weight: self.sharpness_weight.unwrap_or(weight(sh)),
             sparsity_weight: self.sparsity_weight.unwrap_or(weight(sp)),
-            membership_information_weight: self.membership_information_weight.unwrap_or(0.0),
+            membership_information_weight: self.membership_information_weight.unwrap_or(information),
             obs_len,
             pred_len,
         }
@@ -637,6 +654,31 @@ mod tests {
         check(Preset::DcgDhgSmSh, (D, D, l, [w, w, 0.0]));
         check(Preset::EqualAttention, (D, D, e, [w, w, w]));
         check(Preset::Full, (D, D, l, [w, w, w]));
+    }
+
+    #[test]
+    fn hyperedges_default_to_ours_and_the_paper_is_two_overrides_away() {
+        use Preset::*;
+        for preset in [Shg, ScgShg, DcgDhg, DcgDhgSm, DcgDhgSmSh, EqualAttention, Full] {
+            let config = ModelSection::preset(preset).resolve(DatasetName::Synthetic, 8, 12);
+            let got = (config.membership, config.membership_information_weight);
+            assert_eq!(got, (Membership::OneOf, MEMBERSHIP_INFORMATION_WEIGHT), "{preset:?}");
+        }
+        let pairwise_only = ModelSection::preset(Scg).resolve(DatasetName::Synthetic, 8, 12);
+        assert_eq!(
+            (pairwise_only.membership, pairwise_only.membership_information_weight),
+            (Membership::Independent, 0.0)
+        );
+        let paper: ModelSection = serde_json::from_value(serde_json::json!({
+            "preset": "full", "membership": "independent", "membership_information_weight": 0.0
+        }))
+        .expect("valid section");
+        let paper = paper.resolve(DatasetName::Synthetic, 8, 12);
+        assert_eq!((paper.membership, paper.membership_information_weight), (Membership::Independent, 0.0));
+        // A group branch switched on by an override gets ours too.
+        let with_group: ModelSection =
+            serde_json::from_value(serde_json::json!({ "preset": "scg", "group": "dynamic" })).expect("valid section");
+        assert_eq!(with_group.resolve(DatasetName::Synthetic, 8, 12).membership, Membership::OneOf);
     }
 
     #[test]

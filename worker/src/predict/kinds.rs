@@ -123,8 +123,9 @@ impl JobKind for PredictTrainKind {
     const NAME: &'static str = "predict.train";
     const DESCRIPTION: &'static str = "train a relational trajectory predictor variant, select on val, score on test";
     /// 2: the paper's L_Rec (sigma^2 = 1/2), equal attention on the hypergraph only,
-    /// static variants decoded through the sliding window.
-    const REVISION: u32 = 2;
+    /// static variants decoded through the sliding window. 3: variants with a group
+    /// branch default to one hyperedge per node and L_IM at 30 (ours).
+    const REVISION: u32 = 3;
     type Config = TrainJobConfig;
 
     fn validate(config: &TrainJobConfig) -> Result<(), ConfigError> {

@@ -396,13 +396,6 @@ mod tests {
         close(of([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]), -(2.0f64).ln(), "split");
         close(of([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), 0.0, "together");
         close(of([[0.5, 0.5], [0.5, 0.5], [1.0, 0.0]]), 0.0, "undecided");
-        // Off by default: the paper has no such term.
-        let paper = crate::predict::config::ModelSection::default().resolve(
-            crate::predict::data::DatasetName::Synthetic,
-            8,
-            12,
-        );
-        assert_eq!(paper.membership_information_weight, 0.0);
     }
 
     #[test]
