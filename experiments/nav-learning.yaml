@@ -231,3 +231,36 @@ base:
 seeds: [0, 1, 2]
 requires: { cpus: 2 }
 table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, gi_pct, itr_pct] }
+---
+# Stage 10: a cheaper warm start. Stage 8's (16,000 demonstrated env steps, 4 DAgger
+# rounds, 16 epochs a fit over everything so far) costs about half an hour of the two
+# cores, the whole of the 30 minutes a run may take. Fewer demonstrations and rounds,
+# the same 16 epochs a fit, then 2e5 PPO env steps as in stage 8, on the validation
+# cases; stage 8's run is the (16,000, 4) point. The wall time of each run is its
+# attempt's (relnav status SWEEP), on an otherwise idle machine.
+#   relnav table nav-learning-cheap-warm-start --rows warm_start.demo_env_steps,warm_start.dagger_rounds --metric sr_pct,cr_pct,tr_pct,warm_start_env_steps
+name: nav-learning-cheap-warm-start
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, epochs: 16 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+grid:
+  warm_start.demo_env_steps: [8000, 16000]
+  warm_start.dagger_rounds: [1, 2]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [warm_start.demo_env_steps, warm_start.dagger_rounds], metrics: [sr_pct, cr_pct, tr_pct, mean_return, warm_start_env_steps, warm_start_last_action_mse, warm_start_student_sr_pct] }
