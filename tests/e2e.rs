@@ -6,6 +6,7 @@
 mod support;
 
 use std::collections::BTreeSet;
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -430,6 +431,53 @@ async fn quickstart_runs_a_sweep_file_and_prints_its_table() {
         String::from_utf8_lossy(&again.stderr).contains("0 new runs, 2 reused"),
         "a second quickstart reuses results"
     );
+}
+
+/// `experiments/quickstart.yaml`'s predictor sweep with its budget cut to a few windows:
+/// the table it prints compares SCG with the full model over the file's seeds and scores
+/// the full model's groups.
+#[tokio::test(flavor = "multi_thread")]
+async fn the_quickstart_predictor_sweep_runs_at_a_reduced_size() {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/quickstart.yaml"))
+        .expect("the quickstart file");
+    let document =
+        text.split("\n---\n").find(|doc| doc.contains("name: predictor-synthetic")).expect("its predictor sweep");
+    let seeds = document.lines().find(|line| line.starts_with("seeds:")).expect("seeds").matches(',').count() + 1;
+    assert!(2 <= seeds, "the seeds' spread needs two seeds or more: {seeds}");
+    let reduced = [
+        ("  generate:", "  generate: { crowd: { train_cases: 4, val_cases: 2, test_cases: 2 } }"),
+        ("  train:", "  train: { epochs: 1, max_batches_per_epoch: 1, max_val_batches: 1 }"),
+        ("  eval:", "  eval: { max_batches: 1 }"),
+    ];
+    let lines: Vec<String> = document
+        .lines()
+        .map(|line| match reduced.iter().find(|(prefix, _)| line.starts_with(prefix)) {
+            Some((_, cut)) => (*cut).to_owned(),
+            None => line.to_owned(),
+        })
+        .collect();
+    for (prefix, _) in reduced {
+        assert!(document.lines().any(|line| line.starts_with(prefix)), "the sweep sets {prefix}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("predictor.yaml");
+    std::fs::write(&file, lines.join("\n")).unwrap();
+    let out = relnav()
+        .current_dir(dir.path())
+        .args(["quickstart", "--threads", "2", "--listen", "127.0.0.1:0", "--file"])
+        .arg(&file)
+        .env("RELNAV_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(stdout.contains("| model.preset | test_min_ade | test_min_fde | ari |"), "{stdout}");
+    let row = |preset: &str| stdout.lines().find(|line| line.starts_with(&format!("| {preset} |"))).map(str::to_owned);
+    let (scg, full) = (row("scg").expect("an SCG row"), row("full").expect("a full row"));
+    assert!(scg.contains(&format!("(n={seeds})")) && full.contains(&format!("(n={seeds})")), "{stdout}");
+    assert!(scg.contains("| - (n=0) |"), "SCG has no hyperedges to score: {scg}");
+    let ari_cell = full.split('|').nth(4).expect("the ari column").trim().to_owned();
+    assert!(ari_cell.ends_with(&format!("(n={seeds})")), "the full model's groups are scored: {full}");
 }
 
 #[tokio::test(flavor = "multi_thread")]
