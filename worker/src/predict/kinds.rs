@@ -16,6 +16,7 @@ use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use super::PredictError;
 use super::checkpoint::CheckpointHeader;
 use super::config::{EvalConfig, ModelConfig, ModelSection, TrainConfig};
 use super::data::{DatasetConfig, DatasetName, Part, WindowSet};
@@ -242,12 +243,12 @@ fn train_through(
     }
     let header = trainer.header().clone();
     let best_val =
-        header.best_val.ok_or_else(|| JobError::Failed("training diverged: no best validation score".into()))?;
+        header.best_val.ok_or_else(|| JobError::from(PredictError::Diverged("no best validation score".into())))?;
     let best_bytes = ctx
         .get_artifact(BEST_CHECKPOINT)?
-        .ok_or_else(|| JobError::Failed("training diverged: no epoch produced a finite validation score".into()))?;
+        .ok_or_else(|| JobError::from(PredictError::Diverged("no epoch produced a finite validation score".into())))?;
     let best = codec::decode::<RelationalPredictor>(&best_bytes, &crate::tensor::device::training_device().inner())
-        .map_err(|err| JobError::from(super::PredictError::from(err)))?;
+        .map_err(|err| JobError::from(PredictError::from(err)))?;
     Ok(Trained { best: best.model, best_val, header, resumed_after })
 }
 
@@ -258,7 +259,7 @@ struct JobWatch<'c> {
 }
 
 impl EpochWatch for JobWatch<'_> {
-    fn check(&mut self) -> Result<(), super::PredictError> {
+    fn check(&mut self) -> Result<(), PredictError> {
         Ok(self.ctx.check_cancelled()?)
     }
 
@@ -362,13 +363,13 @@ impl JobKind for PredictEvalKind {
         let bytes = ctx.read_input(&config.checkpoint)?;
         let device = crate::tensor::device::training_device().inner();
         let restored = codec::decode::<RelationalPredictor>(&bytes, &device)
-            .map_err(|err| JobError::from(super::PredictError::from(err)))?;
+            .map_err(|err| JobError::from(PredictError::from(err)))?;
         let root = data_root(&config.dataset, ctx)?;
         let (part, phase) = match config.part {
             EvalPart::Test => (Part::Test, Phase::Test),
             EvalPart::Val => (Part::Val, Phase::Validate),
         };
-        let set = config.dataset.load(&root, part).map_err(super::PredictError::from)?;
+        let set = config.dataset.load(&root, part).map_err(PredictError::from)?;
         check_protocol(&restored.header.model, &set)?;
         let options = eval_options(&config.eval, &config.dataset, part);
         let mut tally = ctx.tally(phase, options.batches(set.len()) as u64);
@@ -394,7 +395,7 @@ impl TrainJobConfig {
             }
             None => (self.dataset.clone(), data_root(&self.dataset, ctx)?),
         };
-        Ok(dataset.load(&root, part).map_err(super::PredictError::from)?)
+        Ok(dataset.load(&root, part).map_err(PredictError::from)?)
     }
 }
 
