@@ -546,6 +546,7 @@ mod ranges {
             "dataset.min_agents",
             "train.lr_step_epochs",
             "train.warmup_epochs",
+            "train.patience",
             "eval.output_sigma",
         ],
     )];

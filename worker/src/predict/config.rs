@@ -461,6 +461,11 @@ pub struct TrainConfig {
     /// dataset's budget, [`DatasetName::eval_windows`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_val_batches: Option<usize>,
+    /// Early stopping: training ends once this many epochs have passed since the best
+    /// validation minADE (warm-up epochs never count as best). Left out: every epoch is
+    /// trained. The paper states no stopping rule; the best validation epoch is what is kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub patience: Option<usize>,
 }
 
 impl TrainConfig {
@@ -524,6 +529,9 @@ impl TrainConfig {
         if let Some(batches) = self.max_val_batches {
             ConfigError::check_range("max_val_batches", batches, 0..=1_000_000_000)?;
         }
+        if let Some(patience) = self.patience {
+            ConfigError::check_range("patience", patience, 1..=100_000)?;
+        }
         if self.epochs < self.warmup() {
             return Err(ConfigError::field("warmup_epochs", "must not exceed epochs"));
         }
@@ -545,6 +553,7 @@ impl Default for TrainConfig {
             split_batches: Self::default_split_batches(),
             max_batches_per_epoch: 0,
             max_val_batches: None,
+            patience: None,
         }
     }
 }

@@ -178,6 +178,7 @@ impl JobKind for PredictTrainKind {
         }
         metrics.insert("val_best_min_ade".into(), trained.best_val.0);
         metrics.insert("val_best_epoch".into(), trained.best_val.1 as f64);
+        metrics.insert("epochs_trained".into(), trained.header.epochs_done as f64);
         metrics.insert("train_seconds".into(), trained.header.train_seconds);
         metrics.insert("train_windows".into(), train_set.len() as f64);
         output.details = serde_json::json!({
@@ -595,6 +596,42 @@ mod tests {
             assert_eq!(last, 1.0, "{phase:?} ends with all of it done");
         }
         std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
+    /// With a patience, training ends exactly `patience` epochs after its best validation
+    /// epoch or at the last epoch, whichever comes first, and the best epoch is the curve's
+    /// lowest point after the warm-up.
+    #[test]
+    fn training_stops_patience_epochs_after_its_best_validation_epoch() {
+        let registry = Registry::standard();
+        let kind = registry.get("predict.train").expect("registered");
+        let mut stopped_early = 0;
+        for (patience, lr) in [(1, 3e-2), (2, 3e-2), (9, 1e-3)] {
+            let root = fixtures::dataset_root(&format!("patience-{patience}-{lr}"));
+            let mut config = tiny_config(6);
+            config["train"]["patience"] = json!(patience);
+            config["train"]["lr"] = json!(lr);
+            let prepared = kind.prepare(&config).expect("valid");
+            let ctx = context(&root, Arc::new(MemoryArtifacts::default()), Arc::new(MemoryMetrics::default()));
+            let output = kind.run(&prepared.canonical, &ctx).expect("runs");
+            let trained = output.metrics["epochs_trained"] as usize;
+            let best = output.metrics["val_best_epoch"] as usize;
+            let curve: Vec<f64> = output.details["val_curve"]
+                .as_array()
+                .expect("the curve")
+                .iter()
+                .map(|pair| pair[0].as_f64().unwrap_or(f64::NAN))
+                .collect();
+            assert_eq!(curve.len(), trained, "one validation score per epoch trained");
+            assert_eq!(trained, (best + patience).min(6), "patience {patience}, lr {lr}: {curve:?}");
+            let lowest = curve[1..].iter().copied().filter(|ade| ade.is_finite()).fold(f64::INFINITY, f64::min);
+            assert_eq!(curve[best - 1], lowest, "the best epoch is the lowest after the warm-up: {curve:?}");
+            stopped_early += usize::from(trained < 6);
+            std::fs::remove_dir_all(&root).expect("clean up");
+        }
+        assert!(stopped_early > 0, "no case stopped before its last epoch: the rule was never exercised");
+        let err = kind.prepare(&json!({ "train": { "patience": 0 } })).expect_err("no patience of 0");
+        assert_eq!(err.field.as_deref(), Some("train.patience"));
     }
 
     #[test]

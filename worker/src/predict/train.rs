@@ -405,9 +405,15 @@ impl<'d> PredictorTrainer<'d> {
         self.header.epochs_done
     }
 
-    /// Whether every epoch of the config is done.
+    /// Whether training is over: every epoch of the config done, or stopped early.
     pub fn is_done(&self) -> bool {
-        self.options.epochs <= self.header.epochs_done
+        self.options.epochs <= self.header.epochs_done || self.stopped_early()
+    }
+
+    /// Whether `patience` epochs have passed since the best validation epoch, so that
+    /// training stops before its last epoch.
+    pub fn stopped_early(&self) -> bool {
+        patience_ran_out(self.options.patience, self.header.best_val, self.header.epochs_done)
     }
 
     /// Progress units of one epoch: its training batches and its validation batches.
@@ -527,6 +533,15 @@ fn train_epoch(
         watch.unit_done();
     }
     Ok((model, sums.scaled(1.0 / epoch.batches as f64)))
+}
+
+/// Whether `patience` epochs have passed since the best validation epoch (1-based) with
+/// `epochs_done` epochs trained; never without a patience or before any epoch was best.
+fn patience_ran_out(patience: Option<usize>, best_val: Option<(f64, usize)>, epochs_done: usize) -> bool {
+    match (patience, best_val) {
+        (Some(patience), Some((_, best_epoch))) => best_epoch + patience <= epochs_done,
+        _ => false,
+    }
 }
 
 #[cfg(test)]
@@ -692,6 +707,15 @@ mod tests {
             assert!(a.1 <= b.0 || b.1 <= a.0 || a == b, "batches {a:?} and {b:?} overlap in agent counts");
         }
         std::fs::remove_dir_all(&root).expect("clean up");
+    }
+
+    #[test]
+    fn patience_counts_the_epochs_after_the_best_one() {
+        assert!(!patience_ran_out(None, Some((0.5, 1)), 100), "no patience: every epoch");
+        assert!(!patience_ran_out(Some(1), None, 100), "no epoch was best yet: go on");
+        assert!(!patience_ran_out(Some(3), Some((0.5, 4)), 6), "two epochs since the best");
+        assert!(patience_ran_out(Some(3), Some((0.5, 4)), 7), "three epochs since the best");
+        assert!(!patience_ran_out(Some(1), Some((0.5, 7)), 7), "the latest epoch was the best");
     }
 
     #[test]
