@@ -264,3 +264,37 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [warm_start.demo_env_steps, warm_start.dagger_rounds], metrics: [sr_pct, cr_pct, tr_pct, mean_return, warm_start_env_steps, warm_start_last_action_mse, warm_start_student_sr_pct] }
+---
+# Stage 11: keeping what the run reaches. Stage 9's seed 0 peaked at a training SR of
+# 90 % near 1M env steps and ended at 65 % (validation SR 68.5 %) at 2M with a constant
+# lr of 1e-4. Both runs validate every 400 updates (192,000 env steps) on 100
+# validation cases disjoint from the 200 of the final evaluation and keep the best
+# policy (train.select); one anneals the learning rate linearly to 0 over the run
+# (CleanRL), one keeps it constant. Stage 10's two-round warm start (8,000 demonstrated
+# env steps a round, about 4 minutes), 2e6 PPO env steps, seed 0.
+#   relnav table nav-learning-keep --rows ppo.lr_schedule --metric sr_pct,cr_pct,tr_pct,selected_env_steps,selected_val_sr_pct
+#   relnav plot RUN... --metric val_sr_pct,train_sr_pct
+name: nav-learning-keep
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap }
+  warm_start: { teacher: dsoa, demo_env_steps: 8000, dagger_rounds: 2, epochs: 16 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val, select: { every: 400, episodes: 100 } }
+grid:
+  ppo.lr_schedule: [constant, linear]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [ppo.lr_schedule], metrics: [sr_pct, cr_pct, tr_pct, mean_return, selected_env_steps, selected_val_sr_pct, gi_pct, itr_pct] }

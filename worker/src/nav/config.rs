@@ -59,6 +59,72 @@ pub struct TrainSchedule {
     /// Which cases the final evaluation plays: `test` (reported) or `val` (for choosing
     /// settings, never reported).
     pub eval_cases: EvalCases,
+    /// Periodic validation that picks the final policy (ours; left out, the last
+    /// update's policy is the final one, as in CrowdNav++).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub select: Option<Selection>,
+}
+
+/// Every `every` updates (and after the last) the policy plays `episodes` validation
+/// cases with mean actions; the best one seen is the run's final policy. Its cases are
+/// validation cases from index [`Selection::FIRST_CASE`] on, never those a final
+/// evaluation with `eval_cases: val` plays, so a screen's figures are not the ones chosen on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Selection {
+    /// Updates between two validations (400 = 192,000 env steps of the default PPO).
+    pub every: u64,
+    /// Validation episodes each time (100).
+    pub episodes: u64,
+}
+
+impl Default for Selection {
+    fn default() -> Self {
+        Self { every: 400, episodes: 100 }
+    }
+}
+
+impl Selection {
+    /// The first validation case index selection plays: above any final evaluation's.
+    pub const FIRST_CASE: u64 = 1 << 20;
+
+    /// Whether 1-based update `update` of `updates` is validated.
+    pub fn due(&self, update: u64, updates: u64) -> bool {
+        update.is_multiple_of(self.every) || update == updates
+    }
+
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ConfigError::check_range("every", self.every, 1..=1_000_000)?;
+        ConfigError::check_range("episodes", self.episodes, 1..=100_000)
+    }
+}
+
+/// A policy's score on the selection's validation cases at an update.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ValScore {
+    /// The 1-based update after which it was scored.
+    pub update: u64,
+    /// Env steps taken by then.
+    pub env_steps: u64,
+    /// Success rate, %.
+    pub sr_pct: f64,
+    /// Collision rate (humans and obstacles), %.
+    pub cr_pct: f64,
+    /// Timeout rate, %.
+    pub tr_pct: f64,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+}
+
+impl ValScore {
+    /// Whether this score is better than `other`: a higher success rate, then fewer
+    /// collisions, then a higher return (the targets rank success first, collisions next);
+    /// an equal score is not better, so the earliest of equals is kept.
+    pub fn beats(&self, other: &ValScore) -> bool {
+        let key = |s: &ValScore| (s.sr_pct, -s.cr_pct, s.mean_return);
+        key(self).partial_cmp(&key(other)) == Some(std::cmp::Ordering::Greater)
+    }
 }
 
 impl Default for TrainSchedule {
@@ -69,6 +135,7 @@ impl Default for TrainSchedule {
             log_every: 1,
             eval_episodes: 500,
             eval_cases: EvalCases::Test,
+            select: None,
         }
     }
 }
@@ -87,7 +154,10 @@ impl TrainSchedule {
                 return Err(ConfigError::field(name, format!("must be in [{min}, {max}]")));
             }
         }
-        Ok(())
+        match &self.select {
+            Some(select) => select.validate().map_err(|err| err.within("select")),
+            None => Ok(()),
+        }
     }
 }
 
@@ -140,6 +210,10 @@ pub struct TrainProgress {
     /// What the warm start did, if the config asks for one.
     #[serde(default)]
     pub warm_start: Option<WarmStartReport>,
+    /// The best validation score so far, if the schedule selects (its policy is the
+    /// run's `policy.best.bpk`).
+    #[serde(default)]
+    pub selected: Option<ValScore>,
 }
 
 /// Entity rows the features need: every human a case can have plus every obstacle.

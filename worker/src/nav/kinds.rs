@@ -10,14 +10,17 @@
 //! when the worker was stopped; only a cancelled run keeps its state mid-segment. At the
 //! end it stores `policy.final.bpk` (no optimizer state) and scores the policy with mean
 //! actions on `train.eval_episodes` test cases, reporting the same metrics as `nav.eval`.
+//! With `train.select`, the policy is validated every `select.every` updates, the best
+//! one kept as `policy.best.bpk`, and that one is the final policy ([`super::selection`]).
 
 use burn::module::Module;
 use serde_json::json;
 
-use super::config::NavTrainConfig;
+use super::config::{NavTrainConfig, Selection};
 use super::learned_forecast;
 use super::navigator;
 use super::network::PolicyNet;
+use super::selection;
 use super::train::{TrainError, Trainer, UpdateReport};
 use crate::job::{
     ArtifactInput, ArtifactRef, ConfigError, JobContext, JobError, JobKind, JobOutput, Phase, Requires, StopReason,
@@ -31,8 +34,11 @@ use crate::tensor::checkpoint;
 
 /// The resumable checkpoint of a `nav.train` run.
 pub const LAST_CHECKPOINT: &str = "checkpoint.last.bpk";
-/// The trained policy, what `nav.eval` with `policy: rl` reads.
+/// The trained policy, what `nav.eval` with `policy: rl` reads: the best validated one
+/// when `train.select` is set, else the last update's.
 pub const FINAL_POLICY: &str = "policy.final.bpk";
+/// The best validated policy so far, when `train.select` is set.
+pub const BEST_POLICY: &str = "policy.best.bpk";
 
 /// `nav.train`: trains the navigator with recurrent PPO.
 pub struct NavTrainKind;
@@ -90,15 +96,56 @@ impl JobKind for NavTrainKind {
             if report.update.is_multiple_of(config.train.log_every) || report.update == total {
                 log_update(ctx, &report);
             }
+            if let Some(select) = config.train.select.as_ref().filter(|select| select.due(report.update, total)) {
+                // Before the checkpoint, so that the checkpoint knows the best score so far.
+                validate(&config, select, &mut trainer, &report, ctx)?;
+            }
             ctx.set_progress(report.update, total);
             if report.update.is_multiple_of(config.train.checkpoint_every) {
                 ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?)?;
             }
         }
         ctx.put_artifact(LAST_CHECKPOINT, &trainer.checkpoint(true)?)?;
-        ctx.put_artifact(FINAL_POLICY, &trainer.checkpoint(false)?)?;
-        finish(&config, &trainer, resumed_after, ctx)
+        let final_policy = final_policy(&trainer, ctx)?;
+        ctx.put_artifact(FINAL_POLICY, &final_policy)?;
+        finish(&config, &trainer, &final_policy, resumed_after, ctx)
     }
+}
+
+/// Scores the policy after `report`'s update on the selection's validation cases, logs
+/// the score, and stores the policy as `policy.best.bpk` when it is the best so far.
+fn validate(
+    config: &NavTrainConfig,
+    select: &Selection,
+    trainer: &mut Trainer,
+    report: &UpdateReport,
+    ctx: &JobContext,
+) -> Result<(), JobError> {
+    let at = selection::At { update: report.update, env_steps: report.env_steps };
+    let score = selection::score(config, select, trainer.net().valid(), trainer.forecaster(), at, ctx)?;
+    let points = [
+        ("val_sr_pct", score.sr_pct),
+        ("val_cr_pct", score.cr_pct),
+        ("val_tr_pct", score.tr_pct),
+        ("val_return", score.mean_return),
+    ];
+    for (name, value) in points {
+        ctx.metric(report.env_steps, name, value);
+    }
+    if trainer.offer_selection(score) {
+        ctx.put_artifact(BEST_POLICY, &trainer.checkpoint(false)?)?;
+    }
+    Ok(())
+}
+
+/// The final policy's bytes: the best validated one when the run selected, else the last.
+fn final_policy(trainer: &Trainer, ctx: &JobContext) -> Result<Vec<u8>, JobError> {
+    if trainer.progress().selected.is_some()
+        && let Some(best) = ctx.get_artifact(BEST_POLICY)?
+    {
+        return Ok(best);
+    }
+    Ok(trainer.checkpoint(false)?)
 }
 
 /// A fresh trainer, or one resumed from the run's stored checkpoint (and after how many updates).
@@ -132,6 +179,7 @@ fn log_update(ctx: &JobContext, report: &UpdateReport) {
         ("clip_fraction", stats.clip_fraction),
         ("explained_variance", stats.explained_variance),
         ("grad_norm", stats.grad_norm),
+        ("lr", report.lr),
         ("env_steps_per_s", report.steps_per_second),
         ("sigma", report.sigma),
         ("action_norm", report.mean_action_norm),
@@ -151,6 +199,7 @@ fn log_update(ctx: &JobContext, report: &UpdateReport) {
 fn finish(
     config: &NavTrainConfig,
     trainer: &Trainer,
+    final_policy: &[u8],
     resumed_after: Option<u64>,
     ctx: &JobContext,
 ) -> Result<JobOutput, JobError> {
@@ -158,12 +207,21 @@ fn finish(
         0 => JobOutput::default(),
         episodes => {
             let eval = final_eval_config(config, episodes);
-            let navigator = navigator::learned(trainer.net().valid(), &eval.env, trainer.forecaster())?;
+            let device = crate::tensor::device::training_device();
+            let net = checkpoint::decode::<PolicyNet>(final_policy, &device).map_err(TrainError::from)?.model;
+            let navigator = navigator::learned(net.valid(), &eval.env, trainer.forecaster())?;
             evaluate(&eval, &navigator, ctx)?
         }
     };
     let progress = trainer.progress();
     let metrics = &mut output.metrics;
+    if let Some(selected) = progress.selected {
+        metrics.insert("selected_update".into(), selected.update as f64);
+        metrics.insert("selected_env_steps".into(), selected.env_steps as f64);
+        metrics.insert("selected_val_sr_pct".into(), selected.sr_pct);
+        metrics.insert("selected_val_cr_pct".into(), selected.cr_pct);
+        metrics.insert("selected_val_tr_pct".into(), selected.tr_pct);
+    }
     metrics.insert("train_updates".into(), progress.updates as f64);
     metrics.insert("train_env_steps".into(), progress.env_steps as f64);
     metrics.insert("train_episodes".into(), progress.episodes as f64);
@@ -181,7 +239,10 @@ fn finish(
     let eval_details = std::mem::take(&mut output.details);
     output.details = json!({
         "resumed_after_updates": resumed_after,
-        "artifacts": [LAST_CHECKPOINT, FINAL_POLICY],
+        "artifacts": match progress.selected {
+            Some(_) => vec![LAST_CHECKPOINT, FINAL_POLICY, BEST_POLICY],
+            None => vec![LAST_CHECKPOINT, FINAL_POLICY],
+        },
         "eval": eval_details,
     });
     Ok(output)
@@ -332,6 +393,49 @@ mod tests {
         assert!(!whole_run.is_empty() && whole_run != parameters(&initial), "training changed nothing");
         assert!(resumed == whole_run, "resumed training diverged from the uninterrupted run");
         for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return", "pl_m"] {
+            assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
+        }
+    }
+
+    /// Validated every 2 updates, the run's final policy is the best validated one (its
+    /// score the highest of the logged ones, the earliest of equals), stored as
+    /// `policy.best.bpk` too; a run resumed at a boundary selects the same policy.
+    #[test]
+    fn a_selecting_run_keeps_its_best_validated_policy_and_resumes_to_the_same_choice() {
+        let selecting = |updates: u64| {
+            let mut config = tiny(updates);
+            config["train"]["select"] = json!({ "every": 2, "episodes": 3 });
+            config
+        };
+        let fresh = Arc::new(MemoryArtifacts::default());
+        let ctx = context(&fresh, &Arc::new(MemoryMetrics::default()));
+        ctx.cancel_flag().cancel();
+        assert!(matches!(run(&selecting(6), &ctx), Err(JobError::Cancelled)));
+        let initial = fresh.get(LAST_CHECKPOINT).expect("store").expect("checkpoint on cancel");
+
+        let (artifacts, metrics) = (started_store(&initial), Arc::new(MemoryMetrics::default()));
+        let whole = run(&selecting(6), &context(&artifacts, &metrics)).expect("trains");
+        let logged = metrics.points();
+        let series =
+            |name: &str| -> Vec<(u64, f64)> { logged.iter().filter(|p| p.1 == name).map(|p| (p.0, p.2)).collect() };
+        let (sr, cr, ret) = (series("val_sr_pct"), series("val_cr_pct"), series("val_return"));
+        assert_eq!(sr.iter().map(|p| p.0).collect::<Vec<_>>(), [64, 128, 192], "validated every 2 updates");
+        let key = |i: usize| (sr[i].1, -cr[i].1, ret[i].1);
+        let best = (0..sr.len()).fold(0, |best, i| if key(i) > key(best) { i } else { best });
+        assert_eq!(whole.metrics["selected_env_steps"], sr[best].0 as f64, "{sr:?} {cr:?} {ret:?}");
+        assert_eq!(whole.metrics["selected_update"], 2.0 * (best + 1) as f64);
+        assert_eq!(whole.metrics["selected_val_sr_pct"], sr[best].1);
+        let final_policy = artifacts.get(FINAL_POLICY).expect("store").expect("final policy");
+        assert_eq!(artifacts.get(BEST_POLICY).expect("store").as_deref(), Some(final_policy.as_slice()));
+
+        let (resumed, resumed_metrics) = (started_store(&initial), Arc::new(MemoryMetrics::default()));
+        run(&selecting(2), &context(&resumed, &resumed_metrics)).expect("first third");
+        let second = run(&selecting(6), &context(&resumed, &resumed_metrics)).expect("resumes");
+        assert_eq!(second.details["resumed_after_updates"], 2);
+        assert_eq!(second.metrics["selected_update"], whole.metrics["selected_update"]);
+        let resumed_policy = resumed.get(FINAL_POLICY).expect("store").expect("stored");
+        assert!(parameters(&resumed_policy) == parameters(&final_policy), "the resumed run chose another policy");
+        for name in ["sr_pct", "cr_pct", "tr_pct", "mean_return"] {
             assert_eq!(second.metrics.get(name), whole.metrics.get(name), "{name}");
         }
     }

@@ -6,7 +6,8 @@
 //! [`distribution`], [`rollout`] and [`gae`] (what a rollout stores, advantages),
 //! [`loss`] (the clipped PPO objective), [`ppo`] (the update), [`config`] (what a run is
 //! asked to do), [`train`] (the training loop),
-//! [`checkpoint`], [`navigator`] (the trained network as a simulator policy) and [`kinds`]
+//! [`checkpoint`], [`navigator`] (the trained network as a simulator policy), [`selection`]
+//! (the validation that picks the final policy) and [`kinds`]
 //! (`nav.train`, `nav.eval`). Where the paper is silent, CrowdNav++ (RL.md).
 
 /// `relnav bench ppo`: env steps per second of whole PPO iterations.
@@ -41,5 +42,7 @@ pub mod network;
 pub mod ppo;
 /// RolloutBuffer storage and minibatches of whole environment sequences.
 pub mod rollout;
+/// The periodic validation that picks a run's final policy.
+pub mod selection;
 /// The training loop: rollouts on a VecEnv, GAE, PPO updates, per-update reports.
 pub mod train;

@@ -16,7 +16,7 @@
 //! Conventions (CrowdNav++'s, where CleanRL differs): advantages are normalised once over
 //! the whole `n_steps x n_envs` batch ([`RolloutBuffer::compute_advantages`] with `normalize`,
 //! called by the trainer), not per minibatch; no observation or reward normalisation; no
-//! learning-rate annealing; timeouts are terminal. The diagnostics (approx_kl, clip
+//! learning-rate annealing (`lr_schedule: linear` is ours); timeouts are terminal. The diagnostics (approx_kl, clip
 //! fraction, explained variance) are CleanRL's.
 
 use burn::module::Module;
@@ -75,8 +75,11 @@ pub struct PpoConfig {
     /// Minibatches per epoch, each of `n_envs / minibatches` whole sequences; must divide
     /// `n_envs` (2).
     pub minibatches: usize,
-    /// Adam's learning rate, constant (4e-5).
+    /// Adam's learning rate, at the first update (4e-5).
     pub lr: f64,
+    /// How the learning rate moves over the run (`constant`, CrowdNav++'s).
+    #[serde(skip_serializing_if = "LrSchedule::is_constant")]
+    pub lr_schedule: LrSchedule,
     /// Adam's epsilon (1e-5; burn's default is 1e-8).
     pub adam_eps: f64,
     /// Discount (0.99).
@@ -95,6 +98,25 @@ pub struct PpoConfig {
     pub max_grad_norm: f64,
     /// How an episode cut by the time limit enters GAE (`terminal`, CrowdNav++'s).
     pub time_limit: TimeLimit,
+}
+
+/// How the learning rate moves over a run's updates.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// `lr` at every update (CrowdNav++).
+    #[default]
+    Constant,
+    /// From `lr` at the first update linearly down towards 0 after the last (CleanRL's
+    /// `anneal_lr`, ours here): late updates only refine what the policy reached.
+    Linear,
+}
+
+impl LrSchedule {
+    /// Whether this is CrowdNav++'s constant rate, left out of canonical configs.
+    pub fn is_constant(&self) -> bool {
+        *self == Self::Constant
+    }
 }
 
 /// How an episode cut by the time limit enters GAE.
@@ -119,6 +141,7 @@ impl Default for PpoConfig {
             epochs: 5,
             minibatches: 2,
             lr: 4e-5,
+            lr_schedule: LrSchedule::Constant,
             adam_eps: 1e-5,
             gamma: 0.99,
             lambda: 0.95,
@@ -157,6 +180,15 @@ impl PpoConfig {
             }
         }
         self.loss().validate()
+    }
+
+    /// The learning rate of 0-based update `update` of `updates`: CleanRL's
+    /// `lr * (1 - update / updates)` for `linear`.
+    pub fn lr_at(&self, update: u64, updates: u64) -> f64 {
+        match self.lr_schedule {
+            LrSchedule::Constant => self.lr,
+            LrSchedule::Linear => self.lr * (1.0 - update.min(updates) as f64 / updates.max(1) as f64),
+        }
     }
 
     /// The loss's part of the config.
@@ -248,7 +280,7 @@ impl Ppo {
     }
 
     /// One PPO update on `rollout` (its advantages computed, normalised if wanted).
-    pub fn update(&mut self, rollout: &RolloutBuffer) -> Result<UpdateStats, PpoError> {
+    pub fn update(&mut self, rollout: &RolloutBuffer, lr: f64) -> Result<UpdateStats, PpoError> {
         let sizes = rollout.config();
         if (sizes.n_envs, sizes.n_steps) != (self.config.n_envs, self.config.n_steps) {
             return Err(PpoError::Sizes {
@@ -262,7 +294,7 @@ impl Ppo {
         let weight = 1.0 / (self.config.epochs * self.config.minibatches) as f64;
         for _ in 0..self.config.epochs {
             for parts in rollout.minibatch_parts(self.config.minibatches, PARALLEL_PARTS, &mut self.rng)? {
-                let step = self.step(&parts, sizes.n_steps)?;
+                let step = self.step(&parts, sizes.n_steps, lr)?;
                 stats.add(&step, weight);
             }
         }
@@ -271,9 +303,9 @@ impl Ppo {
     }
 
     /// One gradient step on one minibatch, given as its parts; its stats.
-    fn step(&mut self, parts: &[Minibatch], steps: usize) -> Result<UpdateStats, PpoError> {
+    fn step(&mut self, parts: &[Minibatch], steps: usize, lr: f64) -> Result<UpdateStats, PpoError> {
         let (grads, terms) = minibatch_gradients(&self.net, parts, steps, &self.config.loss(), &self.device)?;
-        let (lr, max_norm) = (self.config.lr, self.config.max_grad_norm);
+        let max_norm = self.config.max_grad_norm;
         let (net, grad_norm) = clipped_step(self.net.clone(), &mut self.optimizer, grads, max_norm, lr)?;
         self.net = net;
         Ok(UpdateStats {
@@ -494,6 +526,21 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_linear_schedule_falls_from_lr_by_equal_steps_and_the_constant_one_stays() {
+        let linear = PpoConfig { lr: 1e-3, lr_schedule: LrSchedule::Linear, ..PpoConfig::default() };
+        let rates: Vec<f64> = (0..4).map(|update| linear.lr_at(update, 4)).collect();
+        for (rate, expected) in rates.iter().zip([1e-3, 0.75e-3, 0.5e-3, 0.25e-3]) {
+            assert!((rate - expected).abs() < 1e-15, "{rates:?}");
+        }
+        let constant = PpoConfig { lr: 1e-3, ..PpoConfig::default() };
+        assert!((0..4).all(|update| constant.lr_at(update, 4) == 1e-3));
+        let canonical = serde_json::to_value(&constant).expect("serialises");
+        assert!(canonical.get("lr_schedule").is_none(), "the constant default stays out of canonical configs");
+        let parsed: PpoConfig = serde_json::from_value(serde_json::json!({ "lr_schedule": "linear" })).expect("parses");
+        assert_eq!(parsed.lr_schedule, LrSchedule::Linear);
+    }
 
     #[test]
     fn explained_variance_is_one_for_a_perfect_critic_and_zero_for_a_constant() {

@@ -40,7 +40,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::checkpoint::PolicyHeader;
-use super::config::{EpisodeEnd, NavTrainConfig, RECENT_EPISODES, TrainProgress, WarmStartReport, max_entities};
+use super::config::{
+    EpisodeEnd, NavTrainConfig, RECENT_EPISODES, TrainProgress, ValScore, WarmStartReport, max_entities,
+};
 use super::distribution::{log_prob_f64, sample_f64};
 pub use super::error::TrainError;
 use super::features::{FeatureBatch, FeatureLayout};
@@ -100,6 +102,8 @@ pub struct UpdateReport {
     pub mean_speed: f64,
     /// The PPO update's stats.
     pub stats: UpdateStats,
+    /// The learning rate the update stepped with.
+    pub lr: f64,
     /// Env steps per second of this iteration (rollout and update).
     pub steps_per_second: f64,
     /// Seconds of this iteration spent collecting the rollout.
@@ -169,6 +173,7 @@ pub struct Trainer {
     episodes: u64,
     train_seconds: f64,
     warm_start: Option<WarmStartReport>,
+    selected: Option<ValScore>,
 }
 
 /// `seed`'s random stream `stream`.
@@ -285,6 +290,7 @@ impl Trainer {
             episodes: progress.episodes,
             train_seconds: progress.train_seconds,
             warm_start: progress.warm_start,
+            selected: progress.selected,
             config,
         })
     }
@@ -348,7 +354,18 @@ impl Trainer {
             recent: self.recent.iter().copied().collect(),
             train_seconds: self.train_seconds,
             warm_start: self.warm_start,
+            selected: self.selected,
         }
+    }
+
+    /// Records a validation score; whether it beats every one before (the current
+    /// policy is then the best so far).
+    pub fn offer_selection(&mut self, score: ValScore) -> bool {
+        let best = self.selected.is_none_or(|best| score.beats(&best));
+        if best {
+            self.selected = Some(score);
+        }
+        best
     }
 
     /// A checkpoint of the current state: with Adam's state to resume from, or without
@@ -378,7 +395,8 @@ impl Trainer {
         let bootstrap = self.collect(pool)?;
         self.rollout.compute_advantages(&self.gae, &bootstrap, true)?;
         let collected = Instant::now();
-        let stats = self.ppo.update(&self.rollout)?;
+        let lr = self.config.ppo.lr_at(self.updates, self.config.updates());
+        let stats = self.ppo.update(&self.rollout, lr)?;
         let rollout_seconds = (collected - started).as_secs_f64();
         let update_seconds = collected.elapsed().as_secs_f64();
         self.updates += 1;
@@ -561,6 +579,7 @@ impl Trainer {
             collision_rate: share(collision_rate_pct),
             timeout_rate: share(timeout_rate_pct),
             stats,
+            lr: self.config.ppo.lr_at(self.updates.saturating_sub(1), self.config.updates()),
             steps_per_second,
             rollout_seconds,
             update_seconds,
@@ -622,7 +641,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::nav::config::TrainSchedule;
     use crate::nav::network::PolicyConfig;
-    use crate::nav::ppo::PpoConfig;
+    use crate::nav::ppo::{LrSchedule, PpoConfig};
     use crate::sim::env::EnvConfig;
 
     /// A tiny network for fast tests (the learning test's choice too): width 16, 2 heads,
@@ -693,6 +712,26 @@ pub(crate) mod tests {
         // Bit-identical, NaN rates (no episode finished yet) included: compare as text.
         assert_eq!(format!("{first:?}"), format!("{:?}", run_once(5)));
         assert_ne!(format!("{first:?}"), format!("{:?}", run_once(6)), "the seed is ignored");
+    }
+
+    #[test]
+    fn each_update_steps_with_its_scheduled_learning_rate() {
+        let ppo = PpoConfig {
+            n_envs: 4,
+            n_steps: 8,
+            epochs: 1,
+            lr: 3e-4,
+            lr_schedule: LrSchedule::Linear,
+            ..PpoConfig::default()
+        };
+        let train = TrainSchedule { total_env_steps: 3 * 32, ..TrainSchedule::default() };
+        let config = NavTrainConfig { policy: tiny_policy(), ppo, train, ..NavTrainConfig::default() };
+        let mut trainer = Trainer::new(config, 1, cv(), &pool()).expect("valid");
+        let report = run(&mut trainer, &pool(), |_| ControlFlow::Continue(())).expect("trains");
+        let rates: Vec<f64> = report.updates.iter().map(|update| update.lr).collect();
+        for (rate, expected) in rates.iter().zip([3e-4, 2e-4, 1e-4]) {
+            assert!((rate - expected).abs() < 1e-12, "{rates:?}");
+        }
     }
 
     /// The update's replay of a stored rollout (whole sequences from the stored initial GRU

@@ -237,25 +237,48 @@ impl EvalCases {
 /// Plays `config.episodes` episodes of `navigator` and summarises them (`nav.eval`'s run).
 pub fn evaluate(config: &NavEvalConfig, navigator: &Navigator, ctx: &JobContext) -> Result<JobOutput, JobError> {
     ctx.begin_phase(config.cases.phase());
-    let mut records = Vec::with_capacity(config.episodes as usize);
-    let mut returns = Vec::with_capacity(config.episodes as usize);
+    let episodes = config.episodes;
+    let played = play(config, navigator, ctx, 0..episodes, &mut |done| ctx.set_progress(done, episodes))?;
+    Ok(summarise(config, &played.records, &played.returns, ctx))
+}
+
+/// Episodes played, in index order.
+#[derive(Debug, Clone, Default)]
+pub struct Played {
+    /// What the metrics need of each.
+    pub records: Vec<EpisodeRecord>,
+    /// Each one's undiscounted return.
+    pub returns: Vec<f64>,
+}
+
+/// Plays the episodes of `indices` of `config.cases` with `navigator` on `ctx.pool()`,
+/// 32 at a time, telling `done` how many are finished after each batch.
+pub fn play(
+    config: &NavEvalConfig,
+    navigator: &Navigator,
+    ctx: &JobContext,
+    indices: std::ops::Range<u64>,
+    done: &mut dyn FnMut(u64),
+) -> Result<Played, JobError> {
+    let count = indices.end.saturating_sub(indices.start) as usize;
+    let mut played = Played { records: Vec::with_capacity(count), returns: Vec::with_capacity(count) };
     let batch = 32u64;
-    let mut start = 0;
-    while start < config.episodes {
+    let mut start = indices.start;
+    while start < indices.end {
         ctx.check_cancelled()?;
-        let end = (start + batch).min(config.episodes);
+        let end = (start + batch).min(indices.end);
         let results: Vec<Result<(EpisodeRecord, f64), JobError>> = ctx
             .pool()
             .install(|| (start..end).into_par_iter().map(|i| run_episode(config, navigator, ctx, i)).collect());
         for result in results {
             let (record, ret) = result?;
-            records.push(record);
-            returns.push(ret);
+            played.records.push(record);
+            played.returns.push(ret);
         }
-        ctx.set_progress(end, config.episodes);
+        done(end - indices.start);
         start = end;
     }
-    Ok(summarise(config, &records, &returns, ctx))
+    Ok(played)
 }
 
 /// Runs test episode `index` and returns its record and undiscounted return.
