@@ -211,27 +211,38 @@ fn demonstrate_chunk(
     Ok(Chunk { rollout, value_known })
 }
 
-/// `net` (fresh, on the autodiff `device`) warm-started as `warm` asks: fitted to the
-/// teacher's demonstrations, then through `warm.dagger_rounds` DAgger rounds.
+/// `net` (fresh, on the autodiff `device`) warm-started as `config.warm_start` asks: fitted to the
+/// teacher's demonstrations, then through its `dagger_rounds` DAgger rounds, telling
+/// `on_progress` the work done of its total.
 pub fn warm_start(
     net: PolicyNet,
     config: &NavTrainConfig,
-    warm: &WarmStart,
     forecaster: &Arc<dyn Forecaster>,
     rng: &mut ChaCha8Rng,
     pool: &rayon::ThreadPool,
     device: &Device,
+    on_progress: &mut (dyn FnMut(u64, u64) + Send),
 ) -> Result<(PolicyNet, WarmStartReport), TrainError> {
+    let warm = config.warm_start.as_ref().ok_or_else(|| ConfigError::field("warm_start", "asks for none"))?;
     let mut demos = demonstrate(config, warm, forecaster, None, rng, pool)?;
     let teacher_sr_pct = demos.driver_sr_pct();
-    let (mut net, first) = pool.install(|| fit(net, &demos, config, warm, rng, device))?;
+    // Progress counts chunk passes of the fits, the bulk of the work: fit k goes over
+    // k + 1 rounds of demonstrations `epochs` times (the demonstrations cost seconds).
+    let rounds = warm.dagger_rounds as u64 + 1;
+    let total = warm.epochs as u64 * demos.chunks.len() as u64 * rounds * (rounds + 1) / 2;
+    let mut done = 0;
+    let mut on_chunk = || {
+        done += 1;
+        on_progress(done, total);
+    };
+    let (mut net, first) = pool.install(|| fit(net, &demos, config, warm, rng, device, &mut on_chunk))?;
     let mut last = first;
     let mut student_sr_pct = None;
     for _ in 0..warm.dagger_rounds {
         let driven = demonstrate(config, warm, forecaster, Some(&net.valid()), rng, pool)?;
         student_sr_pct = Some(driven.driver_sr_pct());
         demos.extend(driven);
-        (net, last) = pool.install(|| fit(net, &demos, config, warm, rng, device))?;
+        (net, last) = pool.install(|| fit(net, &demos, config, warm, rng, device, &mut on_chunk))?;
     }
     let report = WarmStartReport {
         demo_env_steps: demos.env_steps(),
@@ -274,7 +285,7 @@ pub struct Fit {
 
 /// `net` fitted to `demos`: `warm.epochs` passes, each over every chunk in a shuffled
 /// order cut into `ppo.minibatches` minibatches of whole sequences, with the PPO
-/// update's global gradient clip and a fresh Adam.
+/// update's global gradient clip and a fresh Adam; `on_chunk` after each chunk's pass.
 pub fn fit(
     net: PolicyNet,
     demos: &Demonstrations,
@@ -282,6 +293,7 @@ pub fn fit(
     warm: &WarmStart,
     rng: &mut ChaCha8Rng,
     device: &Device,
+    on_chunk: &mut (dyn FnMut() + Send),
 ) -> Result<(PolicyNet, Fit), TrainError> {
     let mut net = crate::tensor::init::materialised(net);
     let mut optimizer: ModuleOptimizer = adam(&config.ppo);
@@ -300,6 +312,7 @@ pub fn fit(
                 net = next;
                 epoch.add(&terms);
             }
+            on_chunk();
         }
         epochs.push(epoch);
     }
@@ -479,7 +492,11 @@ mod tests {
     #[test]
     fn a_dagger_round_adds_the_students_states_labelled_by_the_teacher() {
         let warm = WarmStart { demo_env_steps: 8 * 80, epochs: 2, dagger_rounds: 1, ..WarmStart::default() };
-        let trainer = Trainer::new(config(warm), 4, cv(), &pool()).expect("warm-started");
+        let mut seen = Vec::new();
+        let mut on_progress = |done, total| seen.push((done, total));
+        let trainer = Trainer::new_watched(config(warm), 4, cv(), &pool(), &mut on_progress).expect("warm-started");
+        // One chunk a round, two epochs a fit: 2 passes, then 2 over both rounds' chunks.
+        assert_eq!(seen, [(1, 6), (2, 6), (3, 6), (4, 6), (5, 6), (6, 6)], "progress goes once to its whole");
         let report = trainer.progress().warm_start.expect("a report");
         assert_eq!(report.demo_env_steps, 2 * 8 * 80, "{report:?}");
         let student = report.student_sr_pct.expect("a DAgger round drove");

@@ -155,7 +155,9 @@ fn start(config: &NavTrainConfig, ctx: &JobContext) -> Result<(Trainer, Option<u
         if config.warm_start.is_some() {
             ctx.begin_phase(Phase::WarmStart);
         }
-        return Ok((Trainer::new(config.clone(), ctx.seed(), forecaster, ctx.pool())?, None));
+        let mut on_warm_start = |done, total| ctx.set_progress(done, total);
+        let trainer = Trainer::new_watched(config.clone(), ctx.seed(), forecaster, ctx.pool(), &mut on_warm_start)?;
+        return Ok((trainer, None));
     };
     let device = crate::tensor::device::training_device();
     let restored = checkpoint::decode::<PolicyNet>(&bytes, &device).map_err(TrainError::from)?;

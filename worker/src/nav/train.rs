@@ -222,15 +222,26 @@ impl Trainer {
         forecaster: Arc<dyn Forecaster>,
         pool: &rayon::ThreadPool,
     ) -> Result<Self, TrainError> {
+        Self::new_watched(config, seed, forecaster, pool, &mut |_, _| {})
+    }
+
+    /// [`Trainer::new`], telling `on_warm_start` the warm start's work done of its total.
+    pub fn new_watched(
+        config: NavTrainConfig,
+        seed: u64,
+        forecaster: Arc<dyn Forecaster>,
+        pool: &rayon::ThreadPool,
+        on_warm_start: &mut (dyn FnMut(u64, u64) + Send),
+    ) -> Result<Self, TrainError> {
         config.validate()?;
         let device = crate::tensor::device::training_device();
         let init_seed = stream_rng(seed, streams::INIT).random();
         let net = crate::tensor::init::seeded(&device, init_seed, || PolicyNet::new(&config.policy, &device));
-        let Some(warm) = &config.warm_start else {
+        if config.warm_start.is_none() {
             return Self::with_net(config, seed, net, device, forecaster);
-        };
+        }
         let mut rng = stream_rng(seed, streams::DEMOS);
-        let (net, report) = imitation::warm_start(net, &config, warm, &forecaster, &mut rng, pool, &device)?;
+        let (net, report) = imitation::warm_start(net, &config, &forecaster, &mut rng, pool, &device, on_warm_start)?;
         let progress = TrainProgress { warm_start: Some(report), ..TrainProgress::default() };
         Self::build(config, seed, net, device, forecaster, progress)
     }
