@@ -30,11 +30,15 @@ pub struct CurveGroup {
 }
 
 /// The charts: metric, title, where the legend goes.
-const CHARTS: [(&str, &str, Corner); 18] = [
+const CHARTS: [(&str, &str, Corner); 22] = [
     ("train_return", "mean return, last 100 episodes", Corner::UpperLeft),
     ("train_sr_pct", "success rate %, last 100 episodes", Corner::UpperLeft),
     ("train_cr_pct", "collision rate %, last 100 episodes", Corner::UpperRight),
     ("train_tr_pct", "timeout rate %, last 100 episodes", Corner::UpperRight),
+    ("val_sr_pct", "validation success rate %, mean actions", Corner::UpperLeft),
+    ("val_cr_pct", "validation collision rate %, mean actions", Corner::UpperRight),
+    ("val_tr_pct", "validation timeout rate %, mean actions", Corner::UpperRight),
+    ("lr", "learning rate", Corner::UpperRight),
     ("policy_loss", "policy loss", Corner::UpperRight),
     ("value_loss", "value loss", Corner::UpperRight),
     ("approx_kl", "approx KL", Corner::UpperRight),
