@@ -553,6 +553,7 @@ mod tests {
     use crate::predict::config::Preset;
     use crate::predict::data::Part;
     use crate::predict::fixtures;
+    use crate::tensor::init::seeded;
 
     #[test]
     fn split_batches_train_as_the_whole_batch() {
@@ -568,8 +569,8 @@ mod tests {
             let config = fixtures::model_config(preset);
             let run = |passes: Passes| {
                 let device = training_device();
-                device.seed(11);
-                let mut model = RelationalPredictor::new(&config, &device);
+                // Drawn under the seeding lock: tests beside this one seed burn's one RNG too.
+                let mut model = seeded(&device, 11, || RelationalPredictor::new(&config, &device));
                 let mut optimizer = new_optimizer(1.0);
                 let mut losses = Vec::new();
                 for _ in 0..2 {
@@ -613,8 +614,7 @@ mod tests {
         let set = fixtures::load(&root, Part::Train);
         let config = config.clone();
         let device = training_device();
-        device.seed(7);
-        let mut model = RelationalPredictor::new(&config, &device);
+        let mut model = seeded(&device, 7, || RelationalPredictor::new(&config, &device));
         let mut optimizer = new_optimizer(1.0);
         let mut noise = Noise::new(ChaCha8Rng::seed_from_u64(3));
         let batch = Batch::assemble(&set, &(0..8).collect::<Vec<_>>());
