@@ -5,12 +5,17 @@
 # 5 observed (env.history_len) and 5 predicted (env.predict_steps), the env's default
 # scenario and world. Then name a run's checkpoint in nav.train:
 #   forecast: { kind: learned, checkpoint: { run: ID, artifact: checkpoint.best.bpk } }
+# Budget: the synthetic claims sweep's (experiments/predictor-claims.yaml: 200 / 50 / 50
+# cases, at most 16 epochs of 20 batches, stopped 3 epochs after the best validation
+# epoch), about 10 minutes a run on two cores.
 name: nav-forecasters
 kind: predict.train
 base:
   dataset: { name: synthetic, obs_len: 5, pred_len: 5 }
-  generate: { crowd: { record_stride: 1 } }
+  generate: { crowd: { record_stride: 1, train_cases: 200, val_cases: 50, test_cases: 50 } }
   model: { preset: full }
+  train: { epochs: 16, patience: 3, max_batches_per_epoch: 20, max_val_batches: 5 }
+  eval: { max_batches: 10 }
 grid:
   # dynamic: the full model (DCG + DHG + SM + SH + SP); none: pairwise relations only.
   model.group: [dynamic, none]

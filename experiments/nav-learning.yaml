@@ -4,12 +4,18 @@
 # cases Table VI reports. Short runs; the settings that win here are run to 2e6 env steps
 # with three seeds before they become defaults.
 #   relnav table nav-learning-lr-std --rows ppo.lr --cols policy.log_std_init --metric sr_pct,cr_pct,tr_pct,mean_return
+# Stages 1-11 ran at nav.train revision 2, whose defaults were CrowdNav++'s learner (lr
+# 4e-5, terminal timeouts, no warm start, no selection, offsets in the entity rows); each
+# base below names every setting the revision-3 defaults (chosen from these stages) would
+# otherwise change, so resubmitting a stage reruns it.
 # Stage 1: the step size and the initial noise (CrowdNav++: lr 4e-5, log-std 0, which
 # over 2e6 env steps moved the entropy from 2.84 to 2.6 only).
 name: nav-learning-lr-std
 kind: nav.train
 base:
   forecast: { kind: constant_velocity }
+  ppo: { time_limit: terminal }
+  warm_start: null
   policy:
     entity_hidden: 64
     attention_width: 64
@@ -21,7 +27,8 @@ base:
     head_width: 64
     head_layers: 2
     log_std_init: 0.0
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+    entity_features: offsets
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   ppo.lr: [4.0e-5, 3.0e-4]
   policy.log_std_init: [0.0, -1.0]
@@ -38,7 +45,20 @@ kind: nav.train
 base:
   forecast: { kind: constant_velocity }
   ppo: { lr: 3.0e-4, time_limit: bootstrap }
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+  warm_start: null
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: offsets
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   ppo.entropy_coef: [0.0, 0.01]
 seeds: [0]
@@ -54,7 +74,7 @@ kind: nav.train
 base:
   forecast: { kind: constant_velocity }
   ppo: { time_limit: bootstrap }
-  warm_start: { teacher: dsoa }
+  warm_start: { teacher: dsoa, demo_env_steps: 32000, dagger_rounds: 0, epochs: 10 }
   policy:
     entity_hidden: 64
     attention_width: 64
@@ -66,7 +86,8 @@ base:
     head_width: 64
     head_layers: 2
     log_std_init: 0.0
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+    entity_features: offsets
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   ppo.lr: [1.0e-4, 3.0e-4]
   policy.log_std_init: [0.0, -1.0]
@@ -95,7 +116,8 @@ base:
     head_width: 64
     head_layers: 2
     log_std_init: 0.0
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+    entity_features: offsets
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   ppo.lr: [1.0e-4, 3.0e-4]
 seeds: [0]
@@ -112,7 +134,19 @@ base:
   forecast: { kind: constant_velocity }
   ppo: { lr: 1.0e-4, time_limit: bootstrap }
   warm_start: { teacher: dsoa, demo_env_steps: 16000, dagger_rounds: 4, epochs: 4 }
-  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: offsets
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val, select: null }
 seeds: [0, 1, 2]
 requires: { cpus: 2 }
 table: { rows: [warm_start.teacher], metrics: [sr_pct, cr_pct, tr_pct, mean_return, train_seconds] }
@@ -138,7 +172,7 @@ base:
     head_width: 64
     head_layers: 2
     log_std_init: 0.0
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   policy.entity_features: [offsets, clearance]
 seeds: [0, 1]
@@ -168,7 +202,7 @@ base:
     head_layers: 2
     log_std_init: 0.0
     entity_features: clearance
-  train: { total_env_steps: 480, eval_episodes: 200, eval_cases: val }
+  train: { total_env_steps: 480, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   warm_start.epochs: [4, 16]
   warm_start.lr: [1.0e-3, 3.0e-4]
@@ -198,7 +232,7 @@ base:
     head_layers: 2
     log_std_init: 0.0
     entity_features: clearance
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   warm_start.epochs: [16, 32]
 seeds: [0]
@@ -227,7 +261,7 @@ base:
     head_layers: 2
     log_std_init: 0.0
     entity_features: clearance
-  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val }
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val, select: null }
 seeds: [0, 1, 2]
 requires: { cpus: 2 }
 table: { rows: [warm_start.epochs], metrics: [sr_pct, cr_pct, tr_pct, mean_return, gi_pct, itr_pct] }
@@ -257,7 +291,7 @@ base:
     head_layers: 2
     log_std_init: 0.0
     entity_features: clearance
-  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val }
+  train: { total_env_steps: 200000, eval_episodes: 200, eval_cases: val, select: null }
 grid:
   warm_start.demo_env_steps: [8000, 16000]
   warm_start.dagger_rounds: [1, 2]
@@ -272,6 +306,9 @@ table: { rows: [warm_start.demo_env_steps, warm_start.dagger_rounds], metrics: [
 # policy (train.select); one anneals the learning rate linearly to 0 over the run
 # (CleanRL), one keeps it constant. Stage 10's two-round warm start (8,000 demonstrated
 # env steps a round, about 4 minutes), 2e6 PPO env steps, seed 0.
+# Rule, stated before either run finished: the default schedule is the one whose final policy
+# scores the higher SR on the 200 validation episodes (then the lower CR); a tie keeps
+# CrowdNav++'s constant rate. Selection is on in both and becomes a default either way.
 #   relnav table nav-learning-keep --rows ppo.lr_schedule --metric sr_pct,cr_pct,tr_pct,selected_env_steps,selected_val_sr_pct
 #   relnav plot RUN... --metric val_sr_pct,train_sr_pct
 name: nav-learning-keep

@@ -10,8 +10,17 @@
 # the potential -alpha ||x - g|| (the default form; the literal per-step -alpha d pays
 # 200x less per metre of progress and ranks standing still near a collision). r_group is
 # the default penalty form (never positive; the paper's signed form pays for waiting
-# outside the hulls). The CrowdNav++ row keeps CrowdNav++'s reward (the defaults).
-# Budget: the issue's 2e7 env steps per run (hours per run on two cores; see BENCHMARKS.md).
+# outside the hulls). The CrowdNav++ row keeps CrowdNav++'s reward (the default reward
+# without r_group).
+# Learner: every RL row is nav.train at its defaults (revision 3, README "PPO
+# conventions": a DAgger warm start from DSOA, PPO at lr 1e-4 with timeouts bootstrapped,
+# the best validated policy kept, 2e6 env steps); rows differ only in their forecasts and
+# rewards, as in the paper's comparison. CrowdNav++'s own learner (2e7 env steps from a
+# random network at lr 4e-5) is not rerun here. About 30 min per run on two cores with
+# constant-velocity or no forecasts, about twice that with a learned forecaster
+# (BENCHMARKS "RL navigator: PPO iterations"), so about 18 hours of two cores for the 24
+# trained runs; the sweeps' runs resume from checkpoints, and bundles carry them between
+# machines (experiments/results/README.md).
 #
 # ORCA: the robot runs ORCA toward its goal (nav.eval on the same 500 test cases).
 name: table6-orca

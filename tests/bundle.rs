@@ -335,7 +335,8 @@ fn training(updates: u64, every: u64) -> Value {
         "base": {
             "policy": "compact",
             "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
-            "train": { "total_env_steps": updates * 16, "checkpoint_every": every, "eval_episodes": 2 },
+            "train": { "total_env_steps": updates * 16, "checkpoint_every": every, "eval_episodes": 2, "select": null },
+            "warm_start": null,
         },
         "requires": { "cpus": 1 },
     })

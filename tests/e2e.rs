@@ -383,7 +383,8 @@ async fn a_trained_navigator_is_evaluated_from_its_run_artifact() {
         "base": {
             "policy": "compact",
             "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
-            "train": { "total_env_steps": 32, "eval_episodes": 4 },
+            "train": { "total_env_steps": 32, "eval_episodes": 4, "select": null },
+            "warm_start": null,
         },
         "requires": { "cpus": 1 },
     });
@@ -722,7 +723,8 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
         "base": {
             "policy": "compact",
             "ppo": { "n_envs": 2, "n_steps": 8, "epochs": 1, "minibatches": 1 },
-            "train": { "total_env_steps": updates * steps_per_update, "checkpoint_every": every, "eval_episodes": 2 },
+            "train": { "total_env_steps": updates * steps_per_update, "checkpoint_every": every, "eval_episodes": 2, "select": null },
+            "warm_start": null,
         },
         "requires": { "cpus": 1 },
     });

@@ -17,13 +17,15 @@ fn run_on_one_thread(registry: &Registry, kind: &str, config: Value) {
 #[test]
 fn training_jobs_leave_rayons_global_pool_unstarted() {
     let registry = Registry::standard();
-    // Two updates (with minibatches of two parts each) and a short evaluation: the
+    // A small warm start with one DAgger round, two updates (with minibatches of two
+    // parts each), a validation after each and a short evaluation: the cloning, the
     // network's forward, backward and Adam, the forecasts and the simulator all run.
     let nav = json!({
         "policy": "compact",
         "forecast": { "kind": "constant_velocity" },
         "ppo": { "n_envs": 4, "n_steps": 8, "epochs": 1 },
-        "train": { "total_env_steps": 64, "eval_episodes": 2 },
+        "train": { "total_env_steps": 64, "eval_episodes": 2, "select": { "every": 1, "episodes": 1 } },
+        "warm_start": { "demo_env_steps": 32, "dagger_rounds": 1, "epochs": 1 },
     });
     run_on_one_thread(&registry, "nav.train", nav);
     // Crowds it generates itself, one epoch, the sampling scale picked on validation,

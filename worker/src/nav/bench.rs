@@ -73,7 +73,8 @@ pub fn bench_ppo(
     forecaster: Arc<dyn Forecaster>,
     options: &PpoBenchOptions,
 ) -> Result<PpoBenchFigures, TrainError> {
-    let mut config = NavTrainConfig { policy, ..NavTrainConfig::default() };
+    // PPO's iterations only: the warm start before them is not what this times.
+    let mut config = NavTrainConfig { policy, warm_start: None, ..NavTrainConfig::default() };
     config.train.total_env_steps = (options.warmup + options.iterations) * config.steps_per_update();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.threads.max(1))

@@ -21,7 +21,7 @@ pub const RECENT_EPISODES: usize = 100;
 
 /// What to train: the environment and its forecasts, the network's sizes, PPO, and the
 /// schedule. The reward is `env.reward` (one place, so the two cannot disagree).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NavTrainConfig {
     /// The environment.
@@ -39,16 +39,30 @@ pub struct NavTrainConfig {
     /// Budget, checkpoints, logging and the final evaluation.
     #[serde(default)]
     pub train: TrainSchedule,
-    /// Behaviour cloning of a rule-based policy before PPO (ours; none by default, as CrowdNav++).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Behaviour cloning of a rule-based policy before PPO (ours, on by default;
+    /// `warm_start: null` starts from a random network, as CrowdNav++).
+    #[serde(default = "NavTrainConfig::default_warm_start")]
     pub warm_start: Option<WarmStart>,
+}
+
+impl Default for NavTrainConfig {
+    fn default() -> Self {
+        Self {
+            env: EnvConfig::default(),
+            forecast: ForecastSource::default(),
+            policy: PolicyConfig::default(),
+            ppo: PpoConfig::default(),
+            train: TrainSchedule::default(),
+            warm_start: Self::default_warm_start(),
+        }
+    }
 }
 
 /// How long to train, how often to checkpoint and log, and how to evaluate at the end.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainSchedule {
-    /// Env steps to train for, rounded up to whole updates (CrowdNav++: 2e7).
+    /// Env steps to train for, rounded up to whole updates (2e6; CrowdNav++: 2e7).
     pub total_env_steps: u64,
     /// Updates between checkpoints, which are also segment boundaries (50 = 24,000 env steps).
     pub checkpoint_every: u64,
@@ -59,9 +73,8 @@ pub struct TrainSchedule {
     /// Which cases the final evaluation plays: `test` (reported) or `val` (for choosing
     /// settings, never reported).
     pub eval_cases: EvalCases,
-    /// Periodic validation that picks the final policy (ours; left out, the last
-    /// update's policy is the final one, as in CrowdNav++).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Periodic validation that picks the final policy (ours, on by default; `select:
+    /// null` keeps the last update's policy, as CrowdNav++).
     pub select: Option<Selection>,
 }
 
@@ -130,12 +143,12 @@ impl ValScore {
 impl Default for TrainSchedule {
     fn default() -> Self {
         Self {
-            total_env_steps: 20_000_000,
+            total_env_steps: 2_000_000,
             checkpoint_every: 50,
             log_every: 1,
             eval_episodes: 500,
             eval_cases: EvalCases::Test,
-            select: None,
+            select: Some(Selection::default()),
         }
     }
 }
@@ -162,6 +175,11 @@ impl TrainSchedule {
 }
 
 impl NavTrainConfig {
+    /// The warm start a config gets unless it says `warm_start: null`.
+    fn default_warm_start() -> Option<WarmStart> {
+        Some(WarmStart::default())
+    }
+
     /// Checks every section, naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.env.validate().map_err(|err| err.within("env"))?;
@@ -240,16 +258,18 @@ pub struct WarmStart {
     /// The rule-based policy imitated, with `nav.eval`'s default settings: `dsoa` or `orca`.
     pub teacher: PolicyName,
     /// Demonstrated env steps over all `ppo.n_envs` environments, rounded up to whole
-    /// chunks of `n_envs x time_limit / dt` steps (32,000: 10 chunks of the default env).
+    /// chunks of `n_envs x time_limit / dt` steps (8,000: 3 chunks of the default env).
     pub demo_env_steps: u64,
-    /// Passes over the demonstrations (10).
+    /// Passes over the demonstrations at each fit (16: at 4 the clone is under-fitted,
+    /// 32 fit closer without a better policy after PPO; BENCHMARKS stages 7-8).
     pub epochs: usize,
     /// Adam's learning rate for the cloning, its own optimizer (1e-3).
     pub lr: f64,
     /// DAgger rounds after the first fit (0: plain cloning): each round the fitted network
     /// drives (mean actions) on `demo_env_steps` more env steps while the teacher labels
     /// every observation it meets, and the network is fitted again on everything so far
-    /// (Ross et al. 2011, with the teacher's share beta = 0 after the first round).
+    /// (Ross et al. 2011, with the teacher's share beta = 0 after the first round; 2:
+    /// one round leaves the student in states the teacher labels too late, stage 10).
     pub dagger_rounds: usize,
     /// Weight of the critic's squared error, divided by the demonstrated returns' variance
     /// (so 1 - explained variance), against the actor's squared error in m^2/s^2 (0.5).
@@ -260,9 +280,9 @@ impl Default for WarmStart {
     fn default() -> Self {
         Self {
             teacher: PolicyName::Dsoa,
-            demo_env_steps: 32_000,
-            dagger_rounds: 0,
-            epochs: 10,
+            demo_env_steps: 8_000,
+            dagger_rounds: 2,
+            epochs: 16,
             lr: 1e-3,
             value_coef: 0.5,
         }

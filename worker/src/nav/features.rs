@@ -91,11 +91,12 @@ pub enum FeatureError {
 #[serde(rename_all = "snake_case")]
 pub enum EntityFeatures {
     /// The current and predicted positions minus the robot's (CrowdNav++'s spatial edges).
-    #[default]
     Offsets,
     /// The offsets, then each position's clearance: its distance to the robot minus the
-    /// entity's and the robot's radii (negative when they overlap). Ours: a collision is
-    /// a sign change of one feature rather than a circle in the offsets' plane.
+    /// entity's and the robot's radii (negative when they overlap). Ours and the default:
+    /// a collision is a sign change of one feature rather than a circle in the offsets'
+    /// plane (validation SR 64 % against 57 %, BENCHMARKS stage 6).
+    #[default]
     Clearance,
 }
 

@@ -60,7 +60,10 @@ impl From<TrainError> for JobError {
 impl JobKind for NavTrainKind {
     const NAME: &'static str = "nav.train";
     // 2: r_group's default form became a penalty, the default network compact.
-    const REVISION: u32 = 2;
+    // 3: the learner's defaults became the screen's (README "PPO conventions"): lr 1e-4,
+    // timeouts bootstrapped, clearances in the entity rows, a DAgger warm start from DSOA,
+    // the best validated policy kept, 2e6 env steps.
+    const REVISION: u32 = 3;
     const DESCRIPTION: &'static str = "train the attention navigator with recurrent PPO (forecast none | constant_velocity | oracle), then evaluate it";
     type Config = NavTrainConfig;
 
@@ -323,7 +326,8 @@ mod tests {
         json!({
             "policy": tiny_policy(),
             "ppo": { "n_envs": 4, "n_steps": 8, "epochs": 1 },
-            "train": { "total_env_steps": updates * 32, "checkpoint_every": 2, "eval_episodes": 3 },
+            "train": { "total_env_steps": updates * 32, "checkpoint_every": 2, "eval_episodes": 3, "select": null },
+            "warm_start": null,
         })
     }
 

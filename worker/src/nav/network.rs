@@ -44,8 +44,8 @@
 //!
 //! Parameter counts (`parameter_counts_of_the_presets` prints them): `crowdnav`
 //! 1,532,933, dominated by the three 512 x 512 attention maps (787,968) applied to
-//! every entity of every row; `compact` 158,853, of which the GRU (input 128, hidden
-//! 128) is 99,072.
+//! every entity of every row; `compact` 159,237 (its entity rows with clearances; 158,853
+//! with offsets only), of which the GRU (input 128, hidden 128) is 99,072.
 
 use burn::module::{Module, Param};
 use burn::nn::{Gru, GruConfig, Initializer, Linear, LinearConfig};
@@ -96,8 +96,8 @@ pub struct PolicyConfig {
     /// Initial value of the state-independent log-std of each action dimension
     /// (CrowdNav++: 0, a standard deviation of 1 m/s before the env rescales the action).
     pub log_std_init: f64,
-    /// What each entity row holds: offsets (CrowdNav++'s, the default) or offsets and
-    /// clearances (ours).
+    /// What each entity row holds: offsets (CrowdNav++'s) or offsets and clearances (ours,
+    /// the default).
     pub entity_features: EntityFeatures,
 }
 
@@ -123,7 +123,7 @@ impl PolicyConfig {
 
     /// A much smaller network (the paper states no sizes; its withdrawn code used
     /// 2 x 64 heads, RL.md): width 64 throughout, 8 heads of 8, GRU 128, actor and
-    /// critic 2 x 64 tanh. The default.
+    /// critic 2 x 64 tanh, entity rows with clearances (ours). The default.
     pub fn compact() -> Self {
         Self {
             entity_hidden: 64,
@@ -136,7 +136,7 @@ impl PolicyConfig {
             head_width: 64,
             head_layers: 2,
             log_std_init: 0.0,
-            entity_features: EntityFeatures::Offsets,
+            entity_features: EntityFeatures::Clearance,
         }
     }
 
@@ -609,8 +609,6 @@ mod tests {
     use crate::tensor::device::training_device;
 
     const N: usize = 5;
-    /// Entity features of the presets (offsets, 5 forecasts).
-    const ENTITY_FEATURES: usize = 14;
 
     /// One step's inputs (see [`masks`]).
     struct Inputs {
@@ -646,11 +644,12 @@ mod tests {
         )
     }
 
-    fn inputs(batch: usize, device: &Device) -> Inputs {
+    /// Random inputs of the width `config`'s entity rows have.
+    fn inputs(config: &PolicyConfig, batch: usize, device: &Device) -> Inputs {
         let (mask, pair_mask) = masks(batch, device);
         Inputs {
             robot: Tensor::random([batch, ROBOT_FEATURES], Distribution::Uniform(-2.0, 2.0), device),
-            entities: Tensor::random([batch, N, ENTITY_FEATURES], Distribution::Uniform(-3.0, 3.0), device),
+            entities: Tensor::random([batch, N, config.entity_inputs()], Distribution::Uniform(-3.0, 3.0), device),
             mask,
             pair_mask,
         }
@@ -673,8 +672,9 @@ mod tests {
         use crate::sim::forecast::ConstantVelocity;
 
         let config = EnvConfig::default();
-        let layout = FeatureLayout::new(30, config.predict_steps, EntityFeatures::Offsets).expect("layout");
-        assert_eq!(layout.entity_features(), ENTITY_FEATURES);
+        let policy = PolicyConfig::compact();
+        let layout = FeatureLayout::new(30, config.predict_steps, policy.entity_features).expect("layout");
+        assert_eq!(layout.entity_features(), policy.entity_inputs());
         let observations: Vec<_> = (0..3)
             .map(|seed| {
                 let mut env = NavEnv::new(config.clone(), Arc::new(ConstantVelocity)).expect("valid");
@@ -692,7 +692,7 @@ mod tests {
         let mask = Tensor::<2, Bool>::from_data(TensorData::new(batch.mask().to_vec(), batch.mask_shape()), &device);
         let pair_mask =
             Tensor::<3, Bool>::from_data(TensorData::new(batch.pair_mask().to_vec(), batch.pair_mask_shape()), &device);
-        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
+        let net = PolicyNet::new(&policy, &device);
         let hidden = net.initial_hidden(b, &device);
         let (mean, _, value, hidden) =
             net.forward_step(robot, entities, mask, pair_mask, hidden, Tensor::zeros([b], &device));
@@ -706,7 +706,7 @@ mod tests {
         for config in [PolicyConfig::crowdnav(), PolicyConfig::compact()] {
             let net = PolicyNet::new(&config, &device);
             let batch = 3;
-            let x = inputs(batch, &device);
+            let x = inputs(&config, batch, &device);
             let hidden = net.initial_hidden(batch, &device);
             let reset = Tensor::zeros([batch], &device);
             let (mean, log_std, value, hidden) =
@@ -735,7 +735,7 @@ mod tests {
             );
             let linear = |i: usize, o: usize| i * o + o;
             let tower = linear(g, t) + (config.head_layers - 1) * linear(t, t);
-            linear(ENTITY_FEATURES, e)
+            linear(config.entity_inputs(), e)
                 + linear(e, w)
                 + 3 * linear(w, w)
                 + linear(w, o)
@@ -758,7 +758,7 @@ mod tests {
             counts.push(got);
         }
         // The module docs quote these.
-        assert_eq!(counts, vec![1_532_933, 158_853]);
+        assert_eq!(counts, vec![1_532_933, 159_237]);
     }
 
     #[test]
@@ -767,7 +767,8 @@ mod tests {
         for config in [PolicyConfig::compact(), PolicyConfig::crowdnav()] {
             let net = PolicyNet::new(&config, &device);
             let batch = 4;
-            let x = inputs(batch, &device);
+            let x = inputs(&config, batch, &device);
+            let f_in = config.entity_inputs();
             let hidden = Tensor::random([batch, config.gru_hidden], Distribution::Uniform(-1.0, 1.0), &device);
             let reset = Tensor::zeros([batch], &device);
             let run = |entities: Tensor<3>| {
@@ -784,11 +785,11 @@ mod tests {
             // Entity 2 is invisible in even rows: give it arbitrary other features there.
             let mut changed = values(x.entities.clone());
             for b in (0..batch).step_by(2) {
-                for f in 0..ENTITY_FEATURES {
-                    changed[(b * N + 2) * ENTITY_FEATURES + f] = 37.0 * (f as f32 + 1.0) - 250.0 * b as f32;
+                for f in 0..f_in {
+                    changed[(b * N + 2) * f_in + f] = 37.0 * (f as f32 + 1.0) - 250.0 * b as f32;
                 }
             }
-            let changed = Tensor::from_data(TensorData::new(changed, [batch, N, ENTITY_FEATURES]), &device);
+            let changed = Tensor::from_data(TensorData::new(changed, [batch, N, f_in]), &device);
             let (mean2, _, value2, state2) = run(changed.clone());
             for b in (0..batch).step_by(2) {
                 let row = |t: &Tensor<2>| values(t.clone().narrow(0, b, 1));
@@ -798,11 +799,10 @@ mod tests {
             }
             // The same change in odd rows (entity 2 visible there) does change them.
             let mut visible_change = values(x.entities.clone());
-            for f in 0..ENTITY_FEATURES {
-                visible_change[(N + 2) * ENTITY_FEATURES + f] += 1.0;
+            for f in 0..f_in {
+                visible_change[(N + 2) * f_in + f] += 1.0;
             }
-            let visible_change =
-                Tensor::from_data(TensorData::new(visible_change, [batch, N, ENTITY_FEATURES]), &device);
+            let visible_change = Tensor::from_data(TensorData::new(visible_change, [batch, N, f_in]), &device);
             let (mean3, ..) = run(visible_change);
             assert_ne!(values(mean.narrow(0, 1, 1)), values(mean3.narrow(0, 1, 1)));
         }
@@ -814,9 +814,10 @@ mod tests {
         // leaves obstacle 3's v_HHO exactly as it was, and changes the humans' (they
         // attend to it).
         let device = Device::flex();
-        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
+        let config = PolicyConfig::compact();
+        let net = PolicyNet::new(&config, &device);
         let batch = 2;
-        let x = inputs(batch, &device);
+        let x = inputs(&config, batch, &device);
         let present = Present::new(&x.mask);
         let v_hho = |entities: Tensor<3>| {
             let v = net.entity_attention(&present, entities, x.mask.clone(), x.pair_mask.clone());
@@ -824,11 +825,11 @@ mod tests {
         };
         let mut changed = values(x.entities.clone());
         for b in 0..batch {
-            for f in 0..ENTITY_FEATURES {
-                changed[(b * N + 4) * ENTITY_FEATURES + f] += 5.0;
+            for f in 0..config.entity_inputs() {
+                changed[(b * N + 4) * config.entity_inputs() + f] += 5.0;
             }
         }
-        let changed = Tensor::from_data(TensorData::new(changed, [batch, N, ENTITY_FEATURES]), &device);
+        let changed = Tensor::from_data(TensorData::new(changed, [batch, N, config.entity_inputs()]), &device);
         let (before, after) = (v_hho(x.entities.clone()), v_hho(changed));
         let width = net.config.entity_width;
         let entity = |v: &[f32], b: usize, i: usize| v[(b * N + i) * width..][..width].to_vec();
@@ -874,9 +875,10 @@ mod tests {
     #[test]
     fn reset_equals_starting_from_zeros() {
         let device = Device::flex();
-        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
+        let config = PolicyConfig::compact();
+        let net = PolicyNet::new(&config, &device);
         let batch = 4;
-        let x = inputs(batch, &device);
+        let x = inputs(&config, batch, &device);
         let stale = Tensor::random([batch, 128], Distribution::Uniform(-1.0, 1.0), &device);
         // Rows 0 and 3 reset; rows 1 and 2 carry the state on.
         let reset = Tensor::<1>::from_data([1.0f32, 0.0, 0.0, 1.0], &device);
@@ -909,7 +911,7 @@ mod tests {
     fn sequence_matches_steps(config: &PolicyConfig, steps: usize, batch: usize) {
         let device = Device::flex();
         let net = PolicyNet::new(config, &device);
-        let per_step: Vec<Inputs> = (0..steps).map(|_| inputs(batch, &device)).collect();
+        let per_step: Vec<Inputs> = (0..steps).map(|_| inputs(config, batch, &device)).collect();
         // Episodes end here and there: row r resets before step t when (t + r) % 3 == 2.
         let resets: Vec<f32> =
             (0..steps).flat_map(|t| (0..batch).map(move |r| f32::from(u8::from((t + r) % 3 == 2)))).collect();
@@ -981,7 +983,8 @@ mod tests {
     #[test]
     fn a_gradient_reaches_every_parameter() {
         let device = training_device();
-        let net = PolicyNet::new(&PolicyConfig::compact(), &device);
+        let config = PolicyConfig::compact();
+        let net = PolicyNet::new(&config, &device);
         let (steps, batch) = (3, 4);
         let stack = |batchers: Vec<Inputs>| {
             let robot = Tensor::stack::<3>(batchers.iter().map(|x| x.robot.clone()).collect(), 0);
@@ -990,7 +993,7 @@ mod tests {
             let pair_mask = Tensor::stack::<4>(batchers.iter().map(|x| x.pair_mask.clone()).collect(), 0);
             (robot, entities, mask, pair_mask)
         };
-        let (robot, entities, mask, pair_mask) = stack((0..steps).map(|_| inputs(batch, &device)).collect());
+        let (robot, entities, mask, pair_mask) = stack((0..steps).map(|_| inputs(&config, batch, &device)).collect());
         // A non-zero initial state, or the GRU's hidden weights get no gradient at step 0.
         let hidden = Tensor::random([batch, 128], Distribution::Uniform(-1.0, 1.0), &device);
         let reset = Tensor::zeros([steps, batch], &device);

@@ -62,7 +62,8 @@ pub enum PpoError {
     Diverged(String),
 }
 
-/// PPO's hyperparameters (defaults: CrowdNav++'s, RL.md).
+/// PPO's hyperparameters (defaults: CrowdNav++'s, RL.md, except the learning rate and
+/// the time limit, chosen on validation cases: README "PPO conventions").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
@@ -75,7 +76,8 @@ pub struct PpoConfig {
     /// Minibatches per epoch, each of `n_envs / minibatches` whole sequences; must divide
     /// `n_envs` (2).
     pub minibatches: usize,
-    /// Adam's learning rate, at the first update (4e-5).
+    /// Adam's learning rate, at the first update (1e-4; CrowdNav++: 4e-5, which barely
+    /// moves the policy in 2e6 env steps).
     pub lr: f64,
     /// How the learning rate moves over the run (`constant`, CrowdNav++'s).
     #[serde(skip_serializing_if = "LrSchedule::is_constant")]
@@ -96,7 +98,7 @@ pub struct PpoConfig {
     pub entropy_coef: f64,
     /// Largest global gradient norm over all parameters (0.5).
     pub max_grad_norm: f64,
-    /// How an episode cut by the time limit enters GAE (`terminal`, CrowdNav++'s).
+    /// How an episode cut by the time limit enters GAE (`bootstrap`; CrowdNav++: `terminal`).
     pub time_limit: TimeLimit,
 }
 
@@ -126,10 +128,10 @@ pub enum TimeLimit {
     /// As any other end: the state after it is worth 0 (CrowdNav++, whose
     /// `use_proper_time_limits` is off). The robot sees no clock, so the same state is
     /// worth its future in one episode and 0 in another.
-    #[default]
     Terminal,
     /// A truncation: the timeout step's reward gains `gamma * V(s_T)`, the value of the
     /// state the limit cut (baselines' `use_proper_time_limits`, SB3's timeout bootstrap).
+    #[default]
     Bootstrap,
 }
 
@@ -140,7 +142,7 @@ impl Default for PpoConfig {
             n_steps: 30,
             epochs: 5,
             minibatches: 2,
-            lr: 4e-5,
+            lr: 1e-4,
             lr_schedule: LrSchedule::Constant,
             adam_eps: 1e-5,
             gamma: 0.99,
@@ -150,7 +152,7 @@ impl Default for PpoConfig {
             value_coef: 0.5,
             entropy_coef: 0.0,
             max_grad_norm: 0.5,
-            time_limit: TimeLimit::Terminal,
+            time_limit: TimeLimit::Bootstrap,
         }
     }
 }

@@ -736,7 +736,8 @@ pub(crate) mod tests {
             ..PpoConfig::default()
         };
         let train = TrainSchedule { total_env_steps: 3 * 32, ..TrainSchedule::default() };
-        let config = NavTrainConfig { policy: tiny_policy(), ppo, train, ..NavTrainConfig::default() };
+        let config =
+            NavTrainConfig { policy: tiny_policy(), ppo, train, warm_start: None, ..NavTrainConfig::default() };
         let mut trainer = Trainer::new(config, 1, cv(), &pool()).expect("valid");
         let report = run(&mut trainer, &pool(), |_| ControlFlow::Continue(())).expect("trains");
         let rates: Vec<f64> = report.updates.iter().map(|update| update.lr).collect();
@@ -875,6 +876,7 @@ pub(crate) mod tests {
             ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 1, time_limit, ..PpoConfig::default() },
             // 240 steps per environment: 60 s, past the 50 s time limit.
             train: TrainSchedule { total_env_steps: 8 * 240, ..TrainSchedule::default() },
+            warm_start: None,
             ..NavTrainConfig::default()
         };
         let report = train(&config, 3, &pool(), |_| ControlFlow::Continue(())).expect("trains");
@@ -950,7 +952,7 @@ pub(crate) mod tests {
         let mut config = NavTrainConfig::default();
         config.train.total_env_steps = 0;
         assert_eq!(config.validate().expect_err("invalid").field.as_deref(), Some("train.total_env_steps"));
-        assert_eq!(NavTrainConfig::default().updates(), 20_000_000_u64.div_ceil(480));
+        assert_eq!(NavTrainConfig::default().updates(), 2_000_000_u64.div_ceil(480));
     }
 
     /// The learning test: on the easy task (no humans, no obstacles, a 6 m
@@ -965,6 +967,8 @@ pub(crate) mod tests {
             policy: tiny_policy(),
             ppo: PpoConfig { n_envs: 8, n_steps: 30, epochs: 4, lr: 1e-3, ..PpoConfig::default() },
             train: TrainSchedule { total_env_steps: 100 * 240, ..TrainSchedule::default() },
+            // PPO alone, from a random network: a warm start would begin near the goal.
+            warm_start: None,
             ..NavTrainConfig::default()
         };
         let pool = pool();
