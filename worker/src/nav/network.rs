@@ -99,6 +99,13 @@ pub struct PolicyConfig {
     /// What each entity row holds: offsets (CrowdNav++'s) or offsets and clearances (ours,
     /// the default).
     pub entity_features: EntityFeatures,
+    /// A bound b on the actor mean's norm, m/s: the mean becomes `b tanh(|m|) m / |m|`
+    /// (ours; `null`, CrowdNav++'s, leaves it unbounded). The env clips actions to v_max,
+    /// so an unbounded mean can outgrow the noise instead of the noise shrinking: at a
+    /// sigma of 0.9 m/s the mean's norm grew from 1.9 to 7.4 m/s over 2e6 env steps and
+    /// the robot drove at full speed only (BENCHMARKS stage 11).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_bound: Option<f64>,
 }
 
 impl PolicyConfig {
@@ -118,6 +125,7 @@ impl PolicyConfig {
             head_layers: 2,
             log_std_init: 0.0,
             entity_features: EntityFeatures::Offsets,
+            mean_bound: None,
         }
     }
 
@@ -137,6 +145,7 @@ impl PolicyConfig {
             head_layers: 2,
             log_std_init: 0.0,
             entity_features: EntityFeatures::Clearance,
+            mean_bound: None,
         }
     }
 
@@ -175,6 +184,9 @@ impl PolicyConfig {
         if !self.log_std_init.is_finite() || 5.0 < self.log_std_init.abs() {
             return Err(ConfigError::field("log_std_init", "must be finite and in [-5, 5]"));
         }
+        if let Some(bound) = self.mean_bound {
+            ConfigError::check_positive("mean_bound", bound, 100.0)?;
+        }
         Ok(())
     }
 }
@@ -195,6 +207,8 @@ struct Sizes {
     log_std_init: f64,
     #[serde(default)]
     entity_features: EntityFeatures,
+    #[serde(default)]
+    mean_bound: Option<f64>,
 }
 
 impl TryFrom<serde_json::Value> for PolicyConfig {
@@ -220,6 +234,7 @@ impl TryFrom<serde_json::Value> for PolicyConfig {
                 head_layers: s.head_layers,
                 log_std_init: s.log_std_init,
                 entity_features: s.entity_features,
+                mean_bound: s.mean_bound,
             }),
         }
     }
@@ -521,7 +536,12 @@ impl PolicyNet {
         let actor = self.actor.iter().fold(hidden.clone(), |x, layer| tanh(dense(layer, x)));
         let critic = self.critic.iter().fold(hidden, |x, layer| tanh(dense(layer, x)));
         let value = dense(&self.critic_value, critic).reshape([rows]); // [rows]
-        (dense(&self.actor_mean, actor), value)
+        let mean = dense(&self.actor_mean, actor); // [rows, 2]
+        let mean = match self.config.mean_bound {
+            Some(bound) => bounded(mean, bound),
+            None => mean,
+        };
+        (mean, value)
     }
 
     /// One time step for a batch of environments.
@@ -597,6 +617,18 @@ impl PolicyNet {
             state,
         )
     }
+}
+
+/// `bound * tanh(r) * m / r` per row, r = |m| (smoothed at 0): the norm stays below
+/// `bound`, the direction is m's, and near 0 it is m itself.
+///
+/// # Shapes
+/// - `mean`: `[rows, 2]`
+/// - output: `[rows, 2]`
+fn bounded(mean: Tensor<2>, bound: f64) -> Tensor<2> {
+    let norm = mean.clone().powi_scalar(2).sum_dim(1).add_scalar(1e-12).sqrt(); // [rows, 1]
+    let scale = tanh(norm.clone()).div(norm).mul_scalar(bound); // [rows, 1]
+    mean * scale
 }
 
 #[cfg(test)]
@@ -717,6 +749,28 @@ mod tests {
             assert_eq!(hidden.dims(), [batch, config.gru_hidden]);
             assert!(values(mean).iter().chain(&values(value)).chain(&values(hidden)).all(|v| v.is_finite()));
             assert_eq!(values(log_std), vec![0.0, 0.0]);
+        }
+    }
+
+    #[test]
+    fn a_bounded_mean_keeps_its_direction_below_the_bound() {
+        let device = Device::flex();
+        let rows = Tensor::<2>::from_data(TensorData::new(vec![3.0f32, 4.0, 1e-4, 0.0, 0.0, 0.0], [3, 2]), &device);
+        let got = values(bounded(rows, 2.0));
+        let scale = 2.0 * 5.0f32.tanh() / 5.0;
+        let want = [3.0 * scale, 4.0 * scale, 2e-4, 0.0, 0.0, 0.0];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{got:?} against {want:?}");
+        }
+        // A network's means stay inside the bound whatever its inputs' scale.
+        let config = PolicyConfig { mean_bound: Some(1.0), ..PolicyConfig::compact() };
+        let net = PolicyNet::new(&config, &device);
+        let x = inputs(&config, 8, &device);
+        let entities = x.entities.mul_scalar(100.0);
+        let hidden = net.initial_hidden(8, &device);
+        let (mean, ..) = net.forward_step(x.robot, entities, x.mask, x.pair_mask, hidden, Tensor::zeros([8], &device));
+        for row in values(mean).chunks(2) {
+            assert!(row[0].hypot(row[1]) < 1.0, "{row:?}");
         }
     }
 
@@ -1022,10 +1076,18 @@ mod tests {
         assert_eq!(field(bad).as_deref(), Some("gru_hidden"));
         let bad = PolicyConfig { log_std_init: f64::NAN, ..PolicyConfig::compact() };
         assert_eq!(field(bad).as_deref(), Some("log_std_init"));
+        for bound in [0.0, -1.0, f64::NAN, 1e3] {
+            let bad = PolicyConfig { mean_bound: Some(bound), ..PolicyConfig::compact() };
+            assert_eq!(field(bad).as_deref(), Some("mean_bound"), "{bound}");
+        }
         let json = serde_json::json!({ "entity_hidden": 1, "extra": 2 });
         assert!(serde_json::from_value::<PolicyConfig>(json).is_err());
         let round: PolicyConfig =
             serde_json::from_value(serde_json::to_value(PolicyConfig::compact()).expect("serializes")).expect("parses");
         assert_eq!(round, PolicyConfig::compact());
+        let bounded = PolicyConfig { mean_bound: Some(1.5), ..PolicyConfig::compact() };
+        let round: PolicyConfig =
+            serde_json::from_value(serde_json::to_value(&bounded).expect("serializes")).expect("parses");
+        assert_eq!(round, bounded);
     }
 }

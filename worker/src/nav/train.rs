@@ -670,6 +670,7 @@ pub(crate) mod tests {
             head_layers: 1,
             log_std_init: 0.0,
             entity_features: crate::nav::features::EntityFeatures::Offsets,
+            mean_bound: None,
         }
     }
 
