@@ -74,12 +74,15 @@ pub struct CheckedRun {
     /// As exported.
     pub source: BundleRun,
     /// The status it is stored with: its exported one, `leased` read as `queued` (its
-    /// attempt does not run here).
+    /// attempt does not run here), and `cancelled` for an unfinished run of another
+    /// revision of its kind, which this build cannot resume.
     pub status: RunStatus,
+    /// The error it is stored with: its exported one, or why it was cancelled here.
+    pub last_error: Option<String>,
     /// Its config as this build prepares it (canonical form, revision, inputs).
     pub prepared: Prepared,
-    /// Whether this build hashes the config as the exporter did: false for a finished run
-    /// of an earlier revision of its kind, which is kept as a record under its own hash.
+    /// Whether this build hashes the config as the exporter did: false for a run of an
+    /// earlier revision of its kind, which is kept as a record under its own hash.
     pub same_revision: bool,
     /// The cores it asks for: its sweep's `requires`, else its kind's.
     pub requires_cpus: u32,
@@ -182,12 +185,10 @@ fn check_run(
     let prepared = kind.prepare(&source.config).map_err(|err| refuse(format!("{at}: its config: {err}")))?;
     let same_revision = config_hash(&source.kind, prepared.revision, &prepared.canonical_text) == source.config_hash;
     let status = imported_status(&source.status).ok_or_else(|| refuse(format!("{at}: status {:?}", source.status)))?;
-    if !same_revision && !status.is_terminal() {
-        return Err(refuse(format!(
-            "{at}: this build hashes its config differently (its kind's revision or defaults changed since \
-             the export), so it cannot be resumed here; import it with the relnav that exported it"
-        )));
-    }
+    let (status, last_error) = match same_revision || status.is_terminal() {
+        true => (status, source.last_error.clone()),
+        false => (RunStatus::Cancelled, Some(stale_note(&source))),
+    };
     i64::try_from(source.seed).map_err(|_| refuse(format!("{at}: seed {} is above 2^63", source.seed)))?;
     if source.max_attempts == 0 {
         return Err(refuse(format!("{at}: max_attempts is 0; a run has at least one")));
@@ -215,10 +216,20 @@ fn check_run(
         artifacts.push((file.name.clone(), take_file(&at, file, files)?, file.sha256.clone()));
     }
     let requires_cpus = sweep_cpus.unwrap_or(prepared.requires.cpus);
-    Ok(CheckedRun { source, status, prepared, same_revision, requires_cpus, attempts, points, artifacts })
+    Ok(CheckedRun { source, status, last_error, prepared, same_revision, requires_cpus, attempts, points, artifacts })
 }
 
 /// The status a run is stored with here.
+/// Why an unfinished run of another revision is stored cancelled: its record and state
+/// stay readable (tables, plots), but only the build that exported it can go on with it.
+fn stale_note(source: &BundleRun) -> String {
+    format!(
+        "exported {} by relnav {}, whose {} hashes its config differently (the kind's revision or \
+         defaults changed since): this build cannot resume it; import the bundle with that relnav to go on",
+        source.status, source.code_version, source.kind
+    )
+}
+
 fn imported_status(text: &str) -> Option<RunStatus> {
     match text.parse().ok()? {
         RunStatus::Leased => Some(RunStatus::Queued),
@@ -372,14 +383,26 @@ mod tests {
     }
 
     #[test]
+    fn an_unfinished_run_of_another_revision_is_kept_cancelled_with_the_reason() {
+        let mut unfinished = run(1, vec![]);
+        unfinished.status = "queued".into();
+        unfinished.result = None;
+        unfinished.attempts_log = json!([]);
+        unfinished.attempts = 0;
+        unfinished.finished_at = None;
+        let bundle = checked(vec![unfinished], BTreeMap::new()).expect("readable");
+        let kept = &bundle.runs[0];
+        assert_eq!(kept.status, RunStatus::Cancelled);
+        let note = kept.last_error.as_deref().expect("a reason");
+        assert!(note.contains("exported queued") && note.contains("cannot resume it"), "{note}");
+    }
+
+    #[test]
     fn a_dependency_cycle_a_stray_file_and_a_bad_attempt_are_refused() {
         let cycle = checked(vec![run(1, vec![2]), run(2, vec![1])], BTreeMap::new()).unwrap_err();
         assert_eq!(cycle.0, "run 1 depends on itself through its dependencies");
         let stray = BTreeMap::from([("runs/1/x".to_owned(), vec![1u8])]);
         assert_eq!(checked(vec![run(1, vec![])], stray).unwrap_err().0, "file \"runs/1/x\" is not in the manifest");
-        let mut unfinished = run(1, vec![]);
-        unfinished.status = "queued".into();
-        assert!(checked(vec![unfinished], BTreeMap::new()).unwrap_err().0.contains("cannot be resumed here"));
         let mut no_result = run(1, vec![]);
         no_result.result = None;
         assert!(checked(vec![no_result], BTreeMap::new()).unwrap_err().0.contains("needs one succeeded attempt"));

@@ -287,7 +287,7 @@ async fn add_run(tx: &mut WriteTx, run: &CheckedRun, config: &str, hash: &str, i
         .bind(i64::from(source.max_attempts))
         .bind(i64::from(run.requires_cpus))
         .bind(if run.status == RunStatus::Succeeded { 1.0 } else { 0.0 })
-        .bind(&source.last_error)
+        .bind(&run.last_error)
         .bind(source.created_at)
         .bind(finished_at.unwrap_or(source.created_at))
         .bind(finished_at)
