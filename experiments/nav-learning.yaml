@@ -4,7 +4,7 @@
 # cases Table VI reports. Short runs; the settings that win here are run to 2e6 env steps
 # with three seeds before they become defaults.
 #   relnav table nav-learning-lr-std --rows ppo.lr --cols policy.log_std_init --metric sr_pct,cr_pct,tr_pct,mean_return
-# Stages 1-11 ran at nav.train revision 2, whose defaults were CrowdNav++'s learner (lr
+# Stages 1-11 ran at nav.train revision 2 (stage 12 at revision 3), whose defaults were CrowdNav++'s learner (lr
 # 4e-5, terminal timeouts, no warm start, no selection, offsets in the entity rows); each
 # base below names every setting the revision-3 defaults (chosen from these stages) would
 # otherwise change, so resubmitting a stage reruns it.
@@ -335,3 +335,37 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [ppo.lr_schedule], metrics: [sr_pct, cr_pct, tr_pct, mean_return, selected_env_steps, selected_val_sr_pct, gi_pct, itr_pct] }
+---
+# Stage 12: a bounded actor mean. In stage 11 the unclipped mean's norm grew from 1.9 to
+# 7.4 m/s over 2e6 env steps while sigma stayed at 0.9 m/s: the env clips every action
+# to v_max, so the policy made its sampled directions precise by outgrowing the noise,
+# drove at full speed only (0.99 m/s) and collided more as it trained (validation CR 14 %
+# at 576k env steps, 31 % at 2M). policy.mean_bound: 1.0 (v_max) maps the mean into
+# the disc the env keeps, so precision has to come from a smaller sigma. Otherwise
+# stage 11's linear run (its rule's winner), seed 0, validation cases.
+#   relnav table nav-learning-bounded-mean --rows policy.mean_bound --metric sr_pct,cr_pct,tr_pct,selected_env_steps,selected_val_sr_pct
+#   relnav plot RUN... --metric val_sr_pct,action_norm,sigma,speed_mps
+name: nav-learning-bounded-mean
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap, lr_schedule: linear }
+  warm_start: { teacher: dsoa, demo_env_steps: 8000, dagger_rounds: 2, epochs: 16 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val, select: { every: 400, episodes: 100 } }
+grid:
+  policy.mean_bound: [1.0]
+seeds: [0]
+requires: { cpus: 2 }
+table: { rows: [policy.mean_bound], metrics: [sr_pct, cr_pct, tr_pct, mean_return, selected_env_steps, selected_val_sr_pct, gi_pct, itr_pct] }

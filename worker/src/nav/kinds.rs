@@ -325,7 +325,7 @@ mod tests {
     fn tiny(updates: u64) -> Value {
         json!({
             "policy": tiny_policy(),
-            "ppo": { "n_envs": 4, "n_steps": 8, "epochs": 1 },
+            "ppo": { "n_envs": 4, "n_steps": 8, "epochs": 1, "lr_schedule": "constant" },
             "train": { "total_env_steps": updates * 32, "checkpoint_every": 2, "eval_episodes": 3, "select": null },
             "warm_start": null,
         })

@@ -79,8 +79,7 @@ pub struct PpoConfig {
     /// Adam's learning rate, at the first update (1e-4; CrowdNav++: 4e-5, which barely
     /// moves the policy in 2e6 env steps).
     pub lr: f64,
-    /// How the learning rate moves over the run (`constant`, CrowdNav++'s).
-    #[serde(skip_serializing_if = "LrSchedule::is_constant")]
+    /// How the learning rate moves over the run (`linear`; CrowdNav++: `constant`).
     pub lr_schedule: LrSchedule,
     /// Adam's epsilon (1e-5; burn's default is 1e-8).
     pub adam_eps: f64,
@@ -107,18 +106,12 @@ pub struct PpoConfig {
 #[serde(rename_all = "snake_case")]
 pub enum LrSchedule {
     /// `lr` at every update (CrowdNav++).
-    #[default]
     Constant,
     /// From `lr` at the first update linearly down towards 0 after the last (CleanRL's
-    /// `anneal_lr`, ours here): late updates only refine what the policy reached.
+    /// `anneal_lr`, ours and the default): late updates only refine what the policy
+    /// reached (validation SR 89.0 % against 74.0 % at 2e6 env steps, BENCHMARKS stage 11).
+    #[default]
     Linear,
-}
-
-impl LrSchedule {
-    /// Whether this is CrowdNav++'s constant rate, left out of canonical configs.
-    pub fn is_constant(&self) -> bool {
-        *self == Self::Constant
-    }
 }
 
 /// How an episode cut by the time limit enters GAE.
@@ -143,7 +136,7 @@ impl Default for PpoConfig {
             epochs: 5,
             minibatches: 2,
             lr: 1e-4,
-            lr_schedule: LrSchedule::Constant,
+            lr_schedule: LrSchedule::Linear,
             adam_eps: 1e-5,
             gamma: 0.99,
             lambda: 0.95,
@@ -536,12 +529,16 @@ mod tests {
         for (rate, expected) in rates.iter().zip([1e-3, 0.75e-3, 0.5e-3, 0.25e-3]) {
             assert!((rate - expected).abs() < 1e-15, "{rates:?}");
         }
-        let constant = PpoConfig { lr: 1e-3, ..PpoConfig::default() };
+        let constant = PpoConfig { lr: 1e-3, lr_schedule: LrSchedule::Constant, ..PpoConfig::default() };
         assert!((0..4).all(|update| constant.lr_at(update, 4) == 1e-3));
         let canonical = serde_json::to_value(&constant).expect("serialises");
-        assert!(canonical.get("lr_schedule").is_none(), "the constant default stays out of canonical configs");
-        let parsed: PpoConfig = serde_json::from_value(serde_json::json!({ "lr_schedule": "linear" })).expect("parses");
-        assert_eq!(parsed.lr_schedule, LrSchedule::Linear);
+        assert_eq!(
+            canonical["lr_schedule"], "constant",
+            "a schedule that is not the default stays in canonical configs"
+        );
+        let parsed: PpoConfig =
+            serde_json::from_value(serde_json::json!({ "lr_schedule": "constant" })).expect("parses");
+        assert_eq!(parsed.lr_schedule, LrSchedule::Constant);
     }
 
     #[test]
