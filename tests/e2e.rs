@@ -729,17 +729,19 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
         "requires": { "cpus": 1 },
     });
     let run_id = submit(&server, train).await["run_ids"][0].as_i64().unwrap();
-    // Kill the worker once the run has stored a checkpoint past its first interval.
+    // Kill the worker once the run has stored a checkpoint past its first interval. The
+    // progress fraction travels in fixed point (8/400 reads back a hair above 0.02), so it
+    // is read back as the whole number of updates it stands for.
     let killed_at = eventually("a checkpoint past the first interval", Duration::from_secs(120), || async {
         let detail = run(&server, run_id).await;
         let stored = detail["artifacts"].as_array()?.iter().any(|name| name == "checkpoint.last.bpk");
-        let progress = detail["progress"].as_f64()?;
+        let done = (detail["progress"].as_f64()? * updates as f64).round() as u64;
         let training = detail["phase"] == "train";
-        (stored && training && progress > 2.0 * every as f64 / updates as f64).then_some(progress)
+        (stored && training && done > 2 * every).then_some(done)
     })
     .await;
     doomed.kill();
-    assert!(killed_at < 0.9, "the run was still early when its worker was killed ({killed_at})");
+    assert!(killed_at < updates * 9 / 10, "the run was still early when its worker was killed ({killed_at})");
     let _survivor = Worker::start(&server.grpc, &[]);
     eventually("the run to succeed", Duration::from_secs(240), || async {
         (run(&server, run_id).await["status"] == "succeeded").then_some(())
@@ -752,7 +754,9 @@ async fn a_training_run_whose_worker_is_killed_resumes_from_its_last_checkpoint(
     let result = &detail["result"];
     let resumed = result["details"]["resumed_after_updates"].as_u64().expect("the second attempt resumed");
     assert!(resumed >= every && resumed % every == 0, "resumed from a checkpoint boundary: {resumed}");
-    assert!(resumed as f64 >= (killed_at * updates as f64) - every as f64, "at most one interval lost: {resumed}");
+    // Update k's progress is shown before its checkpoint is stored, so a kill seen at k
+    // finds every checkpoint before k stored: at most one interval is done again.
+    assert!(resumed + every >= killed_at, "at most one interval lost: resumed after {resumed}, killed at {killed_at}");
     assert_eq!(result["metrics"]["train_updates"], json!(updates as f64), "every update done once: {result}");
 }
 
