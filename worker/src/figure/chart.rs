@@ -113,6 +113,9 @@ impl Figure for ChartGrid {
 /// Tick labels short enough for the label area: 0.25, 0.0125, 3.1e5, 2.0e-4 (three
 /// decimals below 0.1, so ticks 0.0125 apart stay distinct).
 fn compact(value: &f64) -> String {
+    // A tick at zero computed in floating point can come out as +-5.6e-17; nothing drawn
+    // here is that small (the smallest learning rates are 1e-9), so it is labelled zero.
+    let value = if value.abs() < 1e-12 { &0.0 } else { value };
     let magnitude = value.abs();
     match (magnitude != 0.0 && !(1e-2..1e4).contains(&magnitude), magnitude != 0.0 && magnitude < 0.1) {
         (true, _) => format!("{value:.1e}"),
@@ -142,6 +145,30 @@ impl LineChart {
     }
 }
 
+/// The caption's font size, the margin around the chart and the x labels' height, in pixels.
+const CAPTION_PX: u32 = 22;
+const MARGIN_PX: u32 = 12;
+const X_LABEL_AREA_PX: u32 = 40;
+/// What of a chart's height is not its plot: the caption (font size and its gap), both
+/// margins and the x labels.
+const CHROME_HEIGHT_PX: u32 = CAPTION_PX + 10 + 2 * MARGIN_PX + X_LABEL_AREA_PX;
+/// The legend box's height per line and its frame (14 px labels, plotters' spacing).
+const LEGEND_LINE_PX: f64 = 20.0;
+const LEGEND_FRAME_PX: f64 = 16.0;
+
+/// `range` extended upwards so that the legend box of `lines` lines, drawn at the top of a
+/// plot `plot_height` pixels high, covers none of it: a line near the top (entropy,
+/// sigma, a rate near 100 %) stays visible. The room is capped at half the plot.
+fn with_legend_room(range: std::ops::Range<f64>, lines: usize, plot_height: f64) -> std::ops::Range<f64> {
+    let legend = lines as f64 * LEGEND_LINE_PX + LEGEND_FRAME_PX;
+    let share = match plot_height > 0.0 {
+        true => (legend / plot_height).min(0.5),
+        false => 0.5,
+    };
+    let top = range.start + (range.end - range.start) / (1.0 - share);
+    range.start..top
+}
+
 /// `lo..hi` padded by 5 % (or by 0.5 when the range is a point).
 fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
     let pad = if hi - lo > 1e-9 { (hi - lo) * 0.05 } else { 0.5 };
@@ -165,12 +192,14 @@ impl Figure for LineChart {
             return Err(format!("{}: no finite point", self.title));
         }
         area.fill(&WHITE).map_err(|err| err.to_string())?;
+        let plot_height = f64::from(area.dim_in_pixel().1) - f64::from(CHROME_HEIGHT_PX);
+        let y_range = with_legend_room(padded(y0.min(0.0), y1), self.series.len(), plot_height);
         let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, (FONT, 22))
-            .margin(12)
-            .x_label_area_size(40)
+            .caption(&self.title, (FONT, CAPTION_PX))
+            .margin(MARGIN_PX)
+            .x_label_area_size(X_LABEL_AREA_PX)
             .y_label_area_size(56)
-            .build_cartesian_2d(padded(x0, x1), padded(y0.min(0.0), y1))
+            .build_cartesian_2d(padded(x0, x1), y_range)
             .map_err(|err| err.to_string())?;
         chart
             .configure_mesh()
@@ -242,9 +271,25 @@ mod tests {
         let labels: std::collections::BTreeSet<String> = ticks.iter().map(compact).collect();
         assert_eq!(labels.len(), ticks.len(), "{labels:?}");
         assert_eq!(
-            (compact(&0.25), compact(&0.0), compact(&3.1e5), compact(&2e-4)),
-            ("0.25".into(), "0.00".into(), "3.1e5".into(), "2.0e-4".into())
+            (compact(&0.25), compact(&0.0), compact(&3.1e5), compact(&2e-4), compact(&-5.55e-17), compact(&1e-9)),
+            ("0.25".into(), "0.00".into(), "3.1e5".into(), "2.0e-4".into(), "0.00".into(), "1.0e-9".into())
         );
+    }
+
+    #[test]
+    fn the_legend_box_covers_no_data() {
+        for (lines, plot_height) in [(1, 226.0), (3, 226.0), (1, 386.0), (12, 226.0), (1, -5.0)] {
+            let (lo, hi) = (-2.0, 3.0);
+            let range = with_legend_room(lo..hi, lines, plot_height);
+            let legend_px = (lines as f64 * LEGEND_LINE_PX + LEGEND_FRAME_PX).min(0.5 * plot_height.max(0.0));
+            // Pixels from the plot's top down to the highest data point.
+            let above_data_px = (range.end - hi) / (range.end - range.start) * plot_height.max(0.0);
+            assert!(
+                above_data_px >= legend_px - 1e-9,
+                "{lines} lines, {plot_height} px: {above_data_px} < {legend_px}"
+            );
+            assert_eq!(range.start, lo, "the bottom stays");
+        }
     }
 
     #[test]
