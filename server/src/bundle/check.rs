@@ -219,7 +219,6 @@ fn check_run(
     Ok(CheckedRun { source, status, last_error, prepared, same_revision, requires_cpus, attempts, points, artifacts })
 }
 
-/// The status a run is stored with here.
 /// Why an unfinished run of another revision is stored cancelled: its record and state
 /// stay readable (tables, plots), but only the build that exported it can go on with it.
 fn stale_note(source: &BundleRun) -> String {
@@ -230,6 +229,7 @@ fn stale_note(source: &BundleRun) -> String {
     )
 }
 
+/// The status a run is stored with here.
 fn imported_status(text: &str) -> Option<RunStatus> {
     match text.parse().ok()? {
         RunStatus::Leased => Some(RunStatus::Queued),
