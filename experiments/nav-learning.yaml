@@ -369,3 +369,37 @@ grid:
 seeds: [0]
 requires: { cpus: 2 }
 table: { rows: [policy.mean_bound], metrics: [sr_pct, cr_pct, tr_pct, mean_return, selected_env_steps, selected_val_sr_pct, gi_pct, itr_pct] }
+---
+# Stage 13: stage 12 on three seeds. Stage 12's bounded mean (seed 0) passed its rule
+# (validation SR 89.5 / CR 7.0 % against 89.0 / 8.5 % unbounded), one seed. Both arms on
+# seeds 0-2; seed 0 of each is stage 11's linear run and stage 12's run (import the
+# bundles nav-learning-keep and nav-learning-bounded-mean first: only four runs train).
+# Rule, stated before the new seeds run: policy.mean_bound 1.0 becomes nav.train's
+# default if its mean validation SR over the three seeds is not lower and its mean CR is
+# lower than unbounded's; otherwise the unbounded mean stays.
+#   relnav table nav-learning-bounded-mean-seeds --rows policy.mean_bound --metric sr_pct,cr_pct,tr_pct,selected_env_steps,selected_val_sr_pct
+#   relnav plot --bundle DIR --over-seeds --metric val_sr_pct,val_cr_pct,sigma,speed_mps
+name: nav-learning-bounded-mean-seeds
+kind: nav.train
+base:
+  forecast: { kind: constant_velocity }
+  ppo: { lr: 1.0e-4, time_limit: bootstrap, lr_schedule: linear }
+  warm_start: { teacher: dsoa, demo_env_steps: 8000, dagger_rounds: 2, epochs: 16 }
+  policy:
+    entity_hidden: 64
+    attention_width: 64
+    attention_heads: 8
+    entity_width: 64
+    robot_width: 64
+    robot_attention_width: 64
+    gru_hidden: 128
+    head_width: 64
+    head_layers: 2
+    log_std_init: 0.0
+    entity_features: clearance
+  train: { total_env_steps: 2000000, eval_episodes: 200, eval_cases: val, select: { every: 400, episodes: 100 } }
+grid:
+  policy.mean_bound: [null, 1.0]
+seeds: [0, 1, 2]
+requires: { cpus: 2 }
+table: { rows: [policy.mean_bound], metrics: [sr_pct, cr_pct, tr_pct, mean_return, selected_env_steps, selected_val_sr_pct, gi_pct, itr_pct] }

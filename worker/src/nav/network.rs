@@ -69,7 +69,8 @@ pub const PREDICTED_POSITIONS: usize = 5;
 pub const MASK_FILL: f32 = -1e9;
 
 /// The network's sizes (Section V states none; the presets are CrowdNav++'s and a
-/// compact one). A config gives every size, or a preset's name (`policy: compact`).
+/// compact one). A config gives every size, a preset's name (`policy: compact`), or a
+/// preset with some fields changed (`policy: {preset: compact, mean_bound: null}`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, try_from = "serde_json::Value")]
 pub struct PolicyConfig {
@@ -211,36 +212,96 @@ struct Sizes {
     mean_bound: Option<f64>,
 }
 
+/// A preset and the fields that replace its values, as [`PolicyConfig`]'s fields.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PresetWith {
+    preset: String,
+    entity_hidden: Option<usize>,
+    attention_width: Option<usize>,
+    attention_heads: Option<usize>,
+    entity_width: Option<usize>,
+    robot_width: Option<usize>,
+    robot_attention_width: Option<usize>,
+    gru_hidden: Option<usize>,
+    head_width: Option<usize>,
+    head_layers: Option<usize>,
+    log_std_init: Option<f64>,
+    entity_features: Option<EntityFeatures>,
+    /// Absent keeps the preset's bound; `null` removes it.
+    #[serde(default, deserialize_with = "present")]
+    mean_bound: Option<Option<f64>>,
+}
+
+/// A field that is present, `null` included (`Some(None)`), as against absent (`None`).
+fn present<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(field: D) -> Result<Option<T>, D::Error> {
+    T::deserialize(field).map(Some)
+}
+
+impl PresetWith {
+    /// The preset with every given field replaced.
+    fn resolve(self) -> Result<PolicyConfig, String> {
+        let base = PolicyConfig::preset(&self.preset)?;
+        Ok(PolicyConfig {
+            entity_hidden: self.entity_hidden.unwrap_or(base.entity_hidden),
+            attention_width: self.attention_width.unwrap_or(base.attention_width),
+            attention_heads: self.attention_heads.unwrap_or(base.attention_heads),
+            entity_width: self.entity_width.unwrap_or(base.entity_width),
+            robot_width: self.robot_width.unwrap_or(base.robot_width),
+            robot_attention_width: self.robot_attention_width.unwrap_or(base.robot_attention_width),
+            gru_hidden: self.gru_hidden.unwrap_or(base.gru_hidden),
+            head_width: self.head_width.unwrap_or(base.head_width),
+            head_layers: self.head_layers.unwrap_or(base.head_layers),
+            log_std_init: self.log_std_init.unwrap_or(base.log_std_init),
+            entity_features: self.entity_features.unwrap_or(base.entity_features),
+            mean_bound: self.mean_bound.unwrap_or(base.mean_bound),
+        })
+    }
+}
+
 impl TryFrom<serde_json::Value> for PolicyConfig {
     type Error = String;
 
-    /// A preset's name, or every size (serde's own message names a missing or unknown one).
+    /// A preset's name, a preset with changed fields, or every size (serde's own message
+    /// names a missing or unknown one).
     fn try_from(spec: serde_json::Value) -> Result<Self, String> {
         match spec {
-            serde_json::Value::String(name) => match name.as_str() {
-                "crowdnav" => Ok(Self::crowdnav()),
-                "compact" => Ok(Self::compact()),
-                other => Err(format!("unknown policy preset {other:?} (crowdnav | compact)")),
-            },
-            sizes => serde_json::from_value::<Sizes>(sizes).map_err(|err| err.to_string()).map(|s| Self {
-                entity_hidden: s.entity_hidden,
-                attention_width: s.attention_width,
-                attention_heads: s.attention_heads,
-                entity_width: s.entity_width,
-                robot_width: s.robot_width,
-                robot_attention_width: s.robot_attention_width,
-                gru_hidden: s.gru_hidden,
-                head_width: s.head_width,
-                head_layers: s.head_layers,
-                log_std_init: s.log_std_init,
-                entity_features: s.entity_features,
-                mean_bound: s.mean_bound,
-            }),
+            serde_json::Value::String(name) => Self::preset(&name),
+            serde_json::Value::Object(fields) if fields.contains_key("preset") => {
+                serde_json::from_value::<PresetWith>(serde_json::Value::Object(fields))
+                    .map_err(|err| err.to_string())?
+                    .resolve()
+            }
+            sizes => serde_json::from_value::<Sizes>(sizes)
+                .map_err(|err| format!("{err} (give every size, or a `preset` whose fields to change)"))
+                .map(|s| Self {
+                    entity_hidden: s.entity_hidden,
+                    attention_width: s.attention_width,
+                    attention_heads: s.attention_heads,
+                    entity_width: s.entity_width,
+                    robot_width: s.robot_width,
+                    robot_attention_width: s.robot_attention_width,
+                    gru_hidden: s.gru_hidden,
+                    head_width: s.head_width,
+                    head_layers: s.head_layers,
+                    log_std_init: s.log_std_init,
+                    entity_features: s.entity_features,
+                    mean_bound: s.mean_bound,
+                }),
         }
     }
 }
 
 impl PolicyConfig {
+    /// The preset called `name`.
+    fn preset(name: &str) -> Result<Self, String> {
+        match name {
+            "crowdnav" => Ok(Self::crowdnav()),
+            "compact" => Ok(Self::compact()),
+            other => Err(format!("unknown policy preset {other:?} (crowdnav | compact)")),
+        }
+    }
+
     /// The preset these sizes are, if any (`compact`, `crowdnav`).
     pub fn preset_name(&self) -> Option<&'static str> {
         [("compact", Self::compact()), ("crowdnav", Self::crowdnav())]
@@ -1089,5 +1150,30 @@ mod tests {
         let round: PolicyConfig =
             serde_json::from_value(serde_json::to_value(&bounded).expect("serializes")).expect("parses");
         assert_eq!(round, bounded);
+    }
+
+    #[test]
+    fn a_preset_with_changed_fields_keeps_the_rest_of_the_preset() {
+        let parse = |json| serde_json::from_value::<PolicyConfig>(json);
+        let offsets =
+            parse(serde_json::json!({ "preset": "crowdnav", "entity_features": "offsets", "gru_hidden": 64 }));
+        let expected =
+            PolicyConfig { entity_features: EntityFeatures::Offsets, gru_hidden: 64, ..PolicyConfig::crowdnav() };
+        assert_eq!(offsets.expect("parses"), expected);
+        assert_eq!(parse(serde_json::json!({ "preset": "compact" })).expect("parses"), PolicyConfig::compact());
+        let bounded = parse(serde_json::json!({ "preset": "compact", "mean_bound": 2.0 })).expect("parses");
+        assert_eq!(bounded.mean_bound, Some(2.0));
+        // `null` removes a bound whatever the preset's is; absent keeps the preset's.
+        let changes = |json| serde_json::from_value::<PresetWith>(json).expect("parses").mean_bound;
+        assert_eq!(changes(serde_json::json!({ "preset": "compact" })), None);
+        assert_eq!(changes(serde_json::json!({ "preset": "compact", "mean_bound": null })), Some(None));
+        assert_eq!(changes(serde_json::json!({ "preset": "compact", "mean_bound": 1.0 })), Some(Some(1.0)));
+        for bad in [
+            serde_json::json!({ "preset": "huge" }),
+            serde_json::json!({ "preset": "compact", "width": 3 }),
+            serde_json::json!({ "preset": 3 }),
+        ] {
+            assert!(parse(bad.clone()).is_err(), "{bad}");
+        }
     }
 }
