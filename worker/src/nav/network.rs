@@ -54,7 +54,7 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::job::ConfigError;
-use crate::tensor::fused::dense;
+use crate::tensor::fused::{self, GruLayer, dense};
 
 use super::features::EntityFeatures;
 pub use super::features::ROBOT_FEATURES;
@@ -582,9 +582,42 @@ impl PolicyNet {
     /// - output: `[rows, gru_hidden]`
     pub fn recur(&self, x: Tensor<2>, hidden: Tensor<2>, reset: Tensor<1>) -> Tensor<2> {
         let [rows, d_input] = x.dims();
-        let keep = reset.mul_scalar(-1.0).add_scalar(1.0).unsqueeze_dim::<2>(1); // [rows, 1]
-        let out = self.gru.forward(x.reshape([rows, 1, d_input]), Some(hidden * keep)); // [rows, 1, gru_hidden]
-        out.reshape([rows, self.config.gru_hidden]) // [rows, gru_hidden]
+        let state = hidden * kept(reset);
+        match fused::runs_on(&x.device()) {
+            true => GruLayer::new(&self.gru).step(x, Some(state)),
+            false => {
+                let out = self.gru.forward(x.reshape([rows, 1, d_input]), Some(state)); // [rows, 1, gru_hidden]
+                out.reshape([rows, self.config.gru_hidden]) // [rows, gru_hidden]
+            }
+        }
+    }
+
+    /// The GRU over `T` steps of `b` rows from `hidden`, `reset[t]` zeroing the state
+    /// before step t; the states after every step. On flex the input products of all
+    /// steps are one product ([`GruLayer::inputs`]), only the recurrent ones loop.
+    ///
+    /// # Shapes
+    /// - `x`: `[T, b, entity_width + robot_width]`; `hidden`: `[b, gru_hidden]`; `reset`: `[T, b]`
+    /// - output: `[T, b, gru_hidden]`
+    fn recur_sequence(&self, x: Tensor<3>, hidden: Tensor<2>, reset: Tensor<2>) -> Tensor<3> {
+        let [steps, batch, d_input] = x.dims();
+        let resets = reset.chunk(steps, 0).into_iter().map(|reset_t| reset_t.reshape([batch]));
+        let mut state = hidden;
+        let mut states = Vec::with_capacity(steps);
+        if !fused::runs_on(&x.device()) {
+            for (x_t, reset_t) in x.chunk(steps, 0).into_iter().zip(resets) {
+                state = self.recur(x_t.reshape([batch, d_input]), state, reset_t);
+                states.push(state.clone());
+            }
+            return Tensor::stack(states, 0);
+        }
+        let layer = GruLayer::new(&self.gru);
+        let inputs = layer.inputs(x.reshape([steps * batch, d_input])); // [T * b, 3 gru_hidden]
+        for (inputs_t, reset_t) in inputs.chunk(steps, 0).into_iter().zip(resets) {
+            state = layer.step_from(inputs_t, Some(state * kept(reset_t))); // [b, gru_hidden]
+            states.push(state.clone());
+        }
+        Tensor::stack(states, 0)
     }
 
     /// Actor mean and critic value from GRU states.
@@ -662,15 +695,9 @@ impl PolicyNet {
             pair_mask.reshape([rows, n, n]),       // [T * b, n, n]
         ); // [T * b, d]
         let d_input = x.dims()[1];
-        let x = x.reshape([steps, batch, d_input]); // [T, b, d]
-        let mut state = hidden;
-        let mut states = Vec::with_capacity(steps);
-        for (x_t, reset_t) in x.chunk(steps, 0).into_iter().zip(reset.chunk(steps, 0)) {
-            state = self.recur(x_t.reshape([batch, d_input]), state, reset_t.reshape([batch]));
-            states.push(state.clone());
-        }
-        let hidden_all = Tensor::stack::<3>(states, 0).reshape([rows, self.config.gru_hidden]); // [T * b, gru_hidden]
-        let (mean, value) = self.heads(hidden_all);
+        let states = self.recur_sequence(x.reshape([steps, batch, d_input]), hidden, reset); // [T, b, gru_hidden]
+        let state = states.clone().narrow(0, steps - 1, 1).reshape([batch, self.config.gru_hidden]); // [b, gru_hidden]
+        let (mean, value) = self.heads(states.reshape([rows, self.config.gru_hidden]));
         (
             mean.reshape([steps, batch, ACTION_DIM]), // [T, b, 2]
             self.log_std.val(),
@@ -678,6 +705,11 @@ impl PolicyNet {
             state,
         )
     }
+}
+
+/// `1 - reset` as a column (`[rows]` -> `[rows, 1]`): the share of the state a row keeps.
+fn kept(reset: Tensor<1>) -> Tensor<2> {
+    reset.mul_scalar(-1.0).add_scalar(1.0).unsqueeze_dim::<2>(1)
 }
 
 /// `bound * tanh(r) * m / r` per row, r = |m| (smoothed at 0): the norm stays below

@@ -15,7 +15,7 @@ use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::host::{HostGru, HostGruState};
-use crate::tensor::fused::{self, bias_of, dense, gru_gates, linear, on_rows, product};
+use crate::tensor::fused::{self, GruLayer, bias_of, dense, on_rows, product};
 use crate::tensor::to_host;
 
 /// eps of the Gumbel noise g = -log(eps - log(U + eps)) (NRI lineage, NOTES.md section 1).
@@ -329,41 +329,21 @@ impl StackedGru {
     }
 }
 
-/// A [`StackedGru`] stepped on the fused [`gru_gates`] op: per layer the input and the
-/// recurrent products of the three gates side by side (two products instead of
-/// burn-nn's six) and one pass for the gates, with a hand-written backward. Built
+/// A [`StackedGru`] stepped on the fused ops, a [`GruLayer`] per layer (two products
+/// instead of burn-nn's six, one pass for the gates, a hand-written backward). Built
 /// once per rollout, so the weights are put side by side once, not per step; the
 /// same values as [`StackedGru::step`] within float rounding (tested, gradients too).
 #[derive(Debug)]
 pub struct FusedGru<'a> {
     gru: &'a StackedGru,
-    layers: Vec<GateWeights>,
-}
-
-/// One layer's W_i, b_i (`[d_in, 3 hidden]`, `[3 hidden]`) and W_h, b_h, gates r | z | n.
-#[derive(Debug, Clone)]
-struct GateWeights {
-    input: (Tensor<2>, Tensor<1>),
-    recurrent: (Tensor<2>, Tensor<1>),
-    hidden: usize,
+    layers: Vec<GruLayer>,
 }
 
 impl<'a> FusedGru<'a> {
     /// # Panics
     /// If a layer is not `reset_after` or clips its state ([`StackedGru::new`] builds neither).
     pub fn new(gru: &'a StackedGru) -> Self {
-        let layers = gru
-            .layers
-            .iter()
-            .map(|layer| {
-                assert!(layer.reset_after && layer.clip.is_none(), "the fused gates are reset_after, unclipped");
-                let gates = [&layer.reset_gate, &layer.update_gate, &layer.new_gate];
-                let input = side_by_side(gates.map(|gate| &gate.input_transform));
-                let recurrent = side_by_side(gates.map(|gate| &gate.hidden_transform));
-                GateWeights { input, recurrent, hidden: layer.d_hidden }
-            })
-            .collect();
-        Self { gru, layers }
+        Self { gru, layers: gru.layers.iter().map(GruLayer::new).collect() }
     }
 
     /// One step, as [`StackedGru::step`].
@@ -378,33 +358,6 @@ impl<'a> FusedGru<'a> {
         }
         (dense(&self.gru.head, input), next)
     }
-}
-
-impl GateWeights {
-    /// h' from `x` (`[rows, d_in]`) and h (zeros when `None`: its product is then b_h alone).
-    fn step(&self, x: Tensor<2>, state: Option<Tensor<2>>) -> Tensor<2> {
-        let [rows, _] = x.dims();
-        let three = 3 * self.hidden;
-        let input = linear(x, self.input.0.clone(), self.input.1.clone());
-        let (recurrent, state) = match state {
-            Some(h) => (linear(h.clone(), self.recurrent.0.clone(), self.recurrent.1.clone()), h),
-            None => {
-                let device = input.device();
-                (
-                    self.recurrent.1.clone().unsqueeze::<2>().expand([rows, three]),
-                    Tensor::zeros([rows, self.hidden], &device),
-                )
-            }
-        };
-        gru_gates(input, recurrent, state)
-    }
-}
-
-/// Three linear maps' weights and biases side by side (a missing bias as zeros).
-fn side_by_side(linears: [&Linear; 3]) -> (Tensor<2>, Tensor<1>) {
-    let weights = Tensor::cat(linears.iter().map(|linear| linear.weight.val()).collect(), 1);
-    let biases = linears.iter().map(|linear| bias_of(linear)).collect();
-    (weights, Tensor::cat(biases, 0))
 }
 
 /// A [`StackedGru`] stepped through the relational steps of one rollout, with its

@@ -1,5 +1,5 @@
 //! Differentiable fused ops for training on flex: burn backend extensions with hand-written backward passes.
-//! They replace chains of burn ops in the evolution GRUs (Section IV-D) and the MLPs' linear layers (Section IV).
+//! They replace chains of burn ops in the GRUs (Section IV-D's evolution, Section V's policy) and the linear layers.
 //!
 //! burn-flex runs each op as its own pass over memory with its own autodiff node, and
 //! allocates each product's output zeroed and then copied (to align it). These ops
@@ -13,6 +13,8 @@
 mod flex;
 /// The GRU gates: h' from the input and recurrent products and h.
 pub mod gru_gates;
+/// A burn-nn GRU layer stepped on the fused ops.
+pub mod gru_layer;
 /// `y = x W + b` on rows.
 pub mod linear;
 
@@ -20,6 +22,7 @@ use burn::nn::Linear;
 use burn::tensor::{Device, Tensor};
 
 pub use gru_gates::gru_gates;
+pub use gru_layer::GruLayer;
 pub use linear::linear;
 
 /// Whether the fused ops run on `device`: flex, with or without autodiff.
