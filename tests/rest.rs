@@ -198,10 +198,19 @@ async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
     let (_, page) = call(&router, get(&format!("/v1/runs?sweep={sweep_id}&limit=3"))).await;
     let page: Value = serde_json::from_str(&page).unwrap();
     assert_eq!(page["runs"].as_array().unwrap().len(), 3);
-    let after = page["next_after"].as_i64().unwrap();
+    assert_eq!(page["more"], Value::Bool(true));
+    let after = page["cursor"].as_i64().unwrap();
+    assert_eq!(Some(after), page["runs"][2]["id"].as_i64(), "the cursor is the last id listed");
     let (_, rest) = call(&router, get(&format!("/v1/runs?sweep={sweep_id}&limit=3&after={after}"))).await;
     let rest: Value = serde_json::from_str(&rest).unwrap();
-    assert_eq!((rest["runs"].as_array().unwrap().len(), &rest["next_after"]), (1, &Value::Null));
+    assert_eq!((rest["runs"].as_array().unwrap().len(), &rest["more"]), (1, &Value::Bool(false)));
+    let last = rest["cursor"].as_i64().unwrap();
+    let (_, empty) = call(&router, get(&format!("/v1/runs?sweep={sweep_id}&after={last}"))).await;
+    let empty: Value = serde_json::from_str(&empty).unwrap();
+    assert_eq!(
+        (&empty["runs"], &empty["cursor"], &empty["more"]),
+        (&serde_json::json!([]), &rest["cursor"], &Value::Bool(false))
+    );
 }
 
 /// The router's routes as (method, path), read from `app()`'s source, so a route

@@ -101,8 +101,8 @@ impl ApiClient {
                 .with_context(|| format!("sweep {id}: listing its runs"))?;
             let listed = page["runs"].as_array().context("a run listing without runs")?;
             runs.extend(listed.iter().cloned());
-            match page["next_after"].as_i64() {
-                Some(next) if !listed.is_empty() => after = next,
+            match (page["more"].as_bool(), page["cursor"].as_i64()) {
+                (Some(true), Some(cursor)) if !listed.is_empty() => after = cursor,
                 _ => return Ok(runs),
             }
         }

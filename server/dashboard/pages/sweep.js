@@ -46,7 +46,7 @@ function RunList({ sweep }) {
       <label>status <select value=${status} onChange=${(e) => choose(e.target.value)}>
         <option value="">any</option>${STATUSES.map((s) => html`<option value=${s}>${s}</option>`)}</select></label>
       <button disabled=${pages.length === 1} onClick=${() => setPages(pages.slice(0, -1))}>previous</button>
-      <button disabled=${!runs.data?.next_after} onClick=${() => setPages([...pages, runs.data.next_after])}>next</button>
+      <button disabled=${!runs.data?.more} onClick=${() => setPages([...pages, runs.data.cursor])}>next</button>
       <span class="muted">page ${pages.length}</span>
     </p>
     ${runs.data === undefined

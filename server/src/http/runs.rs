@@ -34,7 +34,7 @@ pub struct RunListQuery {
     status: Option<RunStatus>,
     /// Only runs of this kind.
     kind: Option<String>,
-    /// Runs with ids above this (the previous page's `next_after`).
+    /// Runs with ids above this (the previous page's `cursor`; default 0, from the first).
     after: Option<i64>,
     /// Page size, 1-1000 (default 100).
     #[param(minimum = 1, maximum = 1000)]

@@ -85,8 +85,11 @@ pub struct RunSummary {
 pub struct RunPage {
     /// The runs, by id.
     pub runs: Vec<RunSummary>,
-    /// Pass as `after` for the next page; absent on the last page.
-    pub next_after: Option<i64>,
+    /// The largest run id returned, or the `after` asked for when none was: pass it
+    /// as `after` for the next page (as the metric and series pages' cursors).
+    pub cursor: i64,
+    /// Whether more runs follow the cursor (the reply was cut at `limit`).
+    pub more: bool,
 }
 
 /// Filters of a run listing.
@@ -263,14 +266,10 @@ impl Queue {
             .fetch_all(self.db.pool())
             .await?;
         let mut runs: Vec<RunSummary> = rows.iter().map(run_summary).collect();
-        let next_after = match runs.len() > limit as usize {
-            true => {
-                runs.truncate(limit as usize);
-                runs.last().map(|run| run.id)
-            }
-            false => None,
-        };
-        Ok(RunPage { runs, next_after })
+        let more = runs.len() > limit as usize;
+        runs.truncate(limit as usize);
+        let cursor = runs.last().map_or(filter.after.unwrap_or(0), |run| run.id);
+        Ok(RunPage { runs, cursor, more })
     }
 
     /// Everything about one run.
