@@ -89,15 +89,15 @@ impl Forecaster for LearnedForecaster {
         let limits = self.model.limits();
         let request = PredictionRequest::new(&tracks, None, 1, horizon as u32, FORECAST_SEED, &limits)
             .unwrap_or_else(|err| panic!("a forecast request within the checked limits was refused: {err}"));
-        let prediction = self
+        let samples = self
             .model
-            .predict(&request)
+            .forecast(&request)
             .unwrap_or_else(|err| panic!("the learned forecaster failed on a checked request: {err}"));
         // samples: [1, n_visible, horizon, 2]
         for (j, &slot) in slots.iter().enumerate() {
             for k in 0..horizon {
                 let at = (j * horizon + k) * 2;
-                let (x, y) = (prediction.samples[at], prediction.samples[at + 1]);
+                let (x, y) = (samples[at], samples[at + 1]);
                 out[k * n + slot] = Vec2::new(f64::from(x), f64::from(y));
             }
         }

@@ -156,25 +156,8 @@ impl TrajectoryModel for TrainedModel {
     ///   `incidence` `[n_agents, max_hyperedges]`,
     ///   `hyperedge_type_probs` `[max_hyperedges, hyperedge_types]`
     fn predict(&self, request: &PredictionRequest) -> Result<Prediction, InferenceError> {
-        request.check_fits(&self.limits())?;
-        let (n, k, horizon) = (request.n_agents(), request.num_samples(), request.horizon());
-        let (observed, centre) = centred_observed(request, self.config.obs_len);
-        let input = RolloutInput {
-            observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, self.config.obs_len, 2]), &self.device),
-            mask: Tensor::<2>::ones([1, n], &self.device),
-            output_sigma: None,
-            kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Host),
-        };
-        let (means, rollout) = self.sample(&input, horizon, k, request.seed());
-        let mut samples = host(means, "samples")?; // [k, n, horizon, 2]
-        if samples.len() != k * n * horizon * 2 {
-            return Err(InferenceError(format!("{} sample values for [{k}, {n}, {horizon}, 2]", samples.len())));
-        }
-        for point in samples.chunks_exact_mut(2) {
-            point[0] += centre[0];
-            point[1] += centre[1];
-        }
-        let relations = self.relations(&rollout, n)?;
+        let (samples, rollout) = self.samples(request)?;
+        let relations = self.relations(&rollout, request.n_agents())?;
         let membership_probs = match rollout.membership {
             Some(probs) => host(probs, "membership probabilities")?, // [n, M]
             None => Vec::new(),
@@ -203,6 +186,35 @@ fn centred_observed(request: &PredictionRequest, obs: usize) -> (Vec<f32>, [f32;
 }
 
 impl TrainedModel {
+    /// The K futures of [`TrajectoryModel::predict`] alone, without its relations
+    /// (what a forecaster reads): `[num_samples, n_agents, horizon, 2]`.
+    pub fn forecast(&self, request: &PredictionRequest) -> Result<Vec<f32>, InferenceError> {
+        Ok(self.samples(request)?.0)
+    }
+
+    /// The request's samples in its units (`[k, n, horizon, 2]`) and the first rollout.
+    fn samples(&self, request: &PredictionRequest) -> Result<(Vec<f32>, Rollout), InferenceError> {
+        request.check_fits(&self.limits())?;
+        let (n, k, horizon) = (request.n_agents(), request.num_samples(), request.horizon());
+        let (observed, centre) = centred_observed(request, self.config.obs_len);
+        let input = RolloutInput {
+            observed: Tensor::<4>::from_data(TensorData::new(observed, [1, n, self.config.obs_len, 2]), &self.device),
+            mask: Tensor::<2>::ones([1, n], &self.device),
+            output_sigma: None,
+            kernels: self.kernels.clone().map_or(Kernels::Burn, Kernels::Host),
+        };
+        let (means, rollout) = self.sample(&input, horizon, k, request.seed());
+        let mut samples = host(means, "samples")?; // [k, n, horizon, 2]
+        if samples.len() != k * n * horizon * 2 {
+            return Err(InferenceError(format!("{} sample values for [{k}, {n}, {horizon}, 2]", samples.len())));
+        }
+        for point in samples.chunks_exact_mut(2) {
+            point[0] += centre[0];
+            point[1] += centre[1];
+        }
+        Ok((samples, rollout))
+    }
+
     /// K = `k` rollouts of `horizon` steps: their means `[k, n, horizon, 2]` and the
     /// first rollout (sample 0's relations). The K samples are drawn in SAMPLE_CHUNKS
     /// independent rollouts, each with its own noise stream, side by side when the pool
@@ -501,6 +513,8 @@ mod tests {
             assert_eq!(prediction.samples.len(), k * n * t * 2, "{preset:?}");
             assert!(prediction.samples.iter().all(|v| v.is_finite()), "{preset:?}");
             assert_eq!(prediction, model.predict(&request(&model, &scene(0.0), 5)).expect("predicts"), "{preset:?}");
+            let forecast = model.forecast(&request(&model, &scene(0.0), 5)).expect("forecasts");
+            assert_eq!(forecast, prediction.samples, "{preset:?}: a forecast is the prediction's samples");
             let other = model.predict(&request(&model, &scene(0.0), 6)).expect("predicts");
             assert_eq!(other.samples.len(), prediction.samples.len());
 
