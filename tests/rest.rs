@@ -181,7 +181,7 @@ async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!(md, "| value | value |\n|---|---|\n| 1.0 | 1.50 ± 0.71 (n=2) |\n| 3.0 | 3.50 ± 0.71 (n=2) |\n");
     let (_, csv) = call(&router, get(&table("csv"))).await;
-    assert_eq!(csv.lines().nth(1), Some("1.0,,value,1.5,0.7071067811865476,2,0,0"), "{csv}");
+    assert_eq!(csv.lines().nth(1), Some("1.0,,value,1.5,0.7071067811865476,2,0,0,0"), "{csv}");
     let (_, tex) = call(&router, get(&table("tex"))).await;
     assert!(tex.contains("\\toprule") && tex.contains("$1.50 \\pm 0.71$ (n=2)"), "{tex}");
     let (_, json_table) = call(&router, get(&table("json"))).await;

@@ -1,5 +1,6 @@
 //! Result tables: runs grouped by config paths, each cell the mean ± standard
-//! deviation of a metric over seeds (Welford), with how many runs failed.
+//! deviation of a metric over seeds (Welford), with how many runs failed, were
+//! cancelled or are still to come.
 //!
 //! This is how the paper's Tables I-VI are generated from the database; rendering
 //! to Markdown, CSV, LaTeX (booktabs) and JSON lives here too.
@@ -136,10 +137,21 @@ pub struct Cell {
     pub std: Option<f64>,
     /// How many values the mean is over.
     pub n: u64,
-    /// Runs of this cell that failed, died or were cancelled.
+    /// Runs of this cell that failed or died.
     pub failed: u64,
+    /// Runs of this cell cancelled before they finished (not failures: stopped by a user).
+    #[serde(default)]
+    pub cancelled: u64,
     /// Runs of this cell still queued or leased.
     pub pending: u64,
+}
+
+/// How many runs of a cell did not give values, by why.
+#[derive(Debug, Clone, Copy, Default)]
+struct Unfinished {
+    failed: u64,
+    cancelled: u64,
+    pending: u64,
 }
 
 /// A computed table.
@@ -218,8 +230,8 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
     let mut col_labels: Vec<Option<String>> = Vec::new();
     let mut row_index: HashMap<Vec<String>, usize> = HashMap::new();
     let mut col_index: HashMap<Option<String>, usize> = HashMap::new();
-    // (row, col) -> per-metric statistics, failed, pending
-    let mut groups: HashMap<(usize, usize), (Vec<Welford>, u64, u64)> = HashMap::new();
+    // (row, col) -> per-metric statistics and the runs without values
+    let mut groups: HashMap<(usize, usize), (Vec<Welford>, Unfinished)> = HashMap::new();
     for run in runs {
         let row: Vec<String> = run.labels[..spec.rows.len()].iter().map(|text| label(text.as_deref())).collect();
         let col = spec.cols.as_ref().map(|_| label(run.labels[spec.rows.len()].as_deref()));
@@ -231,7 +243,9 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
             col_labels.push(col);
             col_labels.len() - 1
         });
-        let group = groups.entry((r, c)).or_insert_with(|| (vec![Welford::default(); spec.metrics.len()], 0, 0));
+        let group = groups
+            .entry((r, c))
+            .or_insert_with(|| (vec![Welford::default(); spec.metrics.len()], Unfinished::default()));
         match run.status {
             RunStatus::Succeeded => {
                 for (stats, value) in group.0.iter_mut().zip(&run.values) {
@@ -240,15 +254,16 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
                     }
                 }
             }
-            RunStatus::Failed | RunStatus::Dead | RunStatus::Cancelled => group.1 += 1,
-            RunStatus::Queued | RunStatus::Leased => group.2 += 1,
+            RunStatus::Failed | RunStatus::Dead => group.1.failed += 1,
+            RunStatus::Cancelled => group.1.cancelled += 1,
+            RunStatus::Queued | RunStatus::Leased => group.1.pending += 1,
         }
     }
 
     let mut cells = Vec::with_capacity(row_labels.len() * col_labels.len() * spec.metrics.len());
     for (r, row) in row_labels.iter().enumerate() {
         for (c, col) in col_labels.iter().enumerate() {
-            let Some((stats, failed, pending)) = groups.get(&(r, c)) else { continue };
+            let Some((stats, unfinished)) = groups.get(&(r, c)) else { continue };
             for (stat, metric) in stats.iter().zip(&spec.metrics) {
                 cells.push(Cell {
                     row: row.clone(),
@@ -257,8 +272,9 @@ pub fn compute(spec: &TableSpec, runs: &[RunRow]) -> Result<Table, TableError> {
                     mean: stat.mean(),
                     std: stat.std(),
                     n: stat.count(),
-                    failed: *failed,
-                    pending: *pending,
+                    failed: unfinished.failed,
+                    cancelled: unfinished.cancelled,
+                    pending: unfinished.pending,
                 });
             }
         }
@@ -360,7 +376,7 @@ impl Table {
         let mut out = String::new();
         let mut header: Vec<String> = self.rows.clone();
         header.extend(["col".to_owned(), "metric".into(), "mean".into(), "std".into(), "n".into()]);
-        header.extend(["failed".to_owned(), "pending".into()]);
+        header.extend(["failed".to_owned(), "cancelled".into(), "pending".into()]);
         out.push_str(&header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(","));
         out.push('\n');
         for cell in &self.cells {
@@ -371,6 +387,7 @@ impl Table {
             fields.push(cell.std.map(|v| v.to_string()).unwrap_or_default());
             fields.push(cell.n.to_string());
             fields.push(cell.failed.to_string());
+            fields.push(cell.cancelled.to_string());
             fields.push(cell.pending.to_string());
             let _ = writeln!(out, "{}", fields.join(","));
         }
@@ -446,6 +463,9 @@ fn notes_text(cell: &Cell) -> String {
     if 0 < cell.failed {
         notes.push(format!("{} failed", cell.failed));
     }
+    if 0 < cell.cancelled {
+        notes.push(format!("{} cancelled", cell.cancelled));
+    }
     if 0 < cell.pending {
         notes.push(format!("{} pending", cell.pending));
     }
@@ -484,6 +504,7 @@ mod tests {
             run("dsoa", 10, RunStatus::Succeeded, Some(0.5)),
             run("dsoa", 10, RunStatus::Dead, None),
             run("dsoa", 10, RunStatus::Queued, None),
+            run("dsoa", 10, RunStatus::Cancelled, None),
         ]
     }
 
@@ -553,15 +574,15 @@ mod tests {
     }
 
     #[test]
-    fn cells_average_over_seeds_and_count_failures() {
+    fn cells_average_over_seeds_and_count_failures_and_cancellations_apart() {
         let table = compute(&spec(&["policy"], None, &["sr"]), &rows(&spec(&["policy"], None, &["sr"]))).unwrap();
         assert_eq!(table.row_labels, vec![vec!["orca".to_owned()], vec!["dsoa".to_owned()]]);
         let orca = &table.cells[0];
         assert!((orca.mean.unwrap() - 0.9).abs() < 1e-12);
         assert!((orca.std.unwrap() - 0.1).abs() < 1e-12);
-        assert_eq!((orca.n, orca.failed, orca.pending), (3, 0, 0));
+        assert_eq!((orca.n, orca.failed, orca.cancelled, orca.pending), (3, 0, 0, 0));
         let dsoa = &table.cells[1];
-        assert_eq!((dsoa.mean, dsoa.n, dsoa.failed, dsoa.pending), (Some(0.5), 1, 1, 1));
+        assert_eq!((dsoa.mean, dsoa.n, dsoa.failed, dsoa.cancelled, dsoa.pending), (Some(0.5), 1, 1, 1, 1));
     }
 
     #[test]
@@ -570,14 +591,14 @@ mod tests {
         let md = table.render(TableFormat::Md, 2);
         assert_eq!(
             md,
-            "| policy | sr |\n|---|---|\n| orca | 0.90 ± 0.10 (n=3) |\n| dsoa | 0.50 (n=1, 1 failed, 1 pending) |\n"
+            "| policy | sr |\n|---|---|\n| orca | 0.90 ± 0.10 (n=3) |\n| dsoa | 0.50 (n=1, 1 failed, 1 cancelled, 1 pending) |\n"
         );
         let tex = table.render(TableFormat::Tex, 2);
         assert!(tex.starts_with("\\begin{tabular}{lr}\n\\toprule\npolicy & sr \\\\\n\\midrule\n"), "{tex}");
         assert!(tex.contains("orca & $0.90 \\pm 0.10$ (n=3) \\\\"), "{tex}");
         assert!(tex.ends_with("\\bottomrule\n\\end{tabular}\n"), "{tex}");
         let csv = table.render(TableFormat::Csv, 2);
-        assert_eq!(csv.lines().next(), Some("policy,col,metric,mean,std,n,failed,pending"));
+        assert_eq!(csv.lines().next(), Some("policy,col,metric,mean,std,n,failed,cancelled,pending"));
         assert_eq!(csv.lines().count(), 3);
         let json: Value = serde_json::from_str(&table.render(TableFormat::Json, 2)).unwrap();
         assert_eq!(json["cells"][0]["n"], json!(3));

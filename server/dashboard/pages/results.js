@@ -86,7 +86,11 @@ function Grid({ table }) {
 
 function CellView({ cell }) {
   if (!cell) return html`<td class="muted">-</td>`;
-  const notes = [cell.failed ? `${cell.failed} failed` : '', cell.pending ? `${cell.pending} pending` : ''].filter(Boolean).join(', ');
+  const notes = [
+    cell.failed ? `${cell.failed} failed` : '',
+    cell.cancelled ? `${cell.cancelled} cancelled` : '',
+    cell.pending ? `${cell.pending} pending` : '',
+  ].filter(Boolean).join(', ');
   return html`<td class="num">${cell.mean === null ? '-' : number(cell.mean)}${cell.std !== null ? html` <span class="pm">± ${number(cell.std)}</span>` : ''}
     <span class="n">(n=${cell.n})</span>${notes ? html` <span class="warn">${notes}</span>` : ''}</td>`;
 }
