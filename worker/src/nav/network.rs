@@ -593,13 +593,13 @@ impl PolicyNet {
     }
 
     /// The GRU over `T` steps of `b` rows from `hidden`, `reset[t]` zeroing the state
-    /// before step t; the states after every step. On flex the input products of all
+    /// before step t; the states after every step, and the last. On flex the input products of all
     /// steps are one product ([`GruLayer::inputs`]), only the recurrent ones loop.
     ///
     /// # Shapes
     /// - `x`: `[T, b, entity_width + robot_width]`; `hidden`: `[b, gru_hidden]`; `reset`: `[T, b]`
-    /// - output: `[T, b, gru_hidden]`
-    fn recur_sequence(&self, x: Tensor<3>, hidden: Tensor<2>, reset: Tensor<2>) -> Tensor<3> {
+    /// - output: `([T, b, gru_hidden], [b, gru_hidden])`
+    fn recur_sequence(&self, x: Tensor<3>, hidden: Tensor<2>, reset: Tensor<2>) -> (Tensor<3>, Tensor<2>) {
         let [steps, batch, d_input] = x.dims();
         let resets = reset.chunk(steps, 0).into_iter().map(|reset_t| reset_t.reshape([batch]));
         let mut state = hidden;
@@ -609,7 +609,7 @@ impl PolicyNet {
                 state = self.recur(x_t.reshape([batch, d_input]), state, reset_t);
                 states.push(state.clone());
             }
-            return Tensor::stack(states, 0);
+            return (Tensor::stack(states, 0), state);
         }
         let layer = GruLayer::new(&self.gru);
         let inputs = layer.inputs(x.reshape([steps * batch, d_input])); // [T * b, 3 gru_hidden]
@@ -617,7 +617,7 @@ impl PolicyNet {
             state = layer.step_from(inputs_t, Some(state * kept(reset_t))); // [b, gru_hidden]
             states.push(state.clone());
         }
-        Tensor::stack(states, 0)
+        (Tensor::stack(states, 0), state)
     }
 
     /// Actor mean and critic value from GRU states.
@@ -695,8 +695,7 @@ impl PolicyNet {
             pair_mask.reshape([rows, n, n]),       // [T * b, n, n]
         ); // [T * b, d]
         let d_input = x.dims()[1];
-        let states = self.recur_sequence(x.reshape([steps, batch, d_input]), hidden, reset); // [T, b, gru_hidden]
-        let state = states.clone().narrow(0, steps - 1, 1).reshape([batch, self.config.gru_hidden]); // [b, gru_hidden]
+        let (states, state) = self.recur_sequence(x.reshape([steps, batch, d_input]), hidden, reset); // [T, b, gru_hidden], [b, gru_hidden]
         let (mean, value) = self.heads(states.reshape([rows, self.config.gru_hidden]));
         (
             mean.reshape([steps, batch, ACTION_DIM]), // [T, b, 2]
