@@ -16,10 +16,11 @@
 # conventions": a DAgger warm start from DSOA, PPO at lr 1e-4 with timeouts bootstrapped,
 # the best validated policy kept, 2e6 env steps); rows differ only in their forecasts and
 # rewards, as in the paper's comparison. CrowdNav++'s own learner (2e7 env steps from a
-# random network at lr 4e-5) is not rerun here. About 30 min per run on two cores with
-# constant-velocity or no forecasts, about twice that with a learned forecaster
-# (BENCHMARKS "RL navigator: PPO iterations"), so about 18 hours of two cores for the 24
-# trained runs; the sweeps' runs resume from checkpoints, and bundles carry them between
+# random network at lr 4e-5) is not rerun here. About 18 min per run on two idle cores
+# with constant-velocity, no or oracle forecasts, about 1.5x that with a learned
+# forecaster (BENCHMARKS "nav.train's time at its defaults on this binary" and "The
+# navigator's GRU on the fused ops"), so about 9 hours of two cores for the 24 trained
+# runs; the sweeps' runs resume from checkpoints, and bundles carry them between
 # machines (experiments/results/README.md).
 #
 # ORCA: the robot runs ORCA toward its goal (nav.eval on the same 500 test cases).
