@@ -40,6 +40,19 @@ fn export(server: &Server, sweep: &str, out: &Path, artifacts: &str) -> std::pro
         .expect("relnav export runs")
 }
 
+fn export_with(server: &Server, sweep: &str, out: &Path, options: &[&str]) -> std::process::Output {
+    relnav()
+        .args(["export", sweep, "--artifacts", "final", "--server", &server.rest, "--out"])
+        .arg(out)
+        .args(options)
+        .output()
+        .expect("relnav export runs")
+}
+
+fn thin_bundle(dir: &Path, out: &Path, options: &[&str]) -> std::process::Output {
+    relnav().arg("thin").arg(dir).arg("--out").arg(out).args(options).output().expect("relnav thin runs")
+}
+
 fn sha256(bytes: &[u8]) -> String {
     hex::encode(Sha256::digest(bytes))
 }
@@ -113,6 +126,56 @@ async fn an_exported_sweep_holds_its_runs_series_and_artifacts_and_exports_the_s
     let bare = dir.path().join("bare");
     assert!(export(&server, "bundled", &bare, "none").status.success());
     assert_eq!(files(&bare).len(), 1 + runs.len());
+    assert!(manifest.get("thinning").is_none(), "an export that leaves nothing out says nothing of thinning");
+
+    // Thinned: each series keeps its first and last point, only the named artifact comes.
+    let thin = dir.path().join("thin");
+    let thinned = export_with(&server, "bundled", &thin, &["--artifact", "blob.bin", "--series-max-points", "2"]);
+    assert!(thinned.status.success(), "{}", String::from_utf8_lossy(&thinned.stderr));
+    let thin_files = files(&thin);
+    let thin_manifest: Value = serde_json::from_slice(&thin_files["manifest.json"]).unwrap();
+    assert_eq!(thin_manifest["thinning"], json!({ "artifact_names": ["blob.bin"], "series_max_points": 2 }));
+    assert_eq!(thin_manifest["runs"].as_array().unwrap().len(), runs.len());
+    for run in thin_manifest["runs"].as_array().unwrap() {
+        let mut text = String::new();
+        let packed = &thin_files[run["series"]["path"].as_str().unwrap()];
+        flate2::read::GzDecoder::new(&packed[..]).read_to_string(&mut text).unwrap();
+        // test.sleep reports loss 1 / (step + 1) at steps 0..4.
+        assert_eq!(text, "step\tname\tvalue\n0\tloss\t1\n3\tloss\t0.25\n");
+        assert_eq!(run["artifacts"][0]["name"], json!("blob.bin"));
+        assert_eq!(run["result"], runs.iter().find(|r| r["id"] == run["id"]).unwrap()["result"]);
+    }
+    // `relnav thin` of the whole bundle writes the thinned export's bytes.
+    let rethinned = dir.path().join("rethinned");
+    let output = thin_bundle(&first, &rethinned, &["--artifact", "blob.bin", "--series-max-points", "2"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(files(&rethinned), thin_files, "thinning a bundle differs from a thinned export");
+    // It only narrows, and never writes over its source.
+    let wider = thin_bundle(&bare, &dir.path().join("wider"), &["--artifacts", "final"]);
+    assert!(String::from_utf8_lossy(&wider.stderr).contains("carries only `none`"), "{wider:?}");
+    let onto_itself = thin_bundle(&first, &first, &["--series-max-points", "2"]);
+    assert!(String::from_utf8_lossy(&onto_itself.stderr).contains("another folder"), "{onto_itself:?}");
+    assert_eq!(files(&first), bundle);
+    let tampered = dir.path().join("tampered");
+    for (path, bytes) in &bundle {
+        let target = tampered.join(path);
+        std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+        let mut bytes = bytes.clone();
+        if path.ends_with("blob.bin") {
+            bytes[0] ^= 1;
+        }
+        std::fs::write(target, bytes).unwrap();
+    }
+    let refused = thin_bundle(&tampered, &dir.path().join("from-tampered"), &[]);
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("does not match its sha256"), "{refused:?}");
+
+    // An artifact name no run has is refused before anything is written.
+    let typo = dir.path().join("typo");
+    let refused = export_with(&server, "bundled", &typo, &["--artifact", "blob.bni"]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--artifact blob.bni"), "{refused:?}");
+    assert!(!typo.exists());
+
     // A folder holding anything else is never written into.
     let other = dir.path().join("other");
     std::fs::create_dir(&other).unwrap();

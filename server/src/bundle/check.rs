@@ -365,6 +365,7 @@ mod tests {
             format_version: FORMAT_VERSION,
             relnav_version: "0".into(),
             artifacts: ArtifactChoice::None,
+            thinning: Default::default(),
             sweeps: Vec::new(),
             runs,
         }

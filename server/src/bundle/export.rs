@@ -8,7 +8,7 @@ use anyhow::{Context as _, bail};
 use serde_json::Value;
 
 use super::series::{self, SERIES_FILE};
-use super::{ArtifactChoice, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, MANIFEST, Manifest, sorted};
+use super::{ArtifactChoice, BundleRun, BundleSweep, FORMAT, FORMAT_VERSION, MANIFEST, Manifest, Thinning, sorted};
 use crate::client::ApiClient;
 
 /// The metric points one series request asks for (the REST maximum).
@@ -28,14 +28,15 @@ pub struct Exported {
 }
 
 /// Writes the bundle of `sweeps` (ids) to `out`: a fresh folder, or one holding an
-/// earlier bundle, which is replaced.
+/// earlier bundle, which is replaced. `thinning` names artifacts that some run must
+/// have: a name none has is refused before anything is written.
 pub async fn export(
     client: &ApiClient,
     sweeps: &[i64],
     out: &Path,
     choice: ArtifactChoice,
+    thinning: &Thinning,
 ) -> anyhow::Result<Exported> {
-    prepare_dir(out)?;
     let mut bundle_sweeps = Vec::with_capacity(sweeps.len());
     let mut wanted = BTreeSet::new();
     for &id in BTreeSet::from_iter(sweeps.iter().copied()).iter() {
@@ -44,10 +45,12 @@ pub async fn export(
         bundle_sweeps.push(sweep);
     }
     let details = read_runs_with_dependencies(client, wanted).await?;
+    check_artifact_names(&details, thinning)?;
+    prepare_dir(out)?;
     let mut runs = Vec::with_capacity(details.len());
     let (mut files, mut bytes) = (0, 0);
     for (id, detail) in details {
-        let run = write_run(client, out, id, detail, choice).await?;
+        let run = write_run(client, out, id, detail, choice, thinning).await?;
         for file in run.series.iter().chain(&run.artifacts) {
             files += 1;
             bytes += file.bytes;
@@ -59,18 +62,24 @@ pub async fn export(
         format_version: FORMAT_VERSION,
         relnav_version: env!("CARGO_PKG_VERSION").into(),
         artifacts: choice,
+        thinning: thinning.clone(),
         sweeps: bundle_sweeps,
         runs,
     };
-    let mut text = serde_json::to_string_pretty(&manifest).context("serialising the manifest")?;
-    text.push('\n');
-    std::fs::write(out.join(MANIFEST), text).with_context(|| format!("writing {}", out.join(MANIFEST).display()))?;
+    write_manifest(out, &manifest)?;
     Ok(Exported { sweeps: manifest.sweeps.len(), runs: manifest.runs.len(), files, bytes })
+}
+
+/// Writes `manifest` as `out/manifest.json`: pretty JSON, a final newline.
+pub(super) fn write_manifest(out: &Path, manifest: &Manifest) -> anyhow::Result<()> {
+    let mut text = serde_json::to_string_pretty(manifest).context("serialising the manifest")?;
+    text.push('\n');
+    std::fs::write(out.join(MANIFEST), text).with_context(|| format!("writing {}", out.join(MANIFEST).display()))
 }
 
 /// Makes `out` an empty folder: created, or cleared of an earlier bundle. A folder with
 /// anything else in it is refused, so an export never deletes files it did not write.
-fn prepare_dir(out: &Path) -> anyhow::Result<()> {
+pub(super) fn prepare_dir(out: &Path) -> anyhow::Result<()> {
     if !out.exists() {
         return std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()));
     }
@@ -124,24 +133,46 @@ async fn read_runs_with_dependencies(
     Ok(details)
 }
 
+/// Refuses an artifact name of `thinning` that no run of `details` has (a typo would
+/// otherwise drop every artifact without a word).
+fn check_artifact_names(details: &BTreeMap<i64, Value>, thinning: &Thinning) -> anyhow::Result<()> {
+    let present: BTreeSet<&str> = details.values().flat_map(artifact_names).collect();
+    for name in thinning.artifact_names.iter().flatten() {
+        if !present.contains(name.as_str()) {
+            bail!("--artifact {name}: no run of these sweeps has an artifact of that name");
+        }
+    }
+    Ok(())
+}
+
+fn artifact_names(detail: &Value) -> Vec<&str> {
+    let mut names: Vec<&str> = detail["artifacts"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
+    names.sort_unstable();
+    names
+}
+
 async fn write_run(
     client: &ApiClient,
     out: &Path,
     id: i64,
     detail: Value,
     choice: ArtifactChoice,
+    thinning: &Thinning,
 ) -> anyhow::Result<BundleRun> {
     let status = text(&detail, "status")?;
-    let series = match read_series(client, id).await? {
-        points if points.is_empty() => None,
-        points => {
+    let mut points = read_series(client, id).await?;
+    if let Some(max) = thinning.series_max_points {
+        points.values_mut().for_each(|line| *line = series::thin(line, max as usize));
+    }
+    let series = match points.is_empty() {
+        true => None,
+        false => {
             Some(super::write_file(out, SERIES_FILE, &format!("runs/{id}/{SERIES_FILE}"), &series::encode(&points)?)?)
         }
     };
     let mut artifacts = Vec::new();
-    let mut names: Vec<&str> = detail["artifacts"].as_array().into_iter().flatten().filter_map(Value::as_str).collect();
-    names.sort_unstable();
-    for name in names.into_iter().filter(|name| choice.carries(&status, name)) {
+    let carried = |name: &&str| choice.carries(&status, name) && thinning.carries(name);
+    for name in artifact_names(&detail).into_iter().filter(carried) {
         check_file_name(name)?;
         let bytes = client
             .get_bytes(&format!("/v1/runs/{id}/artifacts/{name}"))

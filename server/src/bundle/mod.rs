@@ -4,6 +4,7 @@
 //! Layout: `manifest.json` (the [`Manifest`]) and, per run, `runs/ID/metrics.tsv.gz`
 //! (the metric points as `step name value` lines, gzip without timestamps) and
 //! `runs/ID/NAME` for each chosen artifact; every file is listed with its sha256 and size.
+//! An export may thin the series and artifacts ([`Thinning`], recorded in the manifest).
 //! The same database gives a byte-identical bundle: runs and sweeps in id order, object
 //! keys sorted, nothing about the export itself (no time, no host) written.
 
@@ -12,6 +13,7 @@ pub mod export;
 pub mod files;
 pub mod local;
 pub mod series;
+pub mod thin;
 
 use std::path::Path;
 
@@ -50,6 +52,32 @@ impl ArtifactChoice {
     }
 }
 
+/// How an export thins what it carries, to keep bundles small enough to commit. The
+/// results, configs and attempts are never thinned; the tables read only those.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Thinning {
+    /// Each metric name keeps at most this many points, evenly spaced by report order,
+    /// its first and last among them (at least 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub series_max_points: Option<u32>,
+    /// Of the artifacts `artifacts` chooses, only those with these names, sorted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub artifact_names: Option<Vec<String>>,
+}
+
+impl Thinning {
+    /// Whether it leaves nothing out.
+    pub fn keeps_all(&self) -> bool {
+        self.series_max_points.is_none() && self.artifact_names.is_none()
+    }
+
+    /// Whether artifact `name` passes the name filter.
+    pub fn carries(&self, name: &str) -> bool {
+        self.artifact_names.as_ref().is_none_or(|names| names.iter().any(|n| n == name))
+    }
+}
+
 /// What a bundle holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -62,6 +90,9 @@ pub struct Manifest {
     pub relnav_version: String,
     /// The artifacts chosen.
     pub artifacts: ArtifactChoice,
+    /// What the export left out of series and artifacts; absent when it left out nothing.
+    #[serde(default, skip_serializing_if = "Thinning::keeps_all")]
+    pub thinning: Thinning,
     /// The sweeps, in id order.
     pub sweeps: Vec<BundleSweep>,
     /// Their runs and every run those depend on, in id order.
@@ -171,4 +202,33 @@ pub fn write_file(dir: &Path, name: &str, path: &str, bytes: &[u8]) -> anyhow::R
         bytes: bytes.len() as u64,
         sha256: hex::encode(Sha256::digest(bytes)),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn manifest(thinning: Thinning) -> Manifest {
+        Manifest {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            relnav_version: "0".into(),
+            artifacts: ArtifactChoice::Final,
+            thinning,
+            sweeps: Vec::new(),
+            runs: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn thinning_is_written_only_when_an_export_left_something_out_and_reads_back() {
+        let full = serde_json::to_value(manifest(Thinning::default())).unwrap();
+        assert!(full.get("thinning").is_none(), "{full}");
+        let thinning = Thinning { series_max_points: Some(500), artifact_names: Some(vec!["policy.best.bpk".into()]) };
+        let text = serde_json::to_string(&manifest(thinning.clone())).unwrap();
+        let back: Manifest = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.thinning, thinning);
+        assert!(back.thinning.carries("policy.best.bpk") && !back.thinning.carries("policy.final.bpk"));
+        assert!(Thinning::default().carries("anything.bin"));
+    }
 }

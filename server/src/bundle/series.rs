@@ -33,6 +33,17 @@ pub fn encode(points: &BTreeMap<String, Vec<(u64, f64)>>) -> anyhow::Result<Vec<
     encoder.finish().context("compressing")
 }
 
+/// `line` cut to at most `max` points (at least 2), evenly spaced by index, its first
+/// and last kept: a curve's shape and its end survive, its sampling becomes coarser.
+pub fn thin(line: &[(u64, f64)], max: usize) -> Vec<(u64, f64)> {
+    let (n, max) = (line.len(), max.max(2));
+    if n <= max {
+        return line.to_vec();
+    }
+    // Index i (n-1) / (max-1): strictly increasing because n > max, ends at n - 1.
+    (0..max).map(|i| line[i * (n - 1) / (max - 1)]).collect()
+}
+
 /// The points of `gzip`, in file order; refused past `max_points`, or at a line that
 /// is not `step name value` (the message names the line), without reading further.
 pub fn decode(gzip: &[u8], max_points: usize) -> Result<Vec<Point>, String> {
@@ -93,6 +104,23 @@ mod tests {
         assert_eq!(back[0], (3, "a".into(), -1e-300));
         assert_eq!(back[1], (0, "b".into(), 0.1 + 0.2));
         assert!(back[2].2.is_nan());
+    }
+
+    #[test]
+    fn thinning_keeps_the_ends_and_evenly_spaced_points_in_order() {
+        let line: Vec<(u64, f64)> = (0..10).map(|i| (i * 480, i as f64)).collect();
+        assert_eq!(thin(&line, 10), line);
+        assert_eq!(thin(&line[..3], 5), line[..3]);
+        let steps = |kept: Vec<(u64, f64)>| kept.iter().map(|p| p.0 / 480).collect::<Vec<_>>();
+        assert_eq!(steps(thin(&line, 2)), [0, 9]);
+        assert_eq!(steps(thin(&line, 4)), [0, 3, 6, 9]);
+        assert_eq!(steps(thin(&line, 1)), [0, 9], "fewer than two is read as two");
+        for max in 2..10 {
+            let kept = steps(thin(&line, max));
+            assert_eq!(kept.len(), max);
+            assert!(kept.windows(2).all(|w| w[0] < w[1]), "{kept:?}");
+            assert_eq!((kept[0], kept[max - 1]), (0, 9));
+        }
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! `relnav export` and `relnav import`: sweeps' runs written as a result bundle, and read back into a coordinator.
+//! `relnav export`, `relnav import` and `relnav thin`: sweeps' runs written as a result
+//! bundle, read back into a coordinator, or a bundle rewritten smaller.
 
 use std::path::PathBuf;
 
@@ -21,7 +22,56 @@ pub struct ExportArgs {
     #[arg(long, value_enum, default_value = "final")]
     artifacts: relnav_server::bundle::ArtifactChoice,
     #[command(flatten)]
+    thinning: ThinningArgs,
+    #[command(flatten)]
     server: ServerUrl,
+}
+
+/// What an export or a thinning leaves out.
+#[derive(Args)]
+struct ThinningArgs {
+    /// Carry only artifacts of this name (repeat for several), of those --artifacts
+    /// chooses; e.g. `--artifact policy.best.bpk`, the policy a nav.train result scored.
+    #[arg(long = "artifact", value_name = "NAME", value_parser = artifact_name)]
+    artifact_names: Vec<String>,
+    /// Keep at most this many points of each metric, evenly spaced, first and last
+    /// included (at least 2); results are never thinned. Recorded in the manifest.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(2..))]
+    series_max_points: Option<u32>,
+}
+
+#[derive(Args)]
+pub struct ThinArgs {
+    /// The bundle's folder.
+    dir: PathBuf,
+    /// The thinned bundle's folder (not the bundle's own): new, empty, or an earlier bundle.
+    #[arg(long)]
+    out: PathBuf,
+    /// Which artifacts to keep: none, final or all (default: what the bundle carries).
+    #[arg(long, value_enum)]
+    artifacts: Option<relnav_server::bundle::ArtifactChoice>,
+    #[command(flatten)]
+    thinning: ThinningArgs,
+}
+
+/// An `--artifact` value: a plain file name, as artifacts are named.
+fn artifact_name(name: &str) -> Result<String, String> {
+    match relnav_server::run::is_artifact_name(name) {
+        true => Ok(name.to_owned()),
+        false => Err(format!("{name:?} is not an artifact name (a plain file name)")),
+    }
+}
+
+impl ThinningArgs {
+    fn thinning(&self) -> bundle::Thinning {
+        let mut names = self.artifact_names.clone();
+        names.sort_unstable();
+        names.dedup();
+        bundle::Thinning {
+            series_max_points: self.series_max_points,
+            artifact_names: (!names.is_empty()).then_some(names),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -35,16 +85,27 @@ pub struct ImportArgs {
 pub async fn export(args: ExportArgs) -> anyhow::Result<()> {
     let client = client(args.server)?;
     let sweeps = client.sweep_ids(&args.sweeps).await?;
-    let exported = relnav_server::bundle::export::export(&client, &sweeps, &args.out, args.artifacts).await?;
+    let thinning = args.thinning.thinning();
+    let exported = bundle::export::export(&client, &sweeps, &args.out, args.artifacts, &thinning).await?;
+    print_written(&args.out, &exported);
+    Ok(())
+}
+
+pub fn thin(args: ThinArgs) -> anyhow::Result<()> {
+    let written = bundle::thin::thin(&args.dir, &args.out, args.artifacts, &args.thinning.thinning())?;
+    print_written(&args.out, &written);
+    Ok(())
+}
+
+fn print_written(out: &std::path::Path, exported: &bundle::export::Exported) {
     println!(
         "{}: {} sweeps, {} runs, {} files of {} bytes",
-        args.out.display(),
+        out.display(),
         exported.sweeps,
         exported.runs,
         exported.files,
         exported.bytes
     );
-    Ok(())
 }
 
 pub async fn import(args: ImportArgs) -> anyhow::Result<()> {

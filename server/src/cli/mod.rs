@@ -52,6 +52,9 @@ pub enum Command {
     /// Imports a result bundle: its runs matched as a submission deduplicates, so a
     /// bundle's finished runs complete queued ones and its checkpoints resume here.
     Import(bundle::ImportArgs),
+    /// Rewrites a result bundle with fewer artifacts or coarser metric series, as an
+    /// export with those options would have written it (results are never thinned).
+    Thin(bundle::ThinArgs),
     /// Names trained predictors for the prediction endpoint: set, list, rm.
     Alias(alias::AliasArgs),
     /// Runs experiments/quickstart.yaml end to end on a local coordinator and worker.
@@ -113,6 +116,7 @@ pub async fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Table(args) => table::run(args).await,
         Command::Export(args) => bundle::export(args).await,
         Command::Import(args) => bundle::import(args).await,
+        Command::Thin(args) => bundle::thin(args),
         Command::Alias(args) => alias::run(args).await,
         Command::Quickstart(args) => quickstart::run(args).await,
         Command::Predict(args) => predict::run(args).await,
