@@ -29,8 +29,8 @@ pub const FORMAT_VERSION: u32 = 1;
 /// The manifest's file name.
 pub const MANIFEST: &str = "manifest.json";
 
-/// Which artifacts a bundle carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// Which artifacts a bundle carries, ordered from fewest to most.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ArtifactChoice {
     /// None: configs, results and metric series only.
@@ -42,6 +42,15 @@ pub enum ArtifactChoice {
 }
 
 impl ArtifactChoice {
+    /// Its name on the command line and in the manifest.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Final => "final",
+            Self::All => "all",
+        }
+    }
+
     /// Whether artifact `name` of a run in `status` is carried.
     pub fn carries(self, status: &str, name: &str) -> bool {
         match self {
@@ -230,5 +239,13 @@ mod tests {
         assert_eq!(back.thinning, thinning);
         assert!(back.thinning.carries("policy.best.bpk") && !back.thinning.carries("policy.final.bpk"));
         assert!(Thinning::default().carries("anything.bin"));
+    }
+
+    #[test]
+    fn artifact_choices_are_ordered_by_what_they_carry_and_named_as_serde_names_them() {
+        assert!(ArtifactChoice::None < ArtifactChoice::Final && ArtifactChoice::Final < ArtifactChoice::All);
+        for choice in [ArtifactChoice::None, ArtifactChoice::Final, ArtifactChoice::All] {
+            assert_eq!(serde_json::to_value(choice).unwrap(), serde_json::json!(choice.name()));
+        }
     }
 }

@@ -66,8 +66,8 @@ fn check_hashes(dir: &Path, manifest: &Manifest, files: &BTreeMap<String, Vec<u8
 /// artifacts the bundle does not carry is refused, since a thinned bundle cannot hold
 /// more than its source.
 fn narrowed(manifest: &Manifest, choice: ArtifactChoice, asked: &Thinning) -> anyhow::Result<Thinning> {
-    if rank(manifest.artifacts) < rank(choice) {
-        bail!("--artifacts {}: the bundle carries only `{}`", name(choice), name(manifest.artifacts));
+    if manifest.artifacts < choice {
+        bail!("--artifacts {}: the bundle carries only `{}`", choice.name(), manifest.artifacts.name());
     }
     let carried: BTreeSet<&str> =
         manifest.runs.iter().flat_map(|run| &run.artifacts).map(|file| file.name.as_str()).collect();
@@ -85,22 +85,6 @@ fn narrowed(manifest: &Manifest, choice: ArtifactChoice, asked: &Thinning) -> an
         (own, wanted) => wanted.or(own),
     };
     Ok(Thinning { series_max_points, artifact_names })
-}
-
-fn rank(choice: ArtifactChoice) -> u8 {
-    match choice {
-        ArtifactChoice::None => 0,
-        ArtifactChoice::Final => 1,
-        ArtifactChoice::All => 2,
-    }
-}
-
-fn name(choice: ArtifactChoice) -> &'static str {
-    match choice {
-        ArtifactChoice::None => "none",
-        ArtifactChoice::Final => "final",
-        ArtifactChoice::All => "all",
-    }
 }
 
 fn thin_run(
