@@ -2,9 +2,11 @@
 # nav.train run ends with the 500 test episodes (mean actions) and reports nav.eval's
 # metrics. The whole table, stacked by sweep, in the paper's column order:
 #   relnav table S1 S2 ... S10 --metric sr_pct,cr_pct,tr_pct,nt_s,pl_m,itr_pct,sd_m,gi_pct
-# Before submitting, train the two forecasters of experiments/nav-forecasters.yaml and
-# name them: relnav alias set nav-full RUN (model.group dynamic), relnav alias set
-# nav-pairwise RUN (model.group none); the rows that read them are refused until then.
+# Before submitting, train the two forecasters of experiments/nav-forecasters.yaml (or
+# import experiments/results/nav-forecasters, which carries their checkpoints, so every
+# coordinator's rows read the same two) and name them: relnav alias set nav-full RUN
+# (model.group dynamic), relnav alias set nav-pairwise RUN (model.group none); the rows
+# that read them are refused until then.
 # Rewards: the paper's rows use the paper's forms of r_pred_h and r_dist_o (`form:
 # distance`) and its r_goal as the "potential-based" reward it names: the difference of
 # the potential -alpha ||x - g|| (the default form; the literal per-step -alpha d pays
