@@ -456,3 +456,16 @@ async fn a_training_run_exported_halfway_finishes_elsewhere_as_the_uninterrupted
     };
     assert_eq!(without_time(&resumed), without_time(&uninterrupted));
 }
+
+/// Results travel as JSON text (REST, bundles, imports) and must read back as the same
+/// f64. serde_json's default parser may miss by an ulp; test builds never show it,
+/// because a dev-dependency (jsonschema) turns the exact parser on for them alone, so
+/// the workspace has to ask for it for release builds too.
+#[test]
+fn release_builds_parse_floats_exactly() {
+    let manifest = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml")).unwrap();
+    let line = manifest.lines().find(|line| line.starts_with("serde_json")).expect("a serde_json dependency");
+    assert!(line.contains("float_roundtrip"), "the workspace's serde_json lacks float_roundtrip: {line}");
+    let exact: f64 = serde_json::from_str("0.18671642675995825").unwrap();
+    assert_eq!(exact.to_string(), "0.18671642675995825");
+}
