@@ -288,6 +288,12 @@ fn check_path(at: &str, id: i64, file: &BundleFile, name: &str) -> Result<(), Bu
 /// Removes `file`'s bytes from `files`, checking its size and sha256.
 fn take_file(at: &str, file: &BundleFile, files: &mut BTreeMap<String, Vec<u8>>) -> Result<Vec<u8>, BundleError> {
     let bytes = files.remove(&file.path).ok_or_else(|| refuse(format!("{at}: {} is missing", file.path)))?;
+    check_file(at, file, &bytes)?;
+    Ok(bytes)
+}
+
+/// Whether `bytes` are `file` as the manifest lists it: its size and sha256.
+pub(super) fn check_file(at: &str, file: &BundleFile, bytes: &[u8]) -> Result<(), BundleError> {
     if bytes.len() as u64 != file.bytes {
         return Err(refuse(format!(
             "{at}: {} holds {} bytes, not {} (truncated?)",
@@ -296,10 +302,10 @@ fn take_file(at: &str, file: &BundleFile, files: &mut BTreeMap<String, Vec<u8>>)
             file.bytes
         )));
     }
-    if hex::encode(Sha256::digest(&bytes)) != file.sha256 {
+    if hex::encode(Sha256::digest(bytes)) != file.sha256 {
         return Err(refuse(format!("{at}: {} does not match its sha256 (altered?)", file.path)));
     }
-    Ok(bytes)
+    Ok(())
 }
 
 /// The runs with every run after those it depends on (Kahn's order, ids breaking ties);

@@ -14,7 +14,7 @@ use crate::client::ApiClient;
 /// The metric points one series request asks for (the REST maximum).
 const SERIES_PAGE: u32 = 500_000;
 
-/// What an export wrote.
+/// What an export (or a thinning) wrote.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Exported {
     /// Sweeps written.
@@ -25,6 +25,15 @@ pub struct Exported {
     pub files: usize,
     /// Bytes of those files.
     pub bytes: u64,
+}
+
+impl Exported {
+    /// What `manifest` lists besides itself.
+    pub(super) fn of(manifest: &Manifest) -> Self {
+        let files = manifest.runs.iter().flat_map(BundleRun::files);
+        let (files, bytes) = files.fold((0, 0), |(count, bytes), file| (count + 1, bytes + file.bytes));
+        Self { sweeps: manifest.sweeps.len(), runs: manifest.runs.len(), files, bytes }
+    }
 }
 
 /// Writes the bundle of `sweeps` (ids) to `out`: a fresh folder, or one holding an
@@ -48,14 +57,8 @@ pub async fn export(
     check_artifact_names(&details, thinning)?;
     prepare_dir(out)?;
     let mut runs = Vec::with_capacity(details.len());
-    let (mut files, mut bytes) = (0, 0);
     for (id, detail) in details {
-        let run = write_run(client, out, id, detail, choice, thinning).await?;
-        for file in run.series.iter().chain(&run.artifacts) {
-            files += 1;
-            bytes += file.bytes;
-        }
-        runs.push(run);
+        runs.push(write_run(client, out, id, detail, choice, thinning).await?);
     }
     let manifest = Manifest {
         format: FORMAT.into(),
@@ -67,7 +70,7 @@ pub async fn export(
         runs,
     };
     write_manifest(out, &manifest)?;
-    Ok(Exported { sweeps: manifest.sweeps.len(), runs: manifest.runs.len(), files, bytes })
+    Ok(Exported::of(&manifest))
 }
 
 /// Writes `manifest` as `out/manifest.json`: pretty JSON, a final newline.
@@ -133,16 +136,13 @@ async fn read_runs_with_dependencies(
     Ok(details)
 }
 
-/// Refuses an artifact name of `thinning` that no run of `details` has (a typo would
-/// otherwise drop every artifact without a word).
+/// Refuses an artifact name of `thinning` that no run of `details` has.
 fn check_artifact_names(details: &BTreeMap<i64, Value>, thinning: &Thinning) -> anyhow::Result<()> {
     let present: BTreeSet<&str> = details.values().flat_map(artifact_names).collect();
-    for name in thinning.artifact_names.iter().flatten() {
-        if !present.contains(name.as_str()) {
-            bail!("--artifact {name}: no run of these sweeps has an artifact of that name");
-        }
+    match thinning.absent_name(&present) {
+        Some(name) => bail!("--artifact {name}: no run of these sweeps has an artifact of that name"),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 fn artifact_names(detail: &Value) -> Vec<&str> {
@@ -161,9 +161,7 @@ async fn write_run(
 ) -> anyhow::Result<BundleRun> {
     let status = text(&detail, "status")?;
     let mut points = read_series(client, id).await?;
-    if let Some(max) = thinning.series_max_points {
-        points.values_mut().for_each(|line| *line = series::thin(line, max as usize));
-    }
+    thinning.thin_series(&mut points);
     let series = match points.is_empty() {
         true => None,
         false => {

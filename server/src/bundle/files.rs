@@ -9,15 +9,14 @@ use std::path::{Component, Path};
 use anyhow::{Context as _, bail};
 
 use super::check::Limits;
-use super::{BundleFile, MANIFEST, Manifest};
+use super::{BundleFile, BundleRun, MANIFEST, Manifest};
 
 /// The manifest and the bytes of every file it names, by bundle path.
 pub fn read_dir(dir: &Path, limits: &Limits) -> anyhow::Result<(Manifest, BTreeMap<String, Vec<u8>>)> {
     let text = read_regular(dir, MANIFEST, limits.max_manifest_bytes, None)?;
     let manifest: Manifest =
         serde_json::from_slice(&text).with_context(|| format!("{}", dir.join(MANIFEST).display()))?;
-    let named: Vec<&BundleFile> =
-        manifest.runs.iter().flat_map(|run| run.series.iter().chain(&run.artifacts)).collect();
+    let named: Vec<&BundleFile> = manifest.runs.iter().flat_map(BundleRun::files).collect();
     let declared: u64 = named.iter().map(|file| file.bytes).sum();
     if limits.max_file_bytes < declared {
         bail!("{}: its files hold {declared} bytes; a bundle holds at most {}", dir.display(), limits.max_file_bytes);

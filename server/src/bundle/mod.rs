@@ -15,6 +15,7 @@ pub mod local;
 pub mod series;
 pub mod thin;
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use anyhow::Context as _;
@@ -84,6 +85,19 @@ impl Thinning {
     /// Whether artifact `name` passes the name filter.
     pub fn carries(&self, name: &str) -> bool {
         self.artifact_names.as_ref().is_none_or(|names| names.iter().any(|n| n == name))
+    }
+
+    /// The first name of the filter that is not among `present` (a typo would otherwise
+    /// drop every artifact without a word).
+    pub fn absent_name(&self, present: &BTreeSet<&str>) -> Option<&str> {
+        self.artifact_names.iter().flatten().map(String::as_str).find(|name| !present.contains(name))
+    }
+
+    /// Each metric's points cut to `series_max_points`, when it is set.
+    pub fn thin_series(&self, points: &mut BTreeMap<String, Vec<(u64, f64)>>) {
+        if let Some(max) = self.series_max_points {
+            points.values_mut().for_each(|line| *line = series::thin(line, max as usize));
+        }
     }
 }
 
@@ -168,6 +182,13 @@ pub struct BundleRun {
     pub series: Option<BundleFile>,
     /// The chosen artifacts, by name.
     pub artifacts: Vec<BundleFile>,
+}
+
+impl BundleRun {
+    /// Its files: the series, then the artifacts.
+    pub fn files(&self) -> impl Iterator<Item = &BundleFile> {
+        self.series.iter().chain(&self.artifacts)
+    }
 }
 
 /// A file of the bundle.

@@ -8,10 +8,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use anyhow::{Context as _, bail};
-use sha2::{Digest, Sha256};
+use anyhow::bail;
 
-use super::check::Limits;
+use super::check::{Limits, check_file};
 use super::export::{Exported, prepare_dir, write_manifest};
 use super::series::{self, SERIES_FILE};
 use super::{ArtifactChoice, BundleFile, BundleRun, Manifest, Thinning, files};
@@ -29,19 +28,11 @@ pub fn thin(dir: &Path, out: &Path, choice: Option<ArtifactChoice>, thinning: &T
     let choice = choice.unwrap_or(manifest.artifacts);
     let thinning = narrowed(&manifest, choice, thinning)?;
     prepare_dir(out)?;
-    let mut runs = Vec::with_capacity(manifest.runs.len());
-    let (mut count, mut bytes) = (0, 0);
-    for run in &manifest.runs {
-        let run = thin_run(out, run, &files, choice, &thinning)?;
-        for file in run.series.iter().chain(&run.artifacts) {
-            count += 1;
-            bytes += file.bytes;
-        }
-        runs.push(run);
-    }
+    let runs = manifest.runs.iter().map(|run| thin_run(out, run, &files, choice, &thinning));
+    let runs = runs.collect::<anyhow::Result<_>>()?;
     let thinned = Manifest { artifacts: choice, thinning, runs, ..manifest };
     write_manifest(out, &thinned)?;
-    Ok(Exported { sweeps: thinned.sweeps.len(), runs: thinned.runs.len(), files: count, bytes })
+    Ok(Exported::of(&thinned))
 }
 
 fn same_folder(dir: &Path, out: &Path) -> bool {
@@ -51,13 +42,12 @@ fn same_folder(dir: &Path, out: &Path) -> bool {
     }
 }
 
-/// Every file's sha256 against the manifest's (the reader checked sizes and paths).
+/// Every file's size and sha256 against the manifest's, as an import checks them (the
+/// reader read exactly the files the manifest names).
 fn check_hashes(dir: &Path, manifest: &Manifest, files: &BTreeMap<String, Vec<u8>>) -> anyhow::Result<()> {
-    for file in manifest.runs.iter().flat_map(|run| run.series.iter().chain(&run.artifacts)) {
-        let bytes = files.get(&file.path).with_context(|| format!("{}: {} is missing", dir.display(), file.path))?;
-        if hex::encode(Sha256::digest(bytes)) != file.sha256 {
-            bail!("{}: {} does not match its sha256 (altered?)", dir.display(), file.path);
-        }
+    let at = dir.display().to_string();
+    for file in manifest.runs.iter().flat_map(BundleRun::files) {
+        check_file(&at, file, &files[&file.path])?;
     }
     Ok(())
 }
@@ -71,10 +61,8 @@ fn narrowed(manifest: &Manifest, choice: ArtifactChoice, asked: &Thinning) -> an
     }
     let carried: BTreeSet<&str> =
         manifest.runs.iter().flat_map(|run| &run.artifacts).map(|file| file.name.as_str()).collect();
-    for wanted in asked.artifact_names.iter().flatten() {
-        if !carried.contains(wanted.as_str()) {
-            bail!("--artifact {wanted}: no run of the bundle carries an artifact of that name");
-        }
+    if let Some(wanted) = asked.absent_name(&carried) {
+        bail!("--artifact {wanted}: no run of the bundle carries an artifact of that name");
     }
     let artifact_names = match (&manifest.thinning.artifact_names, &asked.artifact_names) {
         (Some(own), Some(wanted)) => Some(wanted.iter().filter(|name| own.contains(name)).cloned().collect()),
@@ -101,7 +89,7 @@ fn thin_run(
     let mut artifacts = Vec::new();
     for file in &run.artifacts {
         if choice.carries(&run.status, &file.name) && thinning.carries(&file.name) {
-            artifacts.push(copy(out, file, &files[&file.path])?);
+            artifacts.push(super::write_file(out, &file.name, &file.path, &files[&file.path])?);
         }
     }
     Ok(BundleRun { series, artifacts, ..run.clone() })
@@ -115,12 +103,6 @@ fn thin_series(out: &Path, id: i64, gzip: &[u8], thinning: &Thinning) -> anyhow:
     for (step, name, value) in points {
         lines.entry(name).or_default().push((step, value));
     }
-    if let Some(max) = thinning.series_max_points {
-        lines.values_mut().for_each(|line| *line = series::thin(line, max as usize));
-    }
+    thinning.thin_series(&mut lines);
     super::write_file(out, SERIES_FILE, &format!("runs/{id}/{SERIES_FILE}"), &series::encode(&lines)?)
-}
-
-fn copy(out: &Path, file: &BundleFile, bytes: &[u8]) -> anyhow::Result<BundleFile> {
-    super::write_file(out, &file.name, &file.path, bytes)
 }
