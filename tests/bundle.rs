@@ -436,9 +436,27 @@ async fn a_training_run_exported_halfway_finishes_elsewhere_as_the_uninterrupted
     assert!(exported.status.success(), "{}", String::from_utf8_lossy(&exported.stderr));
     let manifest: Value = serde_json::from_slice(&std::fs::read(bundle.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["runs"][0]["status"], json!("leased"), "exported while its worker's lease stood");
+    // `resume` carries an unfinished run whole, as `all` does, whatever the thinning asks.
+    let resumable = dir.path().join("resumable");
+    let thinned = relnav()
+        .args(["export", "moved-train", "--artifacts", "resume", "--series-max-points", "2"])
+        .args(["--artifact", "checkpoint.last.bpk", "--server", &source.rest, "--out"])
+        .arg(&resumable)
+        .output()
+        .expect("relnav export runs");
+    assert!(thinned.status.success(), "{}", String::from_utf8_lossy(&thinned.stderr));
+    let (mut whole, mut resume) = (files(&bundle), files(&resumable));
+    let resume_manifest: Value = serde_json::from_slice(&resume.remove("manifest.json").unwrap()).unwrap();
+    whole.remove("manifest.json");
+    assert_eq!(resume, whole, "a resume export left out part of an unfinished run");
+    assert_eq!((&resume_manifest["artifacts"], &resume_manifest["runs"]), (&json!("resume"), &manifest["runs"]));
+    let rethinned = dir.path().join("rethinned");
+    let output = thin_bundle(&resumable, &rethinned, &["--series-max-points", "2"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(files(&rethinned), files(&resumable), "thinning a resume bundle thinned an unfinished run");
 
     let target = Server::start(&dir.path().join("target.db"), None, FAST);
-    let imported = import(&target, &bundle);
+    let imported = import(&target, &resumable);
     assert!(imported.status.success(), "{}", String::from_utf8_lossy(&imported.stderr));
     let moved = get_json(&format!("{}/v1/runs?limit=10", target.rest)).await["runs"][0]["id"].as_i64().unwrap();
     let _worker = Worker::start(&target.grpc, &[]);

@@ -161,7 +161,9 @@ async fn write_run(
 ) -> anyhow::Result<BundleRun> {
     let status = text(&detail, "status")?;
     let mut points = read_series(client, id).await?;
-    thinning.thin_series(&mut points);
+    if !choice.keeps_whole(&status) {
+        thinning.thin_series(&mut points);
+    }
     let series = match points.is_empty() {
         true => None,
         false => {
@@ -169,7 +171,7 @@ async fn write_run(
         }
     };
     let mut artifacts = Vec::new();
-    let carried = |name: &&str| choice.carries(&status, name) && thinning.carries(name);
+    let carried = |name: &&str| choice.carries(&status, name, thinning);
     for name in artifact_names(&detail).into_iter().filter(carried) {
         check_file_name(name)?;
         let bytes = client

@@ -23,6 +23,8 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
+use crate::run::RunStatus;
+
 /// The manifest's `format`.
 pub const FORMAT: &str = "relnav-bundle";
 /// The manifest's `format_version`: bumped when a reader of the old one would misread it.
@@ -38,6 +40,9 @@ pub enum ArtifactChoice {
     None,
     /// Those of succeeded runs, without their resume checkpoints (`checkpoint.last.*`).
     Final,
+    /// Those of succeeded runs as `final`, and everything of unfinished (queued or
+    /// leased) runs, unthinned, so that a campaign stopped midway resumes where it was.
+    Resume,
     /// Every artifact of every run, the last checkpoints of unfinished runs included.
     All,
 }
@@ -48,17 +53,29 @@ impl ArtifactChoice {
         match self {
             Self::None => "none",
             Self::Final => "final",
+            Self::Resume => "resume",
             Self::All => "all",
         }
     }
 
-    /// Whether artifact `name` of a run in `status` is carried.
-    pub fn carries(self, status: &str, name: &str) -> bool {
+    /// Whether artifact `name` of a run in `status` is carried, `thinning`'s name filter
+    /// applied.
+    pub fn carries(self, status: &str, name: &str, thinning: &Thinning) -> bool {
+        let succeeded = status == RunStatus::Succeeded.as_str();
         match self {
             Self::None => false,
-            Self::Final => status == "succeeded" && !name.starts_with("checkpoint.last."),
-            Self::All => true,
+            Self::Final => succeeded && !name.starts_with("checkpoint.last.") && thinning.carries(name),
+            Self::Resume if succeeded => Self::Final.carries(status, name, thinning),
+            Self::Resume => self.keeps_whole(status),
+            Self::All => thinning.carries(name),
         }
+    }
+
+    /// Whether a run in `status` is carried whole: every artifact and every metric point,
+    /// whatever the thinning, because a worker resuming it reads what it had written
+    /// (the best policy so far beside the last checkpoint) and appends to its series.
+    pub fn keeps_whole(self, status: &str) -> bool {
+        self == Self::Resume && status.parse::<RunStatus>().is_ok_and(|status| !status.is_terminal())
     }
 }
 
@@ -68,10 +85,12 @@ impl ArtifactChoice {
 #[serde(deny_unknown_fields)]
 pub struct Thinning {
     /// Each metric name keeps at most this many points, evenly spaced by report order,
-    /// its first and last among them (at least 2).
+    /// its first and last among them (at least 2); not in runs kept whole
+    /// ([`ArtifactChoice::keeps_whole`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub series_max_points: Option<u32>,
-    /// Of the artifacts `artifacts` chooses, only those with these names, sorted.
+    /// Of the artifacts `artifacts` chooses, only those with these names, sorted (runs
+    /// kept whole keep all theirs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub artifact_names: Option<Vec<String>>,
 }
@@ -264,9 +283,42 @@ mod tests {
 
     #[test]
     fn artifact_choices_are_ordered_by_what_they_carry_and_named_as_serde_names_them() {
-        assert!(ArtifactChoice::None < ArtifactChoice::Final && ArtifactChoice::Final < ArtifactChoice::All);
-        for choice in [ArtifactChoice::None, ArtifactChoice::Final, ArtifactChoice::All] {
+        use ArtifactChoice::{All, Final, Resume};
+        const NONE: ArtifactChoice = ArtifactChoice::None;
+        assert!(NONE < Final && Final < Resume && Resume < All);
+        for choice in [NONE, Final, Resume, All] {
             assert_eq!(serde_json::to_value(choice).unwrap(), serde_json::json!(choice.name()));
         }
+    }
+
+    /// Every choice against every status, with and without a name filter: `resume` is
+    /// `final` for finished runs and carries unfinished ones whole, filter or not.
+    #[test]
+    fn each_choice_carries_what_its_doc_says() {
+        use ArtifactChoice::{All, Final, Resume};
+        const NONE: ArtifactChoice = ArtifactChoice::None;
+        let policy_only = Thinning { artifact_names: Some(vec!["policy.best.bpk".into()]), ..Thinning::default() };
+        let names = ["policy.best.bpk", "checkpoint.last.bpk"];
+        let carried = |choice: ArtifactChoice, status: &str, thinning: &Thinning| -> Vec<&str> {
+            names.into_iter().filter(|name| choice.carries(status, name, thinning)).collect()
+        };
+        let unfiltered = Thinning::default();
+        for thinning in [&unfiltered, &policy_only] {
+            assert!(RunStatus::ALL.iter().all(|status| carried(NONE, status.as_str(), thinning).is_empty()));
+            assert_eq!(carried(Final, "succeeded", thinning), ["policy.best.bpk"]);
+            assert_eq!(carried(Resume, "succeeded", thinning), ["policy.best.bpk"]);
+            for unfinished in ["queued", "leased"] {
+                assert!(carried(Final, unfinished, thinning).is_empty());
+                assert_eq!(carried(Resume, unfinished, thinning), names, "{unfinished}");
+                assert!(Resume.keeps_whole(unfinished) && !All.keeps_whole(unfinished));
+            }
+            for ended in ["failed", "dead", "cancelled"] {
+                assert!(carried(Final, ended, thinning).is_empty() && carried(Resume, ended, thinning).is_empty());
+                assert!(!Resume.keeps_whole(ended));
+            }
+        }
+        assert!(!Resume.keeps_whole("succeeded"));
+        assert_eq!(carried(All, "leased", &unfiltered), names);
+        assert_eq!(carried(All, "leased", &policy_only), ["policy.best.bpk"]);
     }
 }

@@ -84,11 +84,14 @@ fn thin_run(
 ) -> anyhow::Result<BundleRun> {
     let series = match &run.series {
         None => None,
+        Some(file) if choice.keeps_whole(&run.status) => {
+            Some(super::write_file(out, SERIES_FILE, &file.path, &files[&file.path])?)
+        }
         Some(file) => Some(thin_series(out, run.id, &files[&file.path], thinning)?),
     };
     let mut artifacts = Vec::new();
     for file in &run.artifacts {
-        if choice.carries(&run.status, &file.name) && thinning.carries(&file.name) {
+        if choice.carries(&run.status, &file.name, thinning) {
             artifacts.push(super::write_file(out, &file.name, &file.path, &files[&file.path])?);
         }
     }

@@ -18,7 +18,8 @@ pub struct ExportArgs {
     #[arg(long)]
     out: PathBuf,
     /// Which artifacts to carry: none, final (succeeded runs' artifacts but their resume
-    /// checkpoints) or all (every run's, so unfinished runs can resume elsewhere).
+    /// checkpoints), resume (final, and unfinished runs whole: every artifact, every
+    /// metric point, so they resume elsewhere) or all (every run's).
     #[arg(long, value_enum, default_value = "final")]
     artifacts: relnav_server::bundle::ArtifactChoice,
     #[command(flatten)]
@@ -32,6 +33,7 @@ pub struct ExportArgs {
 struct ThinningArgs {
     /// Carry only artifacts of this name (repeat for several), of those --artifacts
     /// chooses; e.g. `--artifact policy.best.bpk`, the policy a nav.train result scored.
+    /// Under `--artifacts resume`, unfinished runs keep all theirs.
     #[arg(long = "artifact", value_name = "NAME", value_parser = artifact_name)]
     artifact_names: Vec<String>,
     /// Keep at most this many points of each metric, evenly spaced, first and last
@@ -47,7 +49,7 @@ pub struct ThinArgs {
     /// The thinned bundle's folder (not the bundle's own): new, empty, or an earlier bundle.
     #[arg(long)]
     out: PathBuf,
-    /// Which artifacts to keep: none, final or all (default: what the bundle carries).
+    /// Which artifacts to keep: none, final, resume or all (default: what the bundle carries).
     #[arg(long, value_enum)]
     artifacts: Option<relnav_server::bundle::ArtifactChoice>,
     #[command(flatten)]
