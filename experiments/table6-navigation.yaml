@@ -24,6 +24,8 @@
 # navigator's GRU on the fused ops"), so about 9 hours of two cores for the 24 trained
 # runs; the sweeps' runs resume from checkpoints, and bundles carry them between
 # machines (experiments/results/README.md).
+# The paper's claims checked on this table, and the rule for each verdict, were written
+# in BENCHMARKS.md ("Table VI through the coordinator") before its learned rows ran.
 #
 # ORCA: the robot runs ORCA toward its goal (nav.eval on the same 500 test cases).
 name: table6-orca
