@@ -188,6 +188,17 @@ async fn sweeps_are_listed_counted_and_tabulated_in_every_format() {
     let parsed: Value = serde_json::from_str(&json_table).unwrap();
     assert_eq!(parsed["cells"][1]["mean"], json!(3.5));
 
+    // `seed` labels rows or columns by the runs' seeds (stored beside the config).
+    let (status, md) =
+        call(&router, get(&format!("/v1/sweeps/{sweep_id}/table?rows=value&cols=seed&metric=value"))).await;
+    assert_eq!(status, StatusCode::OK, "{md}");
+    assert_eq!(
+        md,
+        "| value | value (seed=0) | value (seed=1) |\n|---|---|---|\n| 1.0 | 1.000 (n=1) | 2.000 (n=1) |\n| 3.0 | 3.000 (n=1) | 4.000 (n=1) |\n"
+    );
+    let (_, by_seed) = call(&router, get(&format!("/v1/sweeps/{sweep_id}/table?rows=seed&metric=value"))).await;
+    assert_eq!(by_seed, "| seed | value |\n|---|---|\n| 0 | 2.000 ± 1.414 (n=2) |\n| 1 | 3.000 ± 1.414 (n=2) |\n");
+
     let (status, text) = call(&router, get(&format!("/v1/sweeps/{sweep_id}/table?rows=valeu&metric=value"))).await;
     assert_eq!(status, StatusCode::BAD_REQUEST);
     assert!(text.contains("\"field\":\"rows\""), "{text}");
@@ -497,6 +508,16 @@ async fn every_route_needs_the_token_when_one_is_set() {
         assert_eq!(call(&router, wrong).await.0, StatusCode::UNAUTHORIZED);
         let right = Request::get(uri).header(header::AUTHORIZATION, "Bearer s3cret").body(Body::empty()).unwrap();
         assert_eq!(call(&router, right).await.0, StatusCode::OK, "{uri}");
+    }
+}
+
+/// A table's `seed` names the run's seed, so no kind may take a top-level `seed` field.
+#[test]
+fn no_kind_takes_a_top_level_seed_which_tables_read_as_the_runs() {
+    let registry = relnav_worker::job::Registry::standard();
+    for kind in registry.kinds() {
+        let err = kind.prepare(&json!({ relnav_server::table::SEED_PATH: 1 })).expect_err(kind.name());
+        assert!(err.to_string().contains("unknown field `seed`"), "{}: {err}", kind.name());
     }
 }
 

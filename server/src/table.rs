@@ -47,12 +47,16 @@ impl Welford {
     }
 }
 
+/// The row or column "path" that labels each run by its seed, which is stored beside the
+/// config rather than in it (no kind's config has a top-level `seed`: tested).
+pub const SEED_PATH: &str = "seed";
+
 /// What a table groups by and shows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableSpec {
-    /// Config paths whose values label the rows.
+    /// Config paths (or [`SEED_PATH`]) whose values label the rows.
     pub rows: Vec<String>,
-    /// A config path whose values become column groups, if any.
+    /// A config path (or [`SEED_PATH`]) whose values become column groups, if any.
     pub cols: Option<String>,
     /// Metric names (keys of the result's `metrics`, or dotted result paths).
     pub metrics: Vec<String>,
@@ -70,9 +74,13 @@ pub struct RunRow {
 }
 
 impl RunRow {
-    /// Extracts what `spec` needs from a run's config and result.
-    pub fn extract(spec: &TableSpec, config: &Value, status: RunStatus, result: Option<&Value>) -> Self {
-        let labels = spec.label_paths().map(|path| get_path(config, path).map(|value| value.to_string())).collect();
+    /// Extracts what `spec` needs from a run's config, seed and result.
+    pub fn extract(spec: &TableSpec, config: &Value, seed: u64, status: RunStatus, result: Option<&Value>) -> Self {
+        let label = |path: &String| match path == SEED_PATH {
+            true => Some(seed.to_string()),
+            false => get_path(config, path).map(|value| value.to_string()),
+        };
+        let labels = spec.label_paths().map(label).collect();
         let values = spec.metrics.iter().map(|metric| result.and_then(|result| metric_value(result, metric))).collect();
         Self { labels, status, values }
     }
@@ -492,7 +500,7 @@ mod tests {
     fn rows(spec: &TableSpec) -> Vec<RunRow> {
         sample()
             .iter()
-            .map(|(config, status, result)| RunRow::extract(spec, config, *status, result.as_ref()))
+            .map(|(config, status, result)| RunRow::extract(spec, config, 0, *status, result.as_ref()))
             .collect()
     }
 

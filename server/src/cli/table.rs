@@ -18,10 +18,11 @@ pub struct TableArgs {
     /// with names, those of its sweeps.
     #[arg(required = true)]
     sweeps: Vec<String>,
-    /// Comma-separated config paths labelling the rows.
+    /// Comma-separated config paths labelling the rows; `seed` labels them by the runs'
+    /// seeds (e.g. `--rows seed`: one row per seed).
     #[arg(long)]
     rows: Option<String>,
-    /// A config path whose values become columns.
+    /// A config path (or `seed`) whose values become columns.
     #[arg(long)]
     cols: Option<String>,
     /// Comma-separated metric names.

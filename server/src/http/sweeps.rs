@@ -102,10 +102,10 @@ pub async fn cancel(State(state): State<AppState>, ApiPath(id): ApiPath<i64>) ->
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct TableQuery {
-    /// Comma-separated config paths labelling the rows.
+    /// Comma-separated config paths labelling the rows; `seed` labels them by the runs' seeds.
     #[serde(default)]
     rows: Option<String>,
-    /// A config path whose values become column groups.
+    /// A config path (or `seed`) whose values become column groups.
     #[serde(default)]
     cols: Option<String>,
     /// Comma-separated metric names.

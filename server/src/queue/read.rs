@@ -14,7 +14,7 @@ use sqlx::{Executor, Row, Sqlite};
 
 use super::{AttemptView, Queue, QueueError, RunStatus};
 use crate::db::queries;
-use crate::table::{RunRow, TableSpec};
+use crate::table::{RunRow, SEED_PATH, TableSpec};
 
 type Result<T, E = QueueError> = std::result::Result<T, E>;
 
@@ -426,7 +426,10 @@ impl Queue {
         // [status, labels..., metric values...]: crossing the driver once per run
         // costs more than SQLite's JSON work.
         let mut columns = vec!["r.status AS c0".to_owned()];
-        columns.extend((0..labels.len()).map(|index| format!("r.config -> ?{} AS c{}", index + 2, index + 1)));
+        columns.extend(spec.label_paths().enumerate().map(|(index, path)| match path == SEED_PATH {
+            true => format!("json_quote(r.seed) AS c{}", index + 1),
+            false => format!("r.config -> ?{} AS c{}", index + 2, index + 1),
+        }));
         let first_metric = labels.len() + 2;
         columns.extend((0..metrics.len()).map(|index| {
             let (named, rooted) = (first_metric + 2 * index, first_metric + 2 * index + 1);
