@@ -349,6 +349,19 @@ async fn a_researcher_submits_a_sweep_and_watches_it_finish_in_the_browser() {
     let table = browser.js("return document.getElementById('results-table').innerText;").await;
     assert!(table.as_str().expect("text").contains("(n=2)"), "{table}");
     assert!(table.as_str().expect("text").contains('±'), "{table}");
+    // The runs' seed labels rows too: a row per value and seed, one run each.
+    browser
+        .js("[...document.querySelectorAll('.results .controls label')].find((l) => l.textContent.trim() === 'seed').querySelector('input').click(); return null;")
+        .await;
+    browser
+        .until(
+            "a row per seed",
+            "document.querySelectorAll('#results-table tbody tr').length === 4",
+            Duration::from_secs(20),
+        )
+        .await;
+    let by_seed = browser.js("return document.getElementById('results-table').innerText;").await;
+    assert!(by_seed.as_str().expect("text").contains("(n=1)"), "{by_seed}");
     browser.screenshot(&shots, "sweep").await;
     browser.assert_clean_console("the sweep page", false).await;
 

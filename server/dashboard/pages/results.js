@@ -1,5 +1,5 @@
 // A sweep's result table (GET /v1/sweeps/{id}/table): rows, columns and metrics picked
-// from what the runs have (GET .../fields), mean ± std with n, copied or saved as md, csv, tex.
+// from what the runs have (GET .../fields) and their seeds, mean ± std with n, copied or saved as md, csv, tex.
 
 import { useEffect, useState } from 'preact/hooks';
 import { query, request } from '../api.js';
@@ -52,13 +52,15 @@ export function ResultTable({ sweep }) {
   };
   const toggle = (list, item) => (list.includes(item) ? list.filter((x) => x !== item) : [...list, item]);
   const pick = (change) => setChoice({ ...choice, ...change, picked: true });
+  // `seed` (the runs' seed, not a config path) can label rows or columns too.
+  const labels = [...fields.config_paths, 'seed'];
   return html`<div class="results">
     <div class="controls">
-      <fieldset><legend>rows</legend>${fields.config_paths.map((p) => html`<label>
+      <fieldset><legend>rows</legend>${labels.map((p) => html`<label>
         <input type="checkbox" checked=${choice.rows.includes(p)} onChange=${() => pick({ rows: toggle(choice.rows, p), cols: choice.cols === p ? '' : choice.cols })} />${p}</label>`)}
         ${fields.config_paths.length === 0 && html`<span class="muted">no grid: one row</span>`}</fieldset>
       <fieldset><legend>columns</legend><select value=${choice.cols} onChange=${(e) => pick({ cols: e.target.value, rows: choice.rows.filter((r) => r !== e.target.value) })}>
-        <option value="">none</option>${fields.config_paths.map((p) => html`<option value=${p}>${p}</option>`)}</select></fieldset>
+        <option value="">none</option>${labels.map((p) => html`<option value=${p}>${p}</option>`)}</select></fieldset>
       <fieldset><legend>metrics</legend>${fields.metrics.map((m) => html`<label>
         <input type="checkbox" checked=${choice.metrics.includes(m)} onChange=${() => pick({ metrics: toggle(choice.metrics, m) })} />${m}</label>`)}</fieldset>
       <fieldset><legend>export</legend>
