@@ -6,7 +6,7 @@
 # best validation epoch scored on 20 test batches (320 windows), K = 20, seeds 0-2.
 # About 3 minutes a run on one thread (an NBA run of 6 epochs took 85 s, 2026-12-21),
 # 45 runs. The paper trains far longer: these tables show the trends at this budget, not
-# the paper's numbers. Bundles: experiments/results/table3-sdd-nba-small and so on.
+# the paper's numbers. Bundle: experiments/results/paper-tables-small (all three sweeps).
 #   relnav table table4-nba-hyperedges-small --rows model.max_hyperedges --metric test_min_ade,test_min_fde
 #
 # Table III: the full model on SDD (pixels) and NBA (metres). The NBA data here is the

@@ -19,9 +19,9 @@
 # the best validated policy kept, 2e6 env steps); rows differ only in their forecasts and
 # rewards, as in the paper's comparison. CrowdNav++'s own learner (2e7 env steps from a
 # random network at lr 4e-5) is not rerun here. About 18 min per run on two idle cores
-# with constant-velocity, no or oracle forecasts, about 1.5x that with a learned
-# forecaster (BENCHMARKS "nav.train's time at its defaults on this binary" and "The
-# navigator's GRU on the fused ops"), so about 9 hours of two cores for the 24 trained
+# with constant-velocity, no or oracle forecasts (20-23 min with a predict.train worker
+# beside), about 3.3x that with a learned forecaster (76 min: BENCHMARKS "Table VI through
+# the coordinator", Time), so about 17 hours of two cores for the 24 trained
 # runs; the sweeps' runs resume from checkpoints, and bundles carry them between
 # machines (experiments/results/README.md).
 # The paper's claims checked on this table, and the rule for each verdict, were written
